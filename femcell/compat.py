@@ -10,6 +10,7 @@ from __future__ import annotations
 import dolfinx
 import dolfinx.fem.petsc
 import dolfinx.io
+import dolfinx.io.gmshio  # 0.5.2's dolfinx.io does not import its gmshio submodule
 import dolfinx.plot
 import numpy as np
 import ufl
@@ -29,7 +30,9 @@ __all__ = [
     "lagrange_space",
     "mixed_space",
     "model_to_mesh",
-    "read_msh",
+    "form",
+    "vtk_file",
+    "tabulate_dof_coordinates",
     "vtk_mesh",
     "xdmf_file",
     "owned_size",
@@ -37,14 +40,12 @@ __all__ = [
 
 
 def model_to_mesh(model, comm: MPI.Comm, rank: int = 0, gdim: int = 2):
-    """Convert the gmsh model living on ``rank`` into (mesh, cell_tags, facet_tags) on ``comm``."""
+    """Convert the gmsh model living on ``rank`` into (mesh, cell_tags, facet_tags) on ``comm``.
+
+    (0.5.2's ``gmshio.read_from_msh`` is broken — it returns an undefined name — so cached
+    ``.msh`` files are merged into a gmsh model by the caller and converted here.)
+    """
     out = dolfinx.io.gmshio.model_to_mesh(model, comm, rank, gdim=gdim)
-    return out[0], out[1], out[2]
-
-
-def read_msh(path: str, comm: MPI.Comm, rank: int = 0, gdim: int = 2):
-    """Read a ``.msh`` file on ``rank`` and distribute it: (mesh, cell_tags, facet_tags)."""
-    out = dolfinx.io.gmshio.read_from_msh(str(path), comm, rank, gdim=gdim)
     return out[0], out[1], out[2]
 
 

@@ -1,0 +1,214 @@
+"""Injection laws: the one scalar equation G(Q, p_b) = 0 that closes the coupled system per step.
+
+Q is the rate of change of gas volume in the cell (equal to the liquid outflow at the rim, both
+phases being incompressible) and p_b the bubble's gauge pressure. The laws are paper eqs.
+(flowrate_incomp) and (flowrate_comp), non-dimensional, discretised by backward Euler over one
+step from ``t_prev`` to ``t = t_prev + dt``:
+
+=============  ==============================================================================
+law            G(Q, p_b)
+=============  ==============================================================================
+imposed flux   Q - Q0                                          (single-phase, incompressible)
+syringe        Q - Q0 - [V0 / s - V0 / s_prev] / dt
+bottle         Q - [(V0 + Q0 t) / s - (V0 + Q0 t_prev) / s_prev] / dt
+=============  ==============================================================================
+
+with ``s = 1 + p_b / p_a`` the absolute pressure over atmospheric. Being differences of one
+compressed volume ``V_u(t) / s``, the discrete laws conserve gas exactly: summing ``Q dt`` over
+steps telescopes to the change of that volume (plus ``Q0 t`` for the syringe).
+
+Pure Python (no numpy, dolfinx or PETSc), so it imports instantly.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from femcell.scene import Scene
+
+__all__ = ["Bottle", "ImposedFlux", "InjectionLaw", "Step", "Syringe", "injection_law"]
+
+
+@dataclass(frozen=True)
+class Step:
+    """The time step a residual is evaluated for.
+
+    Attributes:
+        t_prev: Time at the start of the step.
+        dt: Step length (> 0).
+        p_b_prev: Bubble pressure at ``t_prev`` (converged value of the previous step).
+    """
+
+    t_prev: float
+    dt: float
+    p_b_prev: float
+
+    def __post_init__(self) -> None:
+        if not self.dt > 0 or not math.isfinite(self.dt):
+            raise ValueError(f"step.dt = {self.dt!r}: must be > 0 and finite")
+
+    @property
+    def t(self) -> float:
+        """Time at the end of the step."""
+        return self.t_prev + self.dt
+
+
+class InjectionLaw(ABC):
+    """One injection law: its residual G(Q, p_b) and, if compressible, the gas volume."""
+
+    name: str
+    compressible: bool = False
+
+    @abstractmethod
+    def residual(self, Q: float, p_b: float, step: Step) -> tuple[float, float, float]:
+        """Backward-Euler residual of the law over ``step``.
+
+        Args:
+            Q: Rate of change of the gas volume in the cell (liquid outflow) at the step's end.
+            p_b: Bubble gauge pressure at the step's end.
+            step: The step (start time, length and previous bubble pressure).
+
+        Returns:
+            ``(G, dG/dQ, dG/dp_b)``, the derivatives exact.
+
+        Raises:
+            ValueError: If the gas would be at zero or negative absolute pressure.
+        """
+
+    def compressed_volume(self, p_b: float, t: float) -> float | None:
+        """Volume V_u(t) / (1 + p_b/p_a) of the sealed gas at gauge pressure ``p_b``.
+
+        None for incompressible laws, which have no gas reservoir to speak of.
+        """
+        return None
+
+    def outflow(self, p_b: float, step: Step) -> float:
+        """The Q that solves G(Q, p_b) = 0 (every law is linear in Q with dG/dQ = 1)."""
+        return -self.residual(0.0, p_b, step)[0]
+
+
+@dataclass(frozen=True)
+class ImposedFlux(InjectionLaw):
+    """Q = Q0: single-phase injection or incompressible gas. Never looks at p_a.
+
+    Attributes:
+        Q0: Imposed flux (>= 0).
+        name: ``"single-phase"`` or ``"incompressible"`` (for reports only).
+    """
+
+    Q0: float
+    name: str = "incompressible"
+
+    def __post_init__(self) -> None:
+        _check_Q0(self.Q0)
+
+    def residual(self, Q: float, p_b: float, step: Step) -> tuple[float, float, float]:
+        return Q - self.Q0, 1.0, 0.0
+
+
+@dataclass(frozen=True)
+class _Compressible(InjectionLaw):
+    """Isothermal gas sealed from the atmosphere: shared parameters and checks."""
+
+    Q0: float
+    p_a: float
+    V0: float
+    compressible = True
+
+    def __post_init__(self) -> None:
+        _check_Q0(self.Q0)
+        if not (self.p_a > 0 and math.isfinite(self.p_a)):
+            raise ValueError(f"injection.p_a = {self.p_a!r}: must be > 0 and finite")
+        if not (self.V0 > 0 and math.isfinite(self.V0)):
+            raise ValueError(f"injection.V0 = {self.V0!r}: must be > 0 and finite")
+
+    def _s(self, p_b: float) -> float:
+        """Absolute pressure over atmospheric, 1 + p_b/p_a, guarded to be positive."""
+        s = 1.0 + p_b / self.p_a
+        if not s > 0:
+            raise ValueError(
+                f"{self.name}: bubble pressure p_b = {p_b!r} <= -p_a = {-self.p_a!r} puts the gas"
+                " at zero or negative absolute pressure (cut the step)"
+            )
+        return s
+
+    def uncompressed_volume(self, t: float) -> float:
+        """V_u(t): the gas volume at atmospheric pressure."""
+        raise NotImplementedError
+
+    def compressed_volume(self, p_b: float, t: float) -> float:
+        return self.uncompressed_volume(t) / self._s(p_b)
+
+
+@dataclass(frozen=True)
+class Syringe(_Compressible):
+    """Syringe pump (paper eq. flowrate_syringe): Q = Q0 + d/dt[V0 / (1 + p_b/p_a)].
+
+    Attributes:
+        Q0: Nominal flux. p_a: Atmospheric pressure. V0: Sealed gas volume at p_a (pump
+        chamber, tubing and bubble).
+    """
+
+    name = "syringe"
+
+    def uncompressed_volume(self, t: float) -> float:
+        return self.V0
+
+    def residual(self, Q: float, p_b: float, step: Step) -> tuple[float, float, float]:
+        s, s_prev = self._s(p_b), self._s(step.p_b_prev)
+        # V0/s - V0/s_prev in product form: no cancellation when p_a >> p_b.
+        dV = self.V0 * (step.p_b_prev - p_b) / (self.p_a * s * s_prev)
+        return Q - self.Q0 - dV / step.dt, 1.0, self.V0 / (self.p_a * s * s * step.dt)
+
+
+@dataclass(frozen=True)
+class Bottle(_Compressible):
+    """Pressurised bottle (paper eq. flowrate_bottle): Q = d/dt[(V0 + Q0 t) / (1 + p_b/p_a)].
+
+    Attributes:
+        Q0: Nominal flux of atmospheric-pressure gas through the needle resistor.
+        p_a: Atmospheric pressure. V0: Initial gas volume at p_a (bubble and tubing).
+    """
+
+    name = "bottle"
+
+    def uncompressed_volume(self, t: float) -> float:
+        return self.V0 + self.Q0 * t
+
+    def residual(self, Q: float, p_b: float, step: Step) -> tuple[float, float, float]:
+        s, s_prev = self._s(p_b), self._s(step.p_b_prev)
+        V_prev, V = self.uncompressed_volume(step.t_prev), self.uncompressed_volume(step.t)
+        # V/s - V_prev/s_prev = Q0 dt / s + V_prev (1/s - 1/s_prev): the dt cancels in the
+        # first term and the second has no cancellation when p_a >> p_b.
+        dV_over_dt = self.Q0 / s + V_prev * (step.p_b_prev - p_b) / (
+            self.p_a * s * s_prev * step.dt
+        )
+        return Q - dV_over_dt, 1.0, V / (self.p_a * s * s * step.dt)
+
+
+def _check_Q0(Q0: float) -> None:
+    if not (Q0 >= 0 and math.isfinite(Q0)):
+        raise ValueError(f"injection.Q0 = {Q0!r}: must be >= 0 and finite")
+
+
+def injection_law(scene: Scene) -> InjectionLaw:
+    """The injection law a scene asks for.
+
+    Args:
+        scene: The scene; its ``injection`` section and, for the default V0, its cell and bubble.
+
+    Returns:
+        :class:`ImposedFlux` (single-phase, incompressible), :class:`Syringe` or :class:`Bottle`.
+    """
+    inj = scene.injection
+    if inj.law in ("single-phase", "incompressible"):
+        return ImposedFlux(inj.Q0, name=inj.law)
+    if inj.law == "syringe":
+        return Syringe(inj.Q0, inj.p_a, scene.V0)
+    if inj.law == "bottle":
+        return Bottle(inj.Q0, inj.p_a, scene.V0)
+    raise ValueError(f"injection.law = {inj.law!r}: no injection law of that name")

@@ -1,0 +1,353 @@
+"""The gmsh mesh of the elastic slab (r, z) in [0, Rout] x [0, 1], graded towards z = 0.
+
+The bottom z = 0 carries the film model and gets the finest elements, finer still next to the
+clamped rim corner (Rout, 0) where the bulge forms; sizes grow linearly with the distance from the
+refined set, h(d) = h_local + (growth - 1) d, so neighbouring elements differ by the factor
+``growth``, up to ``h_max``. Meshes are cached as ``slab-<key>.msh`` (binary MSH 4.1).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import sys
+import threading
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager, nullcontext
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gmsh
+import numpy as np
+from dolfinx.mesh import Mesh, compute_midpoints
+from mpi4py import MPI
+
+from femcell import compat
+
+__all__ = [
+    "AXIS",
+    "BOTTOM",
+    "DEFAULT_CACHE",
+    "RIM",
+    "SLAB",
+    "TOP",
+    "MeshParams",
+    "SlabMesh",
+    "bottom_sizes",
+    "build_gmsh_model",
+    "create_mesh",
+]
+
+# Importing gmsh (4.8) resets SIGINT to SIG_DFL: Ctrl-C would kill a run without any cleanup.
+_main = threading.current_thread() is threading.main_thread()
+if _main and getattr(gmsh, "oldsig", None) and signal.getsignal(signal.SIGINT) == signal.SIG_DFL:
+    signal.signal(signal.SIGINT, gmsh.oldsig)
+
+SLAB = 1  #: cell tag of the slab
+BOTTOM, TOP, RIM, AXIS = 1, 2, 3, 4  #: facet tags: z = 0, z = 1, r = Rout, r = 0
+DEFAULT_CACHE = Path(__file__).resolve().parents[1] / "meshes"
+_REVISION = 1  # bump when build_gmsh_model changes, to invalidate cached meshes
+
+
+def _number(name: str, value, lo: float, hi: float, lo_open=True, hi_open=False) -> float:
+    """``value`` as a float, or a ValueError naming the field, the value and the allowed range."""
+    field = name.rsplit(".", 1)[-1].split("[")[0]
+    rng = f"{lo} {'<' if lo_open else '<='} {field} {'<' if hi_open else '<='} {hi}"
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"MeshParams.{name} = {value!r} is not a number; allowed: {rng}") from None
+    if not ((lo < v) if lo_open else (lo <= v)) or not ((v < hi) if hi_open else (v <= hi)):
+        raise ValueError(f"MeshParams.{name} = {value!r} is out of range; allowed: {rng}")
+    return v
+
+
+@dataclass(frozen=True)
+class MeshParams:
+    """Size controls of the slab mesh (non-dimensional, slab thickness 1).
+
+    Attributes:
+        Rout: Slab radius, 1 < Rout <= 500.
+        h_surface: Element size along the bottom z = 0, 0 < h_surface <= 0.5.
+        growth: Size ratio of neighbouring elements away from the refined lines, 1 < growth <= 3.
+        h_max: Largest element size, h_surface <= h_max <= 1.
+        h_rim: Size at the rim corner (Rout, 0) and on the bottom within 1 of the rim;
+            default h_surface / 2; 0 < h_rim <= h_surface.
+        h_axis: Size at the axis corner (0, 0); default h_surface; 0 < h_axis <= h_surface.
+        bottom_points: Radii in (0, Rout) where the bottom must have a mesh vertex.
+        bands: Extra bottom refinement (r0, r1, h): size h on r in [r0, r1], 0 <= r0 < r1 <= Rout,
+            0 < h <= h_surface.
+    """
+
+    Rout: float
+    h_surface: float = 0.05
+    growth: float = 1.25
+    h_max: float = 0.25
+    h_rim: float | None = None
+    h_axis: float | None = None
+    bottom_points: tuple[float, ...] = ()
+    bands: tuple[tuple[float, float, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        def put(name, value):  # frozen: normalise through object.__setattr__
+            object.__setattr__(self, name, value)
+
+        put("Rout", R := _number("Rout", self.Rout, 1.0, 500.0))
+        put("h_surface", hs := _number("h_surface", self.h_surface, 0.0, 0.5))
+        put("growth", _number("growth", self.growth, 1.0, 3.0))
+        put("h_max", _number("h_max", self.h_max, hs, 1.0, lo_open=False))
+        for name in ("h_rim", "h_axis"):
+            if getattr(self, name) is not None:
+                put(name, _number(name, getattr(self, name), 0.0, hs))
+        pts = self.bottom_points
+        pts = [_number(f"bottom_points[{i}]", r, 0.0, R, hi_open=True) for i, r in enumerate(pts)]
+        put("bottom_points", tuple(sorted(set(pts))))
+        bands = []
+        for i, band in enumerate(self.bands):
+            if len(band) != 3:
+                raise ValueError(f"MeshParams.bands[{i}] = {band!r} is not a triple (r0, r1, h)")
+            r0 = _number(f"bands[{i}].r0", band[0], 0.0, R, lo_open=False)
+            r1 = _number(f"bands[{i}].r1", band[1], r0, R)
+            bands.append((r0, r1, _number(f"bands[{i}].h", band[2], 0.0, hs)))
+        put("bands", tuple(sorted(bands)))
+
+    @property
+    def rim_size(self) -> float:
+        """The effective ``h_rim`` (default h_surface / 2)."""
+        return self.h_surface / 2 if self.h_rim is None else self.h_rim
+
+    @property
+    def axis_size(self) -> float:
+        """The effective ``h_axis`` (default h_surface)."""
+        return self.h_surface if self.h_axis is None else self.h_axis
+
+    def key(self) -> str:
+        """A short hash of the resolved parameters, the gmsh version and the mesher revision."""
+        data = [self.Rout, self.h_surface, self.growth, self.h_max, self.rim_size]
+        data += [self.axis_size, self.bottom_points, self.bands, gmsh.__version__, _REVISION]
+        return hashlib.sha1(json.dumps(data).encode()).hexdigest()[:12]
+
+
+@dataclass(frozen=True)
+class SlabMesh:
+    """A distributed slab mesh with its tags (cells: SLAB; facets: BOTTOM, TOP, RIM, AXIS)."""
+
+    mesh: Mesh
+    cell_tags: Any  # MeshTags (its class name differs between dolfinx versions)
+    facet_tags: Any
+    params: MeshParams
+
+
+@contextmanager
+def _options(values: dict[str, float]) -> Iterator[None]:
+    """Set gmsh number options, restoring the previous values afterwards."""
+    old = {name: gmsh.option.getNumber(name) for name in values}
+    try:
+        for name, value in values.items():
+            gmsh.option.setNumber(name, value)
+        yield
+    finally:
+        for name, value in old.items():
+            gmsh.option.setNumber(name, value)
+
+
+def _gmsh_initialized() -> bool:
+    if hasattr(gmsh, "isInitialized"):  # gmsh >= 4.11
+        return bool(gmsh.isInitialized())
+    # gmsh 4.8: before the first initialize the API answers [] silently; after finalize it raises;
+    # an initialised session always holds at least one (possibly unnamed) model.
+    try:
+        with _quiet_stderr():  # a finalised session logs "not initialized" to fd 2 (Terminal=1)
+            return len(gmsh.model.list()) > 0
+    except Exception:
+        return False
+
+
+@contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    sys.stderr.flush()
+    saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
+@contextmanager
+def _gmsh_session() -> Iterator[None]:
+    """A fresh current gmsh model, in our own session or in one the caller had initialised."""
+    owner = not _gmsh_initialized()
+    if owner:
+        gmsh.initialize(readConfigFiles=False)
+        gmsh.option.setNumber("General.Terminal", 0)
+    previous = gmsh.model.getCurrent()
+    name = f"femcell-slab-{uuid.uuid4().hex[:8]}"
+    gmsh.model.add(name)
+    verbose = 1 if os.environ.get("FEMCELL_GMSH_VERBOSE") else 0
+    try:
+        with _options({"General.Terminal": verbose}):
+            yield
+    finally:
+        if owner:
+            gmsh.option.setNumber("General.Terminal", 0)  # keep later session probes silent
+            gmsh.finalize()
+        else:
+            gmsh.model.setCurrent(name)
+            gmsh.model.remove()
+            gmsh.model.setCurrent(previous)
+
+
+def _size_expression(params: MeshParams) -> list[str]:
+    """MathEval size formulas h_local + (growth - 1) * distance, one per refined set."""
+    k = params.growth - 1.0
+
+    def segment(r0: float, r1: float, h: float) -> str:
+        # distance to [r0, r1] x {0}: dx = max(|x - c| - w, 0), written with abs for MathEval
+        c, w = 0.5 * (r0 + r1), 0.5 * (r1 - r0)
+        a = f"(abs(x - {c!r}) - {w!r})"
+        return f"{h!r} + {k!r} * sqrt(0.25 * ({a} + abs{a}) * ({a} + abs{a}) + y * y)"
+
+    R = params.Rout
+    exprs = [f"{params.h_surface!r} + {k!r} * y", f"{params.h_max!r}"]
+    exprs.append(segment(0.0, 0.0, params.axis_size))
+    exprs.append(segment(R - 1.0, R, params.rim_size))
+    exprs += [segment(r0, r1, h) for r0, r1, h in params.bands]
+    return exprs
+
+
+def build_gmsh_model(params: MeshParams) -> None:
+    """Build the slab geometry, physical groups, size field and 2-D mesh in the current model.
+
+    The caller must have initialised gmsh. Meshing options are restored after the mesh is made.
+
+    Args:
+        params: The mesh parameters.
+    """
+    geo, R = gmsh.model.geo, params.Rout
+    radii = (0.0, *params.bottom_points, R)
+    bottom_pts = [geo.addPoint(r, 0.0, 0.0) for r in radii]
+    p_rim_top, p_axis_top = geo.addPoint(R, 1.0, 0.0), geo.addPoint(0.0, 1.0, 0.0)
+    bottom = [geo.addLine(a, b) for a, b in zip(bottom_pts[:-1], bottom_pts[1:], strict=True)]
+    rim = geo.addLine(bottom_pts[-1], p_rim_top)
+    top = geo.addLine(p_rim_top, p_axis_top)
+    axis = geo.addLine(p_axis_top, bottom_pts[0])
+    surface = geo.addPlaneSurface([geo.addCurveLoop([*bottom, rim, top, axis])])
+    geo.synchronize()
+
+    model = gmsh.model
+    model.addPhysicalGroup(2, [surface], SLAB)
+    model.setPhysicalName(2, SLAB, "slab")
+    groups = {BOTTOM: ("bottom", bottom), TOP: ("top", [top]), RIM: ("rim", [rim])}
+    for tag, (label, curves) in {**groups, AXIS: ("axis", [axis])}.items():
+        model.addPhysicalGroup(1, curves, tag)
+        model.setPhysicalName(1, tag, label)
+
+    field = model.mesh.field
+    sizes = []
+    for expr in _size_expression(params):
+        sizes.append(field.add("MathEval"))
+        field.setString(sizes[-1], "F", expr)
+    size = field.add("Min")
+    field.setNumbers(size, "FieldsList", sizes)
+    field.setAsBackgroundMesh(size)
+
+    options = {
+        "Mesh.MeshSizeExtendFromBoundary": 0,  # only the field sets the size
+        "Mesh.MeshSizeFromPoints": 0,
+        "Mesh.MeshSizeFromCurvature": 0,
+        "Mesh.MeshSizeMax": params.h_max,
+        "Mesh.Algorithm": 6,  # Frontal-Delaunay
+        "Mesh.ElementOrder": 1,
+    }
+    with _options(options):
+        model.mesh.generate(2)
+
+
+def _cache_path(params: MeshParams, cache_dir: str | Path | None) -> Path | None:
+    if cache_dir is DEFAULT_CACHE:
+        cache_dir = os.environ.get("FEMCELL_MESH_CACHE") or DEFAULT_CACHE
+    return None if cache_dir is None else Path(cache_dir) / f"slab-{params.key()}.msh"
+
+
+def _write_atomic(path: Path) -> None:
+    """Write the current gmsh mesh to ``path`` through a temporary file and ``os.replace``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # unique per process; ends in .msh because gmsh picks the format from the suffix
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.{uuid.uuid4().hex[:6]}.msh")
+    try:
+        with _options({"Mesh.Binary": 1, "Mesh.MshFileVersion": 4.1, "Mesh.SaveAll": 0}):
+            gmsh.write(str(tmp))
+        if not tmp.is_file() or tmp.stat().st_size == 0:
+            raise OSError(f"gmsh could not write {tmp}")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def create_mesh(
+    params: MeshParams,
+    comm: MPI.Comm = MPI.COMM_WORLD,
+    cache_dir: str | Path | None = DEFAULT_CACHE,
+    rank: int = 0,
+) -> SlabMesh:
+    """Mesh the slab with gmsh on ``rank`` and distribute it over ``comm``.
+
+    Args:
+        params: The mesh parameters.
+        comm: The communicator of the dolfinx mesh.
+        cache_dir: Folder of cached ``slab-<key>.msh`` files (created if missing); the default is
+            the repository's ``meshes/``, or ``$FEMCELL_MESH_CACHE`` if set; None disables caching.
+        rank: The rank of ``comm`` that runs gmsh.
+
+    Returns:
+        The distributed mesh with its cell and facet tags.
+    """
+    path = comm.bcast(_cache_path(params, cache_dir) if comm.rank == rank else None, root=rank)
+    with _gmsh_session() if comm.rank == rank else nullcontext():
+        error = None
+        if comm.rank == rank:
+            try:
+                if path is not None and path.is_file():
+                    gmsh.merge(str(path))
+                else:
+                    build_gmsh_model(params)
+                    if path is not None:
+                        _write_atomic(path)
+            except Exception as exc:
+                error = exc
+        # Collective from here on: ranks that are not meshing must not wait forever on a failure.
+        failed = comm.bcast(None if error is None else f"{type(error).__name__}: {error}", rank)
+        if error is not None:
+            raise error
+        if failed:
+            raise RuntimeError(f"mesh generation failed on rank {rank}: {failed}")
+        mesh, cell_tags, facet_tags = compat.model_to_mesh(gmsh.model, comm, rank, 2)
+    return SlabMesh(mesh, cell_tags, facet_tags, params)
+
+
+def bottom_sizes(slab: SlabMesh) -> tuple[np.ndarray, np.ndarray]:
+    """Midpoint radii and lengths of the bottom edges, gathered on all ranks, sorted by radius.
+
+    Args:
+        slab: The slab mesh.
+
+    Returns:
+        (r_mid, h): two arrays with one entry per bottom edge of the global mesh.
+    """
+    mesh, tags = slab.mesh, slab.facet_tags
+    mesh.topology.create_connectivity(1, 0)
+    owned = mesh.topology.index_map(1).size_local
+    facets = tags.indices[(tags.values == BOTTOM) & (tags.indices < owned)]
+    vertices = mesh.topology.connectivity(1, 0).array.reshape(-1, 2)[facets]
+    x = compute_midpoints(mesh, 0, vertices.ravel()).reshape(-1, 2, 3)
+    r_mid = np.concatenate(mesh.comm.allgather(x[:, :, 0].mean(axis=1)))
+    h = np.concatenate(mesh.comm.allgather(np.linalg.norm(x[:, 1] - x[:, 0], axis=1)))
+    order = np.argsort(r_mid, kind="stable")
+    return r_mid[order], h[order]

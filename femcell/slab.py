@@ -1,0 +1,300 @@
+"""The confined incompressible elastic slab: Taylor–Hood P2/P1, axisymmetric or planar.
+
+Non-dimensional (G = 1, slab thickness 1): -grad p_s + lap u = 0, div u = 0 in
+[0, Rout] x [0, 1]; u = 0 on the top z = 1 and the rim r = Rout; u_r = 0 on the axis r = 0;
+on the bottom z = 0 the fluid pressure p acts as a normal traction (sigma_zz = -p,
+sigma_rz = 0). The operator is linear and independent of time, so it is assembled and factored
+once per mesh; the coupled solver only ever changes the right-hand side.
+
+Three maps connect the slab to the 1-D film on its bottom line (see :mod:`femcell.line`):
+
+* the load map: nodal bottom loads -> right-hand side (``rhs``), and nodal pressures ->
+  right-hand side through the weighted P2 mass matrix (``pressure_rhs``);
+* the trace map: solution -> surface deflection w(r) = u_z(r, 0) at the bottom P2 nodes
+  (``trace``), gathered on every rank;
+* their composition, the compliance matrix C = T A^-1 T^T (``compliance``), the response of the
+  bottom nodes to unit nodal loads, used for the block elimination in the coupled solver.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import dolfinx
+import numpy as np
+import ufl
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from . import compat
+from .line import BottomLine
+from .mesh import AXIS, BOTTOM, DEFAULT_CACHE, RIM, TOP, MeshParams, create_mesh
+
+__all__ = ["Slab", "SlabTimings", "surface_deflection", "strain", "weighted_divergence"]
+
+
+# -- UFL pieces, shared by the operator, the manufactured-solution tests and the singular
+# -- subtraction ----------------------------------------------------------------------------
+def weight(x, planar: bool):
+    """Integration weight: r for the axisymmetric cell, 1 for the planar one."""
+    return 1.0 if planar else x[0]
+
+
+def strain(u):
+    """The in-plane symmetric gradient (r, z components)."""
+    return ufl.sym(ufl.grad(u))
+
+
+def weighted_divergence(u, x, planar: bool):
+    """weight * div u, written without 1/r: r (d_r u_r + d_z u_z) + u_r (axisymmetric)."""
+    if planar:
+        return ufl.div(u)
+    return x[0] * ufl.div(u) + u[0]
+
+
+def elastic_energy_density(u, v, x, planar: bool):
+    """weight * 2 eps(u):eps(v), with the hoop strain u_r/r in the axisymmetric cell."""
+    if planar:
+        return 2 * ufl.inner(strain(u), strain(v))
+    return 2 * x[0] * ufl.inner(strain(u), strain(v)) + 2 * u[0] * v[0] / x[0]
+
+
+def bilinear_form(W, planar: bool, quadrature_degree: int):
+    """The symmetric saddle-point form a(u, v) - (p, div v) - (q, div u), weighted."""
+    (u, p), (v, q) = ufl.TrialFunctions(W), ufl.TestFunctions(W)
+    x = ufl.SpatialCoordinate(W.mesh)
+    dx = ufl.dx(metadata={"quadrature_degree": quadrature_degree})
+    return (
+        elastic_energy_density(u, v, x, planar)
+        - p * weighted_divergence(v, x, planar)
+        - q * weighted_divergence(u, x, planar)
+    ) * dx
+
+
+def clamped_bcs(W, facet_tags):
+    """u = 0 on the top and the rim; u_r = 0 on the axis (regularity, or planar symmetry)."""
+    fdim = W.mesh.topology.dim - 1
+    V, _ = W.sub(0).collapse()
+    zero_u = dolfinx.fem.Function(V)
+    clamped = np.concatenate([facet_tags.find(TOP), facet_tags.find(RIM)])
+    dofs_u = dolfinx.fem.locate_dofs_topological((W.sub(0), V), fdim, clamped)
+    bcs = [dolfinx.fem.dirichletbc(zero_u, dofs_u, W.sub(0))]
+    Vr, _ = W.sub(0).sub(0).collapse()
+    zero_r = dolfinx.fem.Function(Vr)
+    dofs_r = dolfinx.fem.locate_dofs_topological((W.sub(0).sub(0), Vr), fdim, facet_tags.find(AXIS))
+    bcs.append(dolfinx.fem.dirichletbc(zero_r, dofs_r, W.sub(0).sub(0)))
+    return bcs
+
+
+@dataclass
+class SlabTimings:
+    """Wall times (s) of the set-up phases, for benchmarks."""
+
+    assemble: float = 0.0
+    factor: float = 0.0
+    compliance: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+
+class _BottomDofs:
+    """Where the bottom P2 nodes of u_z live in the distributed solution vector."""
+
+    def __init__(self, W, facet_tags, planar: bool):
+        comm = W.mesh.comm
+        Wz = W.sub(0).sub(1)
+        Vz, _ = Wz.collapse()
+        fdim = W.mesh.topology.dim - 1
+        w_dofs, vz_dofs = dolfinx.fem.locate_dofs_topological(
+            (Wz, Vz), fdim, facet_tags.find(BOTTOM)
+        )
+        n_owned = W.dofmap.index_map.size_local * W.dofmap.index_map_bs
+        owned = w_dofs < n_owned
+        local = w_dofs[owned].astype(np.int32)
+        r_local = compat.tabulate_dof_coordinates(Vz)[vz_dofs[owned], 0]
+        global_idx = W.dofmap.index_map.local_to_global(local).astype(np.int64)
+        counts = np.array(comm.allgather(local.size))
+        r_all = np.concatenate(comm.allgather(r_local))
+        g_all = np.concatenate(comm.allgather(global_idx))
+        order = np.argsort(r_all, kind="stable")
+        self.line = BottomLine(r_all[order], planar=planar)
+        self.global_index = g_all[order]  # PETSc index of each bottom node, node order
+        # node id of each of this rank's owned bottom dofs, for scatter/gather
+        node_of = np.empty_like(order)
+        node_of[order] = np.arange(order.size)
+        start = int(np.sum(counts[: comm.rank]))
+        self.local = local
+        self.local_nodes = node_of[start : start + local.size]
+        self.counts = counts
+        self.displs = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        self.node_of_gathered = node_of
+        self.comm = comm
+
+    def gather(self, x: PETSc.Vec) -> np.ndarray:
+        """Owned bottom entries of x, gathered on every rank in node order."""
+        mine = np.ascontiguousarray(x.getArray(readonly=True)[self.local])
+        gathered = np.empty(int(self.counts.sum()))
+        self.comm.Allgatherv(mine, [gathered, self.counts, self.displs, MPI.DOUBLE])
+        out = np.empty_like(gathered)
+        out[self.node_of_gathered] = gathered
+        return out
+
+
+class Slab:
+    """The factored slab operator and its bottom-line maps.
+
+    Args:
+        mesh: dolfinx mesh of [0, Rout] x [0, 1].
+        facet_tags: facet tags with BOTTOM, TOP, RIM, AXIS (see :mod:`femcell.mesh`).
+        planar: the 2-D Cartesian cell instead of the axisymmetric one.
+        quadrature_degree: quadrature of the bilinear form (the hoop term is rational in r).
+        factorization: "lu" or "cholesky" (MUMPS LDL^T of the symmetric indefinite matrix).
+    """
+
+    def __init__(
+        self,
+        mesh,
+        facet_tags,
+        planar: bool = False,
+        quadrature_degree: int = 5,
+        factorization: str = "lu",
+    ):
+        if factorization not in ("lu", "cholesky"):
+            raise ValueError(f"factorization = {factorization!r}: must be 'lu' or 'cholesky'")
+        self.mesh = mesh
+        self.facet_tags = facet_tags
+        self.comm = mesh.comm
+        self.planar = planar
+        self.timings = SlabTimings()
+        self.W = compat.mixed_space(mesh)
+        self.bcs = clamped_bcs(self.W, facet_tags)
+        t0 = time.perf_counter()
+        self.a = compat.form(bilinear_form(self.W, planar, quadrature_degree))
+        self.A = compat.assemble_matrix(self.a, self.bcs)
+        self.timings.assemble = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        self.ksp = self._factor(factorization)
+        self.timings.factor = time.perf_counter() - t0
+        self._bottom = _BottomDofs(self.W, facet_tags, planar)
+        self.line = self._bottom.line
+        self._compliance = None
+
+    # -- linear algebra ---------------------------------------------------------------------
+    def _factor(self, factorization: str) -> PETSc.KSP:
+        ksp = PETSc.KSP().create(self.comm)
+        ksp.setOperators(self.A)
+        ksp.setType("preonly")
+        pc = ksp.getPC()
+        if factorization == "cholesky":
+            self.A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+        pc.setType(factorization)
+        pc.setFactorSolverType("mumps")
+        pc.setFactorSetUpSolverType()
+        F = pc.getFactorMatrix()
+        F.setMumpsIcntl(14, 80)  # workspace headroom: Taylor–Hood fill-in is larger than estimated
+        ksp.setUp()
+        return ksp
+
+    @property
+    def num_dofs(self) -> int:
+        """Global number of slab unknowns (u_r, u_z, p_s)."""
+        return self.A.getSize()[0]
+
+    def create_vector(self) -> PETSc.Vec:
+        return self.A.createVecRight()
+
+    def solve(self, b: PETSc.Vec, x: PETSc.Vec | None = None) -> PETSc.Vec:
+        """One back-substitution with the stored factors: x = A^-1 b."""
+        if x is None:
+            x = self.create_vector()
+        self.ksp.solve(b, x)
+        return x
+
+    # -- bottom-line maps -------------------------------------------------------------------
+    def rhs(self, nodal_load: np.ndarray, out: PETSc.Vec | None = None) -> PETSc.Vec:
+        """Right-hand side with the given consistent nodal loads on the bottom u_z dofs.
+
+        ``nodal_load[i]`` is the integral of the traction times the P2 basis function of node
+        i (times the weight); Dirichlet entries (the rim corner) are zeroed.
+        """
+        b = self.create_vector() if out is None else out
+        b.zeroEntries()
+        arr = b.getArray()
+        arr[self._bottom.local] = np.asarray(nodal_load)[self._bottom.local_nodes]
+        compat.set_bc(b, self.bcs)
+        return b
+
+    def pressure_rhs(self, p_nodes: np.ndarray, out: PETSc.Vec | None = None) -> PETSc.Vec:
+        """Right-hand side for a bottom pressure given by its P2 nodal values."""
+        return self.rhs(self.line.mass_matrix @ np.asarray(p_nodes, dtype=float), out)
+
+    def trace(self, x: PETSc.Vec) -> np.ndarray:
+        """Surface deflection w = u_z(r, 0) at the bottom P2 nodes, on every rank."""
+        return self._bottom.gather(x)
+
+    def deflection(self, p_nodes: np.ndarray) -> np.ndarray:
+        """w at the bottom nodes for a bottom pressure given at the same nodes."""
+        return self.trace(self.solve(self.pressure_rhs(p_nodes)))
+
+    def compliance(self, block: int = 64) -> np.ndarray:
+        """C = T A^-1 T^T (N x N, symmetric): w at node i per unit nodal load at node j.
+
+        Computed once (N back-substitutions in blocks of ``block`` right-hand sides) and kept.
+        """
+        if self._compliance is not None:
+            return self._compliance
+        t0 = time.perf_counter()
+        N = self.line.num_nodes
+        C = np.zeros((N, N))
+        b, x = self.create_vector(), self.create_vector()
+        unit = np.zeros(N)
+        for j in range(N):
+            unit[j] = 1.0
+            self.solve(self.rhs(unit, b), x)
+            C[:, j] = self.trace(x)
+            unit[j] = 0.0
+        self._compliance = C
+        self.timings.compliance = time.perf_counter() - t0
+        return C
+
+    def displacement(self, x: PETSc.Vec) -> tuple[dolfinx.fem.Function, dolfinx.fem.Function]:
+        """(u, p_s) as collapsed dolfinx Functions (for output and plotting)."""
+        w = dolfinx.fem.Function(self.W)
+        x.copy(compat.function_vector(w))
+        w.x.scatter_forward()
+        u = w.sub(0).collapse()
+        p = w.sub(1).collapse()
+        u.name, p.name = "displacement", "solid_pressure"
+        return u, p
+
+
+def surface_deflection(
+    pressure: Callable[[np.ndarray], np.ndarray],
+    Rout: float,
+    *,
+    planar: bool = False,
+    comm: MPI.Comm = MPI.COMM_WORLD,
+    cache_dir=DEFAULT_CACHE,
+    **mesh_options,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Static surface deflection w(r) of the slab under a bottom pressure load p(r).
+
+    Args:
+        pressure: vectorised callable p(r) (non-dimensional, scale G b0/d).
+        Rout: slab radius in slab thicknesses.
+        planar: solve the 2-D Cartesian slab instead of the axisymmetric one.
+        comm: MPI communicator (the answer is the same on every rank).
+        cache_dir: where meshes are cached (None: no cache).
+        **mesh_options: :class:`femcell.mesh.MeshParams` fields (``h_surface``, ``growth``,
+            ``h_max``, ``h_rim``, ...).
+
+    Returns:
+        (r, w): the bottom P2 node radii, sorted, and the deflection u_z(r, 0) there (scale b0;
+        positive w widens the gap).
+    """
+    slab_mesh = create_mesh(MeshParams(Rout=Rout, **mesh_options), comm=comm, cache_dir=cache_dir)
+    slab = Slab(slab_mesh.mesh, slab_mesh.facet_tags, planar=planar)
+    load = slab.line.load_from_function(pressure)
+    w = slab.trace(slab.solve(slab.rhs(load)))
+    return slab.line.r.copy(), w

@@ -1,0 +1,280 @@
+"""Tests of femcell.mesh: tags, area, grading, bottom points, bands, validation, cache, MPI."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import gmsh
+import numpy as np
+import pytest
+import ufl
+from dolfinx.mesh import compute_midpoints, exterior_facet_indices
+
+from femcell import compat
+from femcell.mesh import (
+    AXIS,
+    BOTTOM,
+    RIM,
+    SLAB,
+    TOP,
+    MeshParams,
+    bottom_sizes,
+    build_gmsh_model,
+    create_mesh,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+PARAMS = MeshParams(Rout=4.0, h_surface=0.1, h_max=0.4)
+
+
+@pytest.fixture(scope="module")
+def slab():
+    return create_mesh(PARAMS, cache_dir=None)
+
+
+def edges(mesh) -> tuple[np.ndarray, np.ndarray]:
+    """Midpoints (n, 3) and lengths (n,) of the locally owned edges."""
+    mesh.topology.create_connectivity(1, 0)
+    owned = mesh.topology.index_map(1).size_local
+    vertices = mesh.topology.connectivity(1, 0).array.reshape(-1, 2)[:owned]
+    x = compute_midpoints(mesh, 0, vertices.ravel()).reshape(-1, 2, 3)
+    return x.mean(axis=1), np.linalg.norm(x[:, 1] - x[:, 0], axis=1)
+
+
+def area(mesh) -> float:
+    return compat.assemble_scalar(compat.form(1.0 * ufl.dx(domain=mesh)), mesh.comm)
+
+
+def test_cell_and_facet_tags(slab):
+    mesh, R = slab.mesh, PARAMS.Rout
+    assert np.all(slab.cell_tags.values == SLAB)
+    assert len(slab.cell_tags.indices) == mesh.topology.index_map(2).size_local
+    mesh.topology.create_connectivity(1, 2)
+    exterior = exterior_facet_indices(mesh.topology)
+    tags = slab.facet_tags
+    assert np.array_equal(np.sort(tags.indices), np.sort(exterior))  # every boundary facet, once
+    x = compute_midpoints(mesh, 1, tags.indices)
+    for tag, coord, value in [(BOTTOM, 1, 0.0), (TOP, 1, 1.0), (RIM, 0, R), (AXIS, 0, 0.0)]:
+        on = tags.values == tag
+        assert on.any()
+        assert np.allclose(x[on, coord], value, atol=1e-12), tag
+        assert not np.isclose(x[~on, coord], value, atol=1e-9).any()
+    ds = ufl.Measure("ds", domain=mesh, subdomain_data=tags)
+    for tag, length in [(BOTTOM, R), (TOP, R), (RIM, 1.0), (AXIS, 1.0)]:
+        got = compat.assemble_scalar(compat.form(1.0 * ds(tag)), mesh.comm)
+        assert got == pytest.approx(length, rel=1e-12)
+
+
+def test_area(slab):
+    assert area(slab.mesh) == pytest.approx(PARAMS.Rout, rel=1e-12)
+
+
+def test_bottom_nodes_exact(slab):
+    x = slab.mesh.geometry.x
+    bottom = x[np.abs(x[:, 1]) < 1e-6]
+    assert np.all(bottom[:, 1] == 0.0)
+    assert bottom[:, 0].min() == 0.0 and bottom[:, 0].max() == PARAMS.Rout
+
+
+def test_bottom_sizes(slab):
+    r, h = bottom_sizes(slab)
+    assert np.all(np.diff(r) > 0) and h.sum() == pytest.approx(PARAMS.Rout, rel=1e-12)
+    middle = (r > 0.5) & (r < PARAMS.Rout - 1.5)
+    assert np.allclose(h[middle], PARAMS.h_surface, rtol=0.1)
+    rim = r > PARAMS.Rout - 0.8
+    assert np.allclose(h[rim], PARAMS.h_surface / 2, rtol=0.1)
+    assert np.all(np.exp(np.abs(np.diff(np.log(h)))) < 1.1 * PARAMS.growth)
+
+
+def test_sizes_grow_away_from_bottom(slab):
+    p = PARAMS
+    mid, length = edges(slab.mesh)
+    assert length.max() <= 1.3 * p.h_max
+    inner = (mid[:, 0] > 1.0) & (mid[:, 0] < p.Rout - 1.5)
+    expected = np.minimum(p.h_surface + (p.growth - 1) * mid[:, 1], p.h_max)
+    ratio = length[inner] / expected[inner]
+    assert 0.8 < np.median(ratio) < 1.1 and ratio.max() < 1.5
+    means = [length[inner & (mid[:, 1] >= a) & (mid[:, 1] < b)].mean() for a, b in
+             [(0, 0.1), (0.1, 0.3), (0.3, 0.6), (0.6, 1.0)]]  # fmt: skip
+    assert np.all(np.diff(means) > 0)
+
+
+def test_rim_and_axis_sizes():
+    p = MeshParams(Rout=4.0, h_surface=0.1, h_max=0.4, h_rim=0.02, h_axis=0.04)
+    r, h = bottom_sizes(create_mesh(p, cache_dir=None))
+    assert np.allclose(h[r > p.Rout - 0.8], 0.02, rtol=0.1)
+    assert h[0] == pytest.approx(0.04, rel=0.15)
+
+
+def test_bottom_points_are_vertices():
+    points = (0.123456789, 2.0, 3.98)
+    slab = create_mesh(dataclasses.replace(PARAMS, bottom_points=points), cache_dir=None)
+    x = slab.mesh.geometry.x
+    bottom_r = x[x[:, 1] == 0.0, 0]
+    for r0 in points:
+        assert np.min(np.abs(bottom_r - r0)) < 1e-14
+    assert area(slab.mesh) == pytest.approx(PARAMS.Rout, rel=1e-12)
+
+
+def test_bands_refine(slab):
+    band = dataclasses.replace(PARAMS, bands=((1.0, 2.0, 0.025),))
+    refined = create_mesh(band, cache_dir=None)
+    r, h = bottom_sizes(refined)
+    assert np.allclose(h[(r > 1.0) & (r < 2.0)], 0.025, rtol=0.15)
+    assert np.allclose(h[(r > 2.4) & (r < 2.75)], PARAMS.h_surface, rtol=0.05)
+    assert np.all(np.exp(np.abs(np.diff(np.log(h)))) < 1.1 * PARAMS.growth)  # graded, no jumps
+    cells = refined.mesh.topology.index_map(2).size_global
+    assert cells > slab.mesh.topology.index_map(2).size_global
+
+
+@pytest.mark.parametrize(
+    ("field", "kwargs"),
+    [
+        ("Rout", dict(Rout=1.0)),
+        ("Rout", dict(Rout=600.0)),
+        ("Rout", dict(Rout="wide")),
+        ("h_surface", dict(h_surface=0.0)),
+        ("h_surface", dict(h_surface=0.75)),
+        ("growth", dict(growth=1.0)),
+        ("growth", dict(growth=3.5)),
+        ("h_max", dict(h_max=0.01)),
+        ("h_max", dict(h_max=2.0)),
+        ("h_rim", dict(h_rim=0.2)),
+        ("h_axis", dict(h_axis=-0.01)),
+        ("h_surface", dict(h_surface=float("nan"))),
+        (r"bottom_points\[1\]", dict(bottom_points=(1.0, 4.0))),
+        (r"bottom_points\[0\]", dict(bottom_points=(0.0,))),
+        (r"bands\[0\]", dict(bands=((1.0, 2.0),))),
+        (r"bands\[0\].r1", dict(bands=((2.0, 1.0, 0.01),))),
+        (r"bands\[0\].h", dict(bands=((1.0, 2.0, 0.5),))),
+    ],
+)
+def test_validation_names_the_field(field, kwargs):
+    with pytest.raises(ValueError, match=rf"MeshParams\.{field}(?!\w)"):
+        MeshParams(**{"Rout": 4.0, **kwargs})
+
+
+def test_validation_message_has_value_and_range():
+    with pytest.raises(ValueError, match=r"h_surface = 0\.75 .*0\.0 < h_surface <= 0\.5"):
+        MeshParams(Rout=4.0, h_surface=0.75)
+
+
+def test_params_frozen_normalised_and_key():
+    p = MeshParams(Rout=4, bottom_points=[3.0, 1.0, 3.0], bands=[(2, 3, 0.01), [0, 1, 0.02]])
+    assert p.Rout == 4.0 and isinstance(p.Rout, float)
+    assert p.bottom_points == (1.0, 3.0)
+    assert p.bands == ((0.0, 1.0, 0.02), (2.0, 3.0, 0.01))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        p.Rout = 5.0  # type: ignore[misc]
+    assert p.rim_size == 0.025 and p.axis_size == 0.05
+    assert p.key() == MeshParams(Rout=4.0, bottom_points=(1.0, 3.0), bands=p.bands).key()
+    assert p.key() == dataclasses.replace(p, h_rim=0.025, h_axis=0.05).key()  # resolved defaults
+    assert p.key() != dataclasses.replace(p, growth=1.3).key()
+    assert len(p.key()) == 12 and int(p.key(), 16) >= 0
+
+
+def test_cache_round_trip(tmp_path):
+    first = create_mesh(PARAMS, cache_dir=tmp_path / "cache")
+    files = sorted(p.name for p in (tmp_path / "cache").iterdir())
+    assert files == [f"slab-{PARAMS.key()}.msh"]  # and no temporary file left behind
+    second = create_mesh(PARAMS, cache_dir=tmp_path / "cache")
+    assert np.array_equal(first.mesh.geometry.x, second.mesh.geometry.x)
+    assert np.array_equal(first.mesh.geometry.dofmap.array, second.mesh.geometry.dofmap.array)
+    n = first.mesh.topology.index_map(2).size_global
+    assert second.mesh.topology.index_map(2).size_global == n
+    assert np.array_equal(first.facet_tags.values, second.facet_tags.values)
+
+
+def test_cache_env_default_and_none(tmp_path, monkeypatch):
+    monkeypatch.setenv("FEMCELL_MESH_CACHE", str(tmp_path / "env"))
+    monkeypatch.chdir(tmp_path)
+    create_mesh(PARAMS, cache_dir=None)
+    assert list(tmp_path.iterdir()) == []
+    create_mesh(PARAMS)  # default cache_dir: the env var overrides the repository's meshes/
+    assert [p.name for p in (tmp_path / "env").iterdir()] == [f"slab-{PARAMS.key()}.msh"]
+
+
+def test_foreign_gmsh_session_survives():
+    gmsh.initialize()
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.add("mine")
+        gmsh.option.setNumber("Mesh.Algorithm", 5)
+        create_mesh(PARAMS, cache_dir=None)
+        assert gmsh.model.getCurrent() == "mine"
+        assert "mine" in gmsh.model.list() and not any("femcell" in m for m in gmsh.model.list())
+        assert gmsh.option.getNumber("Mesh.Algorithm") == 5
+    finally:
+        gmsh.finalize()
+    create_mesh(PARAMS, cache_dir=None)  # and a fresh session after the caller's finalize
+
+
+def test_build_gmsh_model_groups():
+    gmsh.initialize()
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        build_gmsh_model(dataclasses.replace(PARAMS, bottom_points=(1.5,)))
+        groups = gmsh.model.getPhysicalGroups()
+        assert sorted(groups) == sorted([(1, BOTTOM), (1, TOP), (1, RIM), (1, AXIS), (2, SLAB)])
+        assert len(gmsh.model.getEntitiesForPhysicalGroup(1, BOTTOM)) == 2
+        _, xyz = gmsh.model.mesh.getNodesForPhysicalGroup(1, BOTTOM)
+        xyz = xyz.reshape(-1, 3)
+        assert np.all(xyz[:, 1] == 0.0) and xyz[:, 0].min() == 0.0
+        assert xyz[:, 0].max() == PARAMS.Rout
+        types, _, _ = gmsh.model.mesh.getElements(2)
+        assert list(types) == [2]  # first-order triangles only
+    finally:
+        gmsh.finalize()
+
+
+MPI_SCRIPT = """
+import json, sys
+import ufl
+from mpi4py import MPI
+from femcell import compat
+from femcell.mesh import MeshParams, bottom_sizes, create_mesh
+
+params = MeshParams(Rout=4.0, h_surface=0.1, h_max=0.4)
+out = {}
+for label, cache in [("nocache", None), ("cache", sys.argv[1])]:
+    slab = create_mesh(params, comm=MPI.COMM_WORLD, cache_dir=cache)
+    dx = ufl.dx(domain=slab.mesh)
+    r, h = bottom_sizes(slab)
+    out[label] = dict(
+        cells=slab.mesh.topology.index_map(2).size_global,
+        local=slab.mesh.topology.index_map(2).size_local,
+        area=compat.assemble_scalar(compat.form(1.0 * dx), MPI.COMM_WORLD),
+        bottom=len(r),
+    )
+out["ranks"] = MPI.COMM_WORLD.size
+out["local"] = MPI.COMM_WORLD.allgather(out["nocache"]["local"])
+if MPI.COMM_WORLD.rank == 0:
+    print("JSON" + json.dumps(out))
+"""
+
+
+@pytest.mark.mpi
+def test_mpi_matches_serial(slab, tmp_path):
+    script = tmp_path / "mesh_mpi.py"
+    script.write_text(textwrap.dedent(MPI_SCRIPT))
+    # The serial pytest process may be an MPI singleton: do not leak its MPI/PMIx state.
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PRTE_"))}
+    env.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", OMP_NUM_THREADS="1")
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")])
+    cmd = ["mpirun", "--allow-run-as-root", "-n", "2", sys.executable, str(script), str(tmp_path)]
+    run = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-2000:]
+    line = next(s for s in run.stdout.splitlines() if s.startswith("JSON"))
+    out = json.loads(line[4:])
+    assert out["ranks"] == 2 and min(out["local"]) > 0  # really distributed
+    cells = slab.mesh.topology.index_map(2).size_global
+    for label in ("nocache", "cache"):
+        assert out[label]["cells"] == cells
+        assert out[label]["area"] == pytest.approx(area(slab.mesh), rel=1e-12)
+        assert out[label]["bottom"] == len(bottom_sizes(slab)[0])
