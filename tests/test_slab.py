@@ -43,7 +43,9 @@ def manufactured_errors(msh, tags, planar: bool, Rout: float):
     v, q = ufl.TestFunctions(slab.W)
     dx = ufl.dx(metadata={"quadrature_degree": 8})
     ds = ufl.Measure("ds", domain=msh, subdomain_data=tags, metadata={"quadrature_degree": 8})
-    L = (ufl.inner(-div_sigma, v) * w - q * div_u * w) * dx + ufl.inner(traction, v) * w * ds(BOTTOM)
+    L = (ufl.inner(-div_sigma, v) * w - q * div_u * w) * dx + ufl.inner(traction, v) * w * ds(
+        BOTTOM
+    )
     b = compat.assemble_vector(compat.form(L))
     compat.set_bc(b, slab.bcs)
     u_h, p_h = slab.displacement(slab.solve(b))
@@ -65,7 +67,9 @@ def manufactured_errors(msh, tags, planar: bool, Rout: float):
 @pytest.mark.parametrize("planar", [False, True], ids=["axisymmetric", "planar"])
 def test_manufactured_solution_rates(rectangle_mesh, planar):
     Rout = 2.0
-    errors = [manufactured_errors(*rectangle_mesh(Rout, 2 * n, n), planar, Rout) for n in (4, 8, 16)]
+    errors = [
+        manufactured_errors(*rectangle_mesh(Rout, 2 * n, n), planar, Rout) for n in (4, 8, 16)
+    ]
     rates = np.log2(errors[-2] / errors[-1])
     # Taylor–Hood P2/P1: u in L2 ~ h^3, u in H1 ~ h^2, p_s in L2 ~ h^2.
     assert rates[0] == pytest.approx(3.0, abs=0.15), rates
@@ -133,8 +137,11 @@ def test_long_wave_limit(slab20, planar):
         else:
             lap = (4 * s - 4) / L**2 * p
             lap2 = (16 * s**2 - 64 * s + 32) / L**4 * p
-        w = slab.trace(slab.solve(slab.rhs(slab.line.load_from_function(
-            lambda rr, L=L: np.exp(-((rr / L) ** 2))))))
+        w = slab.trace(
+            slab.solve(
+                slab.rhs(slab.line.load_from_function(lambda rr, L=L: np.exp(-((rr / L) ** 2))))
+            )
+        )
         scale = np.max(np.abs(w))
         leading = np.max(np.abs(w + lap / 3)[away]) / scale
         corrected = np.max(np.abs(w + lap / 3 + c * lap2)[away]) / scale
@@ -192,8 +199,9 @@ def test_load_map_matches_dolfinx_assembly(small_slab):
 
 
 def test_surface_deflection_api():
-    r, w = surface_deflection(lambda r: np.exp(-(r**2)), Rout=4.0, h_surface=0.2, h_max=0.4,
-                              cache_dir=None)
+    r, w = surface_deflection(
+        lambda r: np.exp(-(r**2)), Rout=4.0, h_surface=0.2, h_max=0.4, cache_dir=None
+    )
     assert np.all(np.diff(r) > 0) and r[0] == 0.0 and r[-1] == pytest.approx(4.0)
     assert w[0] > 0  # a central pressure peak widens the gap at the centre
     assert np.isfinite(w).all()
@@ -210,7 +218,8 @@ def test_deflection_parallel_matches_serial(mpi_run):
         "if MPI.COMM_WORLD.rank == 0: print(json.dumps({'r': r.tolist(), 'w': w.tolist()}))\n"
     )
     parallel = mpi_run(script)
-    r, w = surface_deflection(lambda r: np.exp(-((r - 3) ** 2)), Rout=6.0, h_surface=0.1,
-                              cache_dir=None)
+    r, w = surface_deflection(
+        lambda r: np.exp(-((r - 3) ** 2)), Rout=6.0, h_surface=0.1, cache_dir=None
+    )
     assert np.allclose(parallel["r"], r, atol=1e-12)
     assert np.max(np.abs(np.array(parallel["w"]) - w)) < 1e-10 * np.max(np.abs(w))
