@@ -81,6 +81,9 @@ class MeshParams:
         bottom_points: Radii in (0, Rout) where the bottom must have a mesh vertex.
         bands: Extra bottom refinement (r0, r1, h): size h on r in [r0, r1], 0 <= r0 < r1 <= Rout,
             0 < h <= h_surface.
+        surface_layer: Thickness 0 <= surface_layer < 1 of a layer above the bottom that keeps
+            the size h_surface before the grading starts; the singular subtraction at a bubble
+            front needs its cut-off zone (a half-disc of radius ~0.5) resolved.
     """
 
     Rout: float
@@ -91,6 +94,7 @@ class MeshParams:
     h_axis: float | None = None
     bottom_points: tuple[float, ...] = ()
     bands: tuple[tuple[float, float, float], ...] = ()
+    surface_layer: float = 0.0
 
     def __post_init__(self) -> None:
         def put(name, value):  # frozen: normalise through object.__setattr__
@@ -114,6 +118,7 @@ class MeshParams:
             r1 = _number(f"bands[{i}].r1", band[1], r0, R)
             bands.append((r0, r1, _number(f"bands[{i}].h", band[2], 0.0, hs)))
         put("bands", tuple(sorted(bands)))
+        put("surface_layer", _number("surface_layer", self.surface_layer, 0.0, 1.0, lo_open=False))
 
     @property
     def rim_size(self) -> float:
@@ -129,6 +134,8 @@ class MeshParams:
         """A short hash of the resolved parameters, the gmsh version and the mesher revision."""
         data = [self.Rout, self.h_surface, self.growth, self.h_max, self.rim_size]
         data += [self.axis_size, self.bottom_points, self.bands, gmsh.__version__, _REVISION]
+        if self.surface_layer:  # appended only when used, so existing cache keys stay valid
+            data.append(self.surface_layer)
         return hashlib.sha1(json.dumps(data).encode()).hexdigest()[:12]
 
 
@@ -215,7 +222,8 @@ def _size_expression(params: MeshParams) -> list[str]:
         return f"{h!r} + {k!r} * sqrt(0.25 * ({a} + abs{a}) * ({a} + abs{a}) + y * y)"
 
     R = params.Rout
-    exprs = [f"{params.h_surface!r} + {k!r} * y", f"{params.h_max!r}"]
+    above = f"(y - {params.surface_layer!r})"  # height above the surface layer, if positive
+    exprs = [f"{params.h_surface!r} + {k!r} * 0.5 * ({above} + abs{above})", f"{params.h_max!r}"]
     exprs.append(segment(0.0, 0.0, params.axis_size))
     exprs.append(segment(R - 1.0, R, params.rim_size))
     exprs += [segment(r0, r1, h) for r0, r1, h in params.bands]

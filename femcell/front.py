@@ -1,0 +1,174 @@
+"""The five scalar equations that close the film problem, one closure per kind of scene.
+
+The film unknowns include five scalars (R, Rdot, p_b, Q, dp) in every scene so that the
+discrete system has one layout; what a scene models decides which equations hold them:
+
+* :class:`InletClosure` (single-phase): the liquid enters through a needle of radius r_inlet,
+  where the pressure is uniform (p_b, the inlet pressure); R = r_inlet, no jump, Q = Q0.
+* :class:`BubbleClosure` (two-phase): the paper's front conditions at r = R+,
+  (1 - f1) Rdot = -b^2 dp/dr (written as the flux sigma(R) = omega b (1 - f1) Rdot) and
+  p - p_b = -(2 Gamma / b)(1 + f2) - H / R, with f1, f2 of Ca = C Rdot; backward Euler for R;
+  the injection law for Q.
+* :class:`QuasiSteadyClosure`: the front fixed at R, the static capillary jump, and either the
+  bubble pressure or the flux imposed.
+
+Each closure returns its residuals with the partial derivatives with respect to the front
+quantities p(R+), b(R) and sigma(R) and to the scalars; the film applies the chain rule.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .film import IDP, IPB, IQ, IR, IRDOT, FilmState
+from .gas import InjectionLaw, Step
+
+__all__ = [
+    "ClosureRows",
+    "InletClosure",
+    "BubbleClosure",
+    "QuasiSteadyClosure",
+    "film_factor",
+    "pressure_factor",
+]
+
+_CA_FLOOR = 1e-12  # keeps d(Ca^(2/3))/dCa finite at a front that stops
+
+
+def _ca_power(Ca: float) -> tuple[float, float]:
+    """(Ca^(2/3), its derivative) for Ca > 0, zero for a receding or resting front."""
+    if Ca <= 0.0:
+        return 0.0, 0.0
+    return Ca ** (2 / 3), (2 / 3) * max(Ca, _CA_FLOOR) ** (-1 / 3)
+
+
+def film_factor(Ca: float) -> tuple[float, float]:
+    """f1(Ca) = Ca^(2/3) / (0.76 + 2.16 Ca^(2/3)) (residual film fraction) and f1'(Ca)."""
+    u, du = _ca_power(Ca)
+    return u / (0.76 + 2.16 * u), 0.76 / (0.76 + 2.16 * u) ** 2 * du
+
+
+def pressure_factor(Ca: float) -> tuple[float, float]:
+    """f2(Ca) = Ca^(2/3) / (0.26 + 1.48 Ca^(2/3)) + 1.59 Ca (viscous front correction), f2'."""
+    u, du = _ca_power(Ca)
+    lin = 1.59 * max(Ca, 0.0)
+    dlin = 1.59 if Ca > 0 else 0.0
+    return u / (0.26 + 1.48 * u) + lin, 0.26 / (0.26 + 1.48 * u) ** 2 * du + dlin
+
+
+@dataclass
+class ClosureRows:
+    """Residuals of the five closure equations and their partial derivatives."""
+
+    residual: np.ndarray
+    d_pR: np.ndarray
+    d_bR: np.ndarray
+    d_sigmaR: np.ndarray
+    d_scalars: np.ndarray
+
+    @classmethod
+    def empty(cls) -> ClosureRows:
+        return cls(np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5), np.zeros((5, 5)))
+
+
+class _Closure:
+    has_jump = False
+
+    def begin_step(self, prev: FilmState, dt: float) -> None:
+        self.prev = prev
+        self.step = (
+            Step(t_prev=prev.t, dt=dt, p_b_prev=prev.get("p_b")) if np.isfinite(dt) else None
+        )
+
+    def _law_row(self, rows: ClosureRows, i: int, law: InjectionLaw, s: np.ndarray) -> None:
+        G, dQ, dpb = law.residual(s[IQ], s[IPB], self.step)
+        rows.residual[i] = G
+        rows.d_scalars[i, IQ] = dQ
+        rows.d_scalars[i, IPB] = dpb
+
+    @staticmethod
+    def _fix(rows: ClosureRows, i: int, index: int, value: float, s: np.ndarray) -> None:
+        rows.residual[i] = s[index] - value
+        rows.d_scalars[i, index] = 1.0
+
+
+class InletClosure(_Closure):
+    """Single-phase injection through a needle of radius ``r_inlet`` at flux ``law.Q0``."""
+
+    def __init__(self, r_inlet: float, law: InjectionLaw):
+        self.r_inlet, self.law = r_inlet, law
+
+    def residual(self, s: np.ndarray, front: dict) -> ClosureRows:
+        rows = ClosureRows.empty()
+        rows.residual[0] = front["pR"] - s[IPB]  # the needle pressure continues the film's
+        rows.d_pR[0] = 1.0
+        rows.d_scalars[0, IPB] = -1.0
+        self._fix(rows, 1, IDP, 0.0, s)
+        self._fix(rows, 2, IR, self.r_inlet, s)
+        self._fix(rows, 3, IRDOT, 0.0, s)
+        self._law_row(rows, 4, self.law, s)
+        return rows
+
+
+def _jump_rows(rows: ClosureRows, i: int, s, front, Gamma, H, f2, df2_dRdot) -> None:
+    """p(R+) - p_b = -dp and dp = 2 Gamma (1 + f2) / b + H / R, in rows i and i+1."""
+    bR, R = front["bR"], s[IR]
+    rows.residual[i] = front["pR"] - s[IPB] + s[IDP]
+    rows.d_pR[i] = 1.0
+    rows.d_scalars[i, IPB] = -1.0
+    rows.d_scalars[i, IDP] = 1.0
+    j = i + 1
+    rows.residual[j] = s[IDP] - 2 * Gamma * (1 + f2) / bR - H / R
+    rows.d_bR[j] = 2 * Gamma * (1 + f2) / bR**2
+    rows.d_scalars[j, IDP] = 1.0
+    rows.d_scalars[j, IR] = H / R**2
+    rows.d_scalars[j, IRDOT] = -2 * Gamma * df2_dRdot / bR
+
+
+class BubbleClosure(_Closure):
+    """A growing gas bubble: the paper's kinematic and dynamic front conditions."""
+
+    def __init__(self, Gamma: float, C: float, H: float, law: InjectionLaw):
+        self.Gamma, self.C, self.H, self.law = Gamma, C, H, law
+        self.has_jump = Gamma > 0 or H > 0
+
+    def residual(self, s: np.ndarray, front: dict) -> ClosureRows:
+        rows = ClosureRows.empty()
+        Rdot = s[IRDOT]
+        f1, df1 = film_factor(self.C * Rdot)
+        f2, df2 = pressure_factor(self.C * Rdot)
+        _jump_rows(rows, 0, s, front, self.Gamma, self.H, f2, df2 * self.C)
+        # kinematic: liquid flux ahead of the front = front speed x (gap - films left behind)
+        omega, bR = front["omegaR"], front["bR"]
+        advance = (1 - f1) * Rdot
+        rows.residual[2] = front["sigmaR"] - omega * bR * advance
+        rows.d_sigmaR[2] = 1.0
+        rows.d_bR[2] = -omega * advance
+        rows.d_scalars[2, IRDOT] = -omega * bR * ((1 - f1) - df1 * self.C * Rdot)
+        rows.d_scalars[2, IR] = -front["domegaR"] * bR * advance
+        # backward Euler for the front position
+        rows.residual[3] = Rdot - (s[IR] - self.prev.get("R")) / self.step.dt
+        rows.d_scalars[3, IRDOT] = 1.0
+        rows.d_scalars[3, IR] = -1.0 / self.step.dt
+        self._law_row(rows, 4, self.law, s)
+        return rows
+
+
+class QuasiSteadyClosure(_Closure):
+    """Front fixed at ``R``; impose the bubble pressure (``control='p_b'``) or the flux."""
+
+    def __init__(self, R: float, Gamma: float, H: float, control: str = "p_b", value: float = 0.0):
+        if control not in ("p_b", "Q"):
+            raise ValueError(f"control = {control!r}: must be 'p_b' or 'Q'")
+        self.R, self.Gamma, self.H, self.control, self.value = R, Gamma, H, control, value
+        self.has_jump = Gamma > 0 or H > 0
+
+    def residual(self, s: np.ndarray, front: dict) -> ClosureRows:
+        rows = ClosureRows.empty()
+        _jump_rows(rows, 0, s, front, self.Gamma, self.H, 0.0, 0.0)
+        self._fix(rows, 2, IR, self.R, s)
+        self._fix(rows, 3, IRDOT, 0.0, s)
+        self._fix(rows, 4, IPB if self.control == "p_b" else IQ, self.value, s)
+        return rows

@@ -1,0 +1,190 @@
+"""From a scene to a solvable coupled problem: mesh, slab, film closure, SNES.
+
+Only what the scene needs is built: a single-phase scene gets the inlet closure (no front
+conditions, no singular subtraction, no gas law beyond Q = Q0); a two-phase scene without
+surface tension gets no singular subtraction (its pressure has no jump); only compressible
+injection laws look at p_a.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import dolfinx
+import numpy as np
+from mpi4py import MPI
+
+from .coupled import CoupledProblem
+from .film import IDP, IQ, IR, IRDOT, Film, FilmState
+from .front import BubbleClosure, InletClosure, QuasiSteadyClosure, film_factor
+from .gas import injection_law
+from .line import p2_basis_derivative
+from .mesh import DEFAULT_CACHE, MeshParams, create_mesh
+from .scene import Scene
+from .singular import cutoff_radius
+from .slab import Slab
+
+__all__ = ["Model", "mesh_params", "RHO_MAX"]
+
+RHO_MAX = 0.5  # cut-off radius of the singular subtraction (slab thicknesses)
+
+
+def has_jump(scene: Scene) -> bool:
+    """Whether the film pressure jumps at the front (surface tension)."""
+    return scene.two_phase and (scene.bubble.Gamma > 0 or scene.bubble.H > 0)
+
+
+def mesh_params(scene: Scene) -> MeshParams:
+    """The slab mesh a scene asks for."""
+    num = scene.numerics
+    extra = {}
+    if not scene.two_phase:
+        # the needle radius is a mesh vertex, and the log profile near it is resolved
+        extra.update(
+            bottom_points=(scene.cell.r_inlet,), h_axis=min(num.h_surface, scene.cell.r_inlet)
+        )
+    if has_jump(scene) and num.singular_subtraction:
+        extra.update(surface_layer=RHO_MAX)  # resolve the cut-off zone of the subtraction
+    return MeshParams(
+        Rout=scene.cell.Rout,
+        h_surface=num.h_surface,
+        growth=num.growth,
+        h_max=num.h_max,
+        h_rim=num.h_rim,
+        **extra,
+    )
+
+
+@dataclass
+class Model:
+    """A scene's mesh, slab, film and coupled problem."""
+
+    scene: Scene
+    slab: Slab
+    film: Film
+    problem: CoupledProblem
+    setup_s: dict
+
+    @classmethod
+    def from_scene(
+        cls,
+        scene: Scene,
+        comm: MPI.Comm = MPI.COMM_WORLD,
+        cache_dir=DEFAULT_CACHE,
+        closure=None,
+        quasi_steady: bool = False,
+    ) -> Model:
+        """Build everything; ``closure`` overrides the scene's (used by quasi-steady runs)."""
+        timings = {}
+        t0 = time.perf_counter()
+        slab_mesh = create_mesh(mesh_params(scene), comm=comm, cache_dir=cache_dir)
+        timings["mesh"] = time.perf_counter() - t0
+        slab = Slab(slab_mesh.mesh, slab_mesh.facet_tags, planar=scene.cell.geometry == "planar")
+        timings["assemble"], timings["factor"] = slab.timings.assemble, slab.timings.factor
+        closure = closure or default_closure(scene)
+        film = Film(
+            slab.line,
+            closure,
+            subtract_singular=scene.numerics.singular_subtraction,
+            rho_max=RHO_MAX,
+            quasi_steady=quasi_steady,
+        )
+        num = scene.numerics
+        t0 = time.perf_counter()
+        problem = CoupledProblem(
+            slab,
+            film,
+            solver=num.solver,
+            rtol=num.snes_rtol,
+            atol=num.snes_atol,
+            max_it=num.snes_max_it,
+        )
+        timings["compliance"] = slab.timings.compliance
+        timings["problem"] = time.perf_counter() - t0
+        return cls(scene, slab, film, problem, timings)
+
+    # -- states -----------------------------------------------------------------------------
+    def initial_state(self) -> FilmState:
+        """t = 0: undeformed slab (w = 0), so no pressure load yet (p = 0); R = Rinit."""
+        sc, N = self.scene, self.film.N
+        s = np.zeros(5)
+        s[IR] = sc.bubble.Rinit if sc.two_phase else sc.cell.r_inlet
+        s[IQ] = sc.injection.Q0 if not sc.compressible else 0.0
+        if sc.two_phase:
+            # a rigid-cell estimate of the initial front speed helps the first Newton solve
+            omega = self.film.flux_weight(np.array([s[IR]]))[0]
+            s[IRDOT] = sc.injection.Q0 / omega
+        return FilmState(t=0.0, p=np.zeros(N), scalars=s, w=np.zeros(N))
+
+    def gap(self, state: FilmState) -> np.ndarray:
+        """b = 1 + w at the nodes (singular part included)."""
+        return 1.0 + self.film.deflection(state.w, state.scalars)
+
+    def pressure(self, state: FilmState) -> np.ndarray:
+        return self.film.pressure_profile(state.p, state.scalars)
+
+    def outflow(self, state: FilmState) -> float:
+        """Q_out = -omega b^3 dp/dr at the rim, from the pressure polynomial (a check on Q)."""
+        line = self.film.line
+        e = line.num_elements - 1
+        dp = p2_basis_derivative(np.array([1.0]))[:, 0] @ state.p[-3:] / line.sizes[e]
+        b = self.gap(state)[-1]
+        return float(-self.film.flux_weight(np.array([line.Rout]))[0] * b**3 * dp)
+
+    def enclosed_gap_volume(self, state: FilmState, R: float) -> float:
+        """int_0^R b omega dr (flux weight: r, or Rout planar)."""
+        film, line = self.film, self.film.line
+        psi0 = film.psi_at(state.w, 0.0)
+        psiR = film.psi_at(state.w, R)
+        s = state.scalars
+        if film.subtract and s[IDP] != 0.0:
+            rho_c, _ = cutoff_radius(s[IR], line.Rout, film.rho_max)
+            S = film.singular_psi(np.array([0.0, R]), s[IR], rho_c)
+            psi0 += s[IDP] * S[0]
+            psiR += s[IDP] * S[1]
+        base = R**2 / 2 if not line.planar else line.Rout * R
+        return base + psi0 - psiR
+
+    def film_volume(self, m_nodes: np.ndarray, R: float) -> float:
+        """int_0^R m omega dr for nodal residual-film thickness m (piecewise linear)."""
+        r = self.film.line.r
+        inside = r <= R
+        rr = np.append(r[inside], R)
+        mm = np.append(m_nodes[inside], m_nodes[inside][-1] if inside.any() else 0.0)
+        om = self.film.flux_weight(rr)
+        return float(np.trapz(mm * om, rr))
+
+    def deposited_film(self, state: FilmState) -> float:
+        """Thickness m = f1(C Rdot) b(R) of the films the front leaves behind."""
+        sc = self.scene
+        f1, _ = film_factor(sc.bubble.C * state.scalars[IRDOT])
+        bR = 1.0 + float(self.film.line.evaluate(state.w, state.scalars[IR])[0])
+        return f1 * bR
+
+    def slab_fields(self, X):
+        """(u, p_s) Functions of the slab for output, singular part included."""
+        problem = self.problem
+        y = problem.split(X)
+        u, p = self.slab.displacement(problem._x)
+        N = self.film.N
+        if self.film.subtract and y[N + IDP] != 0.0:
+            expr = problem.singular.displacement_expression(self.slab.mesh, y[N + IR])
+            V = u.function_space
+            extra = dolfinx.fem.Function(V)
+            extra.interpolate(dolfinx.fem.Expression(expr, V.element.interpolation_points()))
+            u.x.array[:] += y[N + IDP] * extra.x.array
+        return u, p
+
+
+def default_closure(scene: Scene):
+    law = injection_law(scene)
+    if not scene.two_phase:
+        return InletClosure(scene.cell.r_inlet, law)
+    b = scene.bubble
+    return BubbleClosure(b.Gamma, b.C, b.H, law)
+
+
+def quasi_steady_closure(scene: Scene, R: float, control: str, value: float):
+    b = scene.bubble
+    return QuasiSteadyClosure(R, b.Gamma, b.H, control, value)

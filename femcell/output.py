@@ -1,0 +1,595 @@
+"""What a run writes into its directory, and how to read it back.
+
+* ``series.csv``: ``t,R,Rdot,p_b,Q,b_min,r_bmin``, one row per accepted step.
+* ``diagnostics.csv``: ``t,dt,newton_its,volume_error,Q_out`` plus the caller's extra columns.
+* ``profiles.h5``: ``r`` (N,); growing ``t`` (n,), ``b``, ``p``, ``w`` (n, N) and, two-phase,
+  ``R`` (n,), ``m`` (n, N); attributes ``scene`` (JSON), ``femcell_version``, ``two_phase``.
+* ``fields.xdmf`` (+ ``.h5``): ``displacement`` and ``solid_pressure`` over time, interpolated to
+  P1 (XDMF holds P1 only); ``fields_final.pvd``: the last state at full P2 resolution.
+* ``summary.json``: outcome ("running" while the run lives), t_final, steps, wall_s, scene, ...
+* ``checkpoint.npz``: the caller's restart state.
+
+Numbers are written with ``repr`` (exact round trip), never NaN or inf, by rank 0 only (the
+fields: collectively). A run killed at any moment leaves readable files: CSV rows are flushed,
+the HDF5 and XDMF files are closed after every append, JSON and NPZ are replaced atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime
+import io
+import json
+import math
+import os
+import time
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+from mpi4py import MPI
+
+from femcell import __version__
+
+__all__ = [
+    "DIAGNOSTICS_COLUMNS",
+    "OUTCOMES",
+    "SERIES_COLUMNS",
+    "Profile",
+    "RunData",
+    "RunWriter",
+    "StepRecord",
+    "load_checkpoint",
+    "load_run",
+    "read_csv",
+]
+
+SERIES_COLUMNS = ("t", "R", "Rdot", "p_b", "Q", "b_min", "r_bmin")
+DIAGNOSTICS_COLUMNS = ("t", "dt", "newton_its", "volume_error", "Q_out")
+OUTCOMES = ("escaped", "choked", "steady", "t_end", "failed")
+_XI = "http://www.w3.org/2001/XInclude"
+_XML_HEAD = '<?xml version="1.0"?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n'
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One accepted time step: a row of ``series.csv`` and one of ``diagnostics.csv``."""
+
+    t: float
+    R: float
+    Rdot: float
+    p_b: float
+    Q: float
+    b_min: float
+    r_bmin: float
+    dt: float
+    newton_its: int
+    volume_error: float
+    Q_out: float
+    extra: Mapping[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Film profiles on the bottom nodes at time ``t``; ``R`` and ``m`` only for two-phase runs."""
+
+    t: float
+    b: np.ndarray
+    p: np.ndarray
+    w: np.ndarray
+    R: float | None = None
+    m: np.ndarray | None = None
+
+
+def _finite(what: str, value: Any) -> None:
+    if not np.all(np.isfinite(np.asarray(value, dtype=float))):
+        raise ValueError(f"{what} is not finite: {value!r}")
+
+
+def _jsonable(obj: Any) -> Any:
+    """Plain JSON types: numpy unwrapped, non-finite floats as the strings "inf", "nan"."""
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple | np.ndarray):
+        return [_jsonable(v) for v in obj]
+    obj = obj.item() if isinstance(obj, np.generic) else obj
+    if isinstance(obj, float) and not math.isfinite(obj) or isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def _replace_atomically(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+
+
+def _rows(path: Path) -> tuple[list[str], list[list[str]]]:
+    """Header and complete rows of a CSV file (a row cut short by a killed run is dropped)."""
+    with open(path, newline="") as fh:
+        header, *rows = list(csv.reader(fh)) or [[]]
+
+    def complete(row: list[str]) -> bool:
+        try:
+            return len(row) == len(header) and all(math.isfinite(float(v)) for v in row)
+        except ValueError:
+            return False
+
+    return header, [row for row in rows if complete(row)]
+
+
+def read_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """Columns of a femcell CSV file, by name (``newton_its`` as integers, the rest floats).
+
+    Args:
+        path: The file.
+    """
+    header, rows = _rows(Path(path))
+    data = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    out = {name: data[:, i].copy() for i, name in enumerate(header)}
+    if "newton_its" in out:
+        out["newton_its"] = out["newton_its"].astype(np.int64)
+    return out
+
+
+def _open_csv(path: Path, columns: Sequence[str], t_resume: float | None):
+    """An append handle on a CSV file: new with its header, or (resuming) cut to t <= t_resume."""
+    if t_resume is not None and path.is_file():
+        header, rows = _rows(path)
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerows(
+            [header, *(r for r in rows if float(r[0]) <= t_resume)]
+        )
+        _replace_atomically(path, buf.getvalue().encode())
+    else:
+        path.write_text(",".join(columns) + "\n")
+    return open(path, "a", newline="")
+
+
+class RunWriter:
+    """Writes a run's results into ``out_dir`` (formats: see the module docstring).
+
+    Every rank calls every method with the same (replicated) data; rank 0 writes, and an error
+    on rank 0 is raised on all ranks. ``write_fields`` and ``write_final_fields`` are collective
+    over the mesh communicator. As a context manager, an exception escaping the ``with`` block
+    finishes the run with outcome "failed" and the error message.
+
+    Args:
+        out_dir: The run directory (created if missing).
+        comm: The communicator of the run (None: COMM_WORLD).
+        scene_dict: The full non-dimensional scene, ``Scene.to_dict()``.
+        r_nodes: Radii of the N bottom nodes the profiles live on.
+        two_phase: Whether the run has a front (R, Rdot, m).
+        diagnostics_extra: Names of extra ``diagnostics.csv`` columns (``StepRecord.extra``).
+        resume: Continue an earlier run's files: rows and profiles with t > t_resume are dropped,
+            so are fields written after t_resume; new output is appended.
+        t_resume: The checkpoint's time; default ``load_checkpoint(out_dir)["t"]``, else keep all.
+    """
+
+    def __init__(
+        self,
+        out_dir: str | Path,
+        comm: MPI.Comm | None,
+        scene_dict: dict,
+        r_nodes: np.ndarray,
+        two_phase: bool,
+        diagnostics_extra: Sequence[str] = (),
+        resume: bool = False,
+        t_resume: float | None = None,
+    ):
+        self.dir = Path(out_dir)
+        self.comm = MPI.COMM_WORLD if comm is None else comm
+        self.scene = json.loads(json.dumps(_jsonable(scene_dict), allow_nan=False))
+        self.r = np.array(r_nodes, dtype=float)
+        if self.r.ndim != 1 or self.r.size < 2 or not np.all(np.isfinite(self.r)):
+            raise ValueError(f"r_nodes must be a 1-D array of finite radii, got {self.r!r}")
+        self.two_phase = bool(two_phase)
+        self.extra = tuple(map(str, diagnostics_extra))
+        columns = (*DIAGNOSTICS_COLUMNS, *self.extra)
+        bad = [c for c in self.extra if not c or set(c) & set(',"\n') or columns.count(c) > 1]
+        if bad:
+            raise ValueError(f"diagnostics_extra: bad or duplicate column names {bad}")
+        self.steps, self.t_last, self._fields_t = 0, None, None  # _fields_t: last XDMF time
+        self._t0, self._started, self._finished = time.perf_counter(), _now(), False
+        self._files: list = []
+        self._spaces: dict = {}
+        if resume and t_resume is None and (self.dir / "checkpoint.npz").is_file():
+            t_resume = load_checkpoint(self.dir).get("t")
+        self.t_resume = (math.inf if t_resume is None else float(t_resume)) if resume else None
+        self._on_root(self._open)
+        state = (self.steps, self.t_last, self._fields_t)
+        self.steps, self.t_last, self._fields_t = self.comm.bcast(state, root=0)
+
+    def _on_root(self, fn) -> None:
+        """Run fn on rank 0; its exception is raised on every rank, so no rank waits forever."""
+        error = None
+        if self.comm.rank == 0:
+            try:
+                fn()
+            except Exception as exc:
+                error = exc
+        if self.comm.size > 1:
+            msg = self.comm.bcast(None if error is None else f"{type(error).__name__}: {error}")
+            if error is None and msg is not None:
+                raise OSError(f"rank 0 failed writing {self.dir}: {msg}")
+        if error is not None:
+            raise error
+
+    def _open(self) -> None:
+        self.dir.mkdir(parents=True, exist_ok=True)
+        t_res = self.t_resume
+        csvs = {
+            "series.csv": SERIES_COLUMNS,
+            "diagnostics.csv": (*DIAGNOSTICS_COLUMNS, *self.extra),
+        }
+        for name, columns in csvs.items():  # refuse a mismatched resume before changing a file
+            path = self.dir / name
+            if t_res is not None and path.is_file() and tuple(_rows(path)[0]) != columns:
+                raise ValueError(f"{path}: header {_rows(path)[0]} does not match {list(columns)}")
+        self._open_profiles()
+        self._files = [_open_csv(self.dir / n, cols, t_res) for n, cols in csvs.items()]
+        if t_res is not None:
+            kept = read_csv(self.dir / "series.csv")["t"]
+            self.steps, self.t_last = kept.size, (float(kept[-1]) if kept.size else None)
+            if (self.dir / "fields.xdmf").is_file():
+                self._fields_t = _prune_xdmf(self.dir / "fields.xdmf", t_res)
+        self._write_summary({"outcome": "running"})
+
+    def _open_profiles(self) -> None:
+        path = self.dir / "profiles.h5"
+        names = ["t", "b", "p", "w"] + (["R", "m"] if self.two_phase else [])
+        if self.t_resume is not None and path.is_file():
+            with h5py.File(path, "a") as f:
+                if f["r"].shape != self.r.shape or not np.allclose(f["r"][:], self.r):
+                    raise ValueError(f"{path}: node radii differ from r_nodes; cannot resume")
+                if sorted(set(f) - {"r"}) != sorted(names):
+                    raise ValueError(f"{path}: datasets {sorted(f)} do not match this run")
+                later = f["t"][:] > self.t_resume
+                n = int(np.argmax(later)) if later.any() else later.size
+                for name in names:
+                    f[name].resize(n, axis=0)
+                f.attrs["scene"] = json.dumps(self.scene)
+            return
+        N, rows = self.r.size, max(1, min(64, 2**16 // self.r.size))  # chunks <= 512 KiB
+        with h5py.File(path, "w") as f:
+            f["r"] = self.r
+            for name in names:
+                shape, chunks = ((0, N), (rows, N)) if name in "bpwm" else ((0,), (1024,))
+                f.create_dataset(name, shape, "f8", maxshape=(None, *shape[1:]), chunks=chunks)
+            f.attrs.update(scene=json.dumps(self.scene), femcell_version=__version__)
+            f.attrs["two_phase"] = self.two_phase
+
+    def _write_summary(self, summary: Mapping[str, Any]) -> None:
+        data = {"outcome": None, "t_final": self.t_last, "steps": self.steps}
+        data.update(wall_s=time.perf_counter() - self._t0, scene=self.scene)
+        data.update(femcell_version=__version__, nprocs=self.comm.size, started=self._started)
+        if self.t_resume is not None:
+            data["resumed_from"] = self.t_resume
+        data.update({"updated": _now(), **summary})
+        text = json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n"
+        _replace_atomically(self.dir / "summary.json", text.encode())
+
+    def write_step(self, rec: StepRecord) -> None:
+        """Append one accepted step to ``series.csv`` and ``diagnostics.csv``.
+
+        Raises:
+            ValueError: A value is NaN or inf, the extra columns are not ``diagnostics_extra``,
+                t does not increase, or a single-phase run has R or Rdot != 0.
+        """
+        for f in fields(rec):
+            if f.name != "extra":
+                _finite(f"StepRecord.{f.name}", getattr(rec, f.name))
+        if set(rec.extra) != set(self.extra):
+            raise ValueError(f"StepRecord.extra keys {sorted(rec.extra)} != {list(self.extra)}")
+        for name in self.extra:
+            _finite(f"StepRecord.extra[{name!r}]", rec.extra[name])
+        if self.t_last is not None and not rec.t > self.t_last:
+            raise ValueError(f"StepRecord.t = {rec.t!r} does not exceed the last t {self.t_last!r}")
+        if not self.two_phase and (rec.R != 0 or rec.Rdot != 0):
+            raise ValueError(f"single-phase run: R = {rec.R!r}, Rdot = {rec.Rdot!r} must be 0")
+        if int(rec.newton_its) != rec.newton_its or rec.newton_its < 0:
+            raise ValueError(f"StepRecord.newton_its = {rec.newton_its!r}: must be an int >= 0")
+        series = [repr(float(getattr(rec, name))) for name in SERIES_COLUMNS]
+        diag = [repr(float(getattr(rec, name))) for name in DIAGNOSTICS_COLUMNS]
+        diag[2] = str(int(rec.newton_its))
+        diag += [repr(float(rec.extra[name])) for name in self.extra]
+
+        def write() -> None:
+            for fh, row in zip(self._files, (series, diag), strict=True):
+                fh.write(",".join(row) + "\n")
+                fh.flush()  # a killed run keeps every row it accepted
+
+        self._on_root(write)
+        self.steps, self.t_last = self.steps + 1, float(rec.t)
+
+    def write_profile(self, prof: Profile) -> None:
+        """Append the film profiles at ``prof.t`` to ``profiles.h5``.
+
+        Raises:
+            ValueError: A value is NaN or inf, an array is not of shape (N,), or R and m are
+                missing (two-phase) or given (single-phase).
+        """
+        values = {"t": prof.t, "b": prof.b, "p": prof.p, "w": prof.w}
+        if self.two_phase:
+            if prof.R is None or prof.m is None:
+                raise ValueError("two-phase run: Profile.R and Profile.m are required")
+            values.update(R=prof.R, m=prof.m)
+        elif prof.R is not None or prof.m is not None:
+            raise ValueError("single-phase run: Profile.R and Profile.m must be None")
+        values = {k: np.asarray(v, dtype=float) for k, v in values.items()}
+        for name, value in values.items():
+            _finite(f"Profile.{name}", value)
+            if value.shape != (() if name in "tR" else self.r.shape):
+                raise ValueError(f"Profile.{name} has shape {value.shape}, not {self.r.shape}")
+
+        def write() -> None:
+            with h5py.File(self.dir / "profiles.h5", "a") as f:
+                n = f["t"].shape[0]
+                for name, value in values.items():
+                    f[name].resize(n + 1, axis=0)
+                    f[name][n] = value
+
+        self._on_root(write)
+
+    def _interpolated(self, u, p_s, degree: int):
+        """(u, p_s) interpolated into Lagrange spaces of ``degree``, named for the output."""
+        import dolfinx
+
+        from femcell import compat
+
+        mesh, out = u.function_space.mesh, []
+        for f, shape, name in (
+            (u, (mesh.geometry.dim,), "displacement"),
+            (p_s, (), "solid_pressure"),
+        ):
+            key = (id(mesh), degree, shape)
+            if key not in self._spaces:  # the mesh is kept with its space, so ids stay unique
+                self._spaces[key] = (mesh, compat.lagrange_space(mesh, degree, shape))
+            g = dolfinx.fem.Function(self._spaces[key][1])
+            g.interpolate(f)
+            g.name = name
+            out.append(g)
+        bad = not all(np.all(np.isfinite(g.x.array)) for g in out)
+        if mesh.comm.allreduce(bad, op=MPI.LOR):
+            raise ValueError("slab fields are not finite; nothing written")
+        return mesh, out
+
+    def write_fields(self, t: float, u, p_s) -> None:
+        """Append u and p_s at time t to ``fields.xdmf`` as P1 fields (collective).
+
+        A time already in the file (a resumed run rewriting its restart state) is skipped.
+
+        Args:
+            t: The time.
+            u: The displacement, a vector Function (P2).
+            p_s: The solid pressure, a scalar Function (P1).
+        """
+        from femcell import compat
+
+        _finite("t", t)
+        if self._fields_t is not None and t <= self._fields_t:
+            if t == self._fields_t:
+                return
+            raise ValueError(f"fields at t = {t!r} precede the last written t {self._fields_t!r}")
+        mesh, (u1, p1) = self._interpolated(u, p_s, 1)
+        mode = "w" if self._fields_t is None else "a"
+        # closed after every write: a killed run leaves a consistent file
+        with compat.xdmf_file(mesh.comm, self.dir / "fields.xdmf", mode) as xdmf:
+            if mode == "w":
+                xdmf.write_mesh(mesh)
+            xdmf.write_function(u1, float(t))
+            xdmf.write_function(p1, float(t))
+        self._fields_t = float(t)
+
+    def write_final_fields(self, u, p_s, t: float | None = None) -> None:
+        """Write u and p_s at P2 resolution to ``fields_final.pvd`` (collective).
+
+        Args:
+            u: The displacement, a vector Function.
+            p_s: The solid pressure, interpolated to P2 (one VTK file holds one element).
+            t: The time stamp (default: the last step's t, else 0).
+        """
+        from femcell import compat
+
+        t = (self.t_last or 0.0) if t is None else float(t)
+        mesh, functions = self._interpolated(u, p_s, 2)
+        with compat.vtk_file(mesh.comm, self.dir / "fields_final.pvd", "w") as vtk:
+            vtk.write_function(functions, t)
+        mesh.comm.barrier()
+        self._on_root(lambda: _dedupe_pieces(self.dir, "fields_final"))
+
+    def checkpoint(self, state: Mapping[str, Any]) -> None:
+        """Replace ``checkpoint.npz`` by ``state`` and refresh the "running" summary.
+
+        Args:
+            state: The restart state: names to numpy arrays or numbers.
+        """
+        arrays = {str(k): np.asarray(v) for k, v in state.items()}
+        for key, arr in arrays.items():
+            if arr.dtype == object:
+                raise ValueError(f"checkpoint[{key!r}] = {state[key]!r}: not a numeric array")
+
+        def write() -> None:
+            buf = io.BytesIO()
+            np.savez(buf, **arrays)
+            _replace_atomically(self.dir / "checkpoint.npz", buf.getvalue())
+            self._write_summary({"outcome": "running"})
+
+        self._on_root(write)
+
+    def finish(self, summary: Mapping[str, Any]) -> None:
+        """Close the files and write the final ``summary.json`` (a second call does nothing).
+
+        Args:
+            summary: At least ``outcome`` (one of OUTCOMES); extra JSON-able keys are kept, and
+                given ``t_final``, ``steps``, ``wall_s`` override the writer's own.
+        """
+        if self._finished:
+            return
+        if summary.get("outcome") not in OUTCOMES:
+            raise ValueError(f"summary outcome = {summary.get('outcome')!r}: not in {OUTCOMES}")
+        self._finished = True
+
+        def write() -> None:
+            for fh in self._files:
+                fh.close()
+            self._write_summary({**summary, "finished": _now()})
+
+        self._on_root(write)
+
+    def __enter__(self) -> RunWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if not self._finished:
+            message = "RunWriter closed without finish()"
+            if exc_type is not None:
+                message = f"{exc_type.__name__}: {exc}"
+            try:
+                self.finish({"outcome": "failed", "message": message})
+            except Exception:
+                if exc_type is None:
+                    raise
+        return False
+
+
+def _dedupe_pieces(out_dir: Path, stem: str) -> None:
+    """dolfinx 0.5.2's VTKFile lists each piece of a .pvtu once per function written; ParaView
+    would then load the mesh twice. Keep the first listing of each piece."""
+    for path in out_dir.glob(f"{stem}*.pvtu"):
+        seen, lines = set(), []
+        for line in path.read_text().splitlines(keepends=True):
+            if line.strip().startswith("<Piece "):
+                if line.strip() in seen:
+                    continue
+                seen.add(line.strip())
+            lines.append(line)
+        _replace_atomically(path, "".join(lines).encode())
+
+
+def _prune_xdmf(path: Path, t_resume: float) -> float | None:
+    """Drop the field times > t_resume, or whose data is missing, from an XDMF file and its HDF5.
+
+    Returns:
+        The last time left in the file, or None.
+    """
+    ET.register_namespace("xi", _XI)
+    tree, last = ET.parse(path), None
+    with h5py.File(path.with_suffix(".h5"), "a") as h5:
+        for series in tree.getroot().iter("Grid"):
+            if series.get("CollectionType") != "Temporal":
+                continue
+            for grid in series.findall("Grid"):
+                t = float(grid.find("Time").get("Value"))
+                data = [d.text.split(":", 1)[1] for d in grid.iter("DataItem") if d.text]
+                if t > t_resume or not all(name in h5 for name in data):
+                    series.remove(grid)
+                    for name in (n for n in data if n in h5):
+                        del h5[name]
+                else:
+                    last = t if last is None else max(last, t)
+    body = ET.tostring(tree.getroot(), encoding="unicode")
+    _replace_atomically(path, (_XML_HEAD + body + "\n").encode())
+    return last
+
+
+def load_checkpoint(out_dir: str | Path) -> dict[str, Any]:
+    """The state saved by :meth:`RunWriter.checkpoint` (0-d arrays as Python scalars).
+
+    Args:
+        out_dir: The run directory.
+    """
+    with np.load(Path(out_dir) / "checkpoint.npz", allow_pickle=False) as data:
+        return {k: (data[k].item() if data[k].ndim == 0 else data[k]) for k in data.files}
+
+
+def _read_profiles(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    try:  # neither take nor wait for the lock of a writer that is still running
+        f = h5py.File(path, "r", locking=False)
+    except TypeError:  # h5py < 3.5
+        f = h5py.File(path, "r")
+    with f:
+        n = f["t"].shape[0]  # a running writer may be one row ahead in some datasets
+        data = {k: (f[k][:] if k == "r" else f[k][:n]) for k in f}
+        attrs = dict(f.attrs)
+    if isinstance(attrs.get("scene"), str | bytes):
+        attrs["scene"] = json.loads(attrs["scene"])
+    return data, attrs
+
+
+@dataclass
+class RunData:
+    """A run directory read back by :func:`load_run`.
+
+    Attributes:
+        path: The run directory.
+        series: ``series.csv`` by column.
+        diagnostics: ``diagnostics.csv`` by column (empty if missing).
+        profiles: ``profiles.h5`` datasets by name (empty if missing).
+        summary: ``summary.json`` (empty if missing).
+        profile_attrs: The attributes of ``profiles.h5`` (``scene`` decoded).
+    """
+
+    path: Path
+    series: dict[str, np.ndarray]
+    diagnostics: dict[str, np.ndarray]
+    profiles: dict[str, np.ndarray]
+    summary: dict[str, Any]
+    profile_attrs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def scene(self) -> dict[str, Any]:
+        """The scene dict (from the summary, else from the profiles file)."""
+        return self.summary.get("scene") or self.profile_attrs.get("scene") or {}
+
+    @property
+    def two_phase(self) -> bool:
+        """Whether the run has a front."""
+        if self.profiles:
+            return "R" in self.profiles
+        law = self.scene.get("injection", {}).get("law")
+        return law != "single-phase" if law else bool(np.any(self.series["R"] != 0))
+
+    @property
+    def label(self) -> str:
+        """The scene name, else the directory name."""
+        return self.scene.get("name") or self.path.name
+
+    def profile_at(self, t: float) -> int:
+        """Index of the stored profile nearest to time t."""
+        if self.profiles.get("t", np.empty(0)).size == 0:
+            raise ValueError(f"{self.path}: no profiles stored")
+        return int(np.argmin(np.abs(self.profiles["t"] - t)))
+
+
+def load_run(out_dir: str | Path) -> RunData:
+    """Read a run directory written by :class:`RunWriter`, also while the run goes on.
+
+    Args:
+        out_dir: The run directory; it must hold at least ``series.csv``.
+    """
+    path = Path(out_dir)
+    diag, prof, summ = (path / n for n in ("diagnostics.csv", "profiles.h5", "summary.json"))
+    profiles, attrs = _read_profiles(prof) if prof.is_file() else ({}, {})
+    return RunData(
+        path,
+        read_csv(path / "series.csv"),
+        read_csv(diag) if diag.is_file() else {},
+        profiles,
+        json.loads(summ.read_text()) if summ.is_file() else {},
+        attrs,
+    )

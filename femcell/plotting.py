@@ -1,0 +1,319 @@
+"""Figures of a run: time series and film profiles (matplotlib), slab fields (pyvista).
+
+Figures are built as bare :class:`matplotlib.figure.Figure` objects (Agg canvas, no pyplot), so
+nothing here needs a display or touches pyplot's global state; Jupyter still shows them.
+pyvista is imported only inside :func:`plot_slab_field`, which renders off-screen.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
+from matplotlib.figure import Figure
+
+from femcell.output import RunData, load_run
+
+__all__ = ["plot_profiles", "plot_series", "plot_slab_field", "save_run_plots"]
+
+LABELS = {
+    "t": "$t$",
+    "R": "$R$",
+    "Rdot": r"$\dot R$",
+    "p_b": "$p_b$",
+    "Q": "$Q$",
+    "b_min": r"$b_\mathrm{min}$",
+    "r_bmin": r"$r(b_\mathrm{min})$",
+    "dt": r"$\Delta t$",
+    "newton_its": "Newton its",
+    "volume_error": "volume error",
+    "Q_out": r"$Q_\mathrm{out}$",
+    "b": "$b$",
+    "p": "$p$",
+    "w": "$w$",
+    "r": "$r$",
+}
+
+
+def _runs(runs) -> list[RunData]:
+    """RunData, run directories, or sequences of either, as a list of RunData."""
+    if isinstance(runs, RunData | str | Path):
+        runs = [runs]
+    return [run if isinstance(run, RunData) else load_run(run) for run in runs]
+
+
+def _column(run: RunData, name: str) -> np.ndarray:
+    if name in run.series:
+        return run.series[name]
+    if name in run.diagnostics:
+        return run.diagnostics[name]
+    known = [*run.series, *(k for k in run.diagnostics if k not in run.series)]
+    raise ValueError(f"{run.path}: no column {name!r}; available: {', '.join(known)}")
+
+
+def plot_series(
+    runs: Sequence[RunData] | RunData | str | Path,
+    quantities: Sequence[str] = ("R", "p_b", "Q", "b_min"),
+    x: str = "t",
+    labels: Sequence[str] | None = None,
+) -> Figure:
+    """One panel per quantity against t (or R), one line per run.
+
+    Args:
+        runs: One or more runs (RunData or run directories).
+        quantities: Columns of ``series.csv`` or ``diagnostics.csv``.
+        x: The abscissa, "t" or "R" (e.g. b_min against R, for two-phase runs).
+        labels: Legend labels, one per run (default: the scene names, shown for several runs).
+
+    Returns:
+        The figure.
+    """
+    runs = _runs(runs)
+    if x not in ("t", "R"):
+        raise ValueError(f"x = {x!r}: must be 't' or 'R'")
+    if x == "R" and not all(run.two_phase for run in runs):
+        raise ValueError("x = 'R' needs two-phase runs (single-phase runs have R = 0)")
+    if labels is not None and len(labels) != len(runs):
+        raise ValueError(f"{len(labels)} labels for {len(runs)} runs")
+    quantities = list(quantities)
+    fig = Figure(figsize=(6.4, 0.6 + 1.8 * len(quantities)), layout="constrained")
+    axes = fig.subplots(len(quantities), 1, sharex=True, squeeze=False)[:, 0]
+    for i, run in enumerate(runs):
+        label = labels[i] if labels is not None else run.label
+        for ax, q in zip(axes, quantities, strict=True):
+            ax.plot(_column(run, x), _column(run, q), label=label, lw=1.2)
+    for ax, q in zip(axes, quantities, strict=True):
+        ax.set_ylabel(LABELS.get(q, q))
+        ax.grid(alpha=0.3)
+        if q == "b_min":  # the choke threshold, if all runs share one
+            chokes = {run.scene.get("stopping", {}).get("b_choke") for run in runs}
+            if len(chokes) == 1 and None not in chokes:
+                ax.axhline(chokes.pop(), color="0.5", ls="--", lw=0.8)
+    axes[-1].set_xlabel(LABELS[x])
+    if len(runs) > 1 or labels is not None:
+        axes[0].legend(fontsize="small")
+    return fig
+
+
+def _times(t: np.ndarray, times: Sequence[float] | None) -> np.ndarray:
+    """Indices of the stored profiles nearest the requested times (default: ~6 even ones)."""
+    targets = np.linspace(t[0], t[-1], min(6, t.size)) if times is None else np.asarray(times)
+    return np.unique([int(np.argmin(np.abs(t - ti))) for ti in np.atleast_1d(targets)])
+
+
+def plot_profiles(
+    run: RunData | str | Path,
+    quantity: str = "b",
+    times: Sequence[float] | None = None,
+    r_range: tuple[float, float] | None = None,
+    ax=None,
+) -> Figure:
+    """Film profiles at several times, coloured by time (with a colour bar).
+
+    Two-phase runs add the front r = R(t) as a dotted line and, for b, the residual film left
+    behind the front: thin lines at m/2 and b - m/2 (a film of thickness m/2 on each wall).
+
+    Args:
+        run: The run (RunData or run directory) with profiles.
+        quantity: "b" (gap), "p" (pressure) or "w" (surface deflection).
+        times: The times to show (the nearest stored profiles); default ~6 evenly spaced.
+        r_range: The radial range shown (default: all of [0, Rout]).
+        ax: Axes to draw into (default: a new figure).
+
+    Returns:
+        The figure holding the axes.
+    """
+    run = _runs(run)[0]
+    if quantity not in ("b", "p", "w"):
+        raise ValueError(f"quantity = {quantity!r}: must be 'b', 'p' or 'w'")
+    prof = run.profiles
+    if not prof or prof["t"].size == 0:
+        raise ValueError(f"{run.path}: no profiles stored")
+    if ax is None:
+        ax = Figure(figsize=(6.4, 3.6), layout="constrained").subplots()
+    r, t = prof["r"], prof["t"]
+    idx = _times(t, times)
+    lo, hi = float(t[idx].min()), float(t[idx].max())
+    norm = Normalize(lo, hi if hi > lo else lo + 1.0)
+    mappable = ScalarMappable(norm=norm, cmap="viridis")
+    for i in idx:
+        color = mappable.to_rgba(t[i])
+        ax.plot(r, prof[quantity][i], color=color, lw=1.3)
+        if run.two_phase:
+            ax.axvline(prof["R"][i], color=color, ls=":", lw=1.0)
+            if quantity == "b":
+                behind = prof["m"][i] > 0
+                half = 0.5 * prof["m"][i][behind]
+                ax.plot(r[behind], half, color=color, lw=0.5)
+                ax.plot(r[behind], prof["b"][i][behind] - half, color=color, lw=0.5)
+    ax.figure.colorbar(mappable, ax=ax, label=LABELS["t"])
+    ax.set_xlim(r_range if r_range is not None else (r[0], r[-1]))
+    ax.set_xlabel(LABELS["r"])
+    ax.set_ylabel(LABELS[quantity])
+    ax.grid(alpha=0.3)
+    return ax.figure
+
+
+def _grid_from_functions(pv, u, p_s):
+    """A P2 UnstructuredGrid with point data "displacement" (3-vector) and "solid_pressure"."""
+    import dolfinx
+
+    from femcell import compat
+
+    mesh = u.function_space.mesh
+    gdim = mesh.geometry.dim
+    V, S = compat.lagrange_space(mesh, 2, (gdim,)), compat.lagrange_space(mesh, 2)
+    u2, p2 = dolfinx.fem.Function(V), dolfinx.fem.Function(S)
+    u2.interpolate(u)
+    p2.interpolate(p_s)
+    topology, cell_types, x = compat.vtk_mesh(V)
+    if not np.array_equal(x, compat.tabulate_dof_coordinates(S)):
+        raise RuntimeError("vector and scalar P2 spaces number their nodes differently")
+    grid = pv.UnstructuredGrid(topology, cell_types, x)
+    disp = np.zeros((x.shape[0], 3))
+    disp[:, :gdim] = u2.x.array.reshape(-1, gdim)
+    grid.point_data["displacement"] = disp
+    grid.point_data["solid_pressure"] = p2.x.array.copy()
+    return grid
+
+
+def _grid_from_dir(pv, out_dir: Path, t: float | None):
+    """The final P2 fields (t None) or the P1 fields of ``fields.xdmf`` nearest t."""
+    if t is None:
+        path = out_dir / "fields_final.pvd"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} is missing (the run has not finished)")
+        data = pv.read(path)
+        return data.combine() if isinstance(data, pv.MultiBlock) else data
+    reader = pv.get_reader(out_dir / "fields.xdmf")
+    times = np.asarray(reader.time_values)
+    reader.set_active_time_value(float(times[np.argmin(np.abs(times - t))]))
+    blocks = reader.read()
+    names = [blocks.get_block_name(i) for i in range(blocks.n_blocks)]
+    grid = blocks[names.index("displacement")].copy()
+    pressure = blocks[names.index("solid_pressure")].point_data["solid_pressure"]
+    grid.point_data["solid_pressure"] = np.ravel(pressure)
+    return grid
+
+
+def _render(pv, grid, scalars: str, clim, outline, width: int) -> np.ndarray:
+    """An RGB image of ``grid`` seen along -z, filling the frame, with no VTK text in it.
+
+    VTK's own text (scalar bar labels) is avoided on purpose: with dolfinx loaded first, the
+    PyPI VTK wheel aborts (std::bad_alloc in vtkScalarBarActor's label formatting, an ABI clash
+    of std::regex instantiations). The colour bar is drawn by matplotlib instead.
+    """
+    x0, x1, y0, y1 = grid.bounds[:4]
+    aspect = min(1.0, max(0.1, (y1 - y0) / max(x1 - x0, 1e-12)))
+    height = int(width * aspect * 1.08)
+    plotter = pv.Plotter(off_screen=True, window_size=[width, height])
+    try:
+        plotter.set_background("white")
+        plotter.add_mesh(grid, scalars=scalars, cmap="viridis", clim=clim, show_scalar_bar=False)
+        if outline is not None:
+            plotter.add_mesh(outline, color="grey", line_width=1)
+        plotter.view_xy()
+        plotter.enable_parallel_projection()
+        camera, (cx, cy) = plotter.camera, (0.5 * (x0 + x1), 0.5 * (y0 + y1))
+        camera.focal_point, camera.up = (cx, cy, 0.0), (0.0, 1.0, 0.0)
+        camera.position = (cx, cy, 10.0 * (1.0 + x1 - x0))
+        camera.parallel_scale = 0.52 * max(y1 - y0, (x1 - x0) * height / width)
+        return plotter.screenshot(return_img=True)
+    finally:
+        plotter.close()
+
+
+def plot_slab_field(
+    source,
+    field: str = "displacement",
+    t: float | None = None,
+    filename: str | Path | None = None,
+    warp: bool | float = True,
+    width: int = 1600,
+) -> Path:
+    """Render the slab coloured by |u| or p_s, optionally warped by u, off-screen to a PNG.
+
+    Args:
+        source: A run directory (its ``fields_final.pvd``, or ``fields.xdmf`` when ``t`` is
+            given) or a pair (u, p_s) of dolfinx Functions (serial; under MPI each rank would
+            render only its own part, so pass the directory instead).
+        field: "displacement" (coloured by |u|) or "solid_pressure".
+        t: For a directory: the time of the XDMF fields to show (nearest); None: the final state.
+        filename: The PNG (default: ``slab_<field>.png`` in the directory, or the current one).
+        warp: Deform the slab by the displacement (grey: the undeformed outline); a number
+            scales the displacement.
+        width: Width of the rendered slab image in pixels.
+
+    Returns:
+        The path of the PNG.
+    """
+    if field not in ("displacement", "solid_pressure"):
+        raise ValueError(f"field = {field!r}: must be 'displacement' or 'solid_pressure'")
+    import pyvista as pv
+
+    pv.OFF_SCREEN = True
+    from_dir = isinstance(source, str | Path)
+    if filename is None:
+        filename = (Path(source) if from_dir else Path.cwd()) / f"slab_{field}.png"
+    filename = Path(filename)
+    quiet = getattr(pv, "vtk_verbosity", None)  # keeps VTK's "no X server" notice off stderr
+    with quiet("off") if quiet else contextlib.nullcontext():
+        grid = (
+            _grid_from_dir(pv, Path(source), t) if from_dir else _grid_from_functions(pv, *source)
+        )
+        if field == "displacement":
+            name, label = "|u|", r"$|\mathbf{u}|$"
+            grid.point_data[name] = np.linalg.norm(grid.point_data["displacement"], axis=1)
+        else:
+            name, label = "solid_pressure", "$p_s$"
+        values = np.asarray(grid.point_data[name])
+        clim = (float(values.min()), float(values.max()))
+        clim = clim if clim[1] > clim[0] else (clim[0] - 0.5, clim[0] + 0.5)
+        factor = float(warp)  # True: 1, False: 0
+        shown = grid.warp_by_vector("displacement", factor=factor) if factor else grid
+        outline = grid.extract_feature_edges() if factor else None
+        img = _render(pv, shown, name, clim, outline, width)
+    height, px = img.shape[0], img.shape[1]
+    fig = Figure(figsize=(10.0, max(2.0, 10.0 * height / px * 0.92 + 0.8)), layout="constrained")
+    ax = fig.subplots()
+    ax.imshow(img, interpolation="antialiased")
+    ax.set_axis_off()
+    when = "final state" if t is None and from_dir else ("" if t is None else f"t = {t:.4g}")
+    warped = f"displacement shown x{factor:g}" if factor else ""
+    ax.set_title(", ".join(filter(None, (when, warped))), fontsize="medium")
+    fig.colorbar(ScalarMappable(Normalize(*clim), "viridis"), ax=ax, label=label, shrink=0.9)
+    filename.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(filename, dpi=160)
+    return filename
+
+
+def save_run_plots(out_dir: str | Path, slab: bool = True, dpi: int = 150) -> list[Path]:
+    """Write the standard PNGs of a run into its directory.
+
+    ``series.png`` always; ``profiles_b.png`` and ``profiles_p.png`` if profiles were stored;
+    ``slab_displacement.png`` if ``slab`` and the final fields exist.
+
+    Args:
+        out_dir: The run directory.
+        slab: Also render the final slab displacement (imports pyvista).
+        dpi: Resolution of the matplotlib figures.
+
+    Returns:
+        The paths written.
+    """
+    out_dir = Path(out_dir)
+    run = load_run(out_dir)
+    quantities = ("R", "p_b", "Q", "b_min") if run.two_phase else ("p_b", "Q", "b_min")
+    paths = [out_dir / "series.png"]
+    plot_series(run, quantities).savefig(paths[0], dpi=dpi)
+    if run.profiles and run.profiles["t"].size:
+        for q in ("b", "p"):
+            paths.append(out_dir / f"profiles_{q}.png")
+            plot_profiles(run, q).savefig(paths[-1], dpi=dpi)
+    if slab and (out_dir / "fields_final.pvd").is_file():
+        paths.append(plot_slab_field(out_dir, filename=out_dir / "slab_displacement.png"))
+    return paths

@@ -1,0 +1,264 @@
+"""The local singular solution at the pressure step of the bubble front (paper appendix).
+
+A jump of the film pressure by dp at r = R (higher on the gas side) loads the slab with a step.
+Its local response is the planar Stokes solution, with x = r - R and rho^2 = x^2 + z^2,
+
+    u_x = -dp z (1 + ln rho^2) / 4 pi,   u_z = -dp x (1 - ln rho^2) / 4 pi,
+    p_s = dp (pi - 2 arctan(x / z)) / 2 pi,
+
+which on z = 0 has sigma_xz = 0 and sigma_zz = -dp H(-x): exactly the step. We write the slab
+solution as U = U_h + dp chi(rho) u_s, with a C^2 cut-off chi (1 for rho < rho_c/2, 0 beyond
+rho_c). Substituting into the weak form, the finite-element part U_h sees the continuous part of
+the load plus dp times a *bounded* right-hand side:
+
+    v:  int_bottom (1 - chi) H(-x) v_z w  +  int_bottom u_z,s d_r chi v_r w
+        + int_slab [ sigma(u_s) grad chi + div(u_s (x) grad chi + grad chi (x) u_s)
+                     + hoop terms ] . v w
+    q:  int_slab q [ w (grad chi . u_s) + chi u_s,r ]            (axisymmetric; w = r)
+
+where the hoop terms ((sigma_rr - sigma_tt)/r, sigma_rz/r) of chi u_s are bounded near the
+front (the pressure cancels in sigma_rr - sigma_tt and the logarithms in sigma_rz). Every other
+term carries grad chi and vanishes near the singular point. The planar Stokes operator applied to
+u_s is zero analytically, so it is never evaluated. For the planar cell the hoop terms vanish and
+w = 1.
+
+On the film side the slab's surface deflection is w = w_h + dp g(r - R), g(x) = chi(|x|) u_z,s(x,
+0), continuous with g(0) = 0 and a logarithmic slope at the front; this module integrates it.
+"""
+
+from __future__ import annotations
+
+import dolfinx
+import numpy as np
+import ufl
+from petsc4py import PETSc
+
+from . import compat
+from .line import gauss_legendre
+from .mesh import BOTTOM
+
+__all__ = [
+    "cutoff",
+    "cutoff_radius",
+    "surface_shape",
+    "SingularForcing",
+    "singular_integral",
+]
+
+FOUR_PI = 4.0 * np.pi
+
+
+# -- the cut-off ------------------------------------------------------------------------------
+def _smoothstep(s):
+    """C^2 step: 0 at s <= 0, 1 at s >= 1 (the quintic 10 s^3 - 15 s^4 + 6 s^5)."""
+    return s**3 * (10 - 15 * s + 6 * s**2)
+
+
+def _smoothstep_derivative(s):
+    return 30 * s**2 * (1 - s) ** 2
+
+
+def cutoff(rho: np.ndarray, rho_c: float) -> np.ndarray:
+    """chi(rho): 1 for rho <= rho_c/2, 0 for rho >= rho_c, C^2 in between."""
+    s = np.clip(2 * np.asarray(rho, dtype=float) / rho_c - 1, 0.0, 1.0)
+    return 1 - _smoothstep(s)
+
+
+def _cutoff_drho_c(rho: np.ndarray, rho_c: float) -> np.ndarray:
+    """d chi / d rho_c at fixed rho."""
+    rho = np.asarray(rho, dtype=float)
+    s = 2 * rho / rho_c - 1
+    inside = (s > 0) & (s < 1)
+    out = np.zeros_like(rho)
+    out[inside] = _smoothstep_derivative(s[inside]) * 2 * rho[inside] / rho_c**2
+    return out
+
+
+def cutoff_radius(R: float, Rout: float, rho_max: float = 0.5) -> tuple[float, float]:
+    """Cut-off radius rho_c(R) and its derivative: the support stays clear of axis and rim.
+
+    rho_c = min(rho_max, R/2, (Rout - R)/2), so the subtracted field vanishes on every Dirichlet
+    boundary (axis, rim, top).
+    """
+    candidates = [(rho_max, 0.0), (0.5 * R, 0.5), (0.5 * (Rout - R), -0.5)]
+    value, slope = min(candidates, key=lambda c: c[0])
+    return value, slope
+
+
+def _cutoff_ufl(rho, rho_c):
+    s = 2 * rho / rho_c - 1
+    return ufl.conditional(
+        ufl.le(s, 0.0), 1.0, ufl.conditional(ufl.ge(s, 1.0), 0.0, 1 - _smoothstep(s))
+    )
+
+
+# -- the surface deflection of the singular solution -----------------------------------------
+def _uz_surface(x: np.ndarray) -> np.ndarray:
+    """u_z,s(x, 0) per unit dp: -x (1 - ln x^2) / 4 pi, with the limit 0 at x = 0."""
+    x = np.asarray(x, dtype=float)
+    out = np.zeros_like(x)
+    nz = x != 0
+    out[nz] = -x[nz] * (1 - np.log(x[nz] ** 2)) / FOUR_PI
+    return out
+
+
+def surface_shape(x: np.ndarray, rho_c: float) -> np.ndarray:
+    """g(x) = chi(|x|) u_z,s(x, 0): the subtracted deflection per unit pressure jump."""
+    x = np.asarray(x, dtype=float)
+    return cutoff(np.abs(x), rho_c) * _uz_surface(x)
+
+
+def _surface_shape_drho_c(x: np.ndarray, rho_c: float) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    return _cutoff_drho_c(np.abs(x), rho_c) * _uz_surface(x)
+
+
+def _pieces(a: float, b: float, rho_c: float):
+    """[a, b] ∩ [-rho_c, rho_c] split where g is not smooth: at the front (x = 0, where x ln x
+    needs the graded rule, flagged 'lo'/'hi') and at the cut-off's C^2 joints x = ±rho_c/2."""
+    breaks = [-rho_c, -0.5 * rho_c, 0.0, 0.5 * rho_c, rho_c]
+    out = []
+    for lo, hi in zip(breaks[:-1], breaks[1:]):
+        lo, hi = max(lo, a), min(hi, b)
+        if hi > lo:
+            out.append((lo, hi, "lo" if lo == 0.0 else "hi" if hi == 0.0 else None))
+    return out
+
+
+def _graded_rule(lo: float, hi: float, end: str | None, n: int = 12):
+    """Gauss rule on [lo, hi]; with x = end + (far - end) t^2 where the log singularity sits."""
+    if end is None:
+        return gauss_legendre(n, lo, hi)
+    t, wt = gauss_legendre(n, 0.0, 1.0)
+    start, far = (lo, hi) if end == "lo" else (hi, lo)
+    length = far - start
+    return start + length * t**2, np.abs(2 * length * t) * wt
+
+
+def singular_integral(a: float, b: float, R: float, rho_c: float, weight, kind: str = "g"):
+    """int_a^b f(r - R) weight(r) dr for f = g (kind "g") or d g/d rho_c (kind "drho").
+
+    The integrand is smooth on each piece of :func:`_pieces`; next to the front (x ln x) a graded
+    Gauss rule keeps 12 points accurate to ~1e-12.
+    """
+    total = 0.0
+    shape = {"g": surface_shape, "drho": _surface_shape_drho_c}[kind]
+    for lo, hi, end in _pieces(a - R, b - R, rho_c):
+        x, wx = _graded_rule(lo, hi, end)
+        total += float(np.dot(wx, shape(x, rho_c) * weight(R + x)))
+    return total
+
+
+# -- the finite-element right-hand side --------------------------------------------------------
+class SingularForcing:
+    """Right-hand side of the slab from the subtracted singular solution, per unit jump.
+
+    ``vectors(R)`` returns (b, db/dR) for the front at R: the slab right-hand side is then
+    rhs(continuous load) + dp * b, and its derivative with respect to R is dp * db/dR.
+
+    Args:
+        W: the slab's Taylor–Hood space.
+        facet_tags: the slab facet tags.
+        bcs: the slab's homogeneous Dirichlet conditions (applied to the vectors).
+        planar: planar (2-D Cartesian) instead of axisymmetric.
+        Rout: slab radius (for the cut-off radius).
+        rho_max: largest cut-off radius.
+        quadrature_degree: quadrature of the (bounded, non-smooth near the front) forcing.
+    """
+
+    def __init__(
+        self,
+        W,
+        facet_tags,
+        bcs,
+        planar: bool,
+        Rout: float,
+        rho_max: float = 0.5,
+        quadrature_degree: int = 8,
+    ):
+        mesh = W.mesh
+        self.Rout, self.rho_max, self.bcs, self.planar = Rout, rho_max, bcs, planar
+        self._R = dolfinx.fem.Constant(mesh, PETSc.ScalarType(0.5 * Rout))
+        self._rho = dolfinx.fem.Constant(mesh, PETSc.ScalarType(rho_max))
+        Rv, rhov = ufl.variable(self._R), ufl.variable(self._rho)
+        v, q = ufl.TestFunctions(W)
+        body, bottom = self._integrands(mesh, Rv, rhov, v, q, planar)
+        dx = ufl.dx(domain=mesh, metadata={"quadrature_degree": quadrature_degree})
+        ds = ufl.Measure(
+            "ds",
+            domain=mesh,
+            subdomain_data=facet_tags,
+            metadata={"quadrature_degree": quadrature_degree},
+        )
+
+        def form_of(fb, fs):
+            return compat.form(fb * dx + fs * ds(BOTTOM))
+
+        self._form = form_of(body, bottom)
+        self._dform_dR = form_of(ufl.diff(body, Rv), ufl.diff(bottom, Rv))
+        self._dform_drho = form_of(ufl.diff(body, rhov), ufl.diff(bottom, rhov))
+        self._b = self._db = self._tmp = None
+        self._cached_R = None
+
+    @staticmethod
+    def _integrands(mesh, R, rho_c, v, q, planar: bool):
+        X = ufl.SpatialCoordinate(mesh)
+        r, z = X[0], X[1]
+        x = r - R
+        rho2 = x * x + z * z
+        rho = ufl.sqrt(rho2)
+        log = ufl.ln(rho2)
+        u = ufl.as_vector([-z * (1 + log) / FOUR_PI, -x * (1 - log) / FOUR_PI])
+        p = (np.pi - 2 * ufl.atan_2(x, z)) / (2 * np.pi)
+        chi = _cutoff_ufl(rho, rho_c)
+        gchi = ufl.grad(chi)
+        sigma = -p * ufl.Identity(2) + ufl.grad(u) + ufl.grad(u).T
+        # div sigma(chi u, chi p) with div sigma(u, p) = 0 (planar Stokes) taken analytically.
+        div_sigma = sigma * gchi + ufl.div(ufl.outer(u, gchi) + ufl.outer(gchi, u))
+        weight = 1 if planar else r
+        s_r = chi * u[0]
+        s_z = chi * u[1]
+        if planar:
+            force = div_sigma
+            divergence = ufl.dot(gchi, u)
+        else:
+            drs_dr = ufl.grad(s_r)[0]
+            sigma_rz = ufl.grad(s_r)[1] + ufl.grad(s_z)[0]
+            force = div_sigma + ufl.as_vector([2 * (drs_dr - s_r / r) / r, sigma_rz / r])
+            divergence = r * ufl.dot(gchi, u) + s_r
+        body = ufl.inner(force, v) * weight + q * divergence
+        # On z = 0: the step minus its cut-off part, and the shear of the cut-off.
+        step = ufl.conditional(ufl.lt(x, 0.0), 1.0, 0.0)
+        uz0 = -x * (1 - ufl.ln(x * x + 1e-300)) / FOUR_PI
+        bottom = ((1 - chi) * step * v[1] + uz0 * gchi[0] * v[0]) * weight
+        return body, bottom
+
+    def _assemble(self, form, out):
+        out = compat.assemble_vector(form, out)
+        compat.set_bc(out, self.bcs)
+        return out
+
+    def vectors(self, R: float) -> tuple[PETSc.Vec, PETSc.Vec]:
+        """(b(R), db/dR): the forcing per unit jump and its derivative (cached per R)."""
+        if self._cached_R == R:
+            return self._b, self._db
+        rho_c, slope = cutoff_radius(R, self.Rout, self.rho_max)
+        self._R.value = R
+        self._rho.value = rho_c
+        self._b = self._assemble(self._form, self._b)
+        self._db = self._assemble(self._dform_dR, self._db)
+        if slope != 0.0:
+            self._tmp = self._assemble(self._dform_drho, self._tmp)
+            self._db.axpy(slope, self._tmp)
+        self._cached_R = R
+        return self._b, self._db
+
+    def displacement_expression(self, mesh, R: float):
+        """UFL vector chi u_s for the front at R (for adding to output fields)."""
+        rho_c, _ = cutoff_radius(R, self.Rout, self.rho_max)
+        X = ufl.SpatialCoordinate(mesh)
+        x, z = X[0] - R, X[1]
+        rho2 = x * x + z * z + 1e-300
+        log = ufl.ln(rho2)
+        chi = _cutoff_ufl(ufl.sqrt(rho2), rho_c)
+        return chi * ufl.as_vector([-z * (1 + log) / FOUR_PI, -x * (1 - log) / FOUR_PI])
