@@ -50,7 +50,7 @@ if _main and getattr(gmsh, "oldsig", None) and signal.getsignal(signal.SIGINT) =
 SLAB = 1  #: cell tag of the slab
 BOTTOM, TOP, RIM, AXIS = 1, 2, 3, 4  #: facet tags: z = 0, z = 1, r = Rout, r = 0
 DEFAULT_CACHE = Path(__file__).resolve().parents[1] / "meshes"
-_REVISION = 1  # bump when build_gmsh_model changes, to invalidate cached meshes
+_REVISION = 2  # bump when build_gmsh_model changes, to invalidate cached meshes
 
 
 def _number(name: str, value, lo: float, hi: float, lo_open=True, hi_open=False) -> float:
@@ -75,8 +75,11 @@ class MeshParams:
         h_surface: Element size along the bottom z = 0, 0 < h_surface <= 0.5.
         growth: Size ratio of neighbouring elements away from the refined lines, 1 < growth <= 3.
         h_max: Largest element size, h_surface <= h_max <= 1.
-        h_rim: Size at the rim corner (Rout, 0) and on the bottom within 1 of the rim;
-            default h_surface / 2; 0 < h_rim <= h_surface.
+        h_rim: Size on the bottom within 1 of the rim; default h_surface / 2;
+            0 < h_rim <= h_surface.
+        h_corner: Size at the clamped rim corner (Rout, 0), graded geometrically away from it:
+            the elastic field is singular there and a closing bulge is pinned next to it;
+            default h_rim / 10; 0 < h_corner <= h_rim.
         h_axis: Size at the axis corner (0, 0); default h_surface; 0 < h_axis <= h_surface.
         bottom_points: Radii in (0, Rout) where the bottom must have a mesh vertex.
         bands: Extra bottom refinement (r0, r1, h): size h on r in [r0, r1], 0 <= r0 < r1 <= Rout,
@@ -92,6 +95,7 @@ class MeshParams:
     h_max: float = 0.25
     h_rim: float | None = None
     h_axis: float | None = None
+    h_corner: float | None = None
     bottom_points: tuple[float, ...] = ()
     bands: tuple[tuple[float, float, float], ...] = ()
     surface_layer: float = 0.0
@@ -107,6 +111,8 @@ class MeshParams:
         for name in ("h_rim", "h_axis"):
             if getattr(self, name) is not None:
                 put(name, _number(name, getattr(self, name), 0.0, hs))
+        if self.h_corner is not None:
+            put("h_corner", _number("h_corner", self.h_corner, 0.0, self.rim_size))
         pts = self.bottom_points
         pts = [_number(f"bottom_points[{i}]", r, 0.0, R, hi_open=True) for i, r in enumerate(pts)]
         put("bottom_points", tuple(sorted(set(pts))))
@@ -126,13 +132,18 @@ class MeshParams:
         return self.h_surface / 2 if self.h_rim is None else self.h_rim
 
     @property
+    def corner_size(self) -> float:
+        """The effective ``h_corner`` (default h_rim / 10)."""
+        return self.rim_size / 10 if self.h_corner is None else self.h_corner
+
+    @property
     def axis_size(self) -> float:
         """The effective ``h_axis`` (default h_surface)."""
         return self.h_surface if self.h_axis is None else self.h_axis
 
     def key(self) -> str:
         """A short hash of the resolved parameters, the gmsh version and the mesher revision."""
-        data = [self.Rout, self.h_surface, self.growth, self.h_max, self.rim_size]
+        data = [self.Rout, self.h_surface, self.growth, self.h_max, self.rim_size, self.corner_size]
         data += [self.axis_size, self.bottom_points, self.bands, gmsh.__version__, _REVISION]
         if self.surface_layer:  # appended only when used, so existing cache keys stay valid
             data.append(self.surface_layer)
@@ -226,6 +237,8 @@ def _size_expression(params: MeshParams) -> list[str]:
     exprs = [f"{params.h_surface!r} + {k!r} * 0.5 * ({above} + abs{above})", f"{params.h_max!r}"]
     exprs.append(segment(0.0, 0.0, params.axis_size))
     exprs.append(segment(R - 1.0, R, params.rim_size))
+    # the clamped rim corner: an elastic corner singularity, and the bulge closes right there
+    exprs.append(segment(R, R, params.corner_size))
     exprs += [segment(r0, r1, h) for r0, r1, h in params.bands]
     return exprs
 

@@ -74,13 +74,20 @@ class Model:
         cache_dir=DEFAULT_CACHE,
         closure=None,
         quasi_steady: bool = False,
+        slab: Slab | None = None,
     ) -> Model:
-        """Build everything; ``closure`` overrides the scene's (used by quasi-steady runs)."""
+        """Build everything; ``closure`` overrides the scene's (used by quasi-steady runs).
+
+        Passing the ``slab`` of an earlier model reuses its factorisation and compliance when
+        the scene asks for the same mesh and geometry (parameter studies).
+        """
         timings = {}
         t0 = time.perf_counter()
-        slab_mesh = create_mesh(mesh_params(scene), comm=comm, cache_dir=cache_dir)
+        params, planar = mesh_params(scene), scene.cell.geometry == "planar"
+        if slab is None or slab.mesh_params != params or slab.planar != planar:
+            slab_mesh = create_mesh(params, comm=comm, cache_dir=cache_dir)
+            slab = Slab(slab_mesh.mesh, slab_mesh.facet_tags, planar=planar, mesh_params=params)
         timings["mesh"] = time.perf_counter() - t0
-        slab = Slab(slab_mesh.mesh, slab_mesh.facet_tags, planar=scene.cell.geometry == "planar")
         timings["assemble"], timings["factor"] = slab.timings.assemble, slab.timings.factor
         closure = closure or default_closure(scene)
         film = Film(

@@ -3,6 +3,12 @@
 Figures are built as bare :class:`matplotlib.figure.Figure` objects (Agg canvas, no pyplot), so
 nothing here needs a display or touches pyplot's global state; Jupyter still shows them.
 pyvista is imported only inside :func:`plot_slab_field`, which renders off-screen.
+
+Known crash: with dolfinx imported first, VTK 9.7.2 from PyPI aborts in ``vtkScalarBarActor``
+(``std::bad_alloc`` while formatting the bar's labels, an ABI clash of the ``std::regex``
+instantiations of the two libraries). So femcell never uses pyvista scalar bars or any VTK
+text: pyvista only renders the coloured slab to an image, and its title and colour bar are
+drawn with matplotlib.
 """
 
 from __future__ import annotations
@@ -16,7 +22,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
-from femcell.output import RunData, load_run
+from femcell.results import RunData, load_run
 
 __all__ = ["plot_profiles", "plot_series", "plot_slab_field", "save_run_plots"]
 

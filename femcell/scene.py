@@ -253,7 +253,8 @@ class Numerics(_Section):
 
     Attributes:
         h_surface: Element size along the slab bottom.
-        h_rim: Element size at the rim; None means h_surface / 2 (resolved on construction).
+        h_rim: Element size at the rim; None means h_surface / 4 (resolved on construction): the
+            bulge next to the clamped rim narrows as the cell approaches choking.
         h_max: Largest element size (slab interior).
         growth: Size ratio of neighbouring elements in the graded mesh.
         dt_initial, dt_min, dt_max: Time-step bounds of the adaptive stepper.
@@ -284,7 +285,7 @@ class Numerics(_Section):
 
     def _check(self) -> None:
         if self.h_rim is None:
-            object.__setattr__(self, "h_rim", self.h_surface / 2)
+            object.__setattr__(self, "h_rim", self.h_surface / 4)
             object.__setattr__(self, "_h_rim_auto", True)
         if not self.dt_min <= self.dt_initial <= self.dt_max:
             self._fail(

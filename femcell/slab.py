@@ -150,6 +150,8 @@ class Slab:
         planar: the 2-D Cartesian cell instead of the axisymmetric one.
         quadrature_degree: quadrature of the bilinear form (the hoop term is rational in r).
         factorization: "lu" or "cholesky" (MUMPS LDL^T of the symmetric indefinite matrix).
+        mesh_params: the parameters the mesh was made from (kept so that callers can tell
+            whether this slab can be reused for another scene).
     """
 
     def __init__(
@@ -159,10 +161,12 @@ class Slab:
         planar: bool = False,
         quadrature_degree: int = 5,
         factorization: str = "lu",
+        mesh_params: MeshParams | None = None,
     ):
         if factorization not in ("lu", "cholesky"):
             raise ValueError(f"factorization = {factorization!r}: must be 'lu' or 'cholesky'")
         self.mesh = mesh
+        self.mesh_params = mesh_params
         self.facet_tags = facet_tags
         self.comm = mesh.comm
         self.planar = planar
@@ -294,7 +298,7 @@ def surface_deflection(
         positive w widens the gap).
     """
     slab_mesh = create_mesh(MeshParams(Rout=Rout, **mesh_options), comm=comm, cache_dir=cache_dir)
-    slab = Slab(slab_mesh.mesh, slab_mesh.facet_tags, planar=planar)
+    slab = Slab(slab_mesh.mesh, slab_mesh.facet_tags, planar=planar, mesh_params=slab_mesh.params)
     load = slab.line.load_from_function(pressure)
     w = slab.trace(slab.solve(slab.rhs(load)))
     return slab.line.r.copy(), w

@@ -87,8 +87,10 @@ def test_bottom_sizes(slab):
     assert np.all(np.diff(r) > 0) and h.sum() == pytest.approx(PARAMS.Rout, rel=1e-12)
     middle = (r > 0.5) & (r < PARAMS.Rout - 1.5)
     assert np.allclose(h[middle], PARAMS.h_surface, rtol=0.1)
-    rim = r > PARAMS.Rout - 0.8
-    assert np.allclose(h[rim], PARAMS.h_surface / 2, rtol=0.1)
+    h_rim = PARAMS.h_surface / 2
+    rim = (r > PARAMS.Rout - 0.8) & (r < PARAMS.Rout - 4 * h_rim)  # before the corner grading
+    assert np.allclose(h[rim], h_rim, rtol=0.1)
+    assert h[-1] == pytest.approx(h_rim / 10, rel=0.3)  # graded into the clamped corner
     assert np.all(np.exp(np.abs(np.diff(np.log(h)))) < 1.1 * PARAMS.growth)
 
 
@@ -108,7 +110,8 @@ def test_sizes_grow_away_from_bottom(slab):
 def test_rim_and_axis_sizes():
     p = MeshParams(Rout=4.0, h_surface=0.1, h_max=0.4, h_rim=0.02, h_axis=0.04)
     r, h = bottom_sizes(create_mesh(p, cache_dir=None))
-    assert np.allclose(h[r > p.Rout - 0.8], 0.02, rtol=0.1)
+    assert np.allclose(h[(r > p.Rout - 0.8) & (r < p.Rout - 0.08)], 0.02, rtol=0.1)
+    assert h[-1] == pytest.approx(0.002, rel=0.3)
     assert h[0] == pytest.approx(0.04, rel=0.15)
 
 

@@ -14,15 +14,8 @@ from scipy.spatial import cKDTree
 
 from femcell import __version__, compat
 from femcell.mesh import MeshParams, create_mesh
-from femcell.output import (
-    DIAGNOSTICS_COLUMNS,
-    SERIES_COLUMNS,
-    Profile,
-    RunWriter,
-    StepRecord,
-    load_checkpoint,
-    load_run,
-)
+from femcell.output import DIAGNOSTICS_COLUMNS, SERIES_COLUMNS, Profile, RunWriter, StepRecord
+from femcell.results import load_checkpoint, load_run
 from femcell.scene import Scene
 from femcell.slab import Slab
 

@@ -8,8 +8,9 @@ import pytest
 from mpi4py import MPI
 
 from femcell.mesh import MeshParams, create_mesh
-from femcell.output import Profile, RunWriter, StepRecord, load_run
+from femcell.output import Profile, RunWriter, StepRecord
 from femcell.plotting import plot_profiles, plot_series, plot_slab_field, save_run_plots
+from femcell.results import load_run
 from femcell.scene import Scene
 from femcell.slab import Slab
 

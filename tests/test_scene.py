@@ -49,7 +49,7 @@ def test_defaults_are_valid_and_as_documented():
     assert (s.injection.law, s.injection.Q0, s.injection.p_a) == ("single-phase", 20.0, math.inf)
     assert s.injection.V0 is None and s.V0 is None
     assert (s.bubble.Rinit, s.bubble.Gamma, s.bubble.C, s.bubble.H) == (0.5, 0.0, 0.0, 0.0)
-    assert s.numerics.h_rim == 0.05 and s.numerics.solver == "schur"
+    assert s.numerics.h_rim == 0.025 and s.numerics.solver == "schur"
     assert s.numerics.singular_subtraction is True and s.numerics.snes_max_it == 12
     assert (s.stopping.t_end, s.stopping.b_choke, s.stopping.escape_gap) == (20.0, 0.05, 0.1)
     assert s.stopping.steady_tol == 1e-4
@@ -110,7 +110,7 @@ def test_values_are_normalised_to_the_field_types():
     assert Injection(p_a="inf").p_a == math.inf
     n = Numerics(snes_max_it=5.0, singular_subtraction="false", h_rim="none")
     assert n.snes_max_it == 5 and isinstance(n.snes_max_it, int)
-    assert n.singular_subtraction is False and n.h_rim == n.h_surface / 2
+    assert n.singular_subtraction is False and n.h_rim == n.h_surface / 4
 
 
 def test_rinit_is_checked_against_the_rim_for_two_phase_only():
@@ -184,7 +184,7 @@ def test_replace_returns_a_new_validated_scene():
 
 def test_derived_defaults_keep_following_their_sources():
     s = Scene()
-    assert s.replace({"numerics.h_surface": 0.2}).numerics.h_rim == 0.1
+    assert s.replace({"numerics.h_surface": 0.2}).numerics.h_rim == 0.05
     pinned = s.replace({"numerics.h_rim": 0.04})
     assert pinned.replace({"numerics.h_surface": 0.2}).numerics.h_rim == 0.04
     assert load_scene("syringe").replace({"cell.Rout": 10}).V0 == 50.0
@@ -194,7 +194,7 @@ def test_to_dict_is_jsonable_and_resolved():
     s = load_scene("syringe")
     d = s.to_dict()
     assert json.loads(json.dumps(d, allow_nan=False)) == d
-    assert d["injection"]["V0"] == 200.0 and d["numerics"]["h_rim"] == 0.05
+    assert d["injection"]["V0"] == 200.0 and d["numerics"]["h_rim"] == 0.025
     assert Scene().to_dict()["injection"]["p_a"] == "inf"
     assert set(d) == {"name", "description", "cell", "injection", "bubble", "numerics"} | {
         "stopping",

@@ -1,0 +1,143 @@
+"""Reading a run directory back: the CSV series, profiles, summary and checkpoint.
+
+The files and their formats are those written by :class:`femcell.output.RunWriter` (see
+:mod:`femcell.output`). Everything here only reads, and works while the run is still going:
+a CSV row cut short by a killed (or running) writer is dropped, and the HDF5 profiles are
+opened without taking the writer's lock.
+
+This module imports neither :mod:`femcell.output` nor MPI or dolfinx, so analysis and plotting
+stay light.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+__all__ = ["RunData", "load_checkpoint", "load_run", "read_csv"]
+
+
+def _rows(path: Path) -> tuple[list[str], list[list[str]]]:
+    """Header and complete rows of a CSV file (a row cut short by a killed run is dropped).
+
+    Also used by :class:`femcell.output.RunWriter` to check and cut the files it resumes.
+    """
+    with open(path, newline="") as fh:
+        header, *rows = list(csv.reader(fh)) or [[]]
+
+    def complete(row: list[str]) -> bool:
+        try:
+            return len(row) == len(header) and all(math.isfinite(float(v)) for v in row)
+        except ValueError:
+            return False
+
+    return header, [row for row in rows if complete(row)]
+
+
+def read_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """Columns of a femcell CSV file, by name (``newton_its`` as integers, the rest floats).
+
+    Args:
+        path: The file.
+    """
+    header, rows = _rows(Path(path))
+    data = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    out = {name: data[:, i].copy() for i, name in enumerate(header)}
+    if "newton_its" in out:
+        out["newton_its"] = out["newton_its"].astype(np.int64)
+    return out
+
+
+def load_checkpoint(out_dir: str | Path) -> dict[str, Any]:
+    """The state saved by :meth:`femcell.output.RunWriter.checkpoint` (0-d arrays as scalars).
+
+    Args:
+        out_dir: The run directory.
+    """
+    with np.load(Path(out_dir) / "checkpoint.npz", allow_pickle=False) as data:
+        return {k: (data[k].item() if data[k].ndim == 0 else data[k]) for k in data.files}
+
+
+def _read_profiles(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    try:  # neither take nor wait for the lock of a writer that is still running
+        f = h5py.File(path, "r", locking=False)
+    except TypeError:  # h5py < 3.5
+        f = h5py.File(path, "r")
+    with f:
+        n = f["t"].shape[0]  # a running writer may be one row ahead in some datasets
+        data = {k: (f[k][:] if k == "r" else f[k][:n]) for k in f}
+        attrs = dict(f.attrs)
+    if isinstance(attrs.get("scene"), str | bytes):
+        attrs["scene"] = json.loads(attrs["scene"])
+    return data, attrs
+
+
+@dataclass
+class RunData:
+    """A run directory read back by :func:`load_run`.
+
+    Attributes:
+        path: The run directory.
+        series: ``series.csv`` by column.
+        diagnostics: ``diagnostics.csv`` by column (empty if missing).
+        profiles: ``profiles.h5`` datasets by name (empty if missing).
+        summary: ``summary.json`` (empty if missing).
+        profile_attrs: The attributes of ``profiles.h5`` (``scene`` decoded).
+    """
+
+    path: Path
+    series: dict[str, np.ndarray]
+    diagnostics: dict[str, np.ndarray]
+    profiles: dict[str, np.ndarray]
+    summary: dict[str, Any]
+    profile_attrs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def scene(self) -> dict[str, Any]:
+        """The scene dict (from the summary, else from the profiles file)."""
+        return self.summary.get("scene") or self.profile_attrs.get("scene") or {}
+
+    @property
+    def two_phase(self) -> bool:
+        """Whether the run has a front."""
+        if self.profiles:
+            return "R" in self.profiles
+        law = self.scene.get("injection", {}).get("law")
+        return law != "single-phase" if law else bool(np.any(self.series["R"] != 0))
+
+    @property
+    def label(self) -> str:
+        """The scene name, else the directory name."""
+        return self.scene.get("name") or self.path.name
+
+    def profile_at(self, t: float) -> int:
+        """Index of the stored profile nearest to time t."""
+        if self.profiles.get("t", np.empty(0)).size == 0:
+            raise ValueError(f"{self.path}: no profiles stored")
+        return int(np.argmin(np.abs(self.profiles["t"] - t)))
+
+
+def load_run(out_dir: str | Path) -> RunData:
+    """Read a run directory written by :class:`femcell.output.RunWriter`, also while it runs.
+
+    Args:
+        out_dir: The run directory; it must hold at least ``series.csv``.
+    """
+    path = Path(out_dir)
+    diag, prof, summ = (path / n for n in ("diagnostics.csv", "profiles.h5", "summary.json"))
+    profiles, attrs = _read_profiles(prof) if prof.is_file() else ({}, {})
+    return RunData(
+        path,
+        read_csv(path / "series.csv"),
+        read_csv(diag) if diag.is_file() else {},
+        profiles,
+        json.loads(summ.read_text()) if summ.is_file() else {},
+        attrs,
+    )

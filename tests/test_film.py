@@ -1,0 +1,143 @@
+"""The 1-D film discretisation: exact Jacobians, continuity in R, exact psi, ODE accuracy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from femcell.film import IDP, IPB, IQ, IR, Film, FilmState
+from femcell.front import BubbleClosure, InletClosure, QuasiSteadyClosure, film_factor
+from femcell.gas import ImposedFlux, Syringe
+from femcell.line import BottomLine
+
+
+def uniform_line(Rout=8.0, E=20, planar=False) -> BottomLine:
+    v = np.linspace(0, Rout, E + 1)
+    r = np.zeros(2 * E + 1)
+    r[::2], r[1::2] = v, 0.5 * (v[:-1] + v[1:])
+    return BottomLine(r, planar=planar)
+
+
+def dense_jw(film, ev):
+    J = ev.Jw_sparse.toarray()
+    SM = film.suffix_matrix()
+    for row, k, c in zip(ev.suffix_rows, ev.suffix_start, ev.suffix_coef):
+        J[row] += c * SM[k]
+    return J
+
+
+def iterate(film, R, dp, seed=0):
+    """A generic iterate (not a solution) near a plausible state, and its previous step."""
+    line, N = film.line, film.N
+    rng = np.random.default_rng(seed)
+    prev = FilmState(
+        t=0.3,
+        p=np.zeros(N),
+        scalars=np.array([R - 0.05, 1.0, 2.0, 5.0, 0.9 * dp]),
+        w=0.05 * np.sin(line.r),
+    )
+    film.begin_step(prev, 0.02)
+    w = 0.05 * np.cos(0.7 * line.r) + 0.01 * rng.standard_normal(N)
+    p = 3 * np.log(9 / (line.r + 1)) + 0.01 * rng.standard_normal(N)
+    return w, np.concatenate([p, [R, 2.5, 4.0, 5.5, dp]])
+
+
+CASES = {
+    "inlet": dict(closure=InletClosure(0.43, ImposedFlux(5.0)), sub=False, R=0.43, dp=0.0),
+    "bubble": dict(closure=BubbleClosure(0.0, 0.0, 0.0, ImposedFlux(5.0)), sub=True, dp=0.0),
+    "bubble-st-direct": dict(closure=BubbleClosure(1.0, 0.1, 0.1, ImposedFlux(5.0)), sub=False),
+    "bubble-st": dict(closure=BubbleClosure(1.0, 0.1, 0.1, ImposedFlux(5.0)), sub=True),
+    "bubble-st-near-axis": dict(
+        closure=BubbleClosure(1.0, 0.1, 0.1, ImposedFlux(5.0)), sub=True, R=0.63
+    ),  # the cut-off radius depends on R here
+    "planar-syringe": dict(
+        closure=BubbleClosure(1.0, 0.1, 0.1, Syringe(5.0, 10.0, 30.0)), sub=True, planar=True
+    ),
+    "quasi-steady": dict(
+        closure=QuasiSteadyClosure(3.37, 1.0, 0.1, "p_b", 4.0), sub=True, quasi=True
+    ),
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_jacobian_matches_finite_differences(case):
+    c = dict(R=3.37, dp=0.8, planar=False, quasi=False) | CASES[case]
+    film = Film(
+        uniform_line(planar=c["planar"]),
+        c["closure"],
+        subtract_singular=c["sub"],
+        quasi_steady=c["quasi"],
+    )
+    w, y = iterate(film, c["R"], c["dp"])
+    ev = film.evaluate(w, y)
+    N, eps = film.N, 1e-6
+
+    def res(ww, yy):
+        e = film.evaluate(ww, yy, jacobian=False)
+        return e.residual, e.load
+
+    Jw_fd = np.column_stack(
+        [(res(w + eps * e, y)[0] - res(w - eps * e, y)[0]) / (2 * eps) for e in np.eye(N)]
+    )
+    cols = [(res(w, y + eps * e), res(w, y - eps * e)) for e in np.eye(film.size)]
+    D_fd = np.column_stack([(a[0] - b[0]) / (2 * eps) for a, b in cols])
+    L_fd = np.column_stack([(a[1] - b[1]) / (2 * eps) for a, b in cols])
+
+    def rel(a, b):
+        return np.abs(a - b).max() / np.abs(b).max()
+
+    assert rel(dense_jw(film, ev), Jw_fd) < 1e-7
+    assert rel(ev.D, D_fd) < 1e-7
+    assert rel(ev.dload.toarray(), L_fd) < 1e-7
+
+
+def test_residual_is_continuous_as_the_front_crosses_a_vertex():
+    film = Film(uniform_line(), BubbleClosure(1.0, 0.1, 0.1, ImposedFlux(5.0)))
+    w, y = iterate(film, 3.3, 0.8)
+    vertex = film.line.vertices[8]
+    below, above = y.copy(), y.copy()
+    below[film.N + IR], above[film.N + IR] = vertex - 1e-9, vertex + 1e-9
+    a, b = film.evaluate(w, below, False), film.evaluate(w, above, False)
+    assert np.abs(a.residual - b.residual).max() < 1e-6
+    assert np.abs(a.load - b.load).max() < 1e-6
+
+
+def test_psi_is_the_exact_integral_of_the_trace():
+    line = uniform_line(E=12)
+    film = Film(line, InletClosure(0.5, ImposedFlux(1.0)))
+    w = np.cos(line.r) + line.r**2 / 10  # quadratic per element only at the nodes
+    # the P2 interpolant of w, integrated with weight r from each vertex to Rout
+    fine = np.linspace(0, line.Rout, 200001)
+    wf = line.evaluate(w, fine) * fine
+    cumulative = np.concatenate([[0], np.cumsum(0.5 * (wf[1:] + wf[:-1]) * np.diff(fine))])
+    expected = cumulative[-1] - np.interp(line.vertices, fine, cumulative)
+    assert np.allclose(film.vertex_psi(w), expected, atol=1e-8)
+
+
+def test_rigid_cell_pressure_is_integrated_to_high_order():
+    """With w = 0 and sigma = Q the ODE gives p = Q ln(Rout/r): vertex values are exact
+    integrals of the right-hand side up to 4-point Gauss quadrature of 1/r."""
+    line = uniform_line(E=20)
+    film = Film(line, QuasiSteadyClosure(1.2, 0.0, 0.0, control="Q", value=3.0), quasi_steady=True)
+    film.begin_step(
+        FilmState(0.0, np.zeros(line.num_nodes), np.zeros(5), np.zeros(line.num_nodes)), np.inf
+    )
+    N = film.N
+    y = np.zeros(film.size)
+    y[N + IR], y[N + IQ] = 1.2, 3.0
+    ev = film.evaluate(np.zeros(N), y)
+    y -= np.linalg.solve(ev.D, ev.residual)  # linear in p: one Newton step solves it
+    r = line.r
+    exact = 3.0 * np.log(line.Rout / np.maximum(r, 1e-300))
+    vertices = (r >= 1.2) & (np.arange(N) % 2 == 0)
+    midpoints = (r >= 1.2) & (np.arange(N) % 2 == 1)
+    assert np.allclose(y[:N][vertices], exact[vertices], rtol=1e-6, atol=0)
+    assert np.allclose(y[:N][midpoints], exact[midpoints], rtol=1e-4, atol=0)
+    assert y[N + IPB] == pytest.approx(3.0 * np.log(line.Rout / 1.2), rel=1e-6)
+    assert y[N + IDP] == 0.0
+
+
+def test_film_factor_limits():
+    assert film_factor(0.0) == (0.0, 0.0)
+    f, _ = film_factor(1e6)
+    assert f == pytest.approx(1 / 2.16, rel=1e-3)  # Ca -> inf: f1 -> 1/2.16
