@@ -332,6 +332,25 @@ CHECK_COLUMNS = [
 ]
 
 
+def busy_cores(interval: float = 1.0) -> float | None:
+    """How many cores other processes keep busy, from /proc/stat over ``interval`` (Linux)."""
+
+    def sample():
+        with open("/proc/stat") as f:
+            fields = [float(v) for v in f.readline().split()[1:]]
+        return sum(fields), fields[3] + fields[4]  # total, idle + iowait
+
+    try:
+        total0, idle0 = sample()
+        time.sleep(interval)
+        total1, idle1 = sample()
+    except (OSError, ValueError, IndexError):
+        return None
+    if total1 <= total0:
+        return None
+    return (os.cpu_count() or 1) * (1.0 - (idle1 - idle0) / (total1 - total0))
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.worker:
@@ -347,6 +366,14 @@ def main(argv: list[str] | None = None) -> int:
         file=sys.stderr,
         flush=True,
     )
+    load_before = busy_cores()
+    if load_before is not None and load_before > 0.3:
+        print(
+            f"  warning: other processes keep {load_before:.1f} cores busy; timings, above all"
+            " those with as many ranks as cores, will be inflated",
+            file=sys.stderr,
+            flush=True,
+        )
     rows, failures = [], []
     t_start = time.perf_counter()
     for h, ranks, fact in configs:
@@ -384,6 +411,8 @@ def main(argv: list[str] | None = None) -> int:
             "machine": platform.machine(),
             "cpu_count": os.cpu_count(),
             "total_wall_s": t_total,
+            "busy_cores_before": load_before,
+            "busy_cores_after": busy_cores(),
         }
         out = {"meta": meta, "rows": slim, "checks": checks, "failures": failures}
         path.write_text(json.dumps(out, indent=2) + "\n")

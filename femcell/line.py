@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 import scipy.sparse as sp
@@ -22,9 +22,17 @@ import scipy.sparse as sp
 __all__ = ["BottomLine", "gauss_legendre", "p2_basis", "p2_basis_derivative"]
 
 
-def gauss_legendre(n: int, a: float = 0.0, b: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss–Legendre points and weights on [a, b]."""
+@lru_cache(maxsize=64)
+def _reference_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
     x, w = np.polynomial.legendre.leggauss(n)
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
+
+
+def gauss_legendre(n: int, a: float = 0.0, b: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss–Legendre points and weights on [a, b] (reference rules are cached)."""
+    x, w = _reference_rule(n)
     half = 0.5 * (b - a)
     return a + half * (x + 1.0), half * w
 
