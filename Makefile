@@ -46,7 +46,7 @@ $(STAMP): pyproject.toml Makefile | apt
 	@touch $(STAMP)
 
 demo: setup
-	$(PY) -m femcell run single-phase --out out/demo
+	$(PY) -m femcell run single-phase --out out/demo --plots
 
 test: setup
 	$(PY) -m pytest

@@ -1,4 +1,48 @@
-"""femcell: finite-element solver for soft-walled Hele-Shaw cells."""
+"""femcell: finite-element solver for gas or liquid injection into soft-walled Hele-Shaw cells.
+
+The public API, imported lazily so that ``import femcell`` stays instant (dolfinx and PETSc load
+on first use):
+
+* scenes: :class:`Scene`, :func:`load_scene`, :func:`scene_from_physical`,
+  :class:`PhysicalParameters`
+* running: :func:`run` (time-dependent run writing a result directory),
+  :func:`choking_threshold` (single-phase critical flux)
+* results: :func:`load_run`, :func:`save_run_plots`
+* the slab alone: :func:`surface_deflection`, :class:`Slab`, :class:`MeshParams`,
+  :func:`create_mesh`
+"""
+
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
-__all__ = ["__version__"]
+
+_EXPORTS = {
+    "Scene": "scene",
+    "PhysicalParameters": "scene",
+    "load_scene": "scene",
+    "scene_from_physical": "scene",
+    "bundled_scenes": "scene",
+    "run": "stepping",
+    "choking_threshold": "threshold",
+    "load_run": "results",
+    "save_run_plots": "plotting",
+    "surface_deflection": "slab",
+    "Slab": "slab",
+    "MeshParams": "mesh",
+    "create_mesh": "mesh",
+    "Model": "model",
+}
+
+__all__ = ["__version__", *_EXPORTS]
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module 'femcell' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(__all__)

@@ -1,0 +1,44 @@
+"""The single-phase choking threshold: the bisection logic, and (slow) the physical value."""
+
+from __future__ import annotations
+
+import pytest
+
+import femcell.threshold as threshold
+from femcell.scene import load_scene
+
+
+def test_bisection_brackets_a_known_threshold(monkeypatch):
+    """With outcomes from a known threshold the search must bracket it to rtol, widening an
+    initial bracket that misses it on either side."""
+    calls = []
+
+    def fake_outcome(scene, Q0, slab=None, comm=None, extensions=3):
+        calls.append(Q0)
+        outcome = "choked" if Q0 > 31.7 else "steady"
+        return threshold.Trial(Q0, outcome, 1.0, 0.5, 10, 0.0), slab
+
+    monkeypatch.setattr(threshold, "single_phase_outcome", fake_outcome)
+    scene = load_scene("single-phase")
+    result = threshold.choking_threshold(scene, lo=10.0, hi=20.0, rtol=1e-3)
+    lo, hi = result.bracket
+    assert lo <= 31.7 < hi and (hi - lo) / hi <= 1e-3
+    assert result.Q0_crit == pytest.approx(31.7, rel=1e-3)
+    assert len(result.trials) == len(calls) < 25
+    result = threshold.choking_threshold(scene, lo=40.0, hi=50.0, rtol=1e-3)
+    assert result.Q0_crit == pytest.approx(31.7, rel=1e-3)
+
+
+def test_threshold_refuses_two_phase_scenes():
+    with pytest.raises(ValueError, match="single-phase"):
+        threshold.choking_threshold(load_scene("two-phase"))
+
+
+@pytest.mark.slow
+def test_single_phase_threshold_near_the_paper_value():
+    """Q0_crit / Rout ~ 1.4 at Rout = 20 (Box et al. 2020, quoted in the paper section 3);
+    femcell finds 1.365 at h_surface = 0.2 and 0.1."""
+    scene = load_scene("single-phase", ["numerics.h_surface=0.2"])
+    result = threshold.choking_threshold(scene, lo=26.0, hi=28.0, rtol=5e-3)
+    assert 1.33 < result.Q0_crit / 20.0 < 1.42
+    assert all(t.outcome in ("choked", "steady") for t in result.trials)
