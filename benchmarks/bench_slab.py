@@ -26,6 +26,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -60,6 +61,7 @@ COLUMNS = [
     ("fac Mnz", "factor_mentries", "{:.2f}", 7),
     ("order", "ordering", "{}", 6),
     ("residual", "residual", "{:.1e}", 8),
+    ("other", "other_cores", "{:.2f}", 5),
 ]
 
 
@@ -137,8 +139,6 @@ def injection_pressure(r, Rout: float):
 
 def worker(args: argparse.Namespace) -> None:
     """Benchmark one (h_surface, factorisation) on MPI.COMM_WORLD; rank 0 prints one JSON row."""
-    import resource
-
     import dolfinx
     import numpy as np
     from mpi4py import MPI
@@ -248,6 +248,34 @@ def worker_command(args: argparse.Namespace, h: float, ranks: int, factorization
     return cmd
 
 
+def cpu_sample() -> tuple[float, float] | None:
+    """(busy, total) CPU seconds of the whole machine so far, from /proc/stat (Linux only)."""
+    try:
+        with open("/proc/stat") as f:
+            ticks = [float(v) for v in f.readline().split()[1:9]]  # user .. steal
+        hz = os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+    idle = ticks[3] + ticks[4]  # idle + iowait
+    return (sum(ticks) - idle) / hz, sum(ticks) / hz
+
+
+def children_cpu() -> float:
+    """CPU seconds used so far by finished child processes (and the ones they waited for)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def busy_cores(interval: float = 1.0) -> float | None:
+    """How many cores other processes keep busy, averaged over ``interval`` seconds."""
+    before = cpu_sample()
+    time.sleep(interval)
+    after = cpu_sample()
+    if before is None or after is None or after[1] <= before[1]:
+        return None
+    return (after[0] - before[0]) / interval
+
+
 def run_worker(args, h: float, ranks: int, factorization: str) -> dict:
     """One worker run; returns its row, or {"error": ...} if it failed."""
     # A launcher inherited from an MPI job (OMPI_/PMIX_ variables) would confuse mpirun.
@@ -255,6 +283,7 @@ def run_worker(args, h: float, ranks: int, factorization: str) -> dict:
     env.update(MPI_ENV)
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
     cmd = worker_command(args, h, ranks, factorization)
+    cpu0, child0 = cpu_sample(), children_cpu()
     t0 = time.perf_counter()
     try:
         proc = subprocess.run(
@@ -263,12 +292,16 @@ def run_worker(args, h: float, ranks: int, factorization: str) -> dict:
     except subprocess.TimeoutExpired:
         return {"error": f"timed out after {args.timeout:g} s", "cmd": cmd}
     wall = time.perf_counter() - t0
+    cpu1, child1 = cpu_sample(), children_cpu()
     rows = [ln[len(ROW_TAG) :] for ln in proc.stdout.splitlines() if ln.startswith(ROW_TAG)]
     if proc.returncode != 0 or not rows:
         tail = "\n".join((proc.stdout + proc.stderr).strip().splitlines()[-30:])
         return {"error": f"exit status {proc.returncode}:\n{tail}", "cmd": cmd}
     row = json.loads(rows[-1])
     row["t_wall_process"] = wall
+    # cores kept busy by processes other than this worker while it ran: > 0.2 spoils timings
+    if cpu0 is not None and cpu1 is not None and wall > 0:
+        row["other_cores"] = max(0.0, ((cpu1[0] - cpu0[0]) - (child1 - child0)) / wall)
     return row
 
 
@@ -332,25 +365,6 @@ CHECK_COLUMNS = [
 ]
 
 
-def busy_cores(interval: float = 1.0) -> float | None:
-    """How many cores other processes keep busy, from /proc/stat over ``interval`` (Linux)."""
-
-    def sample():
-        with open("/proc/stat") as f:
-            fields = [float(v) for v in f.readline().split()[1:]]
-        return sum(fields), fields[3] + fields[4]  # total, idle + iowait
-
-    try:
-        total0, idle0 = sample()
-        time.sleep(interval)
-        total1, idle1 = sample()
-    except (OSError, ValueError, IndexError):
-        return None
-    if total1 <= total0:
-        return None
-    return (os.cpu_count() or 1) * (1.0 - (idle1 - idle0) / (total1 - total0))
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.worker:
@@ -384,7 +398,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {label}: FAILED, {row['error']}", file=sys.stderr, flush=True)
             continue
         rows.append(row)
-        print(f"  {label}: {row['t_wall_process']:.1f} s", file=sys.stderr, flush=True)
+        other = row.get("other_cores")
+        busy = f", other processes kept {other:.1f} cores busy" if other and other > 0.2 else ""
+        print(f"  {label}: {row['t_wall_process']:.1f} s{busy}", file=sys.stderr, flush=True)
     t_total = time.perf_counter() - t_start
 
     print()
@@ -393,6 +409,11 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.repeat} back-substitutions of p = ln(Rout / max(r, 1)))"
     )
     print(format_table(rows))
+    if any((row.get("other_cores") or 0.0) > 0.2 for row in rows):
+        print(
+            "warning: other processes were busy during some runs ('other' > 0.2 cores);"
+            " their timings are inflated, run again on a quiet machine"
+        )
     checks = compare(rows, args.tol)
     if checks:
         print()

@@ -38,7 +38,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from .line import BottomLine, gauss_legendre, p2_basis, p2_basis_derivative
-from .singular import _surface_shape_drho_c, cutoff_radius, singular_integral, surface_shape
+from .singular import (
+    _surface_shape_drho_c,
+    cutoff_radius,
+    singular_integral,
+    surface_shape,
+    tail_integrals,
+)
 
 __all__ = ["FilmState", "Film", "FilmEvaluation", "SCALARS", "IR", "IRDOT", "IPB", "IQ", "IDP"]
 
@@ -122,6 +128,10 @@ class Film:
         r = np.asarray(r, dtype=float)
         return np.full_like(r, self.line.Rout) if self.line.planar else r
 
+    def enclosed_area(self, R: float) -> float:
+        """int_0^R omega dr: the undeformed gap volume inside R (R^2/2, or Rout R planar)."""
+        return self.line.Rout * R if self.line.planar else 0.5 * R * R
+
     def _flux_weight_slope(self) -> float:
         return 0.0 if self.line.planar else 1.0
 
@@ -188,15 +198,9 @@ class Film:
 
     def singular_psi(self, r: np.ndarray, R: float, rho_c: float, kind: str = "g") -> np.ndarray:
         """int_r^Rout g(s - R) omega(s) ds (or its d/d rho_c) for each r."""
-        r = np.atleast_1d(np.asarray(r, dtype=float))
-        out = np.zeros_like(r)
-        lo_all = singular_integral(R - rho_c, R + rho_c, R, rho_c, self.flux_weight, kind)
-        for i, ri in enumerate(r.ravel()):
-            if ri <= R - rho_c:
-                out.flat[i] = lo_all
-            elif ri < R + rho_c:
-                out.flat[i] = singular_integral(ri, R + rho_c, R, rho_c, self.flux_weight, kind)
-        return out
+        r = np.asarray(r, dtype=float)
+        vals = tail_integrals(np.ravel(r) - R, rho_c, lambda x: self.flux_weight(R + x), kind)
+        return vals.reshape(r.shape)
 
     # -- steps ------------------------------------------------------------------------------
     def begin_step(self, prev: FilmState, dt: float) -> None:
@@ -211,6 +215,7 @@ class Film:
             rho_c, _ = cutoff_radius(R, self.line.Rout, self.rho_max)
             psi = psi + dp * self.singular_psi(self.rq, R, rho_c).reshape(psi.shape)
         self._prev = dict(state=prev, V=V, psi_q=psi)
+        self._prev["psi_at_front"] = self.prev_psi_at(R)[0]
 
     def prev_psi_at(self, r: float) -> tuple[float, float]:
         """(psi_prev(r), w_prev(r)): the previous step's integrated and plain deflection at r."""
@@ -286,6 +291,7 @@ class Film:
             psiR += dp * S0
             dpsiR_dR += dp * dS0
             dpsiR_ddp = S0
+        swept = dict(swept_gap=0.0, dswept_gap_dR=0.0, swept_area=0.0, dswept_area_dR=omR)
         if self.quasi_steady:
             sigR, dsig_dR = Q, 0.0
             dsig_dw_scale = 0.0
@@ -294,7 +300,17 @@ class Film:
             sigR = Q + (psiR - psi_prev_R) / dt
             dsig_dR = (dpsiR_dR + w_prev_R * omR) / dt
             dsig_dw_scale = 1.0 / dt
+            # the gap volume the front swept this step, under the previous gap, and its area
+            R0 = self._prev["state"].get("R")
+            area = self.enclosed_area(R) - self.enclosed_area(R0)
+            swept = dict(
+                swept_gap=area - (psi_prev_R - self._prev["psi_at_front"]),
+                dswept_gap_dR=(1.0 + w_prev_R) * omR,
+                swept_area=area,
+                dswept_area_dR=omR,
+            )
         front = dict(
+            **swept,
             R=R,
             pR=pR,
             dpR_dR=dpR_dR,
@@ -386,21 +402,14 @@ class Film:
         return out
 
     def _dS_dR(self, R, rho_c, drho, near):
-        """d/dR of S(r_q; R) = int_{r_q}^inf g(s - R; rho_c(R)) omega(s) ds at fixed r_q."""
-        out = np.zeros_like(self.rq)
+        """d/dR of S(r_q; R) = int_{r_q}^inf g(s - R; rho_c(R)) omega(s) ds at fixed r_q:
+        the moving lower limit (in x = s - R), omega' inside, and the rho_c(R) dependence."""
         x = self.rq - R
-        slope = self._flux_weight_slope()
-        # moving lower limit (in x) plus omega' inside plus rho_c dependence
-        out += surface_shape(x, rho_c) * self.omega_q
-        for idx in zip(*np.nonzero(self.rq < R + rho_c)):
-            ri = self.rq[idx]
-            lo = max(ri, R - rho_c)
-            val = 0.0
-            if slope:
-                val += singular_integral(lo, R + rho_c, R, rho_c, lambda r: np.ones_like(r))
-            if drho:
-                val += drho * singular_integral(lo, R + rho_c, R, rho_c, self.flux_weight, "drho")
-            out[idx] += val
+        out = surface_shape(x, rho_c) * self.omega_q
+        if self._flux_weight_slope():
+            out += tail_integrals(x.ravel(), rho_c, np.ones_like).reshape(x.shape)
+        if drho:
+            out += drho * self.singular_psi(self.rq, R, rho_c, "drho")
         return out
 
     # -- the slab load ----------------------------------------------------------------------

@@ -140,14 +140,16 @@ class BubbleClosure(_Closure):
         f1, df1 = film_factor(self.C * Rdot)
         f2, df2 = pressure_factor(self.C * Rdot)
         _jump_rows(rows, 0, s, front, self.Gamma, self.H, f2, df2 * self.C)
-        # kinematic: liquid flux ahead of the front = front speed x (gap - films left behind)
-        omega, bR = front["omegaR"], front["bR"]
-        advance = (1 - f1) * Rdot
-        rows.residual[2] = front["sigmaR"] - omega * bR * advance
+        # kinematic, integrated over the step so that gas volume is conserved exactly:
+        #   sigma(R) dt = int_{R_n}^{R} b_prev omega dr - f1 b(R) int_{R_n}^{R} omega dr
+        # (-> sigma(R) = omega b (1 - f1) Rdot as dt -> 0, the paper's condition)
+        bR, dt = front["bR"], self.step.dt
+        gap, area = front["swept_gap"], front["swept_area"]
+        rows.residual[2] = front["sigmaR"] - (gap - f1 * bR * area) / dt
         rows.d_sigmaR[2] = 1.0
-        rows.d_bR[2] = -omega * advance
-        rows.d_scalars[2, IRDOT] = -omega * bR * ((1 - f1) - df1 * self.C * Rdot)
-        rows.d_scalars[2, IR] = -front["domegaR"] * bR * advance
+        rows.d_bR[2] = f1 * area / dt
+        rows.d_scalars[2, IRDOT] = df1 * self.C * bR * area / dt
+        rows.d_scalars[2, IR] = -(front["dswept_gap_dR"] - f1 * bR * front["dswept_area_dR"]) / dt
         # backward Euler for the front position
         rows.residual[3] = Rdot - (s[IR] - self.prev.get("R")) / self.step.dt
         rows.d_scalars[3, IRDOT] = 1.0

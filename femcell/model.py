@@ -153,15 +153,6 @@ class Model:
         base = R**2 / 2 if not line.planar else line.Rout * R
         return base + psi0 - psiR
 
-    def film_volume(self, m_nodes: np.ndarray, R: float) -> float:
-        """int_0^R m omega dr for nodal residual-film thickness m (piecewise linear)."""
-        r = self.film.line.r
-        inside = r <= R
-        rr = np.append(r[inside], R)
-        mm = np.append(m_nodes[inside], m_nodes[inside][-1] if inside.any() else 0.0)
-        om = self.film.flux_weight(rr)
-        return float(np.trapz(mm * om, rr))
-
     def deposited_film(self, state: FilmState) -> float:
         """Thickness m = f1(C Rdot) b(R) of the films the front leaves behind."""
         sc = self.scene

@@ -46,6 +46,8 @@ __all__ = [
 ]
 
 FOUR_PI = 4.0 * np.pi
+_BAND_SLACK = 1.0  # how far the front may move before the integration band is rebuilt
+_BAND_CELL = 0.6  # an upper bound on the size of cells within rho_max of the bottom
 
 
 # -- the cut-off ------------------------------------------------------------------------------
@@ -113,18 +115,6 @@ def _surface_shape_drho_c(x: np.ndarray, rho_c: float) -> np.ndarray:
     return _cutoff_drho_c(np.abs(x), rho_c) * _uz_surface(x)
 
 
-def _pieces(a: float, b: float, rho_c: float):
-    """[a, b] ∩ [-rho_c, rho_c] split where g is not smooth: at the front (x = 0, where x ln x
-    needs the graded rule, flagged 'lo'/'hi') and at the cut-off's C^2 joints x = ±rho_c/2."""
-    breaks = [-rho_c, -0.5 * rho_c, 0.0, 0.5 * rho_c, rho_c]
-    out = []
-    for lo, hi in zip(breaks[:-1], breaks[1:]):
-        lo, hi = max(lo, a), min(hi, b)
-        if hi > lo:
-            out.append((lo, hi, "lo" if lo == 0.0 else "hi" if hi == 0.0 else None))
-    return out
-
-
 def _graded_rule(lo: float, hi: float, end: str | None, n: int = 12):
     """Gauss rule on [lo, hi]; with x = end + (far - end) t^2 where the log singularity sits."""
     if end is None:
@@ -135,18 +125,57 @@ def _graded_rule(lo: float, hi: float, end: str | None, n: int = 12):
     return start + length * t**2, np.abs(2 * length * t) * wt
 
 
-def singular_integral(a: float, b: float, R: float, rho_c: float, weight, kind: str = "g"):
-    """int_a^b f(r - R) weight(r) dr for f = g (kind "g") or d g/d rho_c (kind "drho").
+def _piece_integral(lo, hi, end, rho_c, weight, shape) -> float:
+    x, wx = _graded_rule(lo, hi, end)
+    return float(np.dot(wx, shape(x, rho_c) * weight(x)))
 
-    The integrand is smooth on each piece of :func:`_pieces`; next to the front (x ln x) a graded
-    Gauss rule keeps 12 points accurate to ~1e-12.
+
+def singular_integral(a: float, b: float, R: float, rho_c: float, weight, kind: str = "g"):
+    """int_a^b f(r - R) weight(r) dr for f = g (kind "g") or d g/d rho_c (kind "drho")."""
+    tails = tail_integrals(np.array([a - R, b - R]), rho_c, lambda x: weight(R + x), kind)
+    return float(tails[0] - tails[1])
+
+
+def tail_integrals(
+    x0: np.ndarray, rho_c: float, weight, kind: str = "g", n: int = 12
+) -> np.ndarray:
+    """int_{x0}^{rho_c} f(x) weight(x) dx for every x0 at once (f = g or d g/d rho_c).
+
+    g is smooth on the four pieces between -rho_c, -rho_c/2, 0, rho_c/2, rho_c (the front, where
+    it behaves like x ln x, and the cut-off's C^2 joints). The full pieces are integrated once
+    and each x0 adds its partial piece, with a Gauss rule graded towards the front (x = t^2)
+    wherever the piece touches it: 12 points give ~1e-10.
     """
-    total = 0.0
     shape = {"g": surface_shape, "drho": _surface_shape_drho_c}[kind]
-    for lo, hi, end in _pieces(a - R, b - R, rho_c):
-        x, wx = _graded_rule(lo, hi, end)
-        total += float(np.dot(wx, shape(x, rho_c) * weight(R + x)))
-    return total
+    x0 = np.clip(np.asarray(x0, dtype=float), -rho_c, rho_c)
+    breaks = np.array([-rho_c, -0.5 * rho_c, 0.0, 0.5 * rho_c, rho_c])
+    ends = (None, "hi", "lo", None)  # pieces touching the front are graded towards it
+    full = np.array(
+        [
+            _piece_integral(lo, hi, end, rho_c, weight, shape)
+            for lo, hi, end in zip(breaks[:-1], breaks[1:], ends)
+        ]
+    )
+    after = np.concatenate([np.cumsum(full[::-1])[::-1][1:], [0.0]])  # pieces after piece k
+    piece = np.clip(np.searchsorted(breaks, x0, side="right") - 1, 0, 3)
+    t, wt = gauss_legendre(n, 0.0, 1.0)
+    out = after[piece].copy()
+    for k in range(4):
+        sel = piece == k
+        if not sel.any():
+            continue
+        lo, hi = x0[sel], breaks[k + 1]
+        if k == 1:  # [x0, 0]: graded towards the front at the upper end
+            x = hi + (lo - hi)[None, :] * t[:, None] ** 2
+            wx = np.abs(2 * (lo - hi))[None, :] * (t * wt)[:, None]
+        elif k == 2:  # [x0, rho_c/2] with x0 >= 0: graded towards the lower end
+            x = lo[None, :] + (hi - lo)[None, :] * t[:, None] ** 2
+            wx = np.abs(2 * (hi - lo))[None, :] * (t * wt)[:, None]
+        else:
+            x = lo[None, :] + (hi - lo)[None, :] * t[:, None]
+            wx = (hi - lo)[None, :] * wt[:, None]
+        out[sel] += np.sum(wx * shape(x, rho_c) * weight(x), axis=0)
+    return out
 
 
 # -- the finite-element right-hand side --------------------------------------------------------
@@ -177,28 +206,44 @@ class SingularForcing:
         quadrature_degree: int = 8,
     ):
         mesh = W.mesh
-        self.Rout, self.rho_max, self.bcs, self.planar = Rout, rho_max, bcs, planar
+        self.mesh, self.Rout, self.rho_max, self.bcs, self.planar = mesh, Rout, rho_max, bcs, planar
         self._R = dolfinx.fem.Constant(mesh, PETSc.ScalarType(0.5 * Rout))
         self._rho = dolfinx.fem.Constant(mesh, PETSc.ScalarType(rho_max))
         Rv, rhov = ufl.variable(self._R), ufl.variable(self._rho)
         v, q = ufl.TestFunctions(W)
         body, bottom = self._integrands(mesh, Rv, rhov, v, q, planar)
-        dx = ufl.dx(domain=mesh, metadata={"quadrature_degree": quadrature_degree})
-        ds = ufl.Measure(
-            "ds",
-            domain=mesh,
-            subdomain_data=facet_tags,
-            metadata={"quadrature_degree": quadrature_degree},
-        )
-
-        def form_of(fb, fs):
-            return compat.form(fb * dx + fs * ds(BOTTOM))
-
-        self._form = form_of(body, bottom)
-        self._dform_dR = form_of(ufl.diff(body, Rv), ufl.diff(bottom, Rv))
-        self._dform_drho = form_of(ufl.diff(body, rhov), ufl.diff(bottom, rhov))
+        self._integrals = {
+            "b": (body, bottom),
+            "dR": (ufl.diff(body, Rv), ufl.diff(bottom, Rv)),
+            "drho": (ufl.diff(body, rhov), ufl.diff(bottom, rhov)),
+        }
+        self._metadata = {"quadrature_degree": quadrature_degree}
+        self._ds = ufl.Measure(
+            "ds", domain=mesh, subdomain_data=facet_tags, metadata=self._metadata
+        )(BOTTOM)
+        # The body forcing vanishes outside the cut-off disc: integrate it over a band of cells
+        # around the front only, rebuilt when the front has moved by more than _BAND_SLACK.
+        self._band_centre = None
+        self._forms = {}
         self._b = self._db = self._tmp = None
         self._cached_R = None
+
+    def _band(self, R: float) -> None:
+        if self._band_centre is not None and abs(R - self._band_centre) <= _BAND_SLACK:
+            return
+        mesh, tdim = self.mesh, self.mesh.topology.dim
+        # cells whose vertices all lie in this box contain every cell that meets the cut-off
+        # disc of any front within _BAND_SLACK of R (cells there are smaller than _BAND_CELL)
+        reach, height = _BAND_SLACK + self.rho_max + _BAND_CELL, self.rho_max + _BAND_CELL
+        cells = dolfinx.mesh.locate_entities(
+            mesh, tdim, lambda x: (np.abs(x[0] - R) <= reach) & (x[1] <= height)
+        )
+        tags = dolfinx.mesh.meshtags(mesh, tdim, cells, np.full(cells.size, 1, dtype=np.int32))
+        dx = ufl.Measure("dx", domain=mesh, subdomain_data=tags, metadata=self._metadata)(1)
+        self._forms = {
+            key: compat.form(fb * dx + fs * self._ds) for key, (fb, fs) in self._integrals.items()
+        }
+        self._band_centre = R
 
     @staticmethod
     def _integrands(mesh, R, rho_c, v, q, planar: bool):
@@ -243,12 +288,13 @@ class SingularForcing:
         if self._cached_R == R:
             return self._b, self._db
         rho_c, slope = cutoff_radius(R, self.Rout, self.rho_max)
+        self._band(R)
         self._R.value = R
         self._rho.value = rho_c
-        self._b = self._assemble(self._form, self._b)
-        self._db = self._assemble(self._dform_dR, self._db)
+        self._b = self._assemble(self._forms["b"], self._b)
+        self._db = self._assemble(self._forms["dR"], self._db)
         if slope != 0.0:
-            self._tmp = self._assemble(self._dform_drho, self._tmp)
+            self._tmp = self._assemble(self._forms["drho"], self._tmp)
             self._db.axpy(slope, self._tmp)
         self._cached_R = R
         return self._b, self._db

@@ -64,7 +64,8 @@ class Stepper:
         self.series: dict[str, list] = {
             k: [] for k in ("t", "R", "Rdot", "p_b", "Q", "b_min", "r_bmin", "dt", "its")
         }
-        self.m_nodes = np.zeros(model.film.N)  # residual films left behind the front
+        self.m_nodes = np.zeros(model.film.N)  # residual films left behind the front (profiles)
+        self.film_volume = 0.0  # their volume, accumulated exactly as the front condition does
         self.gas_volume0 = None
         self.injected = 0.0
         self.steps = 0
@@ -84,7 +85,7 @@ class Stepper:
 
     def _gas_volume(self, state: FilmState) -> float:
         R = state.scalars[IR]
-        return self.model.enclosed_gap_volume(state, R) - self.model.film_volume(self.m_nodes, R)
+        return self.model.enclosed_gap_volume(state, R) - self.film_volume
 
     # -- one step ---------------------------------------------------------------------------
     def _guess(self, dt: float) -> None:
@@ -111,18 +112,35 @@ class Stepper:
         return state, info.iterations
 
     def _error(self, state: FilmState, dt: float) -> float:
-        """Local error estimate over step_tol (<= 1: accept)."""
+        """Local error estimate over step_tol (<= 1: accept).
+
+        The difference between the backward-Euler solution and the linear extrapolation of the
+        two previous steps, scaled by dt/(dt + dt_prev), for: the smooth fields the scheme
+        solves for, in a mean square over the cell, i.e. the finite-element deflection w_h (the
+        singular part at the front is analytic and moves exactly with R) and the continuous
+        pressure p_h on the liquid side (the physical pressure jumps at the front, and every
+        node the front passes would look like an O(1) error); the minimum gap relative to
+        itself (so a closing gap shrinks the step); and R, p_b, Q.
+        """
         if len(self.history) < 2:
             return 0.0
         s1, s0 = self.history[-1], self.history[-2]
         dt_prev = s1.t - s0.t
         ratio = dt / dt_prev
         model = self.model
-        b, b1, b0 = model.gap(state), model.gap(s1), model.gap(s0)
-        b_pred = b1 + ratio * (b1 - b0)
-        parts = [np.max(np.abs(b - b_pred) / np.maximum(b, self.scene.stopping.b_choke))]
+        r = model.film.line.r
+        dr = np.gradient(r) / model.film.line.Rout
+
+        def rms(x, mask=slice(None)):
+            return float(np.sqrt(np.sum((dr * x * x)[mask])))
+
+        w, w1, w0 = state.w, s1.w, s0.w
+        parts = [rms(w - w1 - ratio * (w1 - w0))]
+        bmin, bmin1, bmin0 = (model.gap(s).min() for s in (state, s1, s0))
+        parts.append(abs(bmin - bmin1 - ratio * (bmin1 - bmin0)) / bmin)
+        liquid = r >= max(state.scalars[IR], s1.scalars[IR], s0.scalars[IR])
         p, p1, p0 = state.p, s1.p, s0.p
-        parts.append(np.max(np.abs(p - p1 - ratio * (p1 - p0))) / max(np.max(np.abs(p)), 1.0))
+        parts.append(rms(p - p1 - ratio * (p1 - p0), liquid) / max(np.max(np.abs(p)), 1.0))
         for i in (IR, IPB, IQ):
             x, x1, x0 = state.scalars[i], s1.scalars[i], s0.scalars[i]
             parts.append(abs(x - x1 - ratio * (x1 - x0)) / max(abs(x), 1.0))
@@ -165,14 +183,17 @@ class Stepper:
         return state, its
 
     def _deposit_film(self, state: FilmState):
-        """Films of thickness m = f1 b(R) stay on the walls where the front passed."""
+        """Films of thickness m = f1(C Rdot) b(R) stay on the walls the front swept this step."""
         if not self.scene.two_phase:
             return
         R0, R1 = self.history[-1].scalars[IR], state.scalars[IR]
-        r = self.model.film.line.r
-        passed = (r > R0) & (r <= R1)
-        if passed.any():
-            self.m_nodes[passed] = self.model.deposited_film(state)
+        if R1 <= R0:
+            return
+        m = self.model.deposited_film(state)
+        film = self.model.film
+        self.film_volume += m * (film.enclosed_area(R1) - film.enclosed_area(R0))
+        r = film.line.r
+        self.m_nodes[(r > R0) & (r <= R1)] = m
 
     # -- the run ----------------------------------------------------------------------------
     def record(self, state: FilmState, dt: float, its: int) -> StepRecord:
@@ -284,6 +305,7 @@ class Stepper:
             steps=self.steps,
             m_nodes=self.m_nodes,
             injected=self.injected,
+            film_volume=self.film_volume,
             gas_volume0=-1.0 if self.gas_volume0 is None else self.gas_volume0,
         )
 
@@ -300,6 +322,7 @@ class Stepper:
         self.model.problem.vector_from(self.history[0], self.X_prev)
         self.dt, self.steps = float(ck["dt"]), int(ck["steps"])
         self.m_nodes, self.injected = np.array(ck["m_nodes"]), float(ck["injected"])
+        self.film_volume = float(ck.get("film_volume", 0.0))
         self.gas_volume0 = None if ck["gas_volume0"] < 0 else float(ck["gas_volume0"])
 
     def _print(self, state, rec, force=False):
