@@ -2,6 +2,7 @@
 
 import sys
 
-from .cli import main
+from femcell.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":  # mpi4py.futures workers import this file under another name
+    sys.exit(main())

@@ -8,6 +8,7 @@ progress goes to stderr; machine-readable answers (threshold) go to stdout as JS
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import sys
@@ -72,6 +73,26 @@ def cmd_threshold(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from .scene import parse_override
+    from .sweep import in_pool, relaunch_under_mpirun, sweep
+
+    scene = _scene(args)
+    values = [parse_override(f"{args.param}={v.strip()}")[1] for v in args.values.split(",")]
+    for v in values:  # every variant must be a valid scene before any worker starts
+        scene.replace({args.param: v})
+    if not in_pool():
+        code = relaunch_under_mpirun(args.argv, args.workers)
+        if code != 0:
+            return code
+        with open(args.out / "sweep.csv", newline="") as fh:
+            failed = [row["value"] for row in csv.DictReader(fh) if row["outcome"] == "failed"]
+        return 3 if failed else 0
+    rows = sweep(scene, args.param, values, args.out, workers=args.workers)
+    print(f"{len(rows)} variants; table in {args.out / 'sweep.csv'}", file=sys.stderr)
+    return 0  # a non-zero exit here would make mpi4py.futures abort the whole job
+
+
 def cmd_scenes(args) -> int:
     from .scene import bundled_scenes, load_scene
 
@@ -133,6 +154,14 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--quiet", action="store_true")
     q.set_defaults(func=cmd_threshold)
 
+    q = sub.add_parser("sweep", help="run a scene for several values of one parameter")
+    scene_args(q)
+    q.add_argument("--param", required=True, metavar="SECTION.KEY", help="the swept parameter")
+    q.add_argument("--values", required=True, metavar="V1,V2,...", help="comma-separated values")
+    q.add_argument("--out", required=True, type=Path, help="sweep directory")
+    q.add_argument("--workers", type=int, default=2, help="pool workers (default 2)")
+    q.set_defaults(func=cmd_sweep)
+
     q = sub.add_parser("scenes", help="list the bundled scenes")
     q.set_defaults(func=cmd_scenes)
 
@@ -149,6 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     try:
         return args.func(args)
     except (ValueError, FileNotFoundError) as exc:  # bad input: say what, not where

@@ -298,6 +298,8 @@ class CoupledProblem:
         snes.setOptionsPrefix(prefix)
         snes.setType("newtonls")
         snes.setTolerances(rtol=rtol, atol=atol, stol=1e-14, max_it=max_it)
+        self._tol = (rtol, atol, max_it)
+        snes.setConvergenceTest(self._converged)
         self._F = self.create_vector()
         snes.setFunction(self._residual, self._F)
         shape = ((self.n_local, self.n_global), (self.n_local, self.n_global))
@@ -315,6 +317,30 @@ class CoupledProblem:
         snes.setLineSearchPreCheck(self._precheck)
         snes.setFromOptions()
         return snes
+
+    def _converged(self, snes, it, norms):
+        """PETSc's tests (absolute, relative, iteration count) plus a round-off floor: at tiny
+        steps near choking the 1/dt and 1/b^3 terms lift the residual's round-off above
+        rtol ||F0||; once ||F|| is 1e-6 of ||F0|| and stops falling, Newton has converged."""
+        _, _, fnorm = norms
+        rtol, atol, max_it = self._tol
+        R = PETSc.SNES.ConvergedReason
+        if it == 0:
+            self._fnorms = [fnorm]
+        else:
+            self._fnorms.append(fnorm)
+        f0 = self._fnorms[0]
+        if not np.isfinite(fnorm):
+            return R.DIVERGED_FNORM_NAN
+        if fnorm <= atol:
+            return R.CONVERGED_FNORM_ABS
+        if fnorm <= rtol * f0:
+            return R.CONVERGED_FNORM_RELATIVE
+        if it >= 2 and fnorm <= 1e-6 * f0 and fnorm > 0.5 * self._fnorms[-2]:
+            return R.CONVERGED_SNORM_RELATIVE  # stagnated at round-off
+        if it >= max_it:
+            return R.DIVERGED_MAX_IT
+        return R.ITERATING
 
     def _precheck(self, X, Y):
         """Damp a Newton update that would close the gap or throw the front out of the cell.

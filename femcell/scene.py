@@ -313,7 +313,8 @@ class Stopping(_Section):
         t_end: Final time.
         b_choke: The cell chokes when min b drops below this.
         escape_gap: The bubble escapes when Rout - R drops below this.
-        steady_tol: Outcome "steady" once max |db/dt| stays below this; 0 disables.
+        steady_tol: Outcome "steady" once max |db/dt| stays below this (single-phase runs
+            only: a moving front is never steady); 0 disables.
     """
 
     _section: ClassVar[str] = "stopping"

@@ -227,6 +227,7 @@ class Stepper:
             newton_its=its,
             volume_error=float(vol_err),
             Q_out=Q_out,
+            extra={"volume_defect": self._volume_defect(state)},
         )
         for k, v in (
             ("t", rec.t),
@@ -242,6 +243,15 @@ class Stepper:
             self.series[k].append(v)
         return rec
 
+    def _volume_defect(self, state: FilmState) -> float:
+        """The change of the whole gap's volume, int_0^Rout w omega dr: zero for the confined
+        incompressible slab, so its discrete value is slab discretisation error (the quadrature
+        of the singular forcing); the gas-volume error of a two-phase run equals it."""
+        Rout = self.model.film.line.Rout
+        return float(
+            self.model.enclosed_gap_volume(state, Rout) - self.model.film.enclosed_area(Rout)
+        )
+
     def event(self, state: FilmState, dt: float) -> str | None:
         st = self.scene.stopping
         b = self.model.gap(state)
@@ -249,7 +259,8 @@ class Stepper:
             return "choked"
         if self.scene.two_phase and self.scene.cell.Rout - state.scalars[IR] < st.escape_gap:
             return "escaped"
-        if st.steady_tol > 0 and len(self.history) == 2:
+        # a steady state needs a fixed front: a moving bubble with tiny deformation is not steady
+        if st.steady_tol > 0 and not self.scene.two_phase and len(self.history) == 2:
             rate = np.max(np.abs(b - self.model.gap(self.history[0]))) / dt
             self._steady_count = self._steady_count + 1 if rate < st.steady_tol else 0
             if self._steady_count >= _STEADY_STEPS:
@@ -403,7 +414,13 @@ def run(
     writer = None
     if out_dir is not None:
         writer = RunWriter(
-            out_dir, comm, scene.to_dict(), model.film.line.r, scene.two_phase, resume=resume
+            out_dir,
+            comm,
+            scene.to_dict(),
+            model.film.line.r,
+            scene.two_phase,
+            diagnostics_extra=("volume_defect",),
+            resume=resume,
         )
     stepper = Stepper(model, writer, progress=progress)
     stepper.start()

@@ -1,0 +1,128 @@
+"""Parameter sweeps: the variants of a scene run on an mpi4py.futures pool.
+
+``femcell sweep SCENE --param section.key --values v1,v2,... --out DIR`` runs one variant per
+value, each serially on its own worker (MPI.COMM_SELF), in ``DIR/<key>=<value>/``, and writes
+``DIR/sweep.csv`` (one row per variant: outcome, final time, b_min at the end and its minimum
+over the run, final R, steps, wall time) as the variants finish. The pool is mpi4py.futures,
+which scales past one machine under ``mpirun``; started from a plain shell the command
+relaunches itself as ``mpirun -n WORKERS+1 python -m mpi4py.futures femcell/__main__.py sweep``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["run_variant", "sweep", "relaunch_under_mpirun", "SWEEP_COLUMNS"]
+
+SWEEP_COLUMNS = (
+    "value",
+    "outcome",
+    "t_final",
+    "b_min_final",
+    "b_min_min",
+    "R_final",
+    "steps",
+    "wall_s",
+    "dir",
+)
+_POOL_ENV = "FEMCELL_IN_MPI_POOL"
+
+
+def run_variant(scene_dict: dict, out_dir: str) -> dict:
+    """Run one variant serially (on a pool worker); returns its sweep row."""
+    import petsc4py
+    from mpi4py import MPI
+
+    # PETSc's initialisation is collective over its world: a pool worker must not wait for the
+    # master and the other workers, so each initialises PETSc on itself.
+    if "petsc4py.PETSc" not in sys.modules:
+        petsc4py.init(comm=MPI.COMM_SELF)
+
+    from .scene import Scene
+    from .stepping import run
+
+    t0 = time.perf_counter()
+    scene = Scene.from_dict(scene_dict)
+    summary = run(scene, out_dir, comm=MPI.COMM_SELF, progress=False)
+    s = summary["series"]
+    return dict(
+        outcome=summary["outcome"],
+        t_final=summary["t_final"],
+        b_min_final=float(s["b_min"][-1]) if s["b_min"].size else float("nan"),
+        b_min_min=float(s["b_min"].min()) if s["b_min"].size else float("nan"),
+        R_final=float(s["R"][-1]) if s["R"].size else float("nan"),
+        steps=summary["steps"],
+        wall_s=time.perf_counter() - t0,
+        message=summary.get("message", ""),
+    )
+
+
+def _label(key: str, value) -> str:
+    return f"{key.split('.')[-1]}={value}"
+
+
+def sweep(scene, key: str, values, out_dir, workers: int | None = None, log=sys.stderr):
+    """Run ``scene`` with ``key`` set to each of ``values``; returns the rows (value order).
+
+    Must be called where mpi4py.futures can provide workers (see the module docstring).
+    """
+    from mpi4py.futures import MPIPoolExecutor
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    variants = []
+    for v in values:  # validate every variant before anything runs
+        variant = scene.replace({key: v, "name": f"{scene.name}:{_label(key, v)}"})
+        variants.append((v, variant, out / _label(key, v)))
+    rows = {}
+    table = out / "sweep.csv"
+    with open(table, "w", newline="") as fh, MPIPoolExecutor(max_workers=workers) as pool:
+        writer = csv.DictWriter(fh, fieldnames=("param", *SWEEP_COLUMNS), extrasaction="ignore")
+        writer.writeheader()
+        futures = {pool.submit(run_variant, sc.to_dict(), str(d)): (v, d) for v, sc, d in variants}
+        from concurrent.futures import as_completed
+
+        for fut in as_completed(futures):
+            v, d = futures[fut]
+            row = dict(fut.result(), param=key, value=v, dir=str(d))
+            rows[v] = row
+            writer.writerow(row)
+            fh.flush()
+            print(
+                f"  {_label(key, v)}: {row['outcome']} at t = {row['t_final']:.4g}, "
+                f"b_min {row['b_min_final']:.3f} (min {row['b_min_min']:.3f}), "
+                f"{row['wall_s']:.0f} s",
+                file=log,
+                flush=True,
+            )
+    return [rows[v] for v in values]
+
+
+def in_pool() -> bool:
+    """Whether this process is the master of an mpi4py.futures pool we started."""
+    return os.environ.get(_POOL_ENV) == "1"
+
+
+def relaunch_under_mpirun(argv: list[str], workers: int) -> int:
+    """Run ``femcell sweep`` again as the master of an mpi4py.futures pool of ``workers``."""
+    env = dict(os.environ)
+    env.update(
+        {
+            _POOL_ENV: "1",
+            "OMP_NUM_THREADS": "1",
+            "OPENBLAS_NUM_THREADS": "1",
+            "OMPI_ALLOW_RUN_AS_ROOT": "1",
+            "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+        }
+    )
+    cmd = ["mpirun", "--oversubscribe", "-n", str(workers + 1)]
+    if os.geteuid() == 0:
+        cmd.append("--allow-run-as-root")
+    main_script = Path(__file__).with_name("__main__.py")
+    cmd += [sys.executable, "-m", "mpi4py.futures", str(main_script), *argv]
+    return subprocess.call(cmd, env=env)

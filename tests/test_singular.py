@@ -1,0 +1,137 @@
+"""The subtracted singular solution at the pressure step of the front (paper appendix)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from femcell.line import BottomLine, p2_basis
+from femcell.mesh import MeshParams, create_mesh
+from femcell.singular import (
+    SingularForcing,
+    cutoff,
+    cutoff_radius,
+    singular_integral,
+    surface_shape,
+    tail_integrals,
+)
+from femcell.slab import Slab
+
+FOUR_PI = 4 * np.pi
+
+
+def u_s(x, z):
+    rho2 = x * x + z * z
+    return -z * (1 + np.log(rho2)) / FOUR_PI, -x * (1 - np.log(rho2)) / FOUR_PI
+
+
+def p_s(x, z):
+    return (np.pi - 2 * np.arctan(x / z)) / (2 * np.pi)
+
+
+def test_singular_solution_is_stokes_with_a_step_traction():
+    rng = np.random.default_rng(1)
+    x, z = rng.uniform(-1, 1, 50), rng.uniform(0.05, 1, 50)
+    h = 1e-4
+
+    def lap(f, i):
+        return sum(
+            (f(x + dx, z + dz)[i] - 2 * f(x, z)[i] + f(x - dx, z - dz)[i]) / h**2
+            for dx, dz in ((h, 0), (0, h))
+        )
+
+    dpdx = (p_s(x + h, z) - p_s(x - h, z)) / (2 * h)
+    dpdz = (p_s(x, z + h) - p_s(x, z - h)) / (2 * h)
+    assert np.allclose(lap(u_s, 0), dpdx, atol=1e-4)
+    assert np.allclose(lap(u_s, 1), dpdz, atol=1e-4)
+    div = (u_s(x + h, z)[0] - u_s(x - h, z)[0] + u_s(x, z + h)[1] - u_s(x, z - h)[1]) / (2 * h)
+    assert np.allclose(div, 0, atol=1e-6)
+    # on z -> 0: sigma_xz -> 0 and sigma_zz -> -H(-x), the unit pressure step on the gas side
+    xb, zb = np.array([-0.6, -0.2, 0.3, 0.7]), 1e-7
+    dux_dz = (u_s(xb, zb + h)[0] - u_s(xb, zb)[0]) / h
+    duz_dx = (u_s(xb + h, zb)[1] - u_s(xb - h, zb)[1]) / (2 * h)
+    duz_dz = (u_s(xb, zb + h)[1] - u_s(xb, zb)[1]) / h
+    assert np.allclose(dux_dz + duz_dx, 0, atol=1e-3)
+    assert np.allclose(-p_s(xb, zb) + 2 * duz_dz, -(xb < 0).astype(float), atol=1e-3)
+
+
+def test_cutoff_and_surface_shape():
+    rho = np.linspace(0, 1, 101)
+    chi = cutoff(rho, 0.5)
+    assert np.all(chi[rho <= 0.25] == 1) and np.all(chi[rho >= 0.5] == 0)
+    assert np.all(np.diff(chi) <= 0)
+    assert surface_shape(np.array([0.0]), 0.5)[0] == 0.0
+    assert surface_shape(np.array([-0.1]), 0.5)[0] > 0 > surface_shape(np.array([0.1]), 0.5)[0]
+    assert cutoff_radius(10.0, 20.0) == (0.5, 0.0)
+    assert cutoff_radius(0.6, 20.0) == (0.3, 0.5)
+    assert cutoff_radius(19.7, 20.0)[0] == pytest.approx(0.15)
+
+
+def test_singular_integrals_are_accurate():
+    """Tails of the x ln x shape against a 2-million-point trapezoid rule (error ~1e-13)."""
+    rc, R = 0.5, 3.0
+    x0 = np.array([-0.7, -0.3, -0.25, -1e-6, 0.0, 1e-6, 0.01, 0.3, 0.7])
+    tails = tail_integrals(x0, rc, lambda x: R + x)
+    for xa, got in zip(x0, tails):
+        xs = np.linspace(max(xa, -rc), rc, 2_000_001)
+        ref = np.trapz(surface_shape(xs, rc) * (R + xs), xs) if xa < rc else 0.0
+        assert got == pytest.approx(ref, abs=1e-9)
+    assert singular_integral(R - 1, R + 1, R, rc, lambda r: r) == pytest.approx(tails[0])
+
+
+@pytest.fixture(scope="module")
+def layer_slab():
+    m = create_mesh(MeshParams(Rout=8.0, h_surface=0.1, surface_layer=0.5), cache_dir=None)
+    return Slab(m.mesh, m.facet_tags)
+
+
+@pytest.mark.parametrize("R", [4.3, 0.7])  # mid-cell, and near the axis where rho_c(R) varies
+def test_forcing_derivative_matches_finite_differences(layer_slab, R):
+    sf = SingularForcing(layer_slab.W, layer_slab.facet_tags, layer_slab.bcs, False, 8.0)
+    b, db = sf.vectors(R)
+    db = db.array.copy()
+    eps = 1e-6
+    bp = sf.vectors(R + eps)[0].array.copy()
+    bm = sf.vectors(R - eps)[0].array.copy()
+    fd = (bp - bm) / (2 * eps)
+    assert np.abs(db - fd).max() < 1e-5 * np.abs(fd).max()
+
+
+def step_load(line: BottomLine, R: float) -> np.ndarray:
+    """Nodal loads of p = H(R - r): the unit step, integrated exactly (cut at R)."""
+    F = np.zeros(line.num_nodes)
+    for e in range(line.num_elements):
+        if line.vertices[e] >= R:
+            break
+        rq, wq, xi = line.element_quadrature(e, 4, b=min(line.vertices[e + 1], R))
+        F[2 * e : 2 * e + 3] += p2_basis(xi) @ (wq * line.weight(rq))
+    return F
+
+
+def test_subtraction_makes_the_front_converge_faster():
+    """Deflection under a unit pressure step at R: successive-refinement differences near the
+    front fall like h (rate ~1) when the step is loaded directly, and like h^2.5 or faster with
+    the singular solution subtracted (the finite-element part then sees bounded forcing)."""
+    R, Rout = 5.3, 8.0
+    near = np.linspace(R - 1, R + 1, 401)
+    direct, subtracted = [], []
+    for h in (0.1, 0.05, 0.025):
+        m = create_mesh(
+            MeshParams(Rout=Rout, h_surface=h, h_rim=h, surface_layer=0.6, growth=1.1),
+            cache_dir=None,
+        )
+        slab = Slab(m.mesh, m.facet_tags)
+        line = slab.line
+        direct.append(line.evaluate(slab.trace(slab.solve(slab.rhs(step_load(line, R)))), near))
+        sf = SingularForcing(slab.W, m.facet_tags, slab.bcs, False, Rout)
+        w_h = line.evaluate(slab.trace(slab.solve(sf.vectors(R)[0])), near)
+        subtracted.append(w_h + surface_shape(near - R, cutoff_radius(R, Rout)[0]))
+
+    def rate(ws):
+        d1, d2 = np.abs(ws[0] - ws[1]).max(), np.abs(ws[1] - ws[2]).max()
+        return np.log2(d1 / d2), d2
+
+    rate_direct, _ = rate(direct)
+    rate_sub, diff_sub = rate(subtracted)
+    assert 0.7 < rate_direct < 1.4
+    assert rate_sub > 2.3 and rate_sub > rate_direct + 1.0
