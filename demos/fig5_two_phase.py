@@ -1,0 +1,236 @@
+"""Paper Fig. 5(c-j): incompressible gas injection, Q0 = Rout = 20, with and without films.
+
+Runs the bundled ``two-phase`` (no surface tension) and ``two-phase-st`` (Gamma = 1,
+H = 0.1 pi/4, C = 0.1/12) scenes until the bubble escapes, plus the ``single-phase`` scene for
+comparison in (i), one after another, and draws (c, e) the gap b(r, t) and (d, f) the pressure
+p(r, t) at several times (dotted: the front R(t); thin lines in (e): the residual films), and
+(g) R(t), (h) p_b(t), (i) b_min(t), (j) b_min against R, with the rigid-cell results
+R^2 = Rinit^2 + 2 Q0 t and p_b = Q0 ln(Rout/R) dotted. Ends with asserts on what the figure
+shows (paper section 3.2).
+
+    python demos/fig5_two_phase.py [--h 0.1] [--out out/fig5_two_phase] [--reuse]
+                                   [--single-phase out/fig5_single_phase/run]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from femcell.analytic import rigid_bubble_radius, rigid_pressure  # noqa: E402
+from femcell.plotting import plot_profiles  # noqa: E402
+from femcell.results import RunData, load_run  # noqa: E402
+from femcell.scene import load_scene  # noqa: E402
+from femcell.stepping import run  # noqa: E402
+
+TIMES = (0.05, 0.25, 1.0, 2.5, 4.5, 7.0, 9.0)
+FINAL = ("escaped", "choked", "steady", "t_end")  # "failed" (or an interrupted run) is redone
+LABELS = {"two-phase": "no surface tension", "two-phase-st": "surface tension"}
+
+
+def _run(name: str, h: float, run_dir: Path, reuse: bool) -> RunData:
+    """Run a bundled scene into run_dir, or reuse a finished run of the same scene there."""
+    scene = load_scene(name, [f"numerics.h_surface={h}"])
+    summary = run_dir / "summary.json"
+    if reuse and summary.is_file():
+        old = json.loads(summary.read_text())
+        same = old.get("scene") == json.loads(json.dumps(scene.to_dict()))
+        if old.get("outcome") in FINAL and same:
+            print(f"{name}: reusing {run_dir} (outcome {old['outcome']})")
+            return load_run(run_dir)
+        why = "a different scene" if not same else f"outcome {old.get('outcome')!r}"
+        print(f"{name}: not reusing {run_dir} ({why}); running again")
+    t0 = time.perf_counter()
+    run(scene, run_dir, progress=True)
+    print(f"{name}: {time.perf_counter() - t0:.1f} s")
+    return load_run(run_dir)
+
+
+def _profile_near_R(data: RunData, R: float) -> int:
+    """Index of the stored profile whose front is nearest R."""
+    return int(np.argmin(np.abs(data.profiles["R"] - R)))
+
+
+def main(argv=None) -> Path:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--h", type=float, default=0.1, help="element size along the bottom")
+    ap.add_argument("--out", type=Path, default=Path("out/fig5_two_phase"))
+    ap.add_argument("--reuse", action="store_true", help="reuse finished runs in --out")
+    ap.add_argument(
+        "--single-phase", type=Path, default=None, metavar="DIR", help="existing single-phase run"
+    )
+    args = ap.parse_args(argv)
+    t_start = time.perf_counter()
+
+    runs = {name: _run(name, args.h, args.out / name, args.reuse) for name in LABELS}
+    if args.single_phase is not None:
+        single = load_run(args.single_phase)
+        if single.two_phase:
+            raise SystemExit(f"--single-phase {args.single_phase}: not a single-phase run")
+    else:
+        single = _run("single-phase", args.h, args.out / "single-phase", args.reuse)
+    nost, st = runs["two-phase"], runs["two-phase-st"]
+    cell, bubble, inj = (nost.scene[k] for k in ("cell", "bubble", "injection"))
+    Rout, Rinit, Q0 = cell["Rout"], bubble["Rinit"], inj["Q0"]
+
+    fig, axes = plt.subplots(2, 4, figsize=(22, 9), layout="constrained")
+    (ax_c, ax_d, ax_e, ax_f), (ax_g, ax_h, ax_i, ax_j) = axes
+    for data, ax_b, ax_p, tag in ((nost, ax_c, ax_d, "cd"), (st, ax_e, ax_f, "ef")):
+        plot_profiles(data, "b", times=TIMES, ax=ax_b)
+        plot_profiles(data, "p", times=TIMES, ax=ax_p)
+        films = "; thin: films" if data.label == "two-phase-st" else ""
+        ax_b.set_title(f"({tag[0]}) gap b(r, t), {LABELS[data.label]} (dotted: front{films})")
+        ax_p.set_title(f"({tag[1]}) pressure p(r, t), {LABELS[data.label]}")
+    b_hi = max(d.profiles["b"].max() for d in runs.values())
+    p_hi = max(d.profiles["p"][d.profile_at(TIMES[1]) :].max() for d in runs.values())
+    for ax in (ax_c, ax_e):
+        ax.set_ylim(0, 1.05 * b_hi)
+    for ax in (ax_d, ax_f):
+        ax.set_ylim(0, 1.1 * p_hi)
+
+    t_rigid = np.linspace(0, max(d.series["t"][-1] for d in runs.values()), 400)
+    R_rigid = rigid_bubble_radius(t_rigid, Q0, Rinit)
+    keep = R_rigid < Rout
+    for data in runs.values():
+        s, label = data.series, LABELS[data.label]
+        ax_g.plot(s["t"], s["R"], label=label)
+        ax_h.plot(s["t"], s["p_b"], label=label)
+        ax_i.plot(s["t"], s["b_min"], label=label)
+        ax_j.plot(s["R"], s["b_min"], label=label)
+    ax_g.plot(t_rigid[keep], R_rigid[keep], "k:", label="rigid cell")
+    ax_h.plot(t_rigid[keep], rigid_pressure(R_rigid[keep], Q0, Rout), "k:", label="rigid cell")
+    ax_h.set_ylim(0, 1.25 * max(d.series["p_b"].max() for d in runs.values()))
+    ax_i.plot(single.series["t"], single.series["b_min"], "k--", label="single phase")
+    ax_i.set_xlim(0, t_rigid[-1])
+    panels = ((ax_g, "t", "R", "(g) bubble radius"), (ax_h, "t", "p_b", "(h) bubble pressure"))
+    panels += ((ax_i, "t", "b_min", "(i) minimum gap"), (ax_j, "R", "b_min", "(j) b_min vs R"))
+    for ax, x, y, title in panels:
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize="small")
+    png = args.out / "fig5_two_phase.png"
+    fig.savefig(png, dpi=110)
+    print(f"wrote {png}")
+
+    # What the figure shows (paper section 3.2). The numbers are printed first.
+    sn, ss = nost.series, st.series
+    Rr_n = rigid_bubble_radius(sn["t"], Q0, Rinit)
+    Rr_s = rigid_bubble_radius(ss["t"], Q0, Rinit)
+    late = sn["R"] >= Rout / 2
+    dev = np.abs(sn["R"] - Rr_n) / Rout
+    rel = np.abs(sn["R"] / Rr_n - 1)
+    print(f"outcomes: {nost.summary['outcome']}, {st.summary['outcome']}")
+    print(
+        f"R, no ST: max |R - R_rigid| / Rout = {dev.max():.4f}; max |R / R_rigid - 1| = "
+        f"{rel.max():.4f} at t = {sn['t'][np.argmax(rel)]:.3g} (R = {sn['R'][np.argmax(rel)]:.3g}),"
+        f" {rel[late].max():.4f} for R >= Rout/2"
+    )
+    deficit = Q0 * sn["t"] + Rinit**2 / 2 - sn["R"] ** 2 / 2  # gas held by the inflated gap
+    print(f"  gas volume in the inflated gap (R^2 deficit / 2): max {deficit.max():.3g}")
+    common = ss["t"] <= sn["t"][-1]
+    R_n_at_s = np.interp(ss["t"], sn["t"], sn["R"])
+    faster = ss["R"] > R_n_at_s
+    t_cross = ss["t"][np.flatnonzero(~faster & common)].max(initial=0.0)
+    dev_s = np.abs(ss["R"] - Rr_s) / Rout
+    print(
+        f"R, ST: escapes at t = {ss['t'][-1]:.4g} vs {sn['t'][-1]:.4g} without; R_st > R_nost for"
+        f" t > {t_cross:.3g}; R_st / R_rigid - 1 at the end {ss['R'][-1] / Rr_s[-1] - 1:+.4f};"
+        f" max |R - R_rigid| / Rout = {dev_s.max():.4f}"
+    )
+    for data in runs.values():
+        p = data.series["p_b"]
+        i = int(np.argmax(p))
+        print(
+            f"p_b, {data.label}: {p[0]:.4g} -> max {p[i]:.4g} at t = {data.series['t'][i]:.3g}"
+            f" (R = {data.series['R'][i]:.3g}) -> {p[-1]:.4g}"
+        )
+    rigid_n = rigid_pressure(sn["R"], Q0, Rout)
+    above = sn["p_b"] > rigid_n
+    frac = np.sum(np.diff(sn["t"]) * above[1:]) / (sn["t"][-1] - sn["t"][0])
+    upto = late & (sn["R"] <= Rout - 0.5)
+    offset = (sn["p_b"] - rigid_n)[upto]
+    r1 = single.profiles["r"]
+    mid = (r1 > 10) & (r1 < 16)
+    sp_offset = (single.profiles["p"][-1][mid] - rigid_pressure(r1[mid], Q0, Rout)).min()
+    print(
+        f"p_b, no ST, vs Q0 ln(Rout/R): above over {frac:.3f} of the run (below only for R <"
+        f" {sn['R'][~above].max(initial=0):.3g}); offset for Rout/2 <= R <= Rout - 0.5 in"
+        f" [{offset.min():.3g}, {offset.max():.3g}] (single-phase steady offset {sp_offset:.3g})"
+    )
+    jump_t = ss["p_b"][common] - np.interp(ss["t"][common], sn["t"], sn["p_b"])
+    inR = (ss["R"] >= sn["R"][0]) & (ss["R"] <= sn["R"][-1])
+    jump_R = ss["p_b"][inR] - np.interp(ss["R"][inR], sn["R"], sn["p_b"])
+    print(
+        f"p_b, ST - no ST: at equal t in [{jump_t.min():.3g}, {jump_t.max():.3g}],"
+        f" at equal R in [{jump_R.min():.3g}, {jump_R.max():.3g}]"
+    )
+    bmins = {}
+    for data in runs.values():
+        b = data.series["b_min"]
+        j = int(np.argmin(b))
+        bmins[data.label] = (b[0], j, b[j], data.series["R"][j], b[-1], b.size)
+        print(
+            f"b_min, {data.label}: {b[0]:.4f} -> min {b[j]:.4f} at t = {data.series['t'][j]:.3g}"
+            f" (R = {data.series['R'][j]:.3g}) -> {b[-1]:.4f}"
+        )
+    sp_bmin = single.series["b_min"][-1]
+    print(f"b_min, single phase: final {sp_bmin:.4f} ({single.summary.get('outcome')})")
+    r = nost.profiles["r"]
+    front = {}
+    for data in runs.values():
+        k = _profile_near_R(data, 10.0)
+        R, b = data.profiles["R"][k], data.profiles["b"][k]
+        front[data.label] = (np.interp(R - 0.3, r, b), np.interp(R + 0.3, r, b))
+        print(
+            f"front, {data.label}: R = {R:.3f} (t = {data.profiles['t'][k]:.3g}):"
+            f" b(R - 0.3) = {front[data.label][0]:.4f}, b(R + 0.3) = {front[data.label][1]:.4f}"
+        )
+    k = _profile_near_R(nost, 15.0)
+    behind = (r > 2) & (r < nost.profiles["R"][k] - 3)
+    flat = np.abs(nost.profiles["b"][k][behind] - 1).max()
+    print(f"no ST, R = {nost.profiles['R'][k]:.3f}: max |b - 1| on 2 < r < R - 3 = {flat:.4f}")
+    print(f"wall time {time.perf_counter() - t_start:.1f} s")
+
+    for data in runs.values():
+        assert data.summary["outcome"] == "escaped", (data.label, data.summary["outcome"])
+    # R follows the rigid cell closely on the scale of the figure. Not within 3 % at early
+    # times: the gap around the small bubble inflates and holds a gas volume of O(1), which
+    # is a large fraction of R^2 / 2 while R is small (converged in h and dt).
+    assert dev.max() < 0.03, f"R(t) follows the rigid cell: {dev.max():.4f} Rout"
+    assert rel[late].max() < 0.03, f"within 3 % once R >= Rout/2: {rel[late].max():.4f}"
+    # Residual films take up part of the gap, so the same Q0 pushes the front faster.
+    assert ss["t"][-1] < sn["t"][-1], "with films the bubble reaches the rim sooner"
+    assert t_cross < 0.05 * ss["t"][-1], f"R_st > R_nost except at the start (t <= {t_cross})"
+    assert ss["R"][-1] > Rr_s[-1] and dev_s.max() < 0.05, "slightly ahead of the rigid cell"
+    for data in runs.values():
+        p = data.series["p_b"]
+        i = int(np.argmax(p))
+        assert 0 < i < p.size - 1, f"{data.label}: p_b rises, then falls"
+        assert max(p[0], p[-1]) < 0.5 * p[i], f"{data.label}: p_b peaks well inside the run"
+    assert frac > 0.75, f"p_b above Q0 ln(Rout/R) over most of the run ({frac:.3f})"
+    assert 0 < offset.min() and offset.max() < sp_offset, "slightly above, bulge-limited"
+    assert jump_t.min() > 0 and jump_R.min() > 0, "capillary jump: p_b larger with ST"
+    for label, (b0, j, bj, _, bend, n) in bmins.items():
+        assert 0 < j < n - 1 and b0 > bj + 0.1, f"{label}: b_min first decreases"
+        assert bend > bj + 0.1 and bend > 0.9, f"{label}: b_min recovers towards 1 at the rim"
+    b_nost, b_st = bmins["two-phase"], bmins["two-phase-st"]
+    assert abs(b_nost[2] - sp_bmin) < 0.02, "no ST: the bulge reaches the single-phase state"
+    assert b_st[2] < b_nost[2] and b_st[3] > 0.9 * Rout, "ST: the bulge grows near the rim"
+    assert flat < 0.03, "no ST: the cell relaxes to b = 1 behind the front"
+    (nb, na), (sb, sa) = front["two-phase"], front["two-phase-st"]
+    assert sb > nb and sa < na, "ST: gap expanded just behind the front, constricted ahead"
+    return png
+
+
+if __name__ == "__main__":
+    main()
