@@ -93,6 +93,38 @@ def cmd_sweep(args) -> int:
     return 0  # a non-zero exit here would make mpi4py.futures abort the whole job
 
 
+def cmd_quasisteady(args) -> int:
+    from mpi4py import MPI
+
+    from .quasisteady import boundary_gap, max_flux
+    from .scene import load_scene
+
+    overrides = [
+        f"cell.Rout={args.Rout}",
+        f"cell.geometry='{'planar' if args.planar else 'axisymmetric'}'",
+        *(args.set or ()),
+    ]
+    scene = load_scene(args.scene, overrides)
+    if args.target is not None:
+        out = boundary_gap(scene, args.target, rtol=args.rtol)
+    else:
+        if args.gap is None:
+            raise ValueError("quasisteady: give --gap G (Rout - R) or --target Q_over_Rout")
+        out = max_flux(scene, args.gap)
+        out.pop("slab")
+        branch = out.pop("branch")
+        if args.branch is not None and MPI.COMM_WORLD.rank == 0:
+            a = branch.arrays()
+            with open(args.branch, "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(["p_b", "Q", "Q_over_Rout", "b_min", "r_bmin"])
+                for row in zip(a["p_b"], a["Q"], a["Q"] / args.Rout, a["b_min"], a["r_bmin"]):
+                    w.writerow([repr(float(v)) for v in row])
+    if MPI.COMM_WORLD.rank == 0:
+        print(json.dumps(out, indent=2))
+    return 0
+
+
 def cmd_scenes(args) -> int:
     from .scene import bundled_scenes, load_scene
 
@@ -161,6 +193,33 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", required=True, type=Path, help="sweep directory")
     q.add_argument("--workers", type=int, default=2, help="pool workers (default 2)")
     q.set_defaults(func=cmd_sweep)
+
+    q = sub.add_parser(
+        "quasisteady", help="quasi-steady maximum flux with the bubble front fixed at Rout - gap"
+    )
+    q.add_argument("--Rout", type=float, default=20.0)
+    q.add_argument("--gap", type=float, help="distance Rout - R of the front from the rim")
+    q.add_argument(
+        "--target",
+        type=float,
+        metavar="Q_OVER_ROUT",
+        help="instead: find the gap at which Q_max/Rout equals this",
+    )
+    q.add_argument("--planar", action="store_true", help="the 2-D Cartesian cell")
+    q.add_argument(
+        "--scene",
+        default="two-phase",
+        help="scene for the material and numerics (default two-phase)",
+    )
+    q.add_argument("--branch", type=Path, help="write the p_b continuation to this CSV")
+    q.add_argument("--rtol", type=float, default=5e-3, help="gap tolerance for --target")
+    q.add_argument(
+        "--set",
+        action="append",
+        metavar="SECTION.KEY=VALUE",
+        help="override a scene value, repeatable",
+    )
+    q.set_defaults(func=cmd_quasisteady)
 
     q = sub.add_parser("scenes", help="list the bundled scenes")
     q.set_defaults(func=cmd_scenes)
