@@ -20,9 +20,9 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     "Scene": "scene",
-    "PhysicalParameters": "scene",
+    "PhysicalParameters": "units",
     "load_scene": "scene",
-    "scene_from_physical": "scene",
+    "scene_from_physical": "units",
     "bundled_scenes": "scene",
     "run": "stepping",
     "choking_threshold": "threshold",

@@ -16,19 +16,17 @@ from femcell.scene import (
     Injection,
     Numerics,
     Output,
-    PhysicalParameters,
     Scene,
     Stopping,
     bundled_scenes,
     cell_volume,
     enclosed_volume,
     load_scene,
-    nondimensional,
     parse_override,
     save_scene,
-    scene_from_physical,
     scene_to_toml,
 )
+from femcell.units import PhysicalParameters, nondimensional, scene_from_physical
 
 # The paper's preliminary experiment (fig:exp), SI units.
 EXPERIMENT = PhysicalParameters(
