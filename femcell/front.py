@@ -34,14 +34,23 @@ __all__ = [
     "pressure_factor",
 ]
 
-_CA_FLOOR = 1e-12  # keeps d(Ca^(2/3))/dCa finite at a front that stops
+_CA_SMOOTH = 1e-4  # Ca below which Ca^(2/3) is smoothed (see _ca_power)
 
 
 def _ca_power(Ca: float) -> tuple[float, float]:
-    """(Ca^(2/3), its derivative) for Ca > 0, zero for a receding or resting front."""
+    """(u, du/dCa) with u ~ Ca^(2/3) for an advancing front and 0 for a resting or receding one.
+
+    Ca^(2/3) has an infinite slope at Ca = 0, where Newton stalls when a front reverses (with
+    surface tension the front first recedes, then advances). u = Ca^2 / (Ca^2 + e^2)^(2/3)
+    with e = 1e-4 is C1 at 0 and differs from Ca^(2/3) by a relative (2/3)(e/Ca)^2: < 1e-4 for
+    Ca >= 0.01.
+    """
     if Ca <= 0.0:
         return 0.0, 0.0
-    return Ca ** (2 / 3), (2 / 3) * max(Ca, _CA_FLOOR) ** (-1 / 3)
+    s = Ca * Ca + _CA_SMOOTH**2
+    u = Ca * Ca / s ** (2 / 3)
+    du = 2 * Ca / s ** (2 / 3) - (4 / 3) * Ca**3 / s ** (5 / 3)
+    return u, du
 
 
 def film_factor(Ca: float) -> tuple[float, float]:
