@@ -38,15 +38,13 @@ _CA_SMOOTH = 1e-4  # Ca below which Ca^(2/3) is smoothed (see _ca_power)
 
 
 def _ca_power(Ca: float) -> tuple[float, float]:
-    """(u, du/dCa) with u ~ Ca^(2/3) for an advancing front and 0 for a resting or receding one.
+    """(u, du/dCa) with u ~ |Ca|^(2/3) (smoothed at 0) for either sign of Ca.
 
     Ca^(2/3) has an infinite slope at Ca = 0, where Newton stalls when a front reverses (with
     surface tension the front first recedes, then advances). u = Ca^2 / (Ca^2 + e^2)^(2/3)
-    with e = 1e-4 is C1 at 0 and differs from Ca^(2/3) by a relative (2/3)(e/Ca)^2: < 1e-4 for
-    Ca >= 0.01.
+    with e = 1e-4 is C1 at 0 and differs from |Ca|^(2/3) by a relative (2/3)(e/Ca)^2: < 1e-4
+    for |Ca| >= 0.01.
     """
-    if Ca <= 0.0:
-        return 0.0, 0.0
     s = Ca * Ca + _CA_SMOOTH**2
     u = Ca * Ca / s ** (2 / 3)
     du = 2 * Ca / s ** (2 / 3) - (4 / 3) * Ca**3 / s ** (5 / 3)
@@ -54,17 +52,28 @@ def _ca_power(Ca: float) -> tuple[float, float]:
 
 
 def film_factor(Ca: float) -> tuple[float, float]:
-    """f1(Ca) = Ca^(2/3) / (0.76 + 2.16 Ca^(2/3)) (residual film fraction) and f1'(Ca)."""
+    """f1(Ca) = Ca^(2/3) / (0.76 + 2.16 Ca^(2/3)), the residual film fraction, and f1'(Ca).
+
+    Zero for a receding front (Ca < 0): liquid displacing gas lays down no films.
+    """
+    if Ca <= 0.0:
+        return 0.0, 0.0
     u, du = _ca_power(Ca)
     return u / (0.76 + 2.16 * u), 0.76 / (0.76 + 2.16 * u) ** 2 * du
 
 
 def pressure_factor(Ca: float) -> tuple[float, float]:
-    """f2(Ca) = Ca^(2/3) / (0.26 + 1.48 Ca^(2/3)) + 1.59 Ca (viscous front correction), f2'."""
+    """f2(Ca) = Ca^(2/3) / (0.26 + 1.48 Ca^(2/3)) + 1.59 Ca, the viscous front correction, f2'.
+
+    The paper's fit is for advancing fronts; for a receding one (Ca < 0) femcell extends it as
+    an odd function of Ca (the viscous correction to the meniscus pressure reverses with the
+    motion), which keeps the front condition smooth when a front stops and turns.
+    """
     u, du = _ca_power(Ca)
-    lin = 1.59 * max(Ca, 0.0)
-    dlin = 1.59 if Ca > 0 else 0.0
-    return u / (0.26 + 1.48 * u) + lin, 0.26 / (0.26 + 1.48 * u) ** 2 * du + dlin
+    sign = 1.0 if Ca >= 0 else -1.0
+    return sign * u / (0.26 + 1.48 * u) + 1.59 * Ca, sign * 0.26 / (
+        0.26 + 1.48 * u
+    ) ** 2 * du + 1.59
 
 
 @dataclass
