@@ -13,7 +13,7 @@ maximum over the ranks, and so is the peak memory (``ru_maxrss``, per process).
 
 Usage (from the repository root)::
 
-    .venv/bin/python benchmarks/bench_slab.py                 # defaults, about 1 minute
+    .venv/bin/python benchmarks/bench_slab.py                 # defaults, 10-15 s
     .venv/bin/python benchmarks/bench_slab.py --factorization both --h 0.1,0.05
     .venv/bin/python benchmarks/bench_slab.py --compliance --json out/bench.json
 
@@ -95,7 +95,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument(
         "--ordering",
-        choices=("auto", *MUMPS_ORDERINGS.values()),
+        choices=("auto", *(name for name in MUMPS_ORDERINGS.values() if name != "user")),
         default="auto",
         help="MUMPS fill-reducing ordering, ICNTL(7) (default auto: MUMPS chooses)",
     )

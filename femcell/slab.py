@@ -90,7 +90,8 @@ def clamped_bcs(W, facet_tags):
 
 @dataclass
 class SlabTimings:
-    """Wall times (s) of the set-up phases, for benchmarks."""
+    """Wall times (s) of the set-up phases, for benchmarks (``assemble`` includes compiling the
+    form, which the JIT cache makes quick after the first run)."""
 
     assemble: float = 0.0
     factor: float = 0.0
@@ -213,6 +214,8 @@ class Slab:
         if x is None:
             x = self.create_vector()
         self.ksp.solve(b, x)
+        if self.ksp.getConvergedReason() < 0:  # a failed MUMPS solve must not go unnoticed
+            raise RuntimeError(f"slab solve failed: KSP reason {self.ksp.getConvergedReason()}")
         return x
 
     # -- bottom-line maps -------------------------------------------------------------------
@@ -241,23 +244,40 @@ class Slab:
         """w at the bottom nodes for a bottom pressure given at the same nodes."""
         return self.trace(self.solve(self.pressure_rhs(p_nodes)))
 
-    def compliance(self, block: int = 64) -> np.ndarray:
+    def compliance(self, block: int = 32) -> np.ndarray:
         """C = T A^-1 T^T (N x N, symmetric): w at node i per unit nodal load at node j.
 
-        Computed once (N back-substitutions in blocks of ``block`` right-hand sides) and kept.
+        Computed once and kept: N back-substitutions, ``block`` right-hand sides at a time
+        (one MUMPS multi-RHS solve and one gather per block).
         """
         if self._compliance is not None:
             return self._compliance
         t0 = time.perf_counter()
-        N = self.line.num_nodes
+        bottom, N = self._bottom, self.line.num_nodes
+        n_local, n_global = self.A.getLocalSize()[0], self.num_dofs
+        # unit loads on the bottom u_z dofs, except Dirichlet ones (the rim corner), as rhs() does
+        probe = self.rhs(np.ones(N))
+        active = probe.getArray(readonly=True)[bottom.local] != 0.0
+        F = self.ksp.getPC().getFactorMatrix()
         C = np.zeros((N, N))
-        b, x = self.create_vector(), self.create_vector()
-        unit = np.zeros(N)
-        for j in range(N):
-            unit[j] = 1.0
-            self.solve(self.rhs(unit, b), x)
-            C[:, j] = self.trace(x)
-            unit[j] = 0.0
+        for j0 in range(0, N, block):
+            cols = np.arange(j0, min(j0 + block, N))
+            B = PETSc.Mat().createDense(
+                ((n_local, n_global), (PETSc.DECIDE, cols.size)), comm=self.comm
+            )
+            B.setUp()
+            arr = B.getDenseArray()
+            arr[:] = 0.0
+            mine = active & (bottom.local_nodes >= cols[0]) & (bottom.local_nodes <= cols[-1])
+            arr[bottom.local[mine], bottom.local_nodes[mine] - cols[0]] = 1.0
+            B.assemble()
+            X = B.duplicate()
+            F.matSolve(B, X)
+            values = np.ascontiguousarray(X.getDenseArray()[bottom.local, :])
+            for nodes, vals in self.comm.allgather((bottom.local_nodes, values)):
+                C[np.ix_(nodes, cols)] = vals
+            B.destroy()
+            X.destroy()
         self._compliance = C
         self.timings.compliance = time.perf_counter() - t0
         return C
