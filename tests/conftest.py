@@ -44,6 +44,18 @@ def rectangle(Rout: float, nr: int, nz: int, comm=MPI.COMM_WORLD):
     return msh, tags
 
 
+@pytest.fixture(scope="module")
+def slab_fields():
+    """(r, u, p_s) of a tiny slab under the bottom pressure exp(-r) (for output and plots)."""
+    from femcell.mesh import MeshParams, create_mesh
+    from femcell.slab import Slab
+
+    sm = create_mesh(MeshParams(Rout=3.0, h_surface=0.2, h_max=0.5), MPI.COMM_WORLD, None)
+    slab = Slab(sm.mesh, sm.facet_tags)
+    u, p_s = slab.displacement(slab.solve(slab.pressure_rhs(np.exp(-slab.line.r))))
+    return slab.line.r.copy(), u, p_s
+
+
 @pytest.fixture
 def rectangle_mesh():
     return rectangle

@@ -13,22 +13,11 @@ from mpi4py import MPI
 from scipy.spatial import cKDTree
 
 from femcell import __version__, compat
-from femcell.mesh import MeshParams, create_mesh
 from femcell.output import DIAGNOSTICS_COLUMNS, SERIES_COLUMNS, Profile, RunWriter, StepRecord
 from femcell.results import load_checkpoint, load_run
 from femcell.scene import Scene
-from femcell.slab import Slab
 
 EXTRA = ("cond", "front_its")
-
-
-@pytest.fixture(scope="module")
-def slab_fields():
-    """(r, u, p_s) of a tiny slab under the bottom pressure exp(-r)."""
-    sm = create_mesh(MeshParams(Rout=3.0, h_surface=0.2, h_max=0.5), MPI.COMM_WORLD, None)
-    slab = Slab(sm.mesh, sm.facet_tags)
-    u, p_s = slab.displacement(slab.solve(slab.pressure_rhs(np.exp(-slab.line.r))))
-    return slab.line.r.copy(), u, p_s
 
 
 def scene_dict(two_phase: bool) -> dict:

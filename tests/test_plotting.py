@@ -7,20 +7,10 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from femcell.mesh import MeshParams, create_mesh
 from femcell.output import Profile, RunWriter, StepRecord
 from femcell.plotting import plot_profiles, plot_series, plot_slab_field, save_run_plots
 from femcell.results import load_run
 from femcell.scene import Scene
-from femcell.slab import Slab
-
-
-@pytest.fixture(scope="module")
-def slab_fields():
-    sm = create_mesh(MeshParams(Rout=3.0, h_surface=0.2, h_max=0.5), MPI.COMM_WORLD, None)
-    slab = Slab(sm.mesh, sm.facet_tags)
-    u, p_s = slab.displacement(slab.solve(slab.pressure_rhs(np.exp(-slab.line.r))))
-    return slab.line.r.copy(), u, p_s
 
 
 def synthetic_run(path, slab_fields, two_phase: bool, n: int = 20, name: str = "demo"):
