@@ -13,6 +13,7 @@ the observed ratio of successive differences. Also writes convergence.json and a
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import subprocess
 import sys
@@ -45,7 +46,9 @@ def sweep(scene: str, param: str, values: list[str], out: Path, fixed: list[str]
         for f in fixed:
             cmd += ["--set", f]
         subprocess.run(cmd, check=True)
-    return [load_run(out / f"{param.split('.')[-1]}={v}") for v in values]
+    with open(out / "sweep.csv", newline="") as fh:  # the sweep names the run directories
+        dirs = {float(row["value"]): row["dir"] for row in csv.DictReader(fh)}
+    return [load_run(dirs[float(v)]) for v in values]
 
 
 def differences(runs) -> dict:

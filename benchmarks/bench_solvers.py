@@ -1,0 +1,75 @@
+"""Newton's linear solve: Schur block elimination (reusing the slab factors) against the plain
+monolithic MUMPS LU, on the same scene and mesh.
+
+Prints, for each solver: the set-up time (mesh, slab factorisation, compliance), the stepping
+time, steps, Newton iterations, the time per Newton iteration, and the largest difference of
+the two series (they must agree to round-off).
+
+    python benchmarks/bench_solvers.py [--scene single-phase] [--set numerics.h_surface=0.1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from femcell.model import Model
+from femcell.scene import load_scene
+from femcell.stepping import Stepper
+
+
+def timed_run(scene):
+    t0 = time.perf_counter()
+    model = Model.from_scene(scene, cache_dir=None)
+    setup = time.perf_counter() - t0
+    stepper = Stepper(model)
+    stepper.start()
+    t0 = time.perf_counter()
+    result = stepper.run()
+    stepping = time.perf_counter() - t0
+    its = int(result.series["its"].sum())
+    return dict(
+        setup=setup,
+        stepping=stepping,
+        steps=result.steps,
+        its=its,
+        outcome=result.outcome,
+        series=result.series,
+    )
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", default="single-phase")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    args = ap.parse_args(argv)
+    rows = {}
+    for solver in ("schur", "lu"):
+        scene = load_scene(args.scene, [*args.set, f"numerics.solver='{solver}'"])
+        rows[solver] = timed_run(scene)
+    print(f"{args.scene} {' '.join(args.set)}")
+    print(
+        f"{'solver':8s} {'setup s':>8s} {'stepping s':>11s} {'steps':>6s} {'newton':>7s}"
+        f" {'ms/newton':>10s}  outcome"
+    )
+    for solver, r in rows.items():
+        print(
+            f"{solver:8s} {r['setup']:8.2f} {r['stepping']:11.2f} {r['steps']:6d} {r['its']:7d}"
+            f" {1e3 * r['stepping'] / max(r['its'], 1):10.1f}  {r['outcome']}"
+        )
+    a, b = rows["schur"]["series"], rows["lu"]["series"]
+    if a["t"].size == b["t"].size:
+        diff = max(
+            np.abs(a[k] - b[k]).max() / max(np.abs(b[k]).max(), 1e-300)
+            for k in ("p_b", "b_min", "R", "Q")
+        )
+        print(f"largest relative difference of the series: {diff:.1e}")
+    else:
+        print("the two runs took different steps (they should not)")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
