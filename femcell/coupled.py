@@ -30,7 +30,7 @@ import scipy.linalg
 import scipy.sparse as sp
 from petsc4py import PETSc
 
-from .film import IDP, IR, SCALARS, Film, FilmState
+from .film import IDP, IR, Film, FilmState
 from .singular import SingularForcing
 from .slab import Slab
 
@@ -97,6 +97,7 @@ class CoupledProblem:
         self._x = slab.create_vector()  # slab part of the current iterate
         self._b = slab.create_vector()
         self._tmp = slab.create_vector()
+        self._rs = slab.create_vector()  # the slab part of a residual, for the Schur solve
         self._eval = None
         self._sing_cache = (None, None, None)
         self.failure_detail = ""
@@ -175,7 +176,7 @@ class CoupledProblem:
         y = self.split(X)
         w = self.slab.trace(self._x)
         ev = self.film.evaluate(w, y, jacobian=True)
-        self._eval, self._y = ev, y
+        self._eval = ev
         N = self.film.N
         self._dp, self._R = y[N + IDP], y[N + IR]
         if self.singular is not None:
@@ -400,10 +401,6 @@ class CoupledProblem:
         x = self.slab_solution(y)
         return self.join(x, y, X)
 
-    @property
-    def scalar_names(self) -> tuple[str, ...]:
-        return SCALARS
-
 
 class _NewtonSolve:
     """PC of the SNES's preonly KSP: the exact Newton solve, Schur or monolithic."""
@@ -417,10 +414,8 @@ class _NewtonSolve:
     def apply(self, pc, r, out):
         pr = self.problem
         if pr.solver == "schur":
-            r_f = pr.split(r, pr._b)  # slab part of r now in pr._b
-            rs = pr._b.copy()
-            pr._schur_apply(rs, r_f, out)
-            rs.destroy()
+            r_f = pr.split(r, pr._rs)
+            pr._schur_apply(pr._rs, r_f, out)
         else:
             pr._mono[1].solve(r, out)
 

@@ -32,7 +32,8 @@ the gas side loads with p_b and the step is integrated directly).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
@@ -65,9 +66,6 @@ class FilmState:
     def get(self, name: str) -> float:
         return float(self.scalars[SCALARS.index(name)])
 
-    def with_(self, **kw) -> FilmState:
-        return replace(self, **kw)
-
 
 @dataclass
 class FilmEvaluation:
@@ -88,7 +86,6 @@ class FilmEvaluation:
     suffix_coef: np.ndarray | None = None
     D: np.ndarray | None = None
     dload: sp.csr_matrix | None = None
-    cut_element: int = 0
 
 
 class Film:
@@ -326,7 +323,7 @@ class Film:
         F[N:] = closure_rows.residual
 
         load = self._load(p, s, ec, R)
-        out = FilmEvaluation(residual=F, load=load, cut_element=ec)
+        out = FilmEvaluation(residual=F, load=load)
         if not jacobian:
             return out
 
@@ -417,18 +414,17 @@ class Film:
         """The pressure loaded on [0, R]: p_b - dp with the singular subtraction, else p_b."""
         return s[IPB] - (s[IDP] if self.subtract else 0.0)
 
-    def _element_loads(self):
+    @cached_property
+    def _element_data(self):
         """Per element: int phi_i weight and int phi_i phi_j weight (slab weight r or 1)."""
-        if not hasattr(self, "_elem"):
-            line, E = self.line, self.line.num_elements
-            vec, mass = np.zeros((E, 3)), np.zeros((E, 3, 3))
-            for e in range(E):
-                rr, ww, xx = line.element_quadrature(e, 4)
-                ph = p2_basis(xx)
-                vec[e] = ph @ (ww * line.weight(rr))
-                mass[e] = (ph * (ww * line.weight(rr))) @ ph.T
-            self._elem = (vec, mass)
-        return self._elem
+        line, E = self.line, self.line.num_elements
+        vec, mass = np.zeros((E, 3)), np.zeros((E, 3, 3))
+        for e in range(E):
+            rr, ww, xx = line.element_quadrature(e, 4)
+            ph = p2_basis(xx)
+            vec[e] = ph @ (ww * line.weight(rr))
+            mass[e] = (ph * (ww * line.weight(rr))) @ ph.T
+        return vec, mass
 
     def _cut_parts(self, ec, R):
         """Gas-side load vector and liquid-side mass (3 and 3x3) of the element cut at R."""
@@ -446,14 +442,14 @@ class Film:
 
     def _gas_vector(self, ec, R) -> np.ndarray:
         """int_0^R phi_i weight for every node."""
-        vec, _ = self._element_loads()
+        vec, _ = self._element_data
         out = np.bincount(self.nodes[:ec].ravel(), vec[:ec].ravel(), minlength=self.N).astype(float)
         out[self.nodes[ec]] += self._cut_parts(ec, R)[0]
         return out
 
     def _load(self, p, s, ec, R) -> np.ndarray:
         """Nodal loads of the continuous pressure, int phi_i p_load weight, cut at R."""
-        _, mass = self._element_loads()
+        _, mass = self._element_data
         liquid = self.nodes[ec + 1 :]
         local = np.einsum("eij,ej->ei", mass[ec + 1 :], p[liquid])
         out = np.bincount(liquid.ravel(), local.ravel(), minlength=self.N).astype(float)
@@ -463,7 +459,7 @@ class Film:
     def _dload(self, p, s, ec, R) -> sp.csr_matrix:
         """d(load)/d(y): the cut mass for p, the gas vector for p_b (and -dp), and d/dR."""
         line, N = self.line, self.N
-        _, mass = self._element_loads()
+        _, mass = self._element_data
         masses = np.concatenate([self._cut_parts(ec, R)[1][None], mass[ec + 1 :]])
         elems = self.nodes[ec:]
         rows = np.repeat(elems, 3, axis=1).ravel()

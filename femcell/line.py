@@ -93,10 +93,6 @@ class BottomLine:
     def sizes(self) -> np.ndarray:
         return np.diff(self.vertices)
 
-    def nodes_of(self, e: int) -> slice:
-        """Node indices (a slice of length 3) of element e."""
-        return slice(2 * e, 2 * e + 3)
-
     def locate(self, R: float) -> int:
         """Index of the element with vertices[e] <= R < vertices[e+1] (last element at Rout)."""
         e = int(np.searchsorted(self.vertices, R, side="right")) - 1
