@@ -33,6 +33,7 @@ __all__ = [
     "form",
     "vtk_file",
     "tabulate_dof_coordinates",
+    "interpolate_expression",
     "vtk_mesh",
     "xdmf_file",
     "owned_size",
@@ -134,6 +135,14 @@ def xdmf_file(comm: MPI.Comm, path: str, mode: str = "w"):
 def vtk_file(comm: MPI.Comm, path: str, mode: str = "w"):
     """A VTK (.pvd) file; keeps higher-order Lagrange functions at their own degree."""
     return dolfinx.io.VTKFile(comm, str(path), mode)
+
+
+def interpolate_expression(f: dolfinx.fem.Function, expr) -> None:
+    """Interpolate a UFL expression into f (0.5: interpolation_points() is a method; later
+    releases made it a property)."""
+    points = f.function_space.element.interpolation_points
+    points = points() if callable(points) else points
+    f.interpolate(dolfinx.fem.Expression(expr, points))
 
 
 def tabulate_dof_coordinates(V) -> np.ndarray:

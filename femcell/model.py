@@ -15,6 +15,7 @@ import dolfinx
 import numpy as np
 from mpi4py import MPI
 
+from . import compat
 from .coupled import CoupledProblem
 from .film import IDP, IQ, IR, IRDOT, Film, FilmState
 from .front import BubbleClosure, InletClosure, QuasiSteadyClosure, film_factor
@@ -170,7 +171,7 @@ class Model:
             expr = problem.singular.displacement_expression(self.slab.mesh, y[N + IR])
             V = u.function_space
             extra = dolfinx.fem.Function(V)
-            extra.interpolate(dolfinx.fem.Expression(expr, V.element.interpolation_points()))
+            compat.interpolate_expression(extra, expr)
             u.x.array[:] += y[N + IDP] * extra.x.array
         return u, p
 

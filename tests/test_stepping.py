@@ -51,25 +51,23 @@ def test_single_phase_reaches_a_steady_state(steady_single_phase):
     assert w[0] > 0.5
 
 
-def test_single_phase_volume_balance_converges():
+def test_single_phase_volume_balance_converges(tmp_path):
     """Q0 - Q_out = d(gap volume)/dt every step, Q_out = -Rout b^3 dp/dr at the rim.
 
-    The confined incompressible slab keeps the gap volume fixed (dV/dt ~ 1e-12), so the check
-    is that the outflow computed from the pressure slope at the rim carries the injected flux;
-    its error is discretisation error at the clamped corner (measured rate ~h^0.5, the corner
-    singularity), so the test checks it is small and shrinks under refinement.
+    The confined incompressible slab keeps the gap volume fixed (dV/dt ~ 1e-12: the recorded
+    volume defect), so the check is that the outflow computed from the pressure slope at the
+    rim carries the injected flux, at every step; its error is discretisation error at the
+    clamped corner (measured rate ~h^0.5, the corner singularity), so the test checks it is
+    small at every step and shrinks under refinement.
     """
-    errors = []
+    worst = []
     for h in (0.2, 0.1):
         scene = load_scene("single-phase", [f"numerics.h_surface={h}", "stopping.t_end=0.3"])
-        model, stepper, result = advance_to_end(scene)
-        Q0 = scene.injection.Q0
-        state, prev = stepper.history[-1], stepper.history[0]
-        Rout = scene.cell.Rout
-        dV = model.enclosed_gap_volume(state, Rout) - model.enclosed_gap_volume(prev, Rout)
-        assert abs(dV) < 1e-9
-        errors.append(abs(Q0 - model.outflow(state)) / Q0)
-    assert errors[0] < 0.06 and errors[1] < 0.8 * errors[0]
+        run(scene, tmp_path / str(h), progress=False)
+        d = load_run(tmp_path / str(h)).diagnostics
+        assert np.max(np.abs(d["volume_defect"])) < 1e-9
+        worst.append(np.max(np.abs(d["volume_error"])))
+    assert worst[0] < 0.06 and worst[1] < 0.8 * worst[0]
 
 
 def test_schur_and_monolithic_lu_give_the_same_series():
