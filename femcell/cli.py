@@ -17,6 +17,16 @@ from pathlib import Path
 __all__ = ["main"]
 
 
+def _cell_overrides(args) -> list[str]:
+    """--Rout and --planar as scene overrides, followed by the --set ones."""
+    geometry = "planar" if args.planar else "axisymmetric"
+    return [f"cell.Rout={args.Rout}", f"cell.geometry='{geometry}'", *(args.set or ())]
+
+
+def _add_set(q, help="override a scene value (TOML syntax), repeatable"):
+    q.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help=help)
+
+
 def _scene(args):
     from .scene import load_scene
 
@@ -53,12 +63,7 @@ def cmd_threshold(args) -> int:
     from .scene import load_scene
     from .threshold import choking_threshold
 
-    overrides = [
-        f"cell.Rout={args.Rout}",
-        "injection.law='single-phase'",
-        f"cell.geometry='{'planar' if args.planar else 'axisymmetric'}'",
-        *(args.set or ()),
-    ]
+    overrides = ["injection.law='single-phase'", *_cell_overrides(args)]
     scene = load_scene("single-phase", overrides)
     result = choking_threshold(
         scene, lo=args.lo, hi=args.hi, rtol=args.rtol, verbose=not args.quiet
@@ -99,11 +104,7 @@ def cmd_quasisteady(args) -> int:
     from .quasisteady import boundary_gap, max_flux
     from .scene import load_scene
 
-    overrides = [
-        f"cell.Rout={args.Rout}",
-        f"cell.geometry='{'planar' if args.planar else 'axisymmetric'}'",
-        *(args.set or ()),
-    ]
+    overrides = _cell_overrides(args)
     scene = load_scene(args.scene, overrides)
     if args.target is not None:
         out = boundary_gap(scene, args.target, rtol=args.rtol)
@@ -154,12 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     def scene_args(q):
         q.add_argument("scene", help="a TOML file or a bundled scene name (see `femcell scenes`)")
-        q.add_argument(
-            "--set",
-            action="append",
-            metavar="SECTION.KEY=VALUE",
-            help="override a scene value (TOML syntax), repeatable",
-        )
+        _add_set(q)
 
     q = sub.add_parser("run", help="run a scene in time")
     scene_args(q)
@@ -175,12 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--lo", type=float, help="a steady Q0 (default Rout)")
     q.add_argument("--hi", type=float, help="a choking Q0 (default 2 Rout)")
     q.add_argument("--rtol", type=float, default=2e-3, help="relative bracket width")
-    q.add_argument(
-        "--set",
-        action="append",
-        metavar="SECTION.KEY=VALUE",
-        help="override a numerics/stopping value, repeatable",
-    )
+    _add_set(q, "override a numerics/stopping value, repeatable")
     q.add_argument("--trials", action="store_true", help="include every run in the JSON")
     q.add_argument("--compact", action="store_true", help="JSON on one line")
     q.add_argument("--quiet", action="store_true")
@@ -213,12 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument("--branch", type=Path, help="write the p_b continuation to this CSV")
     q.add_argument("--rtol", type=float, default=5e-3, help="gap tolerance for --target")
-    q.add_argument(
-        "--set",
-        action="append",
-        metavar="SECTION.KEY=VALUE",
-        help="override a scene value, repeatable",
-    )
+    _add_set(q, "override a scene value, repeatable")
     q.set_defaults(func=cmd_quasisteady)
 
     q = sub.add_parser("scenes", help="list the bundled scenes")

@@ -214,18 +214,23 @@ class Film:
         self._prev = dict(state=prev, V=V, psi_q=psi)
         self._prev["psi_at_front"] = self.prev_psi_at(R)[0]
 
+    def total_psi(
+        self, w: np.ndarray, s: np.ndarray, r: np.ndarray, V: np.ndarray | None = None
+    ) -> np.ndarray:
+        """psi(r) of a state: the FE trace w's integral plus the subtracted singular part."""
+        r = np.atleast_1d(np.asarray(r, dtype=float))
+        V = self.vertex_psi(w) if V is None else V
+        psi = np.array([self.psi_at(w, ri, V) for ri in r])
+        if self.subtract and s[IDP] != 0.0:
+            rho_c, _ = cutoff_radius(s[IR], self.line.Rout, self.rho_max)
+            psi += s[IDP] * self.singular_psi(r, s[IR], rho_c)
+        return psi
+
     def prev_psi_at(self, r: float) -> tuple[float, float]:
         """(psi_prev(r), w_prev(r)): the previous step's integrated and plain deflection at r."""
         prev = self._prev["state"]
-        w = prev.w
-        psi = self.psi_at(w, r, self._prev["V"])
-        wr = float(self.line.evaluate(w, r)[0])
-        R, dp = prev.get("R"), prev.get("dp")
-        if self.subtract and dp != 0.0:
-            rho_c, _ = cutoff_radius(R, self.line.Rout, self.rho_max)
-            psi += dp * float(self.singular_psi(np.array([r]), R, rho_c)[0])
-            wr += dp * float(surface_shape(np.array([r - R]), rho_c)[0])
-        return psi, wr
+        psi = self.total_psi(prev.w, prev.scalars, r, self._prev["V"])[0]
+        return float(psi), float(self.deflection(prev.w, prev.scalars, np.array([r]))[0])
 
     # -- the residual and its derivatives -----------------------------------------------------
     def evaluate(self, w: np.ndarray, y: np.ndarray, jacobian: bool = True) -> FilmEvaluation:

@@ -23,7 +23,6 @@ from .gas import injection_law
 from .line import p2_basis_derivative
 from .mesh import DEFAULT_CACHE, MeshParams, create_mesh
 from .scene import Scene
-from .singular import cutoff_radius
 from .slab import Slab
 
 __all__ = ["Model", "mesh_params", "RHO_MAX"]
@@ -141,18 +140,9 @@ class Model:
         return float(-self.film.flux_weight(np.array([line.Rout]))[0] * b**3 * dp)
 
     def enclosed_gap_volume(self, state: FilmState, R: float) -> float:
-        """int_0^R b omega dr (flux weight: r, or Rout planar)."""
-        film, line = self.film, self.film.line
-        psi0 = film.psi_at(state.w, 0.0)
-        psiR = film.psi_at(state.w, R)
-        s = state.scalars
-        if film.subtract and s[IDP] != 0.0:
-            rho_c, _ = cutoff_radius(s[IR], line.Rout, film.rho_max)
-            S = film.singular_psi(np.array([0.0, R]), s[IR], rho_c)
-            psi0 += s[IDP] * S[0]
-            psiR += s[IDP] * S[1]
-        base = R**2 / 2 if not line.planar else line.Rout * R
-        return base + psi0 - psiR
+        """int_0^R b omega dr (flux weight: r, or Rout planar) = area + psi(0) - psi(R)."""
+        psi0, psiR = self.film.total_psi(state.w, state.scalars, np.array([0.0, R]))
+        return self.film.enclosed_area(R) + psi0 - psiR
 
     def deposited_film(self, state: FilmState) -> float:
         """Thickness m = f1(C Rdot) b(R) of the films the front leaves behind."""

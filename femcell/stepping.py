@@ -205,9 +205,8 @@ class Stepper:
         Q_out = model.outflow(state)
         if two:
             self.injected += s[IQ] * dt
-            vol_err = (self._gas_volume(state) - self.gas_volume0 - self.injected) / max(
-                self._gas_volume(state), 1e-300
-            )
+            gas = self._gas_volume(state)
+            vol_err = (gas - self.gas_volume0 - self.injected) / max(gas, 1e-300)
         else:
             prev = self.history[0]
             dV = (
