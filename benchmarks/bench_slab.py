@@ -1,7 +1,7 @@
 """Benchmark of the factored slab operator: size, set-up and back-substitution cost, 1 and 2 ranks.
 
 For every bottom element size ``h_surface`` (and factorisation, and rank count) a fresh worker
-process meshes the slab, builds :class:`femcell.slab.Slab` (assembly + MUMPS factorisation) and
+process meshes the slab, builds :class:`femcell.fem.slab.Slab` (assembly + MUMPS factorisation) and
 times back-substitutions of a realistic right-hand side, the bottom pressure of a point injection
 in a rigid cell, p = ln(Rout / max(r, 1)). Serial workers are plain ``python`` processes; workers
 with R > 1 ranks run under ``mpirun -n R``. Each worker prints one JSON row; this script collects
@@ -144,8 +144,8 @@ def worker(args: argparse.Namespace) -> None:
     from mpi4py import MPI
     from petsc4py import PETSc
 
-    from femcell.mesh import MeshParams, create_mesh
-    from femcell.slab import Slab
+    from femcell.fem.mesh import MeshParams, create_mesh
+    from femcell.fem.slab import Slab
 
     comm = MPI.COMM_WORLD
     h, factorization = args.h[0], args.factorization

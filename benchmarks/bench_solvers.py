@@ -15,9 +15,9 @@ import time
 
 import numpy as np
 
-from femcell.model import Model
-from femcell.scene import load_scene
-from femcell.stepping import Stepper
+from femcell.config.scene import load_scene
+from femcell.coupling.model import Model
+from femcell.stepping.stepper import Stepper
 
 
 def timed_run(scene):

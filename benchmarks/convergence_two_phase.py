@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from femcell.results import load_run
+from femcell.io.results import load_run
 
 QUANTITIES = ("R", "p_b", "b_min")
 

@@ -18,10 +18,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from femcell.plotting import plot_profiles  # noqa: E402
-from femcell.results import load_run  # noqa: E402
-from femcell.scene import load_scene  # noqa: E402
-from femcell.stepping import run  # noqa: E402
+from femcell.config.scene import load_scene  # noqa: E402
+from femcell.io.plotting import plot_profiles  # noqa: E402
+from femcell.io.results import load_run  # noqa: E402
+from femcell.stepping.stepper import run  # noqa: E402
 
 TIMES = (0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 3.0)
 

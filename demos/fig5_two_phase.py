@@ -25,11 +25,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from femcell.analytic import rigid_bubble_radius, rigid_pressure  # noqa: E402
-from femcell.plotting import plot_profiles  # noqa: E402
-from femcell.results import RunData, load_run  # noqa: E402
-from femcell.scene import load_scene  # noqa: E402
-from femcell.stepping import run  # noqa: E402
+from femcell.config.scene import load_scene  # noqa: E402
+from femcell.fem.analytic import rigid_bubble_radius, rigid_pressure  # noqa: E402
+from femcell.io.plotting import plot_profiles  # noqa: E402
+from femcell.io.results import RunData, load_run  # noqa: E402
+from femcell.stepping.stepper import run  # noqa: E402
 
 TIMES = (0.05, 0.25, 1.0, 2.5, 4.5, 7.0, 9.0)
 FINAL = ("escaped", "choked", "steady", "t_end")  # "failed" (or an interrupted run) is redone

@@ -33,10 +33,10 @@ import numpy as np  # noqa: E402
 from matplotlib.cm import ScalarMappable  # noqa: E402
 from matplotlib.colors import Normalize  # noqa: E402
 
-from femcell.plotting import plot_profiles  # noqa: E402
-from femcell.results import RunData, load_run  # noqa: E402
-from femcell.scene import load_scene  # noqa: E402
-from femcell.stepping import run  # noqa: E402
+from femcell.config.scene import load_scene  # noqa: E402
+from femcell.io.plotting import plot_profiles  # noqa: E402
+from femcell.io.results import RunData, load_run  # noqa: E402
+from femcell.stepping.stepper import run  # noqa: E402
 
 RINITS = (8, 10, 11, 12, 14, 16, 17, 18)  # the paper's panels (d-g)
 SMALL = 0.5  # panel (a); run in the no-ST sweep too

@@ -53,9 +53,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
-from femcell.quasisteady import max_flux  # noqa: E402
-from femcell.results import RunData, load_run  # noqa: E402
-from femcell.scene import load_scene  # noqa: E402
+from femcell.config.scene import load_scene  # noqa: E402
+from femcell.io.results import RunData, load_run  # noqa: E402
+from femcell.studies.quasisteady import max_flux  # noqa: E402
 
 GAPS_BRANCH = (1, 2, 3, 4, 6, 8, 12, 19.5)  # panels (a, b)
 GAPS_TABLE = tuple(sorted({0.5, 1.5, 5, 7, 10, 14, 16, *GAPS_BRANCH}))  # panel (c)

@@ -19,20 +19,20 @@ import importlib
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "Scene": "scene",
-    "PhysicalParameters": "units",
-    "load_scene": "scene",
-    "scene_from_physical": "units",
-    "bundled_scenes": "scene",
-    "run": "stepping",
-    "choking_threshold": "threshold",
-    "load_run": "results",
-    "save_run_plots": "plotting",
-    "surface_deflection": "slab",
-    "Slab": "slab",
-    "MeshParams": "mesh",
-    "create_mesh": "mesh",
-    "Model": "model",
+    "Scene": "config.scene",
+    "PhysicalParameters": "config.units",
+    "load_scene": "config.scene",
+    "scene_from_physical": "config.units",
+    "bundled_scenes": "config.scene",
+    "run": "stepping.stepper",
+    "choking_threshold": "studies.threshold",
+    "load_run": "io.results",
+    "save_run_plots": "io.plotting",
+    "surface_deflection": "fem.slab",
+    "Slab": "fem.slab",
+    "MeshParams": "fem.mesh",
+    "create_mesh": "fem.mesh",
+    "Model": "coupling.model",
 }
 
 __all__ = ["__version__", *_EXPORTS]

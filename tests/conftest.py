@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from femcell.mesh import AXIS, BOTTOM, RIM, TOP
+from femcell.fem.mesh import AXIS, BOTTOM, RIM, TOP
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -47,8 +47,8 @@ def rectangle(Rout: float, nr: int, nz: int, comm=MPI.COMM_WORLD):
 @pytest.fixture(scope="module")
 def slab_fields():
     """(r, u, p_s) of a tiny slab under the bottom pressure exp(-r) (for output and plots)."""
-    from femcell.mesh import MeshParams, create_mesh
-    from femcell.slab import Slab
+    from femcell.fem.mesh import MeshParams, create_mesh
+    from femcell.fem.slab import Slab
 
     sm = create_mesh(MeshParams(Rout=3.0, h_surface=0.2, h_max=0.5), MPI.COMM_WORLD, None)
     slab = Slab(sm.mesh, sm.facet_tags)

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from femcell.front import film_factor
-from femcell.scene import load_scene
-from femcell.stepping import run
+from femcell.config.scene import load_scene
+from femcell.physics.front import film_factor
+from femcell.stepping.stepper import run
 
 COARSE = ["numerics.h_surface=0.2"]
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from femcell.film import IDP, IPB, IQ, IR, Film, FilmState
-from femcell.front import BubbleClosure, InletClosure, QuasiSteadyClosure, film_factor
-from femcell.gas import ImposedFlux, Syringe
-from femcell.line import BottomLine
+from femcell.fem.line import BottomLine
+from femcell.physics.film import IDP, IPB, IQ, IR, Film, FilmState
+from femcell.physics.front import BubbleClosure, InletClosure, QuasiSteadyClosure, film_factor
+from femcell.physics.gas import ImposedFlux, Syringe
 
 
 def uniform_line(Rout=8.0, E=20, planar=False) -> BottomLine:

@@ -7,8 +7,8 @@ import random
 
 import pytest
 
-from femcell.gas import Bottle, ImposedFlux, InjectionLaw, Step, Syringe, injection_law
-from femcell.scene import load_scene
+from femcell.config.scene import load_scene
+from femcell.physics.gas import Bottle, ImposedFlux, InjectionLaw, Step, Syringe, injection_law
 
 LAWS = [
     ImposedFlux(20.0),

@@ -1,4 +1,4 @@
-"""Tests of femcell.mesh: tags, area, grading, bottom points, bands, validation, cache, MPI."""
+"""Tests of femcell.fem.mesh: tags, area, grading, bottom points, bands, validation, cache, MPI."""
 
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ import pytest
 import ufl
 from dolfinx.mesh import compute_midpoints, exterior_facet_indices
 
-from femcell import compat
-from femcell.mesh import (
+from femcell.fem import compat
+from femcell.fem.mesh import (
     AXIS,
     BOTTOM,
     RIM,
@@ -240,8 +240,8 @@ MPI_SCRIPT = """
 import json, sys
 import ufl
 from mpi4py import MPI
-from femcell import compat
-from femcell.mesh import MeshParams, bottom_sizes, create_mesh
+from femcell.fem import compat
+from femcell.fem.mesh import MeshParams, bottom_sizes, create_mesh
 
 params = MeshParams(Rout=4.0, h_surface=0.1, h_max=0.4)
 out = {}

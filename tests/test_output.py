@@ -12,10 +12,11 @@ import pytest
 from mpi4py import MPI
 from scipy.spatial import cKDTree
 
-from femcell import __version__, compat
-from femcell.output import DIAGNOSTICS_COLUMNS, SERIES_COLUMNS, Profile, RunWriter, StepRecord
-from femcell.results import load_checkpoint, load_run
-from femcell.scene import Scene
+from femcell import __version__
+from femcell.config.scene import Scene
+from femcell.fem import compat
+from femcell.io.output import DIAGNOSTICS_COLUMNS, SERIES_COLUMNS, Profile, RunWriter, StepRecord
+from femcell.io.results import load_checkpoint, load_run
 
 EXTRA = ("cond", "front_its")
 
@@ -309,9 +310,9 @@ import numpy as np
 from mpi4py import MPI
 sys.path.insert(0, "tests")
 from test_output import records, profile, scene_dict, EXTRA
-from femcell.mesh import MeshParams, create_mesh
-from femcell.slab import Slab
-from femcell.output import RunWriter
+from femcell.fem.mesh import MeshParams, create_mesh
+from femcell.fem.slab import Slab
+from femcell.io.output import RunWriter
 sm = create_mesh(MeshParams(Rout=3.0, h_surface=0.2, h_max=0.5), MPI.COMM_WORLD, None)
 slab = Slab(sm.mesh, sm.facet_tags)
 u, p_s = slab.displacement(slab.solve(slab.pressure_rhs(np.exp(-slab.line.r))))

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from femcell.output import Profile, RunWriter, StepRecord
-from femcell.plotting import plot_profiles, plot_series, plot_slab_field, save_run_plots
-from femcell.results import load_run
-from femcell.scene import Scene
+from femcell.config.scene import Scene
+from femcell.io.output import Profile, RunWriter, StepRecord
+from femcell.io.plotting import plot_profiles, plot_series, plot_slab_field, save_run_plots
+from femcell.io.results import load_run
 
 
 def synthetic_run(path, slab_fields, two_phase: bool, n: int = 20, name: str = "demo"):
@@ -102,6 +102,8 @@ def test_import_is_light():
     import subprocess
     import sys
 
-    code = "import sys, femcell.plotting; print('pyvista' in sys.modules, 'dolfinx' in sys.modules)"
+    code = (
+        "import sys, femcell.io.plotting; print('pyvista' in sys.modules, 'dolfinx' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]

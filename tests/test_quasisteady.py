@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from femcell.cli import main
-from femcell.model import Model
-from femcell.quasisteady import max_flux, pressure_branch, quasi_steady_model
-from femcell.scene import load_scene
-from femcell.stepping import Stepper
+from femcell.config.scene import load_scene
+from femcell.coupling.model import Model
+from femcell.stepping.stepper import Stepper
+from femcell.studies.quasisteady import max_flux, pressure_branch, quasi_steady_model
 
 COARSE = ["numerics.h_surface=0.2"]
 

@@ -10,7 +10,7 @@ import h5py
 import numpy as np
 import pytest
 
-from femcell.results import RunData, load_checkpoint, load_run, read_csv
+from femcell.io.results import RunData, load_checkpoint, load_run, read_csv
 
 SERIES_HEADER = "t,R,Rdot,p_b,Q,b_min,r_bmin\n"
 
@@ -83,17 +83,17 @@ def test_load_checkpoint_scalars(tmp_path):
 
 
 def test_output_reexports_the_readers():
-    import femcell.output
-    import femcell.results
+    import femcell.io.output
+    import femcell.io.results
 
-    assert femcell.output.load_checkpoint is femcell.results.load_checkpoint
-    assert "load_checkpoint" in femcell.output.__all__
+    assert femcell.io.output.load_checkpoint is femcell.io.results.load_checkpoint
+    assert "load_checkpoint" in femcell.io.output.__all__
 
 
 def test_import_is_light():
     code = (
-        "import sys, femcell.results; "
-        "print(*(m in sys.modules for m in ('femcell.output', 'mpi4py', 'dolfinx')))"
+        "import sys, femcell.io.results; "
+        "print(*(m in sys.modules for m in ('femcell.io.output', 'mpi4py', 'dolfinx')))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False", "False"]

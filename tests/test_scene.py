@@ -10,7 +10,7 @@ from importlib import resources
 
 import pytest
 
-from femcell.scene import (
+from femcell.config.scene import (
     Bubble,
     Cell,
     Injection,
@@ -26,7 +26,7 @@ from femcell.scene import (
     save_scene,
     scene_to_toml,
 )
-from femcell.units import PhysicalParameters, nondimensional, scene_from_physical
+from femcell.config.units import PhysicalParameters, nondimensional, scene_from_physical
 
 # The paper's preliminary experiment (fig:exp), SI units.
 EXPERIMENT = PhysicalParameters(

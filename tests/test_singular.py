@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from femcell.line import BottomLine, p2_basis
-from femcell.mesh import MeshParams, create_mesh
-from femcell.singular import (
+from femcell.fem.line import BottomLine, p2_basis
+from femcell.fem.mesh import MeshParams, create_mesh
+from femcell.fem.slab import Slab
+from femcell.physics.singular import (
     SingularForcing,
     cutoff,
     cutoff_radius,
@@ -15,7 +16,6 @@ from femcell.singular import (
     surface_shape,
     tail_integrals,
 )
-from femcell.slab import Slab
 
 FOUR_PI = 4 * np.pi
 

@@ -7,10 +7,10 @@ import pytest
 import scipy.special as ss
 import ufl
 
-from femcell import compat
-from femcell.analytic import layer_deflection, layer_transfer
-from femcell.mesh import BOTTOM, MeshParams, create_mesh
-from femcell.slab import Slab, strain, surface_deflection, weighted_divergence
+from femcell.fem import compat
+from femcell.fem.analytic import layer_deflection, layer_transfer
+from femcell.fem.mesh import BOTTOM, MeshParams, create_mesh
+from femcell.fem.slab import Slab, strain, surface_deflection, weighted_divergence
 
 
 # -- manufactured solution --------------------------------------------------------------------
@@ -212,7 +212,7 @@ def test_deflection_parallel_matches_serial(mpi_run):
     script = (
         "import json, numpy as np\n"
         "from mpi4py import MPI\n"
-        "from femcell.slab import surface_deflection\n"
+        "from femcell.fem.slab import surface_deflection\n"
         "r, w = surface_deflection(lambda r: np.exp(-(r - 3)**2), Rout=6.0, h_surface=0.1,"
         " cache_dir=None)\n"
         "if MPI.COMM_WORLD.rank == 0: print(json.dumps({'r': r.tolist(), 'w': w.tolist()}))\n"

@@ -7,10 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from femcell.model import Model
-from femcell.results import load_run
-from femcell.scene import load_scene
-from femcell.stepping import Stepper, run
+from femcell.config.scene import load_scene
+from femcell.coupling.model import Model
+from femcell.io.results import load_run
+from femcell.stepping.stepper import Stepper, run
 
 COARSE = ["numerics.h_surface=0.2"]
 
@@ -158,8 +158,8 @@ def test_parallel_series_matches_serial(mpi_run):
     script = (
         "import json\n"
         "from mpi4py import MPI\n"
-        "from femcell.scene import load_scene\n"
-        "from femcell.stepping import run\n"
+        "from femcell.config.scene import load_scene\n"
+        "from femcell.stepping.stepper import run\n"
         "sc = load_scene('two-phase-st', ['numerics.h_surface=0.2', 'stopping.t_end=0.01'])\n"
         "s = run(sc, None, progress=False)['series']\n"
         "if MPI.COMM_WORLD.rank == 0:\n"

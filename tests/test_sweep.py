@@ -10,9 +10,9 @@ import sys
 import numpy as np
 import pytest
 
-from femcell.results import load_run
-from femcell.scene import load_scene
-from femcell.stepping import run
+from femcell.config.scene import load_scene
+from femcell.io.results import load_run
+from femcell.stepping.stepper import run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-import femcell.threshold as threshold
-from femcell.scene import load_scene
+import femcell.studies.threshold as threshold
+from femcell.config.scene import load_scene
 
 
 def test_bisection_brackets_a_known_threshold(monkeypatch):

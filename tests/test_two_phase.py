@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from femcell.front import BubbleClosure, InletClosure
-from femcell.model import Model, mesh_params
-from femcell.results import load_run
-from femcell.scene import load_scene
-from femcell.stepping import run
+from femcell.config.scene import load_scene
+from femcell.coupling.model import Model, mesh_params
+from femcell.io.results import load_run
+from femcell.physics.front import BubbleClosure, InletClosure
+from femcell.stepping.stepper import run
 
 COARSE = ["numerics.h_surface=0.2"]
 
@@ -87,8 +87,8 @@ def test_two_phase_parallel_matches_serial(mpi_run):
     script = (
         "import json\n"
         "from mpi4py import MPI\n"
-        "from femcell.scene import load_scene\n"
-        "from femcell.stepping import run\n"
+        "from femcell.config.scene import load_scene\n"
+        "from femcell.stepping.stepper import run\n"
         "sc = load_scene('two-phase', ['numerics.h_surface=0.2', 'stopping.t_end=0.3'])\n"
         "s = run(sc, None, progress=False)['series']\n"
         "if MPI.COMM_WORLD.rank == 0:\n"

@@ -30,9 +30,9 @@ import scipy.linalg
 import scipy.sparse as sp
 from petsc4py import PETSc
 
-from .film import IDP, IR, Film, FilmState
-from .singular import SingularForcing
-from .slab import Slab
+from ..fem.slab import Slab
+from ..physics.film import IDP, IR, Film, FilmState
+from ..physics.singular import SingularForcing
 
 __all__ = ["CoupledProblem", "SolveInfo", "ConvergenceFailure"]
 

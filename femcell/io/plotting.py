@@ -22,7 +22,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
-from femcell.results import RunData, load_run
+from femcell.io.results import RunData, load_run
 
 __all__ = ["plot_profiles", "plot_series", "plot_slab_field", "save_run_plots"]
 
@@ -168,7 +168,7 @@ def _grid_from_functions(pv, u, p_s):
     """A P2 UnstructuredGrid with point data "displacement" (3-vector) and "solid_pressure"."""
     import dolfinx
 
-    from femcell import compat
+    from femcell.fem import compat
 
     mesh = u.function_space.mesh
     gdim = mesh.geometry.dim

@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 
 from mpi4py import MPI
 
-from .model import Model
-from .scene import Scene
-from .stepping import Stepper
+from ..config.scene import Scene
+from ..coupling.model import Model
+from ..stepping.stepper import Stepper
 
 __all__ = ["Trial", "ThresholdResult", "single_phase_outcome", "choking_threshold"]
 

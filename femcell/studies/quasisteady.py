@@ -4,7 +4,8 @@ With the front fixed at R and the time derivative of the gap dropped, the liquid
 0 = div(b^3 grad p): the flux sigma = Q is uniform and dp/dr = -Q/(omega b^3). Imposing the
 bubble pressure p_b (the control the paper uses, because Q has two solutions just below its
 maximum) gives Q and the gap; the same slab, film and Newton solver as the time-dependent runs
-do the work, with :class:`femcell.front.QuasiSteadyClosure` in place of the front conditions.
+do the work, with :class:`femcell.physics.front.QuasiSteadyClosure` in place of the front
+conditions.
 
 :func:`pressure_branch` continues the solution in p_b from 0 upwards (natural continuation
 with step control: the step grows while Newton is easy, and is halved when it fails), until the
@@ -20,10 +21,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from mpi4py import MPI
 
-from .coupled import ConvergenceFailure
-from .film import IDP, IPB, IQ, IR, FilmState
-from .model import Model, quasi_steady_closure
-from .scene import Scene
+from ..config.scene import Scene
+from ..coupling.model import Model, quasi_steady_closure
+from ..coupling.problem import ConvergenceFailure
+from ..physics.film import IDP, IPB, IQ, IR, FilmState
 
 __all__ = ["Branch", "quasi_steady_model", "pressure_branch", "max_flux", "boundary_gap"]
 

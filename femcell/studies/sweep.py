@@ -43,8 +43,8 @@ def run_variant(scene_dict: dict, out_dir: str) -> dict:
     if "petsc4py.PETSc" not in sys.modules:
         petsc4py.init(comm=MPI.COMM_SELF)
 
-    from .scene import Scene
-    from .stepping import run
+    from ..config.scene import Scene
+    from ..stepping.stepper import run
 
     t0 = time.perf_counter()
     scene = Scene.from_dict(scene_dict)
@@ -123,6 +123,6 @@ def relaunch_under_mpirun(argv: list[str], workers: int) -> int:
     cmd = ["mpirun", "--oversubscribe", "-n", str(workers + 1)]
     if os.geteuid() == 0:
         cmd.append("--allow-run-as-root")
-    main_script = Path(__file__).with_name("__main__.py")
+    main_script = Path(__file__).resolve().parents[1] / "__main__.py"
     cmd += [sys.executable, "-m", "mpi4py.futures", str(main_script), *argv]
     return subprocess.call(cmd, env=env)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from femcell.scene import Scene
+    from femcell.config.scene import Scene
 
 __all__ = ["Bottle", "ImposedFlux", "InjectionLaw", "Step", "Syringe", "injection_law"]
 

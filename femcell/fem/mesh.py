@@ -26,7 +26,7 @@ import numpy as np
 from dolfinx.mesh import Mesh, compute_midpoints
 from mpi4py import MPI
 
-from femcell import compat
+from femcell.fem import compat
 
 __all__ = [
     "AXIS",
@@ -49,7 +49,7 @@ if _main and getattr(gmsh, "oldsig", None) and signal.getsignal(signal.SIGINT) =
 
 SLAB = 1  #: cell tag of the slab
 BOTTOM, TOP, RIM, AXIS = 1, 2, 3, 4  #: facet tags: z = 0, z = 1, r = Rout, r = 0
-DEFAULT_CACHE = Path(__file__).resolve().parents[1] / "meshes"
+DEFAULT_CACHE = Path(__file__).resolve().parents[2] / "meshes"
 _REVISION = 2  # bump when build_gmsh_model changes, to invalidate cached meshes
 
 

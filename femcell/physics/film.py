@@ -13,7 +13,8 @@ sigma(r) = Q + d psi/dt, and Darcy's law in the gap is
 
 with p(Rout) = 0. omega is r (axisymmetric) or Rout (planar: sigma is then Rout times the flux
 per unit width). psi is computed *exactly* from the P2 trace (plus the subtracted singular part,
-see :mod:`femcell.singular`), so volume is conserved by construction: sigma(Rout) = Q exactly.
+see :mod:`femcell.physics.singular`), so volume is conserved by construction:
+sigma(Rout) = Q exactly.
 
 The pressure is continuous P2; on every element the ODE is imposed by Petrov–Galerkin with the
 two Legendre test functions 1 and 2 xi - 1 (cG(2)-dG(1): with the constant test function the
@@ -38,7 +39,7 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-from .line import BottomLine, gauss_legendre, p2_basis, p2_basis_derivative
+from ..fem.line import BottomLine, gauss_legendre, p2_basis, p2_basis_derivative
 from .singular import (
     _surface_shape_drho_c,
     cutoff_radius,
@@ -93,7 +94,7 @@ class Film:
 
     Args:
         line: the bottom P2 line of the slab.
-        closure: the five scalar equations (see :mod:`femcell.front`).
+        closure: the five scalar equations (see :mod:`femcell.physics.front`).
         subtract_singular: the slab load uses the continuous pressure and the step at the
             front is carried by the subtracted singular solution (True), or the step is loaded
             directly (False).

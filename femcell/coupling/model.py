@@ -15,15 +15,15 @@ import dolfinx
 import numpy as np
 from mpi4py import MPI
 
-from . import compat
-from .coupled import CoupledProblem
-from .film import IDP, IQ, IR, IRDOT, Film, FilmState
-from .front import BubbleClosure, InletClosure, QuasiSteadyClosure, film_factor
-from .gas import injection_law
-from .line import p2_basis_derivative
-from .mesh import DEFAULT_CACHE, MeshParams, create_mesh
-from .scene import Scene
-from .slab import Slab
+from ..config.scene import Scene
+from ..fem import compat
+from ..fem.line import p2_basis_derivative
+from ..fem.mesh import DEFAULT_CACHE, MeshParams, create_mesh
+from ..fem.slab import Slab
+from ..physics.film import IDP, IQ, IR, IRDOT, Film, FilmState
+from ..physics.front import BubbleClosure, InletClosure, QuasiSteadyClosure, film_factor
+from ..physics.gas import injection_law
+from .problem import CoupledProblem
 
 __all__ = ["Model", "mesh_params", "RHO_MAX"]
 

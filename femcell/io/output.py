@@ -1,4 +1,4 @@
-"""What a run writes into its directory (read it back with :mod:`femcell.results`).
+"""What a run writes into its directory (read it back with :mod:`femcell.io.results`).
 
 * ``series.csv``: ``t,R,Rdot,p_b,Q,b_min,r_bmin``, one row per accepted step.
 * ``diagnostics.csv``: ``t,dt,newton_its,volume_error,Q_out`` plus the caller's extra columns.
@@ -13,7 +13,7 @@ Numbers are written with ``repr`` (exact round trip), never NaN or inf, by rank 
 fields: collectively). A run killed at any moment leaves readable files: CSV rows are flushed,
 the HDF5 and XDMF files are closed after every append, JSON and NPZ are replaced atomically.
 
-``load_checkpoint`` is re-exported from :mod:`femcell.results` for the stepper's resume.
+``load_checkpoint`` is re-exported from :mod:`femcell.io.results` for the stepper's resume.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ import numpy as np
 from mpi4py import MPI
 
 from femcell import __version__
-from femcell.results import _rows, load_checkpoint, read_csv
+from femcell.io.results import _rows, load_checkpoint, read_csv
 
 __all__ = [
     "DIAGNOSTICS_COLUMNS",
@@ -45,7 +45,7 @@ __all__ = [
     "Profile",
     "RunWriter",
     "StepRecord",
-    "load_checkpoint",  # re-exported from femcell.results
+    "load_checkpoint",  # re-exported from femcell.io.results
 ]
 
 SERIES_COLUMNS = ("t", "R", "Rdot", "p_b", "Q", "b_min", "r_bmin")
@@ -321,7 +321,7 @@ class RunWriter:
         """(u, p_s) interpolated into Lagrange spaces of ``degree``, named for the output."""
         import dolfinx
 
-        from femcell import compat
+        from femcell.fem import compat
 
         mesh, out = u.function_space.mesh, []
         for f, shape, name in (
@@ -350,7 +350,7 @@ class RunWriter:
             u: The displacement, a vector Function (P2).
             p_s: The solid pressure, a scalar Function (P1).
         """
-        from femcell import compat
+        from femcell.fem import compat
 
         _finite("t", t)
         if self._fields_t is not None and t <= self._fields_t:
@@ -375,7 +375,7 @@ class RunWriter:
             p_s: The solid pressure, interpolated to P2 (one VTK file holds one element).
             t: The time stamp (default: the last step's t, else 0).
         """
-        from femcell import compat
+        from femcell.fem import compat
 
         t = (self.t_last or 0.0) if t is None else float(t)
         mesh, functions = self._interpolated(u, p_s, 2)

@@ -1,8 +1,9 @@
 """Time stepping: backward Euler with an adaptive step, events, retries and checkpoints.
 
-Each step solves the whole coupled system by Newton (:mod:`femcell.coupled`). The step size is
-controlled by the difference between the backward-Euler solution and a linear extrapolation of
-the two previous steps (an estimate of the local error, Milne-style), measured on the gap b
+Each step solves the whole coupled system by Newton (:mod:`femcell.coupling.problem`). The
+step size is controlled by the difference between the backward-Euler solution and a linear
+extrapolation of the two previous steps (an estimate of the local error, Milne-style), measured
+on the gap b
 relative to its local value (so a closing gap shrinks the step), on R, p_b, Q and the pressure
 profile; the target is ``numerics.step_tol``. A step Newton cannot solve is cut by 4 and retried,
 up to ``numerics.max_retries`` times in a row; below ``numerics.dt_min`` the run fails with the
@@ -24,11 +25,11 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
-from .coupled import ConvergenceFailure
-from .film import IPB, IQ, IR, IRDOT, FilmState
-from .model import Model
-from .output import Profile, RunWriter, StepRecord, load_checkpoint
-from .scene import Scene
+from ..config.scene import Scene
+from ..coupling.model import Model
+from ..coupling.problem import ConvergenceFailure
+from ..io.output import Profile, RunWriter, StepRecord, load_checkpoint
+from ..physics.film import IPB, IQ, IR, IRDOT, FilmState
 
 __all__ = ["run", "Stepper", "RunResult"]
 
@@ -403,7 +404,7 @@ def run(
         resume: continue from ``out_dir/checkpoint.npz``.
         cache_dir: mesh cache (default: the repository's meshes/).
     """
-    from .mesh import DEFAULT_CACHE
+    from ..fem.mesh import DEFAULT_CACHE
 
     t0 = time.perf_counter()
     model = Model.from_scene(

@@ -33,9 +33,9 @@ import numpy as np
 import ufl
 from petsc4py import PETSc
 
-from . import compat
-from .line import gauss_legendre
-from .mesh import BOTTOM
+from ..fem import compat
+from ..fem.line import gauss_legendre
+from ..fem.mesh import BOTTOM
 
 __all__ = [
     "cutoff",

@@ -1,11 +1,11 @@
 """Reading a run directory back: the CSV series, profiles, summary and checkpoint.
 
-The files and their formats are those written by :class:`femcell.output.RunWriter` (see
-:mod:`femcell.output`). Everything here only reads, and works while the run is still going:
+The files and their formats are those written by :class:`femcell.io.output.RunWriter` (see
+:mod:`femcell.io.output`). Everything here only reads, and works while the run is still going:
 a CSV row cut short by a killed (or running) writer is dropped, and the HDF5 profiles are
 opened without taking the writer's lock.
 
-This module imports neither :mod:`femcell.output` nor MPI or dolfinx, so analysis and plotting
+This module imports neither :mod:`femcell.io.output` nor MPI or dolfinx, so analysis and plotting
 stay light.
 """
 
@@ -27,7 +27,7 @@ __all__ = ["RunData", "load_checkpoint", "load_run", "read_csv"]
 def _rows(path: Path) -> tuple[list[str], list[list[str]]]:
     """Header and complete rows of a CSV file (a row cut short by a killed run is dropped).
 
-    Also used by :class:`femcell.output.RunWriter` to check and cut the files it resumes.
+    Also used by :class:`femcell.io.output.RunWriter` to check and cut the files it resumes.
     """
     with open(path, newline="") as fh:
         header, *rows = list(csv.reader(fh)) or [[]]
@@ -56,7 +56,7 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def load_checkpoint(out_dir: str | Path) -> dict[str, Any]:
-    """The state saved by :meth:`femcell.output.RunWriter.checkpoint` (0-d arrays as scalars).
+    """The state saved by :meth:`femcell.io.output.RunWriter.checkpoint` (0-d arrays as scalars).
 
     Args:
         out_dir: The run directory.
@@ -125,7 +125,7 @@ class RunData:
 
 
 def load_run(out_dir: str | Path) -> RunData:
-    """Read a run directory written by :class:`femcell.output.RunWriter`, also while it runs.
+    """Read a run directory written by :class:`femcell.io.output.RunWriter`, also while it runs.
 
     Args:
         out_dir: The run directory; it must hold at least ``series.csv``.

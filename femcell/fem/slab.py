@@ -6,7 +6,7 @@ on the bottom z = 0 the fluid pressure p acts as a normal traction (sigma_zz = -
 sigma_rz = 0). The operator is linear and independent of time, so it is assembled and factored
 once per mesh; the coupled solver only ever changes the right-hand side.
 
-Three maps connect the slab to the 1-D film on its bottom line (see :mod:`femcell.line`):
+Three maps connect the slab to the 1-D film on its bottom line (see :mod:`femcell.fem.line`):
 
 * the load map: nodal bottom loads -> right-hand side (``rhs``), and nodal pressures ->
   right-hand side through the weighted P2 mass matrix (``pressure_rhs``);
@@ -147,7 +147,7 @@ class Slab:
 
     Args:
         mesh: dolfinx mesh of [0, Rout] x [0, 1].
-        facet_tags: facet tags with BOTTOM, TOP, RIM, AXIS (see :mod:`femcell.mesh`).
+        facet_tags: facet tags with BOTTOM, TOP, RIM, AXIS (see :mod:`femcell.fem.mesh`).
         planar: the 2-D Cartesian cell instead of the axisymmetric one.
         quadrature_degree: quadrature of the bilinear form (the hoop term is rational in r).
         factorization: "lu" or "cholesky" (MUMPS LDL^T of the symmetric indefinite matrix).
@@ -310,7 +310,7 @@ def surface_deflection(
         planar: solve the 2-D Cartesian slab instead of the axisymmetric one.
         comm: MPI communicator (the answer is the same on every rank).
         cache_dir: where meshes are cached (None: no cache).
-        **mesh_options: :class:`femcell.mesh.MeshParams` fields (``h_surface``, ``growth``,
+        **mesh_options: :class:`femcell.fem.mesh.MeshParams` fields (``h_surface``, ``growth``,
             ``h_max``, ``h_rim``, ...).
 
     Returns:

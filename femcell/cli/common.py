@@ -1,0 +1,25 @@
+"""Argument helpers shared by the commands."""
+
+from __future__ import annotations
+
+
+def add_set(q, help="override a scene value (TOML syntax), repeatable"):
+    q.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help=help)
+
+
+def add_scene(q):
+    """The positional scene argument and its --set overrides."""
+    q.add_argument("scene", help="a TOML file or a bundled scene name (see `femcell scenes`)")
+    add_set(q)
+
+
+def cell_overrides(args) -> list[str]:
+    """--Rout and --planar as scene overrides, followed by the --set ones."""
+    geometry = "planar" if args.planar else "axisymmetric"
+    return [f"cell.Rout={args.Rout}", f"cell.geometry='{geometry}'", *(args.set or ())]
+
+
+def scene_from_args(args):
+    from ..config.scene import load_scene
+
+    return load_scene(args.scene, args.set or ())

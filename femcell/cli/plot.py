@@ -1,0 +1,20 @@
+"""``femcell plot DIR``: the standard PNG plots of a run directory."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(sub) -> None:
+    q = sub.add_parser("plot", help="write the standard PNG plots of a run directory")
+    q.add_argument("run", type=Path)
+    q.add_argument("--no-slab", action="store_true", help="skip the slab field picture")
+    q.set_defaults(func=cmd_plot)
+
+
+def cmd_plot(args) -> int:
+    from ..io.plotting import save_run_plots
+
+    for path in save_run_plots(args.run, slab=not args.no_slab):
+        print(path)
+    return 0

@@ -1,0 +1,64 @@
+"""``femcell quasisteady``: the largest quasi-steady flux with the front fixed near the rim."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+from .common import add_set, cell_overrides
+
+
+def register(sub) -> None:
+    q = sub.add_parser(
+        "quasisteady", help="quasi-steady maximum flux with the bubble front fixed at Rout - gap"
+    )
+    q.add_argument("--Rout", type=float, default=20.0)
+    q.add_argument("--gap", type=float, help="distance Rout - R of the front from the rim")
+    q.add_argument(
+        "--target",
+        type=float,
+        metavar="Q_OVER_ROUT",
+        help="instead: find the gap at which Q_max/Rout equals this",
+    )
+    q.add_argument("--planar", action="store_true", help="the 2-D Cartesian cell")
+    q.add_argument(
+        "--scene",
+        default="two-phase",
+        help="scene for the material and numerics (default two-phase)",
+    )
+    q.add_argument("--branch", type=Path, help="write the p_b continuation to this CSV")
+    q.add_argument("--rtol", type=float, default=5e-3, help="gap tolerance for --target")
+    add_set(q, "override a scene value, repeatable")
+    q.set_defaults(func=cmd_quasisteady)
+
+
+def write_branch(path: Path, branch, Rout: float) -> None:
+    a = branch.arrays()
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["p_b", "Q", "Q_over_Rout", "b_min", "r_bmin"])
+        for row in zip(a["p_b"], a["Q"], a["Q"] / Rout, a["b_min"], a["r_bmin"]):
+            w.writerow([repr(float(v)) for v in row])
+
+
+def cmd_quasisteady(args) -> int:
+    from mpi4py import MPI
+
+    from ..config.scene import load_scene
+    from ..studies.quasisteady import boundary_gap, max_flux
+
+    scene = load_scene(args.scene, cell_overrides(args))
+    if args.target is not None:
+        out = boundary_gap(scene, args.target, rtol=args.rtol)
+    else:
+        if args.gap is None:
+            raise ValueError("quasisteady: give --gap G (Rout - R) or --target Q_over_Rout")
+        out = max_flux(scene, args.gap)
+        out.pop("slab")
+        branch = out.pop("branch")
+        if args.branch is not None and MPI.COMM_WORLD.rank == 0:
+            write_branch(args.branch, branch, args.Rout)
+    if MPI.COMM_WORLD.rank == 0:
+        print(json.dumps(out, indent=2))
+    return 0

@@ -1,0 +1,42 @@
+"""``femcell run SCENE --out DIR``: a time-dependent run into a result directory."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .common import add_scene, scene_from_args
+
+
+def register(sub) -> None:
+    q = sub.add_parser("run", help="run a scene in time")
+    add_scene(q)
+    q.add_argument("--out", required=True, type=Path, help="result directory")
+    q.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.npz")
+    q.add_argument("--plots", action="store_true", help="write PNG plots into DIR at the end")
+    q.add_argument("--quiet", action="store_true", help="no progress lines")
+    q.set_defaults(func=cmd_run)
+
+
+def cmd_run(args) -> int:
+    from mpi4py import MPI
+
+    from ..stepping.stepper import run
+
+    scene = scene_from_args(args)
+    summary = run(scene, args.out, progress=not args.quiet, resume=args.resume)
+    comm = MPI.COMM_WORLD
+    if comm.rank == 0:
+        print(
+            f"{scene.name or args.scene}: {summary['outcome']} at t = {summary['t_final']:.6g}"
+            f" after {summary['steps']} steps; results in {args.out}",
+            file=sys.stderr,
+        )
+        if summary["message"]:
+            print(f"  {summary['message']}", file=sys.stderr)
+    if args.plots and comm.rank == 0:
+        from ..io.plotting import save_run_plots
+
+        for path in save_run_plots(args.out, slab=comm.size == 1):
+            print(f"  wrote {path}", file=sys.stderr)
+    return 0 if summary["outcome"] != "failed" else 3

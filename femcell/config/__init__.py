@@ -1,0 +1,1 @@
+"""Configuration: scenes (validated, TOML) and SI units."""

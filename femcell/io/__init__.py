@@ -1,0 +1,1 @@
+"""Output: the run directory (writer and reader) and plots."""

@@ -1,0 +1,1 @@
+"""Studies built on runs: the choking threshold, quasi-steady solutions, parameter sweeps."""
