@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from femcell.fem.line import BottomLine
-from femcell.physics.film import IDP, IPB, IQ, IR, Film, FilmState
+from femcell.physics.film import Film
 from femcell.physics.front import BubbleClosure, InletClosure, QuasiSteadyClosure, film_factor
 from femcell.physics.gas import ImposedFlux, Syringe
+from femcell.physics.state import CoupledState, Scalars
 
 
 def uniform_line(Rout=8.0, E=20, planar=False) -> BottomLine:
@@ -30,16 +31,16 @@ def iterate(film, R, dp, seed=0):
     """A generic iterate (not a solution) near a plausible state, and its previous step."""
     line, N = film.line, film.N
     rng = np.random.default_rng(seed)
-    prev = FilmState(
+    prev = CoupledState(
         t=0.3,
         p=np.zeros(N),
-        scalars=np.array([R - 0.05, 1.0, 2.0, 5.0, 0.9 * dp]),
+        scalars=Scalars(R=R - 0.05, Rdot=1.0, p_b=2.0, Q=5.0, dp=0.9 * dp),
         w=0.05 * np.sin(line.r),
     )
     film.begin_step(prev, 0.02)
     w = 0.05 * np.cos(0.7 * line.r) + 0.01 * rng.standard_normal(N)
     p = 3 * np.log(9 / (line.r + 1)) + 0.01 * rng.standard_normal(N)
-    return w, np.concatenate([p, [R, 2.5, 4.0, 5.5, dp]])
+    return w, film.layout.pack(p, Scalars(R=R, Rdot=2.5, p_b=4.0, Q=5.5, dp=dp))
 
 
 CASES = {
@@ -96,7 +97,8 @@ def test_residual_is_continuous_as_the_front_crosses_a_vertex():
     w, y = iterate(film, 3.3, 0.8)
     vertex = film.line.vertices[8]
     below, above = y.copy(), y.copy()
-    below[film.N + IR], above[film.N + IR] = vertex - 1e-9, vertex + 1e-9
+    iR = film.layout.index("R")
+    below[iR], above[iR] = vertex - 1e-9, vertex + 1e-9
     a, b = film.evaluate(w, below, False), film.evaluate(w, above, False)
     assert np.abs(a.residual - b.residual).max() < 1e-6
     assert np.abs(a.load - b.load).max() < 1e-6
@@ -120,11 +122,10 @@ def test_rigid_cell_pressure_is_integrated_to_high_order():
     line = uniform_line(E=20)
     film = Film(line, QuasiSteadyClosure(1.2, 0.0, 0.0, control="Q", value=3.0), quasi_steady=True)
     film.begin_step(
-        FilmState(0.0, np.zeros(line.num_nodes), np.zeros(5), np.zeros(line.num_nodes)), np.inf
+        CoupledState(0.0, np.zeros(line.num_nodes), Scalars(), np.zeros(line.num_nodes)), np.inf
     )
-    N = film.N
-    y = np.zeros(film.size)
-    y[N + IR], y[N + IQ] = 1.2, 3.0
+    N, layout = film.N, film.layout
+    y = layout.pack(np.zeros(N), Scalars(R=1.2, Q=3.0))
     ev = film.evaluate(np.zeros(N), y)
     y -= np.linalg.solve(ev.D, ev.residual)  # linear in p: one Newton step solves it
     r = line.r
@@ -133,8 +134,8 @@ def test_rigid_cell_pressure_is_integrated_to_high_order():
     midpoints = (r >= 1.2) & (np.arange(N) % 2 == 1)
     assert np.allclose(y[:N][vertices], exact[vertices], rtol=1e-6, atol=0)
     assert np.allclose(y[:N][midpoints], exact[midpoints], rtol=1e-4, atol=0)
-    assert y[N + IPB] == pytest.approx(3.0 * np.log(line.Rout / 1.2), rel=1e-6)
-    assert y[N + IDP] == 0.0
+    assert layout.value(y, "p_b") == pytest.approx(3.0 * np.log(line.Rout / 1.2), rel=1e-6)
+    assert layout.value(y, "dp") == 0.0
 
 
 def test_film_factor_limits():

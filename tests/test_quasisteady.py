@@ -78,10 +78,10 @@ def test_quasi_steady_profiles_match_the_time_dependent_run():
     targets = [16.0, 18.0]
     while targets:
         state, _ = stepper.advance()
-        R = state.scalars[0]
+        R = state.R
         if R >= targets[0]:
             targets.pop(0)
-            p_b = state.scalars[2]
+            p_b = state.p_b
             qs = quasi_steady_model(scene, R, slab=model.slab)
             branch = pressure_branch(qs, p_b_max=p_b, b_stop=0.0, keep_profiles=True)
             assert branch.p_b[-1] == pytest.approx(p_b)

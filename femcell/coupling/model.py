@@ -20,9 +20,10 @@ from ..fem import compat
 from ..fem.line import p2_basis_derivative
 from ..fem.mesh import DEFAULT_CACHE, MeshParams, create_mesh
 from ..fem.slab import Slab
-from ..physics.film import IDP, IQ, IR, IRDOT, Film, FilmState
+from ..physics.film import Film
 from ..physics.front import BubbleClosure, InletClosure, QuasiSteadyClosure, film_factor
 from ..physics.gas import injection_law
+from ..physics.state import CoupledState, Scalars
 from .problem import CoupledProblem
 
 __all__ = ["Model", "mesh_params", "RHO_MAX"]
@@ -112,26 +113,25 @@ class Model:
         return cls(scene, slab, film, problem, timings)
 
     # -- states -----------------------------------------------------------------------------
-    def initial_state(self) -> FilmState:
+    def initial_state(self) -> CoupledState:
         """t = 0: undeformed slab (w = 0), so no pressure load yet (p = 0); R = Rinit."""
         sc, N = self.scene, self.film.N
-        s = np.zeros(5)
-        s[IR] = sc.bubble.Rinit if sc.two_phase else sc.cell.r_inlet
-        s[IQ] = sc.injection.Q0 if not sc.compressible else 0.0
+        R = float(sc.bubble.Rinit if sc.two_phase else sc.cell.r_inlet)
+        s = Scalars(R=R, Q=float(sc.injection.Q0 if not sc.compressible else 0.0))
         if sc.two_phase:
             # a rigid-cell estimate of the initial front speed helps the first Newton solve
-            omega = self.film.flux_weight(np.array([s[IR]]))[0]
-            s[IRDOT] = sc.injection.Q0 / omega
-        return FilmState(t=0.0, p=np.zeros(N), scalars=s, w=np.zeros(N))
+            omega = self.film.flux_weight(np.array([R]))[0]
+            s = s.replace(Rdot=float(sc.injection.Q0 / omega))
+        return CoupledState(t=0.0, p=np.zeros(N), scalars=s, w=np.zeros(N))
 
-    def gap(self, state: FilmState) -> np.ndarray:
+    def gap(self, state: CoupledState) -> np.ndarray:
         """b = 1 + w at the nodes (singular part included)."""
         return 1.0 + self.film.deflection(state.w, state.scalars)
 
-    def pressure(self, state: FilmState) -> np.ndarray:
+    def pressure(self, state: CoupledState) -> np.ndarray:
         return self.film.pressure_profile(state.p, state.scalars)
 
-    def outflow(self, state: FilmState) -> float:
+    def outflow(self, state: CoupledState) -> float:
         """Q_out = -omega b^3 dp/dr at the rim, from the pressure polynomial (a check on Q)."""
         line = self.film.line
         e = line.num_elements - 1
@@ -139,16 +139,16 @@ class Model:
         b = self.gap(state)[-1]
         return float(-self.film.flux_weight(np.array([line.Rout]))[0] * b**3 * dp)
 
-    def enclosed_gap_volume(self, state: FilmState, R: float) -> float:
+    def enclosed_gap_volume(self, state: CoupledState, R: float) -> float:
         """int_0^R b omega dr (flux weight: r, or Rout planar) = area + psi(0) - psi(R)."""
         psi0, psiR = self.film.total_psi(state.w, state.scalars, np.array([0.0, R]))
         return self.film.enclosed_area(R) + psi0 - psiR
 
-    def deposited_film(self, state: FilmState) -> float:
+    def deposited_film(self, state: CoupledState) -> float:
         """Thickness m = f1(C Rdot) b(R) of the films the front leaves behind."""
         sc = self.scene
-        f1, _ = film_factor(sc.bubble.C * state.scalars[IRDOT])
-        bR = 1.0 + float(self.film.line.evaluate(state.w, state.scalars[IR])[0])
+        f1, _ = film_factor(sc.bubble.C * state.Rdot)
+        bR = 1.0 + float(self.film.line.evaluate(state.w, state.R)[0])
         return f1 * bR
 
     def slab_fields(self, X):
@@ -156,13 +156,13 @@ class Model:
         problem = self.problem
         y = problem.split(X)
         u, p = self.slab.displacement(problem._x)
-        N = self.film.N
-        if self.film.subtract and y[N + IDP] != 0.0:
-            expr = problem.singular.displacement_expression(self.slab.mesh, y[N + IR])
+        s = self.film.layout.scalars(y)
+        if self.film.subtract and s.dp != 0.0:
+            expr = problem.singular.displacement_expression(self.slab.mesh, s.R)
             V = u.function_space
             extra = dolfinx.fem.Function(V)
             compat.interpolate_expression(extra, expr)
-            u.x.array[:] += y[N + IDP] * extra.x.array
+            u.x.array[:] += s.dp * extra.x.array
         return u, p
 
 

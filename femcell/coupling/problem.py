@@ -31,8 +31,9 @@ import scipy.sparse as sp
 from petsc4py import PETSc
 
 from ..fem.slab import Slab
-from ..physics.film import IDP, IR, Film, FilmState
+from ..physics.film import Film
 from ..physics.singular import SingularForcing
+from ..physics.state import CoupledState
 
 __all__ = ["CoupledProblem", "SolveInfo", "ConvergenceFailure"]
 
@@ -145,17 +146,19 @@ class CoupledProblem:
 
     def slab_rhs(self, load: np.ndarray, y: np.ndarray, out: PETSc.Vec) -> PETSc.Vec:
         self.slab.rhs(load, out)
-        if self.singular is not None and y[self.film.N + IDP] != 0.0:
-            b, _ = self._singular_vectors(y[self.film.N + IR])
-            out.axpy(y[self.film.N + IDP], b)
+        dp = self.film.layout.value(y, "dp")
+        if self.singular is not None and dp != 0.0:
+            b, _ = self._singular_vectors(self.film.layout.value(y, "R"))
+            out.axpy(dp, b)
         return out
 
     def slab_solution(self, y: np.ndarray, out: PETSc.Vec | None = None) -> PETSc.Vec:
         """The slab state that the film unknowns y load it into (the slab has no memory)."""
         out = self.slab.create_vector() if out is None else out
-        p, s = y[: self.film.N], y[self.film.N :]
-        ec = self.film.line.locate(s[IR])
-        load = self.film._load(p, s, ec, s[IR])
+        layout = self.film.layout
+        p, s = layout.pressure(y), layout.scalars(y)
+        ec = self.film.line.locate(s.R)
+        load = self.film._load(p, s, ec, s.R)
         return self.slab.solve(self.slab_rhs(load, y, self._b), out)
 
     # -- SNES callbacks -----------------------------------------------------------------------
@@ -177,8 +180,7 @@ class CoupledProblem:
         w = self.slab.trace(self._x)
         ev = self.film.evaluate(w, y, jacobian=True)
         self._eval = ev
-        N = self.film.N
-        self._dp, self._R = y[N + IDP], y[N + IR]
+        self._dp, self._R = self.film.layout.value(y, "dp"), self.film.layout.value(y, "R")
         if self.singular is not None:
             self._bs, self._dbs = self._singular_vectors(self._R)
         if self.solver == "schur":
@@ -199,7 +201,7 @@ class CoupledProblem:
 
     def _singular_columns(self):
         """T A^-1 of the slab columns dp -> b_s and R -> dp db_s/dR (zero without a jump)."""
-        N = self.film.N
+        layout = self.film.layout
         cols = {}
         if self.singular is not None:
             key = ("cols", self._R)
@@ -208,8 +210,8 @@ class CoupledProblem:
                 zdb = self.slab.trace(self.slab.solve(self._dbs, self._tmp))
                 self._cols, self._cols_key = (zb, zdb), key
             zb, zdb = self._cols
-            cols[N + IDP] = zb
-            cols[N + IR] = self._dp * zdb
+            cols[layout.index("dp")] = zb
+            cols[layout.index("R")] = self._dp * zdb
         return cols
 
     def _factor_schur(self, ev):
@@ -226,9 +228,9 @@ class CoupledProblem:
         dy = scipy.linalg.lu_solve(self._lu, r_f - self._jw_apply(ev, t), check_finite=False)
         rhs = self.slab.rhs(ev.dload @ dy, self._b)
         if self.singular is not None:
-            N = self.film.N
-            rhs.axpy(dy[N + IDP], self._bs)
-            rhs.axpy(self._dp * dy[N + IR], self._dbs)
+            layout = self.film.layout
+            rhs.axpy(dy[layout.index("dp")], self._bs)
+            rhs.axpy(self._dp * dy[layout.index("R")], self._dbs)
         rhs.axpy(1.0, r_s)
         dx = self.slab.solve(rhs, self._tmp)
         self.join(dx, dy, out)
@@ -247,10 +249,10 @@ class CoupledProblem:
         )
         J = -(pick @ ev.dload)
         if self.singular is not None:
-            N = self.film.N
+            layout = self.film.layout
             cols = np.zeros((self.n_slab_local, self.nf))
-            cols[:, N + IDP] = -self._bs.getArray(readonly=True)
-            cols[:, N + IR] = -self._dp * self._dbs.getArray(readonly=True)
+            cols[:, layout.index("dp")] = -self._bs.getArray(readonly=True)
+            cols[:, layout.index("R")] = -self._dp * self._dbs.getArray(readonly=True)
             J = J + sp.csr_matrix(cols)
         return J.tocsr()
 
@@ -349,17 +351,17 @@ class CoupledProblem:
         PETSc updates X <- X - Y; the update is scaled so that no nodal gap falls below a
         quarter of its current value and R stays inside (0, Rout).
         """
-        N = self.film.N
+        layout = self.film.layout
         y, dy = self.split(X), self.split(Y, self._tmp)
         w, dw = self.slab.trace(self._x), self.slab.trace(self._tmp)
-        b = 1.0 + self.film.deflection(w, y[N:])
-        b_new = 1.0 + self.film.deflection(w - dw, (y - dy)[N:])
+        b = 1.0 + self.film.deflection(w, layout.scalars(y))
+        b_new = 1.0 + self.film.deflection(w - dw, layout.scalars(y - dy))
         scale = 1.0
         closing = b_new < 0.25 * b
         if np.any(closing):
             ratio = (0.75 * b[closing]) / np.maximum(b[closing] - b_new[closing], 1e-300)
             scale = min(scale, float(ratio.min()))
-        R, dR = y[N + IR], dy[N + IR]
+        R, dR = layout.value(y, "R"), layout.value(dy, "R")
         Rout = self.film.line.Rout
         if dR > 0 and R - dR <= 0.0:
             scale = min(scale, 0.5 * R / dR)
@@ -370,7 +372,7 @@ class CoupledProblem:
             return Y, True
         return Y, False
 
-    def solve(self, prev: FilmState, dt: float, X: PETSc.Vec) -> SolveInfo:
+    def solve(self, prev: CoupledState, dt: float, X: PETSc.Vec) -> SolveInfo:
         """Newton for one backward-Euler step from ``prev``; X holds the guess and the result.
 
         Raises:
@@ -387,17 +389,16 @@ class CoupledProblem:
             raise ConvergenceFailure(name, its, self.failure_detail)
         return SolveInfo(its, name, self._snes.getFunctionNorm())
 
-    def state_from(self, X: PETSc.Vec, t: float) -> FilmState:
-        """The film state (with the slab trace) held by X at time t."""
+    def state_from(self, X: PETSc.Vec, t: float) -> CoupledState:
+        """The coupled state (with the slab trace) held by X at time t."""
         y = self.split(X)
         w = self.slab.trace(self._x)
-        N = self.film.N
-        return FilmState(t=t, p=y[:N].copy(), scalars=y[N:].copy(), w=w)
+        return self.film.layout.state(y, t, w)
 
-    def vector_from(self, state: FilmState, X: PETSc.Vec | None = None) -> PETSc.Vec:
-        """X for a film state, with the slab solved from its load."""
+    def vector_from(self, state: CoupledState, X: PETSc.Vec | None = None) -> PETSc.Vec:
+        """X for a coupled state, with the slab solved from its load."""
         X = self.create_vector() if X is None else X
-        y = np.concatenate([state.p, state.scalars])
+        y = self.film.layout.vector(state)
         x = self.slab_solution(y)
         return self.join(x, y, X)
 
@@ -428,7 +429,7 @@ class _JacobianShell:
 
     def mult(self, mat, v, out):
         pr = self.problem
-        ev, N = pr._eval, pr.film.N
+        ev, layout = pr._eval, pr.film.layout
         vs = pr.slab.create_vector()
         vy = pr.split(v, vs)
         t = pr.slab.trace(vs)
@@ -436,8 +437,8 @@ class _JacobianShell:
         pr.slab.A.mult(vs, Av)
         Av.axpy(-1.0, pr.slab.rhs(ev.dload @ vy, pr._b))
         if pr.singular is not None:
-            Av.axpy(-vy[N + IDP], pr._bs)
-            Av.axpy(-pr._dp * vy[N + IR], pr._dbs)
+            Av.axpy(-vy[layout.index("dp")], pr._bs)
+            Av.axpy(-pr._dp * vy[layout.index("R")], pr._dbs)
         top = pr._jw_apply(ev, t) + ev.D @ vy
         pr.join(Av, top, out)
         vs.destroy()

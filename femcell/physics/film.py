@@ -1,9 +1,10 @@
 """The 1-D lubrication film on the slab's bottom line, discretised on its P2 nodes.
 
 Unknowns (replicated on every rank, they are few): the film pressure p at the N bottom P2 nodes
-and five scalars y_s = (R, Rdot, p_b, Q, dp): front position and speed, bubble (or inlet)
-pressure, the liquid outflow Q (= rate of change of gas volume) and the pressure jump at the
-front. The slab enters only through its surface deflection w_h at the same nodes.
+and the named scalars of :class:`femcell.physics.state.Scalars` (front position and speed,
+bubble or inlet pressure, the liquid outflow Q and the pressure jump dp at the front), laid out
+in y = (p, scalars) by :class:`femcell.physics.state.StateLayout`. The slab enters only through
+its surface deflection w_h at the same nodes.
 
 Formulation (paper appendix, integrated form). With the integrated displacement
 psi(r) = int_r^Rout w omega dr, liquid volume conservation gives the flux through radius r as
@@ -47,36 +48,23 @@ from .singular import (
     surface_shape,
     tail_integrals,
 )
+from .state import CoupledState, Scalars, StateLayout, scalar_index
 
-__all__ = ["FilmState", "Film", "FilmEvaluation", "SCALARS", "IR", "IRDOT", "IPB", "IQ", "IDP"]
+__all__ = ["Film", "FilmEvaluation"]
 
-SCALARS = ("R", "Rdot", "p_b", "Q", "dp")
-IR, IRDOT, IPB, IQ, IDP = range(5)
 _NQ = 4  # Gauss points per element for the film ODE
-
-
-@dataclass(frozen=True)
-class FilmState:
-    """The film at one time: nodal pressure, the five scalars and the slab's trace w_h."""
-
-    t: float
-    p: np.ndarray
-    scalars: np.ndarray  # (R, Rdot, p_b, Q, dp)
-    w: np.ndarray  # finite-element part of the surface deflection at the nodes
-
-    def get(self, name: str) -> float:
-        return float(self.scalars[SCALARS.index(name)])
 
 
 @dataclass
 class FilmEvaluation:
     """Residual and derivatives of the film equations at one iterate.
 
-    Residual rows: N node rows (ODE / gas copy / outlet) then the five closure rows.
+    Residual rows: N node rows (ODE / gas copy / outlet) then one closure row per scalar.
     ``Jw`` is d(residual)/d(w_h) as ``Jw_sparse + diag(suffix_coef) SM[suffix_start]`` where
     SM[k] @ w = the part of psi at vertex k that the elements k, k+1, ... contribute; ``D`` is
-    d(residual)/d(y), y = (p, scalars). ``load`` are the nodal loads of the continuous pressure on
-    the slab, ``dload`` their derivative with respect to y (N x (N + 5)).
+    d(residual)/d(y), y = (p, scalars) laid out by :class:`StateLayout`. ``load`` are the nodal
+    loads of the continuous pressure on the slab, ``dload`` their derivative with respect to y
+    (N x layout.size).
     """
 
     residual: np.ndarray
@@ -116,7 +104,8 @@ class Film:
         self.rho_max = rho_max
         self.quasi_steady = quasi_steady
         self.N = line.num_nodes
-        self.size = self.N + len(SCALARS)
+        self.layout = StateLayout(self.N)
+        self.size = self.layout.size
         self._setup_quadrature()
         self._prev = None
         self.dt = np.inf
@@ -201,14 +190,14 @@ class Film:
         return vals.reshape(r.shape)
 
     # -- steps ------------------------------------------------------------------------------
-    def begin_step(self, prev: FilmState, dt: float) -> None:
+    def begin_step(self, prev: CoupledState, dt: float) -> None:
         """Fix the previous state and the step size for the backward-Euler residual."""
         self.dt = dt
         self.closure.begin_step(prev, dt)
         w = prev.w
         V = self.vertex_psi(w)
         psi = self.psi_at_quadrature(w, V)
-        R, dp = prev.get("R"), prev.get("dp")
+        R, dp = prev.R, prev.dp
         if self.subtract and dp != 0.0:
             rho_c, _ = cutoff_radius(R, self.line.Rout, self.rho_max)
             psi = psi + dp * self.singular_psi(self.rq, R, rho_c).reshape(psi.shape)
@@ -216,15 +205,15 @@ class Film:
         self._prev["psi_at_front"] = self.prev_psi_at(R)[0]
 
     def total_psi(
-        self, w: np.ndarray, s: np.ndarray, r: np.ndarray, V: np.ndarray | None = None
+        self, w: np.ndarray, s: Scalars, r: np.ndarray, V: np.ndarray | None = None
     ) -> np.ndarray:
         """psi(r) of a state: the FE trace w's integral plus the subtracted singular part."""
         r = np.atleast_1d(np.asarray(r, dtype=float))
         V = self.vertex_psi(w) if V is None else V
         psi = np.array([self.psi_at(w, ri, V) for ri in r])
-        if self.subtract and s[IDP] != 0.0:
-            rho_c, _ = cutoff_radius(s[IR], self.line.Rout, self.rho_max)
-            psi += s[IDP] * self.singular_psi(r, s[IR], rho_c)
+        if self.subtract and s.dp != 0.0:
+            rho_c, _ = cutoff_radius(s.R, self.line.Rout, self.rho_max)
+            psi += s.dp * self.singular_psi(r, s.R, rho_c)
         return psi
 
     def prev_psi_at(self, r: float) -> tuple[float, float]:
@@ -237,8 +226,8 @@ class Film:
     def evaluate(self, w: np.ndarray, y: np.ndarray, jacobian: bool = True) -> FilmEvaluation:
         """Residual (and, by default, all derivatives) at the iterate (w_h, y)."""
         line, N, E = self.line, self.N, self.line.num_elements
-        p, s = y[:N], y[N:]
-        R, Q, dp = s[IR], s[IQ], s[IDP]
+        p, s = self.layout.pressure(y), self.layout.scalars(y)
+        R, Q, dp = s.R, s.Q, s.dp
         ec = line.locate(R)
         xiR = float(line.reference_coordinate(ec, R))
         dt = self.dt
@@ -304,7 +293,7 @@ class Film:
             dsig_dR = (dpsiR_dR + w_prev_R * omR) / dt
             dsig_dw_scale = 1.0 / dt
             # the gap volume the front swept this step, under the previous gap, and its area
-            R0 = self._prev["state"].get("R")
+            R0 = self._prev["state"].R
             area = self.enclosed_area(R) - self.enclosed_area(R0)
             swept = dict(
                 swept_gap=area - (psi_prev_R - self._prev["psi_at_front"]),
@@ -326,7 +315,7 @@ class Film:
             domegaR=self._flux_weight_slope(),
         )
         closure_rows = self.closure.residual(s, front)
-        F[N:] = closure_rows.residual
+        F[self.layout.scalar_slice] = closure_rows.residual
 
         load = self._load(p, s, ec, R)
         out = FilmEvaluation(residual=F, load=load)
@@ -370,11 +359,12 @@ class Film:
 
         # ---- derivatives with respect to y = (p, scalars) ----
         D = np.zeros((self.size, self.size))
+        iR, iQ, iDP = (self.layout.index(name) for name in ("R", "Q", "dp"))
         for k in range(2):
             r_k = node_rows[act_e, k]
             D[np.repeat(r_k, 3), self.nodes[act_e].ravel()] += self.K[act_e, k].ravel()
             # d f / d Q = 1 / (omega b^3)
-            D[r_k, N + IQ] = A1[act_e, k].sum(axis=1)
+            D[r_k, iQ] = A1[act_e, k].sum(axis=1)
         D[N - 1, N - 1] = 1.0
         if sub:
             # b and psi at the quadrature points depend on dp and R through the singular part
@@ -386,20 +376,18 @@ class Film:
             for k in range(2):
                 r_k = node_rows[act_e, k]
                 c1, c2 = A1[act_e, k], A2[act_e, k]
-                D[r_k, N + IDP] += np.sum(
+                D[r_k, iDP] += np.sum(
                     c1 * dpsi_ddp[act_e] * rate_scale - c2 * db_ddp[act_e], axis=1
                 )
-                D[r_k, N + IR] += np.sum(
-                    c1 * dpsi_dR[act_e] * rate_scale - c2 * db_dR[act_e], axis=1
-                )
+                D[r_k, iR] += np.sum(c1 * dpsi_dR[act_e] * rate_scale - c2 * db_dR[act_e], axis=1)
         # closure rows: explicit scalar derivatives plus the chain rule through the front
         # quantities p(R+) (nodes of the cut element, R), b(R) (R) and sigma(R) (Q, R, dp)
         cr = closure_rows
         D[N:, nodes_c] += np.outer(cr.d_pR, phiR)
-        D[N:, N:] += cr.d_scalars
-        D[N:, N + IR] += cr.d_pR * dpR_dR + cr.d_bR * dwR_dR + cr.d_sigmaR * front["dsigmaR_dR"]
-        D[N:, N + IQ] += cr.d_sigmaR
-        D[N:, N + IDP] += cr.d_sigmaR * front["dsigmaR_ddp"]
+        D[N:, self.layout.scalar_slice] += cr.d_scalars
+        D[N:, iR] += cr.d_pR * dpR_dR + cr.d_bR * dwR_dR + cr.d_sigmaR * front["dsigmaR_dR"]
+        D[N:, iQ] += cr.d_sigmaR
+        D[N:, iDP] += cr.d_sigmaR * front["dsigmaR_ddp"]
         out.D = D
         out.dload = self._dload(p, s, ec, R)
         return out
@@ -416,9 +404,9 @@ class Film:
         return out
 
     # -- the slab load ----------------------------------------------------------------------
-    def gas_load_pressure(self, s: np.ndarray) -> float:
+    def gas_load_pressure(self, s: Scalars) -> float:
         """The pressure loaded on [0, R]: p_b - dp with the singular subtraction, else p_b."""
-        return s[IPB] - (s[IDP] if self.subtract else 0.0)
+        return s.p_b - (s.dp if self.subtract else 0.0)
 
     @cached_property
     def _element_data(self):
@@ -477,27 +465,27 @@ class Film:
         dR = np.zeros(N)
         weightR = float(line.weight(np.array([R]))[0])
         dR[nodes] = (self.gas_load_pressure(s) - phiR @ p[nodes]) * phiR * weightR
-        scal = np.zeros((N, len(SCALARS)))
-        scal[:, IPB] = gas
+        scal = np.zeros((N, self.layout.num_scalars))
+        scal[:, scalar_index("p_b")] = gas
         if self.subtract:
-            scal[:, IDP] = -gas
-        scal[:, IR] = dR
+            scal[:, scalar_index("dp")] = -gas
+        scal[:, scalar_index("R")] = dR
         return sp.hstack([Mp, sp.csr_matrix(scal)]).tocsr()
 
     # -- what the stepper and the output need -------------------------------------------------
-    def deflection(self, w: np.ndarray, s: np.ndarray, r: np.ndarray | None = None) -> np.ndarray:
+    def deflection(self, w: np.ndarray, s: Scalars, r: np.ndarray | None = None) -> np.ndarray:
         """The full surface deflection (FE trace plus subtracted singular part) at r (nodes)."""
         r = self.line.r if r is None else np.asarray(r, dtype=float)
         out = self.line.evaluate(w, r) if r is not self.line.r else np.array(w, dtype=float)
-        if self.subtract and s[IDP] != 0.0:
-            rho_c, _ = cutoff_radius(s[IR], self.line.Rout, self.rho_max)
-            out = out + s[IDP] * surface_shape(r - s[IR], rho_c)
+        if self.subtract and s.dp != 0.0:
+            rho_c, _ = cutoff_radius(s.R, self.line.Rout, self.rho_max)
+            out = out + s.dp * surface_shape(r - s.R, rho_c)
         return out
 
-    def pressure_profile(self, p: np.ndarray, s: np.ndarray) -> np.ndarray:
+    def pressure_profile(self, p: np.ndarray, s: Scalars) -> np.ndarray:
         """The physical film pressure at the nodes: p_b in the gas, p_h in the liquid."""
         out = np.array(p, dtype=float)
-        out[self.line.r < s[IR]] = s[IPB]
+        out[self.line.r < s.R] = s.p_b
         return out
 
 

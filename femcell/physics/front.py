@@ -1,7 +1,8 @@
-"""The five scalar equations that close the film problem, one closure per kind of scene.
+"""The scalar equations that close the film problem, one closure per kind of scene.
 
-The film unknowns include five scalars (R, Rdot, p_b, Q, dp) in every scene so that the
-discrete system has one layout; what a scene models decides which equations hold them:
+The film unknowns include the same named scalars (:class:`femcell.physics.state.Scalars`:
+R, Rdot, p_b, Q, dp) in every scene so that the discrete system has one layout; what a scene
+models decides which equations hold them:
 
 * :class:`InletClosure` (single-phase): the liquid enters through a needle of radius r_inlet,
   where the pressure is uniform (p_b, the inlet pressure); R = r_inlet, no jump, Q = Q0.
@@ -22,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .film import IDP, IPB, IQ, IR, IRDOT, FilmState
 from .gas import InjectionLaw, Step
+from .state import SCALAR_NAMES, CoupledState, Scalars, scalar_index
 
 __all__ = [
     "ClosureRows",
@@ -78,7 +79,8 @@ def pressure_factor(Ca: float) -> tuple[float, float]:
 
 @dataclass
 class ClosureRows:
-    """Residuals of the five closure equations and their partial derivatives."""
+    """Residuals of the closure equations (one per scalar) and their partial derivatives;
+    ``d_scalars[i, scalar_index(name)]`` is d(row i)/d(scalar ``name``)."""
 
     residual: np.ndarray
     d_pR: np.ndarray
@@ -88,28 +90,30 @@ class ClosureRows:
 
     @classmethod
     def empty(cls) -> ClosureRows:
-        return cls(np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5), np.zeros((5, 5)))
+        n = len(SCALAR_NAMES)
+        return cls(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, n)))
+
+    def set_partial(self, i: int, name: str, value: float) -> None:
+        self.d_scalars[i, scalar_index(name)] = value
 
 
 class _Closure:
     has_jump = False
 
-    def begin_step(self, prev: FilmState, dt: float) -> None:
+    def begin_step(self, prev: CoupledState, dt: float) -> None:
         self.prev = prev
-        self.step = (
-            Step(t_prev=prev.t, dt=dt, p_b_prev=prev.get("p_b")) if np.isfinite(dt) else None
-        )
+        self.step = Step(t_prev=prev.t, dt=dt, p_b_prev=prev.p_b) if np.isfinite(dt) else None
 
-    def _law_row(self, rows: ClosureRows, i: int, law: InjectionLaw, s: np.ndarray) -> None:
-        G, dQ, dpb = law.residual(s[IQ], s[IPB], self.step)
+    def _law_row(self, rows: ClosureRows, i: int, law: InjectionLaw, s: Scalars) -> None:
+        G, dQ, dpb = law.residual(s.Q, s.p_b, self.step)
         rows.residual[i] = G
-        rows.d_scalars[i, IQ] = dQ
-        rows.d_scalars[i, IPB] = dpb
+        rows.set_partial(i, "Q", dQ)
+        rows.set_partial(i, "p_b", dpb)
 
     @staticmethod
-    def _fix(rows: ClosureRows, i: int, index: int, value: float, s: np.ndarray) -> None:
-        rows.residual[i] = s[index] - value
-        rows.d_scalars[i, index] = 1.0
+    def _fix(rows: ClosureRows, i: int, name: str, value: float, s: Scalars) -> None:
+        rows.residual[i] = getattr(s, name) - value
+        rows.set_partial(i, name, 1.0)
 
 
 class InletClosure(_Closure):
@@ -118,31 +122,31 @@ class InletClosure(_Closure):
     def __init__(self, r_inlet: float, law: InjectionLaw):
         self.r_inlet, self.law = r_inlet, law
 
-    def residual(self, s: np.ndarray, front: dict) -> ClosureRows:
+    def residual(self, s: Scalars, front: dict) -> ClosureRows:
         rows = ClosureRows.empty()
-        rows.residual[0] = front["pR"] - s[IPB]  # the needle pressure continues the film's
+        rows.residual[0] = front["pR"] - s.p_b  # the needle pressure continues the film's
         rows.d_pR[0] = 1.0
-        rows.d_scalars[0, IPB] = -1.0
-        self._fix(rows, 1, IDP, 0.0, s)
-        self._fix(rows, 2, IR, self.r_inlet, s)
-        self._fix(rows, 3, IRDOT, 0.0, s)
+        rows.set_partial(0, "p_b", -1.0)
+        self._fix(rows, 1, "dp", 0.0, s)
+        self._fix(rows, 2, "R", self.r_inlet, s)
+        self._fix(rows, 3, "Rdot", 0.0, s)
         self._law_row(rows, 4, self.law, s)
         return rows
 
 
 def _jump_rows(rows: ClosureRows, i: int, s, front, Gamma, H, f2, df2_dRdot) -> None:
     """p(R+) - p_b = -dp and dp = 2 Gamma (1 + f2) / b + H / R, in rows i and i+1."""
-    bR, R = front["bR"], s[IR]
-    rows.residual[i] = front["pR"] - s[IPB] + s[IDP]
+    bR, R = front["bR"], s.R
+    rows.residual[i] = front["pR"] - s.p_b + s.dp
     rows.d_pR[i] = 1.0
-    rows.d_scalars[i, IPB] = -1.0
-    rows.d_scalars[i, IDP] = 1.0
+    rows.set_partial(i, "p_b", -1.0)
+    rows.set_partial(i, "dp", 1.0)
     j = i + 1
-    rows.residual[j] = s[IDP] - 2 * Gamma * (1 + f2) / bR - H / R
+    rows.residual[j] = s.dp - 2 * Gamma * (1 + f2) / bR - H / R
     rows.d_bR[j] = 2 * Gamma * (1 + f2) / bR**2
-    rows.d_scalars[j, IDP] = 1.0
-    rows.d_scalars[j, IR] = H / R**2
-    rows.d_scalars[j, IRDOT] = -2 * Gamma * df2_dRdot / bR
+    rows.set_partial(j, "dp", 1.0)
+    rows.set_partial(j, "R", H / R**2)
+    rows.set_partial(j, "Rdot", -2 * Gamma * df2_dRdot / bR)
 
 
 class BubbleClosure(_Closure):
@@ -152,9 +156,9 @@ class BubbleClosure(_Closure):
         self.Gamma, self.C, self.H, self.law = Gamma, C, H, law
         self.has_jump = Gamma > 0 or H > 0
 
-    def residual(self, s: np.ndarray, front: dict) -> ClosureRows:
+    def residual(self, s: Scalars, front: dict) -> ClosureRows:
         rows = ClosureRows.empty()
-        Rdot = s[IRDOT]
+        Rdot = s.Rdot
         f1, df1 = film_factor(self.C * Rdot)
         f2, df2 = pressure_factor(self.C * Rdot)
         _jump_rows(rows, 0, s, front, self.Gamma, self.H, f2, df2 * self.C)
@@ -166,12 +170,12 @@ class BubbleClosure(_Closure):
         rows.residual[2] = front["sigmaR"] - (gap - f1 * bR * area) / dt
         rows.d_sigmaR[2] = 1.0
         rows.d_bR[2] = f1 * area / dt
-        rows.d_scalars[2, IRDOT] = df1 * self.C * bR * area / dt
-        rows.d_scalars[2, IR] = -(front["dswept_gap_dR"] - f1 * bR * front["dswept_area_dR"]) / dt
+        rows.set_partial(2, "Rdot", df1 * self.C * bR * area / dt)
+        rows.set_partial(2, "R", -(front["dswept_gap_dR"] - f1 * bR * front["dswept_area_dR"]) / dt)
         # backward Euler for the front position
-        rows.residual[3] = Rdot - (s[IR] - self.prev.get("R")) / self.step.dt
-        rows.d_scalars[3, IRDOT] = 1.0
-        rows.d_scalars[3, IR] = -1.0 / self.step.dt
+        rows.residual[3] = Rdot - (s.R - self.prev.R) / self.step.dt
+        rows.set_partial(3, "Rdot", 1.0)
+        rows.set_partial(3, "R", -1.0 / self.step.dt)
         self._law_row(rows, 4, self.law, s)
         return rows
 
@@ -185,10 +189,10 @@ class QuasiSteadyClosure(_Closure):
         self.R, self.Gamma, self.H, self.control, self.value = R, Gamma, H, control, value
         self.has_jump = Gamma > 0 or H > 0
 
-    def residual(self, s: np.ndarray, front: dict) -> ClosureRows:
+    def residual(self, s: Scalars, front: dict) -> ClosureRows:
         rows = ClosureRows.empty()
         _jump_rows(rows, 0, s, front, self.Gamma, self.H, 0.0, 0.0)
-        self._fix(rows, 2, IR, self.R, s)
-        self._fix(rows, 3, IRDOT, 0.0, s)
-        self._fix(rows, 4, IPB if self.control == "p_b" else IQ, self.value, s)
+        self._fix(rows, 2, "R", self.R, s)
+        self._fix(rows, 3, "Rdot", 0.0, s)
+        self._fix(rows, 4, self.control, self.value, s)
         return rows

@@ -29,7 +29,7 @@ from ..config.scene import Scene
 from ..coupling.model import Model
 from ..coupling.problem import ConvergenceFailure
 from ..io.output import Profile, RunWriter, StepRecord, load_checkpoint
-from ..physics.film import IPB, IQ, IR, IRDOT, FilmState
+from ..physics.state import CoupledState, Scalars
 
 __all__ = ["run", "Stepper", "RunResult"]
 
@@ -61,7 +61,7 @@ class Stepper:
         self.X = model.problem.create_vector()
         self.X_prev = model.problem.create_vector()  # previous accepted step, for the predictor
         self.X_try = model.problem.create_vector()
-        self.history: list[FilmState] = []
+        self.history: list[CoupledState] = []
         self.series: dict[str, list] = {
             k: [] for k in ("t", "R", "Rdot", "p_b", "Q", "b_min", "r_bmin", "dt", "its")
         }
@@ -74,7 +74,7 @@ class Stepper:
         self._last_print = 0.0
 
     # -- state bookkeeping ------------------------------------------------------------------
-    def start(self, state: FilmState | None = None, dt: float | None = None):
+    def start(self, state: CoupledState | None = None, dt: float | None = None):
         model = self.model
         state = model.initial_state() if state is None else state
         model.problem.vector_from(state, self.X)
@@ -84,8 +84,8 @@ class Stepper:
         if self.scene.two_phase and self.gas_volume0 is None:
             self.gas_volume0 = self._gas_volume(state)
 
-    def _gas_volume(self, state: FilmState) -> float:
-        R = state.scalars[IR]
+    def _gas_volume(self, state: CoupledState) -> float:
+        R = state.R
         return self.model.enclosed_gap_volume(state, R) - self.film_volume
 
     # -- one step ---------------------------------------------------------------------------
@@ -103,7 +103,7 @@ class Stepper:
         self.X_try.axpy(ratio, self.X)
         self.X_try.axpy(-ratio, self.X_prev)
 
-    def _try_step(self, dt: float) -> tuple[FilmState, int]:
+    def _try_step(self, dt: float) -> tuple[CoupledState, int]:
         prev = self.history[-1]
         self._guess(dt)
         info = self.model.problem.solve(prev, dt, self.X_try)
@@ -112,7 +112,7 @@ class Stepper:
             raise ConvergenceFailure("DIVERGED_FNORM_NAN", info.iterations, "non-finite state")
         return state, info.iterations
 
-    def _error(self, state: FilmState, dt: float) -> float:
+    def _error(self, state: CoupledState, dt: float) -> float:
         """Local error estimate over step_tol (<= 1: accept).
 
         The difference between the backward-Euler solution and the linear extrapolation of the
@@ -139,15 +139,15 @@ class Stepper:
         parts = [rms(w - w1 - ratio * (w1 - w0))]
         bmin, bmin1, bmin0 = (model.gap(s).min() for s in (state, s1, s0))
         parts.append(abs(bmin - bmin1 - ratio * (bmin1 - bmin0)) / bmin)
-        liquid = r >= max(state.scalars[IR], s1.scalars[IR], s0.scalars[IR])
+        liquid = r >= max(state.R, s1.R, s0.R)
         p, p1, p0 = state.p, s1.p, s0.p
         parts.append(rms(p - p1 - ratio * (p1 - p0), liquid) / max(np.max(np.abs(p)), 1.0))
-        for i in (IR, IPB, IQ):
-            x, x1, x0 = state.scalars[i], s1.scalars[i], s0.scalars[i]
+        for name in ("R", "p_b", "Q"):
+            x, x1, x0 = (getattr(s.scalars, name) for s in (state, s1, s0))
             parts.append(abs(x - x1 - ratio * (x1 - x0)) / max(abs(x), 1.0))
         return dt / (dt + dt_prev) * max(parts) / self.scene.numerics.step_tol
 
-    def advance(self) -> tuple[FilmState, int]:
+    def advance(self) -> tuple[CoupledState, int]:
         """Take one accepted step (retrying with smaller steps); returns (state, iterations)."""
         num = self.scene.numerics
         t = self.history[-1].t
@@ -183,11 +183,11 @@ class Stepper:
         self.steps += 1
         return state, its
 
-    def _deposit_film(self, state: FilmState):
+    def _deposit_film(self, state: CoupledState):
         """Films of thickness m = f1(C Rdot) b(R) stay on the walls the front swept this step."""
         if not self.scene.two_phase:
             return
-        R0, R1 = self.history[-1].scalars[IR], state.scalars[IR]
+        R0, R1 = self.history[-1].R, state.R
         if R1 <= R0:
             return
         m = self.model.deposited_film(state)
@@ -197,7 +197,7 @@ class Stepper:
         self.m_nodes[(r > R0) & (r <= R1)] = m
 
     # -- the run ----------------------------------------------------------------------------
-    def record(self, state: FilmState, dt: float, its: int) -> StepRecord:
+    def record(self, state: CoupledState, dt: float, its: int) -> StepRecord:
         model = self.model
         b = model.gap(state)
         i = int(np.argmin(b))
@@ -205,7 +205,7 @@ class Stepper:
         two = self.scene.two_phase
         Q_out = model.outflow(state)
         if two:
-            self.injected += s[IQ] * dt
+            self.injected += s.Q * dt
             gas = self._gas_volume(state)
             vol_err = (gas - self.gas_volume0 - self.injected) / max(gas, 1e-300)
         else:
@@ -217,10 +217,10 @@ class Stepper:
             vol_err = (self.scene.injection.Q0 - Q_out - dV) / max(self.scene.injection.Q0, 1e-300)
         rec = StepRecord(
             t=state.t,
-            R=s[IR] if two else 0.0,
-            Rdot=s[IRDOT] if two else 0.0,
-            p_b=s[IPB],
-            Q=s[IQ],
+            R=s.R if two else 0.0,
+            Rdot=s.Rdot if two else 0.0,
+            p_b=s.p_b,
+            Q=s.Q,
             b_min=float(b[i]),
             r_bmin=float(model.film.line.r[i]),
             dt=dt,
@@ -243,7 +243,7 @@ class Stepper:
             self.series[k].append(v)
         return rec
 
-    def _volume_defect(self, state: FilmState) -> float:
+    def _volume_defect(self, state: CoupledState) -> float:
         """The change of the whole gap's volume, int_0^Rout w omega dr: zero for the confined
         incompressible slab, so its discrete value is slab discretisation error (the quadrature
         of the singular forcing); the gas-volume error of a two-phase run equals it."""
@@ -252,12 +252,12 @@ class Stepper:
             self.model.enclosed_gap_volume(state, Rout) - self.model.film.enclosed_area(Rout)
         )
 
-    def event(self, state: FilmState, dt: float) -> str | None:
+    def event(self, state: CoupledState, dt: float) -> str | None:
         st = self.scene.stopping
         b = self.model.gap(state)
         if b.min() < st.b_choke:
             return "choked"
-        if self.scene.two_phase and self.scene.cell.Rout - state.scalars[IR] < st.escape_gap:
+        if self.scene.two_phase and self.scene.cell.Rout - state.R < st.escape_gap:
             return "escaped"
         # a steady state needs a fixed front: a moving bubble with tiny deformation is not steady
         if st.steady_tol > 0 and not self.scene.two_phase and len(self.history) == 2:
@@ -273,7 +273,7 @@ class Stepper:
         every = getattr(self.scene.output, f"{kind}_every")
         return every > 0 and self.steps % every == 0
 
-    def output(self, state: FilmState, rec: StepRecord, final: bool = False):
+    def output(self, state: CoupledState, rec: StepRecord, final: bool = False):
         w = self.writer
         if w is None:
             return
@@ -282,7 +282,7 @@ class Stepper:
         if self._due("profiles") or final:
             kw = {}
             if self.scene.two_phase:
-                kw = dict(R=float(state.scalars[IR]), m=self.m_nodes.copy())
+                kw = dict(R=state.R, m=self.m_nodes.copy())
             w.write_profile(
                 Profile(
                     t=state.t,
@@ -306,11 +306,11 @@ class Stepper:
         return dict(
             t=cur.t,
             p=cur.p,
-            scalars=cur.scalars,
+            scalars=cur.scalars.to_array(),
             w=cur.w,
             t_prev=old.t,
             p_prev=old.p,
-            scalars_prev=old.scalars,
+            scalars_prev=old.scalars.to_array(),
             w_prev=old.w,
             dt=self.dt,
             steps=self.steps,
@@ -322,10 +322,15 @@ class Stepper:
 
     def restore(self, ck: dict):
         self.history = [
-            FilmState(
-                t=float(ck["t_prev"]), p=ck["p_prev"], scalars=ck["scalars_prev"], w=ck["w_prev"]
+            CoupledState(
+                t=float(ck["t_prev"]),
+                p=ck["p_prev"],
+                scalars=Scalars.from_array(ck["scalars_prev"]),
+                w=ck["w_prev"],
             ),
-            FilmState(t=float(ck["t"]), p=ck["p"], scalars=ck["scalars"], w=ck["w"]),
+            CoupledState(
+                t=float(ck["t"]), p=ck["p"], scalars=Scalars.from_array(ck["scalars"]), w=ck["w"]
+            ),
         ]
         if self.history[0].t == self.history[1].t:
             self.history = self.history[1:]

@@ -24,7 +24,7 @@ from mpi4py import MPI
 from ..config.scene import Scene
 from ..coupling.model import Model, quasi_steady_closure
 from ..coupling.problem import ConvergenceFailure
-from ..physics.film import IDP, IPB, IQ, IR, FilmState
+from ..physics.state import CoupledState, Scalars
 
 __all__ = ["Branch", "quasi_steady_model", "pressure_branch", "max_flux", "boundary_gap"]
 
@@ -58,7 +58,7 @@ def quasi_steady_model(scene: Scene, R: float, comm=MPI.COMM_WORLD, slab=None) -
     return Model.from_scene(scene, comm, closure=closure, quasi_steady=True, slab=slab)
 
 
-def _rigid_guess(model: Model, p_b: float) -> FilmState:
+def _rigid_guess(model: Model, p_b: float) -> CoupledState:
     """The undeformed cell's solution: p = p_b ln(Rout/r)/ln(Rout/R) (or linear, planar)."""
     film, N = model.film, model.film.N
     r, Rout, R = film.line.r, film.line.Rout, film.closure.R
@@ -68,10 +68,8 @@ def _rigid_guess(model: Model, p_b: float) -> FilmState:
     else:
         p = p_b * np.log(Rout / np.maximum(r, 1e-12)) / np.log(Rout / R)
         Q = p_b / np.log(Rout / R)
-    s = np.zeros(5)
-    s[IR], s[IPB], s[IQ] = R, p_b, Q
-    s[IDP] = film.closure.Gamma * 2 + film.closure.H / R
-    return FilmState(t=0.0, p=p, scalars=s, w=np.zeros(N))
+    s = Scalars(R=R, p_b=p_b, Q=float(Q), dp=film.closure.Gamma * 2 + film.closure.H / R)
+    return CoupledState(t=0.0, p=p, scalars=s, w=np.zeros(N))
 
 
 class _Continuation:
@@ -102,7 +100,7 @@ class _Continuation:
             raise ConvergenceFailure("DIVERGED_FNORM_NAN", info.iterations, "gap closed")
         return new, b, info.iterations
 
-    def accept(self, target: float, state: FilmState):
+    def accept(self, target: float, state: CoupledState):
         self.X.copy(self.X_prev)
         self.X_try.copy(self.X)
         self.last_step, self.p_b, self.state = target - self.p_b, target, state
@@ -146,7 +144,7 @@ def pressure_branch(
         target = cont.p_b + dp
         try:
             new, b, its = cont.solve(target)
-            Q = float(new.scalars[IQ])
+            Q = new.Q
             if branch.Q:
                 err = _predictor_error(branch, target, Q, float(b.min()))
                 limit = max_change if len(branch.Q) > 1 else 10 * max_change
@@ -190,7 +188,7 @@ def _refine_maximum(model: Model, branch: Branch, rtol: float = 1e-4) -> tuple[f
     def Q_at(p):
         if p not in cache:
             state, b, _ = cont.solve(p, X0=cont.X)  # every solve starts from the nearest one
-            cache[p] = (float(state.scalars[IQ]), float(b.min()))
+            cache[p] = (state.Q, float(b.min()))
             cont.X_try.copy(cont.X)
             cont.state = state
         return cache[p][0]
