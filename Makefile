@@ -9,9 +9,14 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.femcell-installed
 # FEniCSx and its binary companions come from Debian: they import only in the system interpreter
 # or in a venv made from it with --system-site-packages.
+# Tested on Debian 12 (dolfinx 0.5.2) and Debian 13 (dolfinx 0.9.0): `make test-debian12`,
+# `make test-debian13`. libgl1, libegl1 and libxrender1 are what the VTK wheel (pyvista) loads
+# for off-screen rendering; a minimal root lacks them and Plotter.screenshot crashes there.
+# libopenblas0-pthread replaces the reference BLAS/LAPACK (numpy, scipy and PETSc load it through
+# the libblas.so.3/liblapack.so.3 alternatives; see the blas target).
 APT_PACKAGES := python3-dolfinx python3-gmsh python3-meshio python3-petsc4py python3-mpi4py \
 	python3-numpy python3-scipy python3-h5py python3-matplotlib python3-venv python3-pip \
-	openmpi-bin libgl1 libxrender1
+	openmpi-bin libopenblas0-pthread libgl1 libegl1 libxrender1
 # MPI as root (containers, CI) needs this; harmless otherwise.
 export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
@@ -20,7 +25,8 @@ export OMPI_MCA_rmaps_base_oversubscribe := 1
 export OMP_NUM_THREADS ?= 1
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: setup apt demo test test-slow test-mpi bench lint clean
+.PHONY: setup apt blas demo test test-slow test-mpi bench lint clean test-debian12 \
+	test-debian13 clean-roots
 
 setup: $(STAMP)
 
@@ -33,14 +39,25 @@ apt:
 	  SUDO=""; [ "$$(id -u)" -ne 0 ] && SUDO=sudo; \
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
 	fi
+	@$(MAKE) --no-print-directory blas
+
+# Installing libopenblas0-pthread makes it the automatic choice (it outranks the reference
+# libblas3/liblapack3); an alternative set by hand to something else is reported, not overridden.
+blas:
+	@update-alternatives --get-selections | awk '/^lib(blas|lapack)\.so\.3-/ { n++; \
+	  if ($$3 ~ /openblas/) print "BLAS/LAPACK: " $$1 " -> " $$3; \
+	  else { bad = 1; print "BLAS/LAPACK: " $$1 " -> " $$3 " is not OpenBLAS; fix with: " \
+	    "update-alternatives --auto " $$1 > "/dev/stderr" } } \
+	  END { if (n < 2) { print "no libblas.so.3/liblapack.so.3 alternatives" > "/dev/stderr"; bad = 1 } \
+	    exit bad }'
 
 # The constraints file pins every binary module Debian provides to the system's version, so pip
 # never pulls numpy 2 (or a scipy/h5py/matplotlib built against it) into the venv.
 $(STAMP): pyproject.toml Makefile | apt
 	@test -x $(PY) || $(SYSTEM_PYTHON) -m venv --system-site-packages $(VENV)
-	@$(SYSTEM_PYTHON) -c "import numpy, scipy, h5py, matplotlib, PIL; \
-	  print('\n'.join(f'{m.__name__}=={m.__version__}' for m in (numpy, scipy, h5py, matplotlib))); \
-	  print(f'pillow=={PIL.__version__}')" > $(VENV)/constraints.txt
+	@$(SYSTEM_PYTHON) -c "from importlib.metadata import version; \
+	  print('\n'.join(f'{d}=={version(d)}' for d in ('numpy', 'scipy', 'h5py', 'matplotlib', 'pillow')))" \
+	  > $(VENV)/constraints.txt
 	$(PY) -m pip install -q -c $(VENV)/constraints.txt -e ".[dev]"
 	@$(PY) -c "import dolfinx, pyvista, numpy; print('femcell environment: dolfinx', dolfinx.__version__, 'numpy', numpy.__version__, 'pyvista', pyvista.__version__)"
 	@touch $(STAMP)
@@ -63,3 +80,22 @@ lint: setup
 
 clean:
 	rm -rf out .pytest_cache
+
+# The Dockerfile's steps, the test suite and `make demo` on a fresh clone of HEAD inside a minimal
+# root of that release, built once with debootstrap (cached in .roots/; `make clean-roots`).
+# Needs root, network to Debian's archive and PyPI, and many minutes (not part of .ci/run).
+ROOTS := .roots
+test-debian12:
+	@mkdir -p $(ROOTS)
+	set -o pipefail; bash docker/debian-root.sh test bookworm $(ROOTS)/debian12 2>&1 \
+	  | tee $(ROOTS)/test-debian12.log
+
+test-debian13:
+	@mkdir -p $(ROOTS)
+	set -o pipefail; bash docker/debian-root.sh test trixie $(ROOTS)/debian13 2>&1 \
+	  | tee $(ROOTS)/test-debian13.log
+
+clean-roots:
+	@if grep -qF " $(abspath $(ROOTS))/" /proc/mounts; then \
+	  echo "something is still mounted under $(ROOTS)/; not removing it" >&2; exit 1; fi
+	rm -rf $(ROOTS)
