@@ -10,11 +10,13 @@ import sys
 import textwrap
 from pathlib import Path
 
+import dolfinx.fem
 import gmsh
 import numpy as np
 import pytest
 import ufl
 from dolfinx.mesh import compute_midpoints, exterior_facet_indices
+from mpi4py import MPI
 
 from femcell.fem import compat
 from femcell.fem.mesh import (
@@ -41,14 +43,21 @@ def slab():
 def edges(mesh) -> tuple[np.ndarray, np.ndarray]:
     """Midpoints (n, 3) and lengths (n,) of the locally owned edges."""
     mesh.topology.create_connectivity(1, 0)
+    # dolfinx 0.9's compute_midpoints of vertices needs vertex-to-cell connectivity
+    mesh.topology.create_connectivity(0, mesh.topology.dim)
     owned = mesh.topology.index_map(1).size_local
     vertices = mesh.topology.connectivity(1, 0).array.reshape(-1, 2)[:owned]
     x = compute_midpoints(mesh, 0, vertices.ravel()).reshape(-1, 2, 3)
     return x.mean(axis=1), np.linalg.norm(x[:, 1] - x[:, 0], axis=1)
 
 
+def integral(form, comm) -> float:
+    """A functional summed over the ranks of comm."""
+    return comm.allreduce(dolfinx.fem.assemble_scalar(dolfinx.fem.form(form)), op=MPI.SUM)
+
+
 def area(mesh) -> float:
-    return compat.assemble_scalar(compat.form(1.0 * ufl.dx(domain=mesh)), mesh.comm)
+    return integral(1.0 * ufl.dx(domain=mesh), mesh.comm)
 
 
 def test_cell_and_facet_tags(slab):
@@ -67,7 +76,7 @@ def test_cell_and_facet_tags(slab):
         assert not np.isclose(x[~on, coord], value, atol=1e-9).any()
     ds = ufl.Measure("ds", domain=mesh, subdomain_data=tags)
     for tag, length in [(BOTTOM, R), (TOP, R), (RIM, 1.0), (AXIS, 1.0)]:
-        got = compat.assemble_scalar(compat.form(1.0 * ds(tag)), mesh.comm)
+        got = integral(1.0 * ds(tag), mesh.comm)
         assert got == pytest.approx(length, rel=1e-12)
 
 
@@ -188,7 +197,7 @@ def test_cache_round_trip(tmp_path):
     assert files == [f"slab-{PARAMS.key()}.msh"]  # and no temporary file left behind
     second = create_mesh(PARAMS, cache_dir=tmp_path / "cache")
     assert np.array_equal(first.mesh.geometry.x, second.mesh.geometry.x)
-    assert np.array_equal(first.mesh.geometry.dofmap.array, second.mesh.geometry.dofmap.array)
+    assert np.array_equal(compat.geometry_dofmap(first.mesh), compat.geometry_dofmap(second.mesh))
     n = first.mesh.topology.index_map(2).size_global
     assert second.mesh.topology.index_map(2).size_global == n
     assert np.array_equal(first.facet_tags.values, second.facet_tags.values)
@@ -238,9 +247,9 @@ def test_build_gmsh_model_groups():
 
 MPI_SCRIPT = """
 import json, sys
+import dolfinx.fem
 import ufl
 from mpi4py import MPI
-from femcell.fem import compat
 from femcell.fem.mesh import MeshParams, bottom_sizes, create_mesh
 
 params = MeshParams(Rout=4.0, h_surface=0.1, h_max=0.4)
@@ -252,7 +261,9 @@ for label, cache in [("nocache", None), ("cache", sys.argv[1])]:
     out[label] = dict(
         cells=slab.mesh.topology.index_map(2).size_global,
         local=slab.mesh.topology.index_map(2).size_local,
-        area=compat.assemble_scalar(compat.form(1.0 * dx), MPI.COMM_WORLD),
+        area=MPI.COMM_WORLD.allreduce(
+            dolfinx.fem.assemble_scalar(dolfinx.fem.form(1.0 * dx)), op=MPI.SUM
+        ),
         bottom=len(r),
     )
 out["ranks"] = MPI.COMM_WORLD.size

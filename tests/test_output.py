@@ -14,7 +14,6 @@ from scipy.spatial import cKDTree
 
 from femcell import __version__
 from femcell.config.scene import Scene
-from femcell.fem import compat
 from femcell.io.output import DIAGNOSTICS_COLUMNS, SERIES_COLUMNS, Profile, RunWriter, StepRecord
 from femcell.io.results import load_checkpoint, load_run
 
@@ -258,7 +257,7 @@ def test_resume_truncates_and_appends(tmp_path, slab_fields):
 
 def nodal_values(f) -> tuple[np.ndarray, np.ndarray]:
     """Node coordinates (n, 2) and values (n, bs) of a Lagrange Function."""
-    x = compat.tabulate_dof_coordinates(f.function_space)[:, :2]
+    x = f.function_space.tabulate_dof_coordinates()[:, :2]
     return x, f.x.array.reshape(x.shape[0], -1)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 
 from femcell.fem.line import BottomLine, p2_basis
 from femcell.fem.mesh import MeshParams, create_mesh
@@ -74,7 +75,7 @@ def test_singular_integrals_are_accurate():
     tails = tail_integrals(x0, rc, lambda x: R + x)
     for xa, got in zip(x0, tails):
         xs = np.linspace(max(xa, -rc), rc, 2_000_001)
-        ref = np.trapz(surface_shape(xs, rc) * (R + xs), xs) if xa < rc else 0.0
+        ref = trapezoid(surface_shape(xs, rc) * (R + xs), xs) if xa < rc else 0.0
         assert got == pytest.approx(ref, abs=1e-9)
     assert singular_integral(R - 1, R + 1, R, rc, lambda r: r) == pytest.approx(tails[0])
 

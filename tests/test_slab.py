@@ -2,15 +2,26 @@
 
 from __future__ import annotations
 
+import dolfinx.fem
+import dolfinx.fem.petsc
 import numpy as np
 import pytest
 import scipy.special as ss
 import ufl
+from mpi4py import MPI
+from petsc4py import PETSc
 
-from femcell.fem import compat
 from femcell.fem.analytic import layer_deflection, layer_transfer
 from femcell.fem.mesh import BOTTOM, MeshParams, create_mesh
 from femcell.fem.slab import Slab, strain, surface_deflection, weighted_divergence
+
+
+def load_vector(L, bcs) -> PETSc.Vec:
+    """dolfinx's assembly of a linear form, ghosts summed, Dirichlet values set."""
+    b = dolfinx.fem.petsc.assemble_vector(dolfinx.fem.form(L))
+    b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    dolfinx.fem.petsc.set_bc(b, bcs)
+    return b
 
 
 # -- manufactured solution --------------------------------------------------------------------
@@ -46,13 +57,13 @@ def manufactured_errors(msh, tags, planar: bool, Rout: float):
     L = (ufl.inner(-div_sigma, v) * w - q * div_u * w) * dx + ufl.inner(traction, v) * w * ds(
         BOTTOM
     )
-    b = compat.assemble_vector(compat.form(L))
-    compat.set_bc(b, slab.bcs)
+    b = load_vector(L, slab.bcs)
     u_h, p_h = slab.displacement(slab.solve(b))
     e_u, e_p = u_h - u_e, p_h - p_e
 
     def norm(integrand):
-        return np.sqrt(compat.assemble_scalar(compat.form(integrand * dx), msh.comm))
+        form = dolfinx.fem.form(integrand * dx)
+        return np.sqrt(msh.comm.allreduce(dolfinx.fem.assemble_scalar(form), op=MPI.SUM))
 
     hoop_error = 0 if planar else e_u[0] ** 2 / r
     return np.array(
@@ -192,8 +203,7 @@ def test_load_map_matches_dolfinx_assembly(small_slab):
     v, _ = ufl.TestFunctions(slab.W)
     x = ufl.SpatialCoordinate(slab.mesh)
     ds = ufl.Measure("ds", domain=slab.mesh, subdomain_data=slab.facet_tags)
-    ref = compat.assemble_vector(compat.form(p * v[1] * x[0] * ds(BOTTOM)))
-    compat.set_bc(ref, slab.bcs)
+    ref = load_vector(p * v[1] * x[0] * ds(BOTTOM), slab.bcs)
     ours = slab.pressure_rhs(np.cos(2 * slab.line.r) + slab.line.r)
     assert np.allclose(ours.array, ref.array, atol=1e-13)
 

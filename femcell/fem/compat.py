@@ -1,150 +1,129 @@
-"""Every dolfinx-version-specific call femcell makes, in one place.
+"""What differs between the dolfinx releases femcell runs on, and nothing else.
 
-femcell is written against dolfinx 0.5.2 (Debian 12). Newer releases renamed a handful of entry
-points (``dolfinx.plot.vtk_mesh``, ``basix.ufl`` elements, ``Function.x.petsc_vec``, gmshio's
-``MeshData`` return value); porting femcell to them should need changes in this module alone.
+femcell is tested on Debian 12 (dolfinx 0.5.2, basix 0.5, UFL 2022.2) and Debian 13 (dolfinx
+0.9.0, basix 0.9, UFL 2024.2); see ``make test-debian12`` / ``make test-debian13``. Each helper
+picks its branch by whether the newer entry point exists, not by version number:
+
+- ``lagrange_space``, ``mixed_space``: elements are ``ufl.FiniteElement``, ``VectorElement`` and
+  ``MixedElement`` in 0.5.2 (Debian 12), ``basix.ufl.element(..., shape=)`` and
+  ``basix.ufl.mixed_element`` in 0.9.0 (Debian 13); the space is built by
+  ``dolfinx.fem.FunctionSpace(mesh, element)`` in 0.5.2, ``dolfinx.fem.functionspace`` in 0.9.0.
+- ``function_vector``: ``Function.vector`` (0.5.2), ``Function.x.petsc_vec`` (0.9.0).
+- ``vtk_mesh``: ``dolfinx.plot.create_vtk_mesh`` (0.5.2), ``dolfinx.plot.vtk_mesh`` (0.9.0).
+- ``interpolate_expression``: ``element.interpolation_points`` is a method in 0.5.2, a property
+  in 0.9.0.
+- ``geometry_dofmap``: ``Geometry.dofmap`` is an AdjacencyList in 0.5.2 (``.array`` flat), a
+  (cells, nodes) array in 0.9.0.
+- ``atan2``: ``ufl.atan_2`` in UFL 2022.2 (Debian 12), ``ufl.atan2`` in UFL 2024.2 (Debian 13).
+
+Everything else femcell calls (forms, PETSc assembly, ``set_bc``, gmshio's ``model_to_mesh``,
+``XDMFFile``, ``VTKFile``, ``tabulate_dof_coordinates``) has the same signature on both and is
+called directly. Two exceptions, kept only until their caller (femcell/io/output.py, owned by the
+output rewrite) calls dolfinx itself: ``xdmf_file`` and ``vtk_file`` are the same on both.
 """
 
 from __future__ import annotations
 
+import importlib.util
+
 import dolfinx
-import dolfinx.fem.petsc
 import dolfinx.io
-import dolfinx.io.gmshio  # 0.5.2's dolfinx.io does not import its gmshio submodule
 import dolfinx.plot
 import numpy as np
 import ufl
 from mpi4py import MPI
 from petsc4py import PETSc
 
-DOLFINX_VERSION = tuple(int(v) for v in dolfinx.__version__.split(".")[:2])
+# basix.ufl (basix >= 0.7) replaced UFL's own element classes; basix 0.5 has no such module.
+_HAS_BASIX_UFL = importlib.util.find_spec("basix.ufl") is not None
+if _HAS_BASIX_UFL:
+    import basix.ufl
 
 __all__ = [
-    "DOLFINX_VERSION",
-    "assemble_matrix",
-    "assemble_scalar",
-    "assemble_vector",
-    "apply_lifting",
-    "set_bc",
+    "atan2",
     "function_vector",
+    "geometry_dofmap",
+    "interpolate_expression",
     "lagrange_space",
     "mixed_space",
-    "model_to_mesh",
-    "form",
     "vtk_file",
-    "tabulate_dof_coordinates",
-    "interpolate_expression",
     "vtk_mesh",
     "xdmf_file",
-    "owned_size",
 ]
 
 
-def model_to_mesh(model, comm: MPI.Comm, rank: int = 0, gdim: int = 2):
-    """Convert the gmsh model living on ``rank`` into (mesh, cell_tags, facet_tags) on ``comm``.
+def _function_space(mesh, element):
+    if hasattr(dolfinx.fem, "functionspace"):
+        return dolfinx.fem.functionspace(mesh, element)
+    return dolfinx.fem.FunctionSpace(mesh, element)
 
-    (0.5.2's ``gmshio.read_from_msh`` is broken — it returns an undefined name — so cached
-    ``.msh`` files are merged into a gmsh model by the caller and converted here.)
-    """
-    out = dolfinx.io.gmshio.model_to_mesh(model, comm, rank, gdim=gdim)
-    return out[0], out[1], out[2]
+
+def _cell_name(mesh) -> str:
+    """The cell as basix names it ("triangle")."""
+    return dolfinx.cpp.mesh.to_string(mesh.topology.cell_type)
+
+
+def _lagrange_element(mesh, degree: int, shape: tuple[int, ...] = ()):
+    if _HAS_BASIX_UFL:
+        return basix.ufl.element("Lagrange", _cell_name(mesh), degree, shape=shape or None)
+    if shape:
+        return ufl.VectorElement("Lagrange", mesh.ufl_cell(), degree, dim=shape[0])
+    return ufl.FiniteElement("Lagrange", mesh.ufl_cell(), degree)
 
 
 def lagrange_space(mesh, degree: int, shape: tuple[int, ...] = ()):
     """A continuous Lagrange space, scalar or vector-valued."""
-    if shape:
-        element = ufl.VectorElement("Lagrange", mesh.ufl_cell(), degree, dim=shape[0])
-    else:
-        element = ufl.FiniteElement("Lagrange", mesh.ufl_cell(), degree)
-    return dolfinx.fem.FunctionSpace(mesh, element)
+    return _function_space(mesh, _lagrange_element(mesh, degree, shape))
 
 
 def mixed_space(mesh, vector_degree: int = 2, scalar_degree: int = 1):
     """The Taylor–Hood mixed space [P(vector_degree)]^2 x P(scalar_degree)."""
-    cell = mesh.ufl_cell()
-    element = ufl.MixedElement(
-        [
-            ufl.VectorElement("Lagrange", cell, vector_degree),
-            ufl.FiniteElement("Lagrange", cell, scalar_degree),
-        ]
-    )
-    return dolfinx.fem.FunctionSpace(mesh, element)
-
-
-def form(ufl_form, **kwargs):
-    """Compile a UFL form."""
-    return dolfinx.fem.form(ufl_form, **kwargs)
-
-
-def assemble_matrix(a, bcs=()):
-    """Assemble a bilinear form into an assembled PETSc matrix (Dirichlet rows: identity)."""
-    A = dolfinx.fem.petsc.assemble_matrix(a, bcs=list(bcs))
-    A.assemble()
-    return A
-
-
-def assemble_vector(L, out: PETSc.Vec | None = None) -> PETSc.Vec:
-    """Assemble a linear form; ghost contributions are summed into their owners."""
-    if out is None:
-        b = dolfinx.fem.petsc.assemble_vector(L)
-    else:
-        with out.localForm() as loc:
-            loc.set(0.0)
-        dolfinx.fem.petsc.assemble_vector(out, L)
-        b = out
-    b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-    return b
-
-
-def assemble_scalar(M, comm: MPI.Comm) -> float:
-    """Assemble a functional and sum it over the ranks of ``comm``."""
-    return comm.allreduce(dolfinx.fem.assemble_scalar(M), op=MPI.SUM)
-
-
-def apply_lifting(b: PETSc.Vec, a, bcs) -> None:
-    """Lift non-homogeneous Dirichlet values into ``b`` (and sum ghosts)."""
-    dolfinx.fem.petsc.apply_lifting(b, [a], bcs=[list(bcs)])
-    b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-
-
-def set_bc(b: PETSc.Vec, bcs) -> None:
-    """Write Dirichlet values into ``b``."""
-    dolfinx.fem.petsc.set_bc(b, list(bcs))
+    gdim = mesh.geometry.dim
+    parts = [
+        _lagrange_element(mesh, vector_degree, (gdim,)),
+        _lagrange_element(mesh, scalar_degree),
+    ]
+    element = basix.ufl.mixed_element(parts) if _HAS_BASIX_UFL else ufl.MixedElement(parts)
+    return _function_space(mesh, element)
 
 
 def function_vector(u: dolfinx.fem.Function) -> PETSc.Vec:
     """The PETSc vector (with ghosts) behind a Function."""
-    return u.vector
-
-
-def owned_size(V) -> int:
-    """Number of degrees of freedom of V owned by this rank (block size included)."""
-    return V.dofmap.index_map.size_local * V.dofmap.index_map_bs
+    return u.x.petsc_vec if hasattr(u.x, "petsc_vec") else u.vector
 
 
 def vtk_mesh(V_or_mesh):
     """(topology, cell_types, geometry) arrays for a pyvista UnstructuredGrid."""
+    if hasattr(dolfinx.plot, "vtk_mesh"):
+        return dolfinx.plot.vtk_mesh(V_or_mesh)
     return dolfinx.plot.create_vtk_mesh(V_or_mesh)
 
 
-def xdmf_file(comm: MPI.Comm, path: str, mode: str = "w"):
-    """An XDMF file (ParaView reads it) for meshes and P1 functions."""
-    return dolfinx.io.XDMFFile(comm, str(path), mode)
-
-
-def vtk_file(comm: MPI.Comm, path: str, mode: str = "w"):
-    """A VTK (.pvd) file; keeps higher-order Lagrange functions at their own degree."""
-    return dolfinx.io.VTKFile(comm, str(path), mode)
-
-
 def interpolate_expression(f: dolfinx.fem.Function, expr) -> None:
-    """Interpolate a UFL expression into f (0.5: interpolation_points() is a method; later
-    releases made it a property)."""
+    """Interpolate a UFL expression into f at its space's interpolation points."""
     points = f.function_space.element.interpolation_points
     points = points() if callable(points) else points
     f.interpolate(dolfinx.fem.Expression(expr, points))
 
 
-def tabulate_dof_coordinates(V) -> np.ndarray:
-    """Coordinates (n, 3) of the dofs of a (collapsed, scalar) space, ghosts included."""
-    return V.tabulate_dof_coordinates()
+def geometry_dofmap(mesh) -> np.ndarray:
+    """The geometry nodes of each cell, as a (cells, nodes per cell) array."""
+    dofmap = mesh.geometry.dofmap
+    if isinstance(dofmap, np.ndarray):
+        return dofmap
+    return dofmap.array.reshape(dofmap.num_nodes, -1)
+
+
+def atan2(y, x):
+    """UFL's two-argument arctangent (``atan_2`` in UFL 2022, ``atan2`` from UFL 2023)."""
+    return ufl.atan2(y, x) if hasattr(ufl, "atan2") else ufl.atan_2(y, x)
+
+
+def xdmf_file(comm: MPI.Comm, path: str, mode: str = "w"):
+    """``dolfinx.io.XDMFFile`` (the same on both releases; see the module docstring)."""
+    return dolfinx.io.XDMFFile(comm, str(path), mode)
+
+
+def vtk_file(comm: MPI.Comm, path: str, mode: str = "w"):
+    """``dolfinx.io.VTKFile`` (the same on both releases; see the module docstring)."""
+    return dolfinx.io.VTKFile(comm, str(path), mode)

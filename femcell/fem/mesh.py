@@ -21,12 +21,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import dolfinx.io.gmshio  # 0.5.2's dolfinx.io does not import its gmshio submodule
 import gmsh
 import numpy as np
 from dolfinx.mesh import Mesh, compute_midpoints
 from mpi4py import MPI
-
-from femcell.fem import compat
 
 __all__ = [
     "AXIS",
@@ -349,7 +348,9 @@ def create_mesh(
             raise error
         if failed:
             raise RuntimeError(f"mesh generation failed on rank {rank}: {failed}")
-        mesh, cell_tags, facet_tags = compat.model_to_mesh(gmsh.model, comm, rank, 2)
+        mesh, cell_tags, facet_tags = dolfinx.io.gmshio.model_to_mesh(
+            gmsh.model, comm, rank, gdim=2
+        )
     return SlabMesh(mesh, cell_tags, facet_tags, params)
 
 
@@ -364,6 +365,8 @@ def bottom_sizes(slab: SlabMesh) -> tuple[np.ndarray, np.ndarray]:
     """
     mesh, tags = slab.mesh, slab.facet_tags
     mesh.topology.create_connectivity(1, 0)
+    # dolfinx 0.9's compute_midpoints of vertices needs vertex-to-cell connectivity
+    mesh.topology.create_connectivity(0, mesh.topology.dim)
     owned = mesh.topology.index_map(1).size_local
     facets = tags.indices[(tags.values == BOTTOM) & (tags.indices < owned)]
     vertices = mesh.topology.connectivity(1, 0).array.reshape(-1, 2)[facets]

@@ -23,6 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import dolfinx
+import dolfinx.fem.petsc
 import numpy as np
 import ufl
 from mpi4py import MPI
@@ -113,7 +114,7 @@ class _BottomDofs:
         n_owned = W.dofmap.index_map.size_local * W.dofmap.index_map_bs
         owned = w_dofs < n_owned
         local = w_dofs[owned].astype(np.int32)
-        r_local = compat.tabulate_dof_coordinates(Vz)[vz_dofs[owned], 0]
+        r_local = Vz.tabulate_dof_coordinates()[vz_dofs[owned], 0]
         global_idx = W.dofmap.index_map.local_to_global(local).astype(np.int64)
         counts = np.array(comm.allgather(local.size))
         r_all = np.concatenate(comm.allgather(r_local))
@@ -175,8 +176,9 @@ class Slab:
         self.W = compat.mixed_space(mesh)
         self.bcs = clamped_bcs(self.W, facet_tags)
         t0 = time.perf_counter()
-        self.a = compat.form(bilinear_form(self.W, planar, quadrature_degree))
-        self.A = compat.assemble_matrix(self.a, self.bcs)
+        self.a = dolfinx.fem.form(bilinear_form(self.W, planar, quadrature_degree))
+        self.A = dolfinx.fem.petsc.assemble_matrix(self.a, bcs=self.bcs)
+        self.A.assemble()
         self.timings.assemble = time.perf_counter() - t0
         t0 = time.perf_counter()
         self.ksp = self._factor(factorization)
@@ -229,7 +231,7 @@ class Slab:
         b.zeroEntries()
         arr = b.getArray()
         arr[self._bottom.local] = np.asarray(nodal_load)[self._bottom.local_nodes]
-        compat.set_bc(b, self.bcs)
+        dolfinx.fem.petsc.set_bc(b, self.bcs)
         return b
 
     def pressure_rhs(self, p_nodes: np.ndarray, out: PETSc.Vec | None = None) -> PETSc.Vec:

@@ -177,7 +177,7 @@ def _grid_from_functions(pv, u, p_s):
     u2.interpolate(u)
     p2.interpolate(p_s)
     topology, cell_types, x = compat.vtk_mesh(V)
-    if not np.array_equal(x, compat.tabulate_dof_coordinates(S)):
+    if not np.array_equal(x, S.tabulate_dof_coordinates()):
         raise RuntimeError("vector and scalar P2 spaces number their nodes differently")
     grid = pv.UnstructuredGrid(topology, cell_types, x)
     disp = np.zeros((x.shape[0], 3))

@@ -29,6 +29,7 @@ On the film side the slab's surface deflection is w = w_h + dp g(r - R), g(x) = 
 from __future__ import annotations
 
 import dolfinx
+import dolfinx.fem.petsc
 import numpy as np
 import ufl
 from petsc4py import PETSc
@@ -241,7 +242,8 @@ class SingularForcing:
         tags = dolfinx.mesh.meshtags(mesh, tdim, cells, np.full(cells.size, 1, dtype=np.int32))
         dx = ufl.Measure("dx", domain=mesh, subdomain_data=tags, metadata=self._metadata)(1)
         self._forms = {
-            key: compat.form(fb * dx + fs * self._ds) for key, (fb, fs) in self._integrals.items()
+            key: dolfinx.fem.form(fb * dx + fs * self._ds)
+            for key, (fb, fs) in self._integrals.items()
         }
         self._band_centre = R
 
@@ -254,7 +256,7 @@ class SingularForcing:
         rho = ufl.sqrt(rho2)
         log = ufl.ln(rho2)
         u = ufl.as_vector([-z * (1 + log) / FOUR_PI, -x * (1 - log) / FOUR_PI])
-        p = (np.pi - 2 * ufl.atan_2(x, z)) / (2 * np.pi)
+        p = (np.pi - 2 * compat.atan2(x, z)) / (2 * np.pi)
         chi = _cutoff_ufl(rho, rho_c)
         gchi = ufl.grad(chi)
         sigma = -p * ufl.Identity(2) + ufl.grad(u) + ufl.grad(u).T
@@ -279,8 +281,14 @@ class SingularForcing:
         return body, bottom
 
     def _assemble(self, form, out):
-        out = compat.assemble_vector(form, out)
-        compat.set_bc(out, self.bcs)
+        if out is None:
+            out = dolfinx.fem.petsc.assemble_vector(form)
+        else:
+            with out.localForm() as local:
+                local.set(0.0)
+            dolfinx.fem.petsc.assemble_vector(out, form)
+        out.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        dolfinx.fem.petsc.set_bc(out, self.bcs)
         return out
 
     def vectors(self, R: float) -> tuple[PETSc.Vec, PETSc.Vec]:
