@@ -55,9 +55,12 @@ blas:
 # never pulls numpy 2 (or a scipy/h5py/matplotlib built against it) into the venv.
 $(STAMP): pyproject.toml Makefile | apt
 	@test -x $(PY) || $(SYSTEM_PYTHON) -m venv --system-site-packages $(VENV)
-	@$(SYSTEM_PYTHON) -c "from importlib.metadata import version; \
-	  print('\n'.join(f'{d}=={version(d)}' for d in ('numpy', 'scipy', 'h5py', 'matplotlib', 'pillow')))" \
-	  > $(VENV)/constraints.txt
+	@$(SYSTEM_PYTHON) -c "import importlib, importlib.metadata as md; \
+	  mods = dict(numpy='numpy', scipy='scipy', h5py='h5py', matplotlib='matplotlib', pillow='PIL'); \
+	  dists = md.packages_distributions(); \
+	  dist = lambda d, m: md.version(d) if d in [x.lower() for x in dists.get(m, [])] \
+	    else importlib.import_module(m).__version__; \
+	  print('\n'.join(f'{d}=={dist(d, m)}' for d, m in mods.items()))" > $(VENV)/constraints.txt
 	$(PY) -m pip install -q -c $(VENV)/constraints.txt -e ".[dev]"
 	@$(PY) -c "import dolfinx, pyvista, numpy; print('femcell environment: dolfinx', dolfinx.__version__, 'numpy', numpy.__version__, 'pyvista', pyvista.__version__)"
 	@touch $(STAMP)
