@@ -48,3 +48,62 @@ def test_show_round_trips_and_scenes_lists(tmp_path, capsys):
     assert main(["scenes"]) == 0
     listing = capsys.readouterr().out
     assert "single-phase" in listing and "choke" in listing
+
+
+def test_failed_run_exits_1_with_its_message(tmp_path, capsys):
+    """Newton limited to one iteration and no retries: the first step fails during the run."""
+    sets = ["numerics.h_surface=0.2", "numerics.snes_max_it=1", "numerics.max_retries=0"]
+    argv = ["run", "single-phase", "--out", str(tmp_path), "--quiet"]
+    code = main([*argv, *(a for s in sets for a in ("--set", s))])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "failed at t = 0" in err and "step at t = 0 failed after 1 tries" in err
+
+
+def test_value_error_during_a_run_is_a_failure_not_bad_input(tmp_path, capsys, monkeypatch):
+    """Only a SceneError (validation) exits 2; a ValueError raised mid-run exits 1."""
+    import femcell.stepping.stepper as stepper
+
+    def broken(*args, **kwargs):
+        raise ValueError("matrix is singular")
+
+    monkeypatch.setattr(stepper.Model, "from_scene", broken)
+    code = main(["run", "single-phase", "--out", str(tmp_path), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert err.strip() == "femcell run: failed: ValueError: matrix is singular"
+
+
+def test_bad_input_is_caught_before_any_solver_starts(tmp_path, capsys, monkeypatch):
+    """Mesh ranges are the scene's: numerics.growth = 1 is rejected in the user's key names
+    before the model is built (it used to pass the scene and fail in the mesher)."""
+    import femcell.stepping.stepper as stepper
+
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("a solver was set up for bad input")
+
+    monkeypatch.setattr(stepper.Model, "from_scene", must_not_run)
+    for bad, message in [
+        ("numerics.growth=1", "numerics.growth = 1.0: must be > 1 and <= 3"),
+        ("numerics.h_surface=0.75", "numerics.h_surface = 0.75: must be > 0 and <= 0.5"),
+        ("numerics.petsc.-ksp_type='cg'", "numerics.petsc.-ksp_type: not a PETSc option name"),
+    ]:
+        code = main(["run", "single-phase", "--out", str(tmp_path), "--set", bad])
+        assert code == 2
+        assert message in capsys.readouterr().err
+    assert main(["run", str(tmp_path / "missing.toml"), "--out", str(tmp_path)]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["quasisteady", "--gap", "30"]) == 2
+    assert "--gap = 30.0: must be > 0 and < cell.Rout = 20.0" in capsys.readouterr().err
+
+
+def test_petsc_table_shows_and_round_trips(tmp_path, capsys):
+    sets = ["numerics.petsc.ksp_type='preonly'", "numerics.petsc.snes_linesearch_damping=0.5"]
+    assert main(["show", "two-phase", *(a for s in sets for a in ("--set", s))]) == 0
+    text = capsys.readouterr().out
+    assert '[numerics.petsc]\nksp_type = "preonly"\nsnes_linesearch_damping = 0.5\n' in text
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    petsc = load_scene(str(path)).numerics.petsc
+    assert petsc == {"ksp_type": "preonly", "snes_linesearch_damping": 0.5}
+    assert type(petsc) is dict

@@ -18,6 +18,7 @@ import ufl
 from dolfinx.mesh import compute_midpoints, exterior_facet_indices
 from mpi4py import MPI
 
+from femcell.config.scene import Cell, Numerics, SceneError, default_h_rim
 from femcell.fem import compat
 from femcell.fem.mesh import (
     AXIS,
@@ -96,7 +97,7 @@ def test_bottom_sizes(slab):
     assert np.all(np.diff(r) > 0) and h.sum() == pytest.approx(PARAMS.Rout, rel=1e-12)
     middle = (r > 0.5) & (r < PARAMS.Rout - 1.5)
     assert np.allclose(h[middle], PARAMS.h_surface, rtol=0.1)
-    h_rim = PARAMS.h_surface / 2
+    h_rim = PARAMS.rim_size  # the default, default_h_rim(h_surface)
     rim = (r > PARAMS.Rout - 0.8) & (r < PARAMS.Rout - 4 * h_rim)  # before the corner grading
     assert np.allclose(h[rim], h_rim, rtol=0.1)
     assert h[-1] == pytest.approx(h_rim / 10, rel=0.3)  # graded into the clamped corner
@@ -155,7 +156,7 @@ def test_bands_refine(slab):
         ("h_surface", dict(h_surface=0.75)),
         ("growth", dict(growth=1.0)),
         ("growth", dict(growth=3.5)),
-        ("h_max", dict(h_max=0.01)),
+        ("h_surface", dict(h_max=0.01)),
         ("h_max", dict(h_max=2.0)),
         ("h_rim", dict(h_rim=0.2)),
         ("h_axis", dict(h_axis=-0.01)),
@@ -173,8 +174,27 @@ def test_validation_names_the_field(field, kwargs):
 
 
 def test_validation_message_has_value_and_range():
-    with pytest.raises(ValueError, match=r"h_surface = 0\.75 .*0\.0 < h_surface <= 0\.5"):
+    with pytest.raises(
+        SceneError, match=r"^MeshParams\.h_surface = 0\.75: must be > 0 and <= 0\.5$"
+    ):
         MeshParams(Rout=4.0, h_surface=0.75)
+    with pytest.raises(SceneError, match=r"h_rim = 0\.2: must be <= MeshParams\.h_surface = 0\.1$"):
+        MeshParams(Rout=4.0, h_surface=0.1, h_rim=0.2)
+
+
+def test_params_share_the_scene_defaults_and_ranges():
+    """One place for every default and range: the scene's; a valid scene always meshes."""
+    num = Numerics()
+    p = MeshParams.from_numerics(num, Rout=Cell().Rout)
+    assert (p.h_surface, p.growth, p.h_max, p.h_rim) == (
+        num.h_surface, num.growth, num.h_max, num.h_rim)  # fmt: skip
+    assert MeshParams(Rout=4.0).rim_size == default_h_rim(MeshParams(Rout=4.0).h_surface)
+    assert MeshParams(Rout=4.0).key() == MeshParams.from_numerics(num, Rout=4.0).key()
+    for key, value in (("growth", 1.0), ("h_surface", 0.6), ("h_max", 1.5)):
+        with pytest.raises(SceneError, match=rf"^numerics\.{key} = "):
+            Numerics(**{key: value})
+        with pytest.raises(SceneError, match=rf"^MeshParams\.{key} = "):
+            MeshParams(Rout=4.0, **{key: value})
 
 
 def test_params_frozen_normalised_and_key():
@@ -184,9 +204,9 @@ def test_params_frozen_normalised_and_key():
     assert p.bands == ((0.0, 1.0, 0.02), (2.0, 3.0, 0.01))
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.Rout = 5.0  # type: ignore[misc]
-    assert p.rim_size == 0.025 and p.axis_size == 0.05
+    assert p.rim_size == 0.025 and p.axis_size == 0.1
     assert p.key() == MeshParams(Rout=4.0, bottom_points=(1.0, 3.0), bands=p.bands).key()
-    assert p.key() == dataclasses.replace(p, h_rim=0.025, h_axis=0.05).key()  # resolved defaults
+    assert p.key() == dataclasses.replace(p, h_rim=0.025, h_axis=0.1).key()  # resolved defaults
     assert p.key() != dataclasses.replace(p, growth=1.3).key()
     assert len(p.key()) == 12 and int(p.key(), 16) >= 0
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import tomllib
 from importlib import resources
 
@@ -17,6 +18,7 @@ from femcell.config.scene import (
     Numerics,
     Output,
     Scene,
+    SceneError,
     Stopping,
     bundled_scenes,
     cell_volume,
@@ -79,11 +81,17 @@ def test_defaults_are_valid_and_as_documented():
         (lambda: Bubble(Gamma=-0.1), "bubble.Gamma = -0.1: must be >= 0"),
         (lambda: Bubble(C=-1), "bubble.C = -1.0: must be >= 0"),
         (lambda: Bubble(H=-1), "bubble.H = -1.0: must be >= 0"),
-        (lambda: Numerics(dt_initial=1.0), "numerics.dt_initial = 1.0: must satisfy"),
-        (lambda: Numerics(dt_initial=1e-8), "numerics.dt_min (1e-07) <= dt_initial"),
+        (
+            lambda: Numerics(dt_initial=1.0),
+            "numerics.dt_initial = 1.0: must be <= numerics.dt_max = 0.1",
+        ),
+        (
+            lambda: Numerics(dt_initial=1e-8),
+            "numerics.dt_initial = 1e-08: must be >= numerics.dt_min = 1e-07",
+        ),
         (lambda: Numerics(h_rim=0.2), "numerics.h_rim = 0.2: must be <= numerics.h_surface"),
         (lambda: Numerics(h_surface=0.5), "numerics.h_surface = 0.5: must be <= numerics.h_max"),
-        (lambda: Numerics(growth=0.9), "numerics.growth = 0.9: must be >= 1"),
+        (lambda: Numerics(growth=0.9), "numerics.growth = 0.9: must be > 1 and <= 3"),
         (lambda: Numerics(solver="gmres"), "numerics.solver = 'gmres': must be one of"),
         (lambda: Numerics(snes_max_it=2.5), "numerics.snes_max_it = 2.5: must be an integer"),
         (lambda: Numerics(max_retries=-1), "numerics.max_retries = -1: must be >= 0"),
@@ -257,7 +265,7 @@ def test_bundled_scene_values(name):
 def test_unknown_scene_name_lists_the_bundled_ones():
     with pytest.raises(ValueError, match="unknown scene 'chok'.*bundled scenes: bottle, choke"):
         load_scene("chok")
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(SceneError, match="does not exist"):
         load_scene("/nonexistent/scene.toml")
 
 
@@ -363,3 +371,36 @@ def test_physical_parameters_are_validated():
         dataclasses.replace(EXPERIMENT, b0=-2e-3)
     with pytest.raises(TypeError):
         PhysicalParameters(Rout=1.0)  # the SI quantities have no defaults
+
+
+def test_petsc_table_validated_and_round_trips(tmp_path):
+    options = {"ksp_type": "preonly", "snes_max_linear_solve_fail": 3, "ksp_view": True,
+               "ksp_rtol": 1e-12}  # fmt: skip
+    scene = Scene(numerics={"petsc": options})
+    assert scene.numerics.petsc == options
+    assert "[numerics.petsc]" not in scene_to_toml(Scene())
+    again = load_scene(save_scene(scene, tmp_path / "p.toml"))
+    assert again.numerics.petsc == options and again == scene
+    assert Scene.from_dict(scene.to_dict()).numerics.petsc == options
+    assert scene.replace({"numerics.petsc.ksp_type": "gmres"}).numerics.petsc["ksp_type"] == "gmres"
+    for bad, message in [
+        ({"-ksp_type": "cg"}, "numerics.petsc.-ksp_type: not a PETSc option name"),
+        ({"ksp_rtol": math.inf}, "numerics.petsc.ksp_rtol = inf: must be finite"),
+        ({"pc_type": ["lu"]}, "numerics.petsc.pc_type = ['lu']: must be a string, number"),
+        ("lu", "numerics.petsc = 'lu': must be a table of PETSc options"),
+    ]:
+        with pytest.raises(SceneError, match=re.escape(message)):
+            Numerics(petsc=bad)
+
+
+def test_every_validation_error_is_a_scene_error():
+    """The CLI tells bad input (exit 2) from failures by this type, not by the message."""
+    for make in (
+        lambda: Numerics(growth=1),
+        lambda: Scene.from_dict({"gas": {}}),
+        lambda: load_scene("chok"),
+        lambda: parse_override("x"),
+        lambda: Scene().replace({"numerics.tol": 1}),
+    ):
+        with pytest.raises(SceneError):
+            make()

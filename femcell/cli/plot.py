@@ -13,8 +13,11 @@ def register(sub) -> None:
 
 
 def cmd_plot(args) -> int:
+    from ..config.scene import SceneError
     from ..io.plotting import save_run_plots
 
+    if not args.run.is_dir():
+        raise SceneError(f"{str(args.run)!r} is not a run directory")
     for path in save_run_plots(args.run, slab=not args.no_slab):
         print(path)
     return 0

@@ -45,15 +45,17 @@ def write_branch(path: Path, branch, Rout: float) -> None:
 def cmd_quasisteady(args) -> int:
     from mpi4py import MPI
 
-    from ..config.scene import load_scene
+    from ..config.scene import SceneError, load_scene
     from ..studies.quasisteady import boundary_gap, max_flux
 
     scene = load_scene(args.scene, cell_overrides(args))
+    if args.target is None and args.gap is None:
+        raise SceneError("quasisteady: give --gap G (Rout - R) or --target Q_over_Rout")
+    if args.gap is not None and not 0 < args.gap < scene.cell.Rout:
+        raise SceneError(f"--gap = {args.gap!r}: must be > 0 and < cell.Rout = {scene.cell.Rout}")
     if args.target is not None:
         out = boundary_gap(scene, args.target, rtol=args.rtol)
     else:
-        if args.gap is None:
-            raise ValueError("quasisteady: give --gap G (Rout - R) or --target Q_over_Rout")
         out = max_flux(scene, args.gap)
         out.pop("slab")
         branch = out.pop("branch")

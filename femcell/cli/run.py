@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from . import EXIT_FAILED, EXIT_OK
 from .common import add_scene, scene_from_args
 
 
@@ -39,4 +40,4 @@ def cmd_run(args) -> int:
 
         for path in save_run_plots(args.out, slab=comm.size == 1):
             print(f"  wrote {path}", file=sys.stderr)
-    return 0 if summary["outcome"] != "failed" else 3
+    return EXIT_FAILED if summary["outcome"] == "failed" else EXIT_OK

@@ -6,6 +6,7 @@ import csv
 import sys
 from pathlib import Path
 
+from . import EXIT_FAILED, EXIT_OK
 from .common import add_scene, scene_from_args
 
 
@@ -33,7 +34,7 @@ def cmd_sweep(args) -> int:
             return code
         with open(args.out / "sweep.csv", newline="") as fh:
             failed = [row["value"] for row in csv.DictReader(fh) if row["outcome"] == "failed"]
-        return 3 if failed else 0
+        return EXIT_FAILED if failed else EXIT_OK
     rows = sweep(scene, args.param, values, args.out, workers=args.workers)
     print(f"{len(rows)} variants; table in {args.out / 'sweep.csv'}", file=sys.stderr)
     return 0  # a non-zero exit here would make mpi4py.futures abort the whole job

@@ -3,8 +3,10 @@
 A :class:`Scene` is a frozen tree of sections (cell, injection, bubble, numerics, stopping,
 output). All values are non-dimensional (paper section 2.3: 12 mu = G = b0 = d = 1, pi -> 1/2
 in fluxes and volumes). Every section validates itself on construction and the scene checks
-the conditions that span sections; bad input raises a ``ValueError`` naming ``section.key``,
-the value and the allowed range.
+the conditions that span sections; bad input raises a :class:`SceneError` (a ``ValueError``)
+naming ``section.key``, the value and the allowed range. Every default and range is written
+once, here: the mesh parameters (:class:`femcell.fem.mesh.MeshParams`) share the specs of
+``numerics`` and ``cell`` through :func:`setting_like`, so a valid scene always meshes.
 
 This module is pure Python (no dolfinx, PETSc or numpy) so that it imports instantly.
 """
@@ -12,6 +14,7 @@ This module is pure Python (no dolfinx, PETSc or numpy) so that it imports insta
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
@@ -23,20 +26,31 @@ __all__ = [
     "GEOMETRIES",
     "LAWS",
     "SOLVERS",
+    "H_RIM_FRACTION",
+    "SECTIONS",
     "Bubble",
     "Cell",
     "Injection",
     "Numerics",
     "Output",
     "Scene",
+    "SceneError",
+    "Section",
+    "Spec",
     "Stopping",
     "bundled_scenes",
     "cell_volume",
+    "check_petsc_options",
+    "check_value",
+    "default_h_rim",
     "enclosed_volume",
     "load_scene",
     "parse_override",
     "save_scene",
     "scene_to_toml",
+    "setting",
+    "setting_like",
+    "validate_fields",
 ]
 
 GEOMETRIES = ("axisymmetric", "planar")
@@ -45,26 +59,65 @@ SOLVERS = ("schur", "lu")
 _NONE_WORDS = ("", "none", "null")
 
 
-# --- Field specifications and the generic validation they drive -----------------------------------
+# --- Errors, field specifications and the generic validation they drive --------------------------
+
+
+class SceneError(ValueError):
+    """Bad input: a scene value, key or file, or a command-line option standing for one.
+
+    Raised only while input is read and validated, before any solver starts; the command line
+    reports it in one line and exits with status 2. Any other exception is a failure of the run
+    itself (exit status 1).
+    """
+
+
+Bound = float | str  # a number, or the name of another field of the same section
+Bounds = Bound | tuple[Bound, ...]
 
 
 @dataclass(frozen=True)
-class _Spec:
+class Spec:
+    """Type and allowed range of one field.
+
+    A bound may name another field of the same section (``le="h_surface"``), and one operator
+    may carry several bounds (``le=(0.5, "h_max")``); bounds naming fields are checked once
+    every field has its type.
+    """
+
     kind: type
-    gt: float | None = None
-    ge: float | None = None
-    lt: float | None = None
-    le: float | None = None
+    gt: Bounds | None = None
+    ge: Bounds | None = None
+    lt: Bounds | None = None
+    le: Bounds | None = None
     choices: tuple[str, ...] | None = None
     optional: bool = False
     allow_inf: bool = False
 
+    def bounds(self) -> list[tuple[str, Bound]]:
+        """The (operator, bound) pairs that are set, in the order gt, ge, lt, le."""
+        pairs = [(">", self.gt), (">=", self.ge), ("<", self.lt), ("<=", self.le)]
+        return [
+            (op, b)
+            for op, bs in pairs
+            if bs is not None
+            for b in (bs if isinstance(bs, tuple) else (bs,))
+        ]
 
-def _field(default: Any, kind: type = float, **spec: Any) -> Any:
-    return field(default=default, metadata={"spec": _Spec(kind, **spec)})
+
+def setting(default: Any, kind: type = float, **spec: Any) -> Any:
+    """A dataclass field carrying its :class:`Spec` (validated by :func:`validate_fields`)."""
+    return field(default=default, metadata={"spec": Spec(kind, **spec)})
+
+
+def setting_like(section: type, name: str) -> Any:
+    """A dataclass field with the same default and :class:`Spec` as ``section.name``, so that
+    another class (e.g. the mesh parameters) shares the range instead of restating it."""
+    (f,) = [f for f in fields(section) if f.name == name]
+    return field(default=f.default, metadata=f.metadata)
 
 
 _KINDS = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
+_OPS = {">": float.__gt__, ">=": float.__ge__, "<": float.__lt__, "<=": float.__le__}
 
 
 def _convert(value: Any, kind: type) -> Any:
@@ -84,11 +137,12 @@ def _convert(value: Any, kind: type) -> Any:
     return None
 
 
-def _coerce(where: str, value: Any, spec: _Spec) -> Any:
-    """Normalise ``value`` to the field's type and check it against the spec."""
+def check_value(where: str, value: Any, spec: Spec) -> Any:
+    """``value`` normalised to the field's type and checked against its numeric bounds and
+    choices (bounds naming other fields are left to :func:`validate_fields`)."""
 
-    def bad(why: str) -> ValueError:
-        return ValueError(f"{where} = {value!r}: {why}")
+    def bad(why: str) -> SceneError:
+        return SceneError(f"{where} = {value!r}: {why}")
 
     if spec.optional and (
         value is None or (isinstance(value, str) and value.strip().lower() in _NONE_WORDS)
@@ -104,34 +158,46 @@ def _coerce(where: str, value: Any, spec: _Spec) -> Any:
     value = converted
     if spec.choices is not None and value not in spec.choices:
         raise bad("must be one of " + ", ".join(repr(c) for c in spec.choices))
-    bounds = [(">", spec.gt), (">=", spec.ge), ("<", spec.lt), ("<=", spec.le)]
-    ops = {">": float.__gt__, ">=": float.__ge__, "<": float.__lt__, "<=": float.__le__}
-    if any(b is not None and not ops[op](float(value), float(b)) for op, b in bounds):
-        raise ValueError(
-            f"{where} = {value!r}: must be "
-            + " and ".join(f"{op} {b!r}" for op, b in bounds if b is not None)
-        )
+    numeric = [(op, b) for op, b in spec.bounds() if not isinstance(b, str)]
+    if any(not _OPS[op](float(value), float(b)) for op, b in numeric):
+        raise bad("must be " + " and ".join(f"{op} {b!r}" for op, b in numeric))
     return value
 
 
-class _Section:
+def validate_fields(obj: Any, prefix: str) -> None:
+    """Normalise and range-check every field of the (frozen) dataclass ``obj`` that carries a
+    :class:`Spec`; errors name ``prefix.field``. Bounds naming another attribute of ``obj``
+    are checked after all types are settled."""
+    specs = [(f.name, f.metadata["spec"]) for f in fields(obj) if "spec" in f.metadata]
+    for name, spec in specs:
+        value = check_value(f"{prefix}.{name}", getattr(obj, name), spec)
+        object.__setattr__(obj, name, value)
+    for name, spec in specs:
+        value = getattr(obj, name)
+        for op, other in spec.bounds():
+            if value is None or not isinstance(other, str) or getattr(obj, other) is None:
+                continue
+            if not _OPS[op](float(value), float(getattr(obj, other))):
+                raise SceneError(
+                    f"{prefix}.{name} = {value!r}: must be {op} "
+                    f"{prefix}.{other} = {getattr(obj, other)!r}"
+                )
+
+
+class Section:
     """Base of the scene sections: coerces and range-checks every field in ``__post_init__``."""
 
     _section: ClassVar[str] = ""
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            spec = f.metadata.get("spec")
-            if spec is not None:
-                value = _coerce(f"{self._section}.{f.name}", getattr(self, f.name), spec)
-                object.__setattr__(self, f.name, value)
+        validate_fields(self, self._section)
         self._check()
 
     def _check(self) -> None:
-        """Conditions between fields of one section (overridden where needed)."""
+        """Conditions between fields of one section beyond plain bounds (overridden)."""
 
     def _fail(self, key: str, why: str) -> None:
-        raise ValueError(f"{self._section}.{key} = {getattr(self, key)!r}: {why}")
+        raise SceneError(f"{self._section}.{key} = {getattr(self, key)!r}: {why}")
 
     @classmethod
     def keys(cls) -> list[str]:
@@ -142,16 +208,17 @@ class _Section:
     def from_mapping(cls, values: Mapping[str, Any]) -> Any:
         """Build the section from a mapping, rejecting unknown keys."""
         if not isinstance(values, Mapping):
-            raise ValueError(f"[{cls._section}] must be a table of keys, got {values!r}")
+            raise SceneError(f"[{cls._section}] must be a table of keys, got {values!r}")
         unknown = sorted(set(values) - set(cls.keys()))
         if unknown:
-            raise ValueError(
+            raise SceneError(
                 f"unknown key(s) {', '.join(f'{cls._section}.{k}' for k in unknown)}; "
                 f"allowed in [{cls._section}]: {', '.join(cls.keys())}"
             )
         return cls(**values)
 
-    def _raw(self) -> dict[str, Any]:
+    def raw(self) -> dict[str, Any]:
+        """The keys and values as given (defaults that follow other fields unresolved)."""
         return {k: getattr(self, k) for k in self.keys()}
 
 
@@ -174,7 +241,7 @@ def enclosed_volume(R: float, Rout: float, geometry: str = "axisymmetric") -> fl
         return R**2 / 2
     if geometry == "planar":
         return Rout * R
-    raise ValueError(f"cell.geometry = {geometry!r}: must be one of {GEOMETRIES}")
+    raise SceneError(f"cell.geometry = {geometry!r}: must be one of {GEOMETRIES}")
 
 
 def cell_volume(Rout: float, geometry: str = "axisymmetric") -> float:
@@ -183,7 +250,7 @@ def cell_volume(Rout: float, geometry: str = "axisymmetric") -> float:
 
 
 @dataclass(frozen=True)
-class Cell(_Section):
+class Cell(Section):
     """The cell: slab radius (aspect ratio) and geometry.
 
     Attributes:
@@ -193,9 +260,9 @@ class Cell(_Section):
     """
 
     _section: ClassVar[str] = "cell"
-    Rout: float = _field(20.0, gt=1, le=500)
-    geometry: str = _field("axisymmetric", str, choices=GEOMETRIES)
-    r_inlet: float = _field(0.05, gt=0)
+    Rout: float = setting(20.0, gt=1, le=500)
+    geometry: str = setting("axisymmetric", str, choices=GEOMETRIES)
+    r_inlet: float = setting(0.05, gt=0)
 
     def _check(self) -> None:
         if self.r_inlet >= 0.5 * self.Rout:
@@ -203,7 +270,7 @@ class Cell(_Section):
 
 
 @dataclass(frozen=True)
-class Injection(_Section):
+class Injection(Section):
     """How fluid is injected (paper eqs. flowrate_incomp, flowrate_comp, vinit).
 
     Attributes:
@@ -216,10 +283,10 @@ class Injection(_Section):
     """
 
     _section: ClassVar[str] = "injection"
-    law: str = _field("single-phase", str, choices=LAWS)
-    Q0: float = _field(20.0, ge=0)
-    p_a: float = _field(math.inf, gt=0, allow_inf=True)
-    V0: float | None = _field(None, gt=0, optional=True)
+    law: str = setting("single-phase", str, choices=LAWS)
+    Q0: float = setting(20.0, ge=0)
+    p_a: float = setting(math.inf, gt=0, allow_inf=True)
+    V0: float | None = setting(None, gt=0, optional=True)
 
     def _check(self) -> None:
         if self.law in ("syringe", "bottle") and math.isinf(self.p_a):
@@ -227,7 +294,7 @@ class Injection(_Section):
 
 
 @dataclass(frozen=True)
-class Bubble(_Section):
+class Bubble(Section):
     """The gas bubble and its front conditions (ignored for single-phase injection).
 
     Attributes:
@@ -238,20 +305,53 @@ class Bubble(_Section):
     """
 
     _section: ClassVar[str] = "bubble"
-    Rinit: float = _field(0.5, gt=0)
-    Gamma: float = _field(0.0, ge=0)
-    C: float = _field(0.0, ge=0)
-    H: float = _field(0.0, ge=0)
+    Rinit: float = setting(0.5, gt=0)
+    Gamma: float = setting(0.0, ge=0)
+    C: float = setting(0.0, ge=0)
+    H: float = setting(0.0, ge=0)
+
+
+H_RIM_FRACTION = 0.25  # default h_rim / h_surface: the bulge at the clamped rim needs it
+
+
+def default_h_rim(h_surface: float) -> float:
+    """The rim element size used when ``numerics.h_rim`` is not given."""
+    return H_RIM_FRACTION * h_surface
+
+
+PetscValue = str | int | float | bool
+_PETSC_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+
+
+def check_petsc_options(where: str, options: Any) -> dict[str, PetscValue]:
+    """``options`` as a plain dict of PETSc option names (without the leading ``-``) mapped to
+    scalars: strings, integers, finite floats or booleans."""
+    if not isinstance(options, Mapping):
+        raise SceneError(f"{where} = {options!r}: must be a table of PETSc options")
+    checked: dict[str, PetscValue] = {}
+    for name, value in options.items():
+        key = f"{where}.{name}"
+        if not isinstance(name, str) or not _PETSC_NAME.match(name):
+            raise SceneError(
+                f"{key}: not a PETSc option name (letters, digits and _, no leading '-')"
+            )
+        if not isinstance(value, (str, int, float, bool)):
+            raise SceneError(f"{key} = {value!r}: must be a string, number or true/false")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise SceneError(f"{key} = {value!r}: must be finite")
+        checked[name] = value
+    return checked
 
 
 @dataclass(frozen=True)
-class Numerics(_Section):
+class Numerics(Section):
     """Mesh sizes, time stepping and nonlinear-solver settings.
 
     Attributes:
         h_surface: Element size along the slab bottom.
-        h_rim: Element size at the rim; None means h_surface / 4 (resolved on construction): the
-            bulge next to the clamped rim narrows as the cell approaches choking.
+        h_rim: Element size at the rim; None means h_surface / 4 (:func:`default_h_rim`,
+            resolved on construction): the bulge next to the clamped rim narrows as the cell
+            approaches choking.
         h_max: Largest element size (slab interior).
         growth: Size ratio of neighbouring elements in the graded mesh.
         dt_initial, dt_min, dt_max: Time-step bounds of the adaptive stepper.
@@ -260,50 +360,45 @@ class Numerics(_Section):
         singular_subtraction: Subtract the local singular solution at the pressure jump.
         snes_rtol, snes_atol, snes_max_it: Newton tolerances and iteration limit.
         max_retries: Step cuts before giving up.
+        petsc: Further PETSc options (the ``[numerics.petsc]`` table: name without the leading
+            ``-`` -> value), passed to the coupled problem's SNES/KSP under its prefix.
     """
 
     _section: ClassVar[str] = "numerics"
-    h_surface: float = _field(0.1, gt=0)
-    h_rim: float | None = _field(None, gt=0, optional=True)
-    h_max: float = _field(0.25, gt=0)
-    growth: float = _field(1.25, ge=1)
-    dt_initial: float = _field(1e-3, gt=0)
-    dt_min: float = _field(1e-7, gt=0)
-    dt_max: float = _field(0.1, gt=0)
-    step_tol: float = _field(5e-3, gt=0)
-    solver: str = _field("schur", str, choices=SOLVERS)
-    singular_subtraction: bool = _field(True, bool)
-    snes_rtol: float = _field(1e-9, gt=0, lt=1)
-    snes_atol: float = _field(1e-10, ge=0)
-    snes_max_it: int = _field(12, int, ge=1)
-    max_retries: int = _field(8, int, ge=0)
+    h_surface: float = setting(0.1, gt=0, le=(0.5, "h_max"))
+    h_rim: float | None = setting(None, gt=0, le="h_surface", optional=True)
+    h_max: float = setting(0.25, gt=0, le=1)
+    growth: float = setting(1.25, gt=1, le=3)
+    dt_initial: float = setting(1e-3, ge="dt_min", le="dt_max")
+    dt_min: float = setting(1e-7, gt=0)
+    dt_max: float = setting(0.1, gt=0)
+    step_tol: float = setting(5e-3, gt=0)
+    solver: str = setting("schur", str, choices=SOLVERS)
+    singular_subtraction: bool = setting(True, bool)
+    snes_rtol: float = setting(1e-9, gt=0, lt=1)
+    snes_atol: float = setting(1e-10, ge=0)
+    snes_max_it: int = setting(12, int, ge=1)
+    max_retries: int = setting(8, int, ge=0)
+    petsc: dict[str, PetscValue] = field(default_factory=dict)
     # Remembers that h_rim followed h_surface, so that overriding h_surface keeps it following.
     _h_rim_auto: bool = field(default=False, init=False, repr=False, compare=False)
 
     def _check(self) -> None:
+        object.__setattr__(self, "petsc", check_petsc_options("numerics.petsc", self.petsc))
         if self.h_rim is None:
-            object.__setattr__(self, "h_rim", self.h_surface / 4)
+            object.__setattr__(self, "h_rim", default_h_rim(self.h_surface))
             object.__setattr__(self, "_h_rim_auto", True)
-        if not self.dt_min <= self.dt_initial <= self.dt_max:
-            self._fail(
-                "dt_initial",
-                f"must satisfy numerics.dt_min ({self.dt_min!r}) <= dt_initial"
-                f" <= numerics.dt_max ({self.dt_max!r})",
-            )
-        if self.h_rim > self.h_surface:
-            self._fail("h_rim", f"must be <= numerics.h_surface = {self.h_surface!r}")
-        if self.h_surface > self.h_max:
-            self._fail("h_surface", f"must be <= numerics.h_max = {self.h_max!r}")
 
-    def _raw(self) -> dict[str, Any]:
-        raw = super()._raw()
+    def raw(self) -> dict[str, Any]:
+        raw = super().raw()
+        raw["petsc"] = dict(self.petsc)
         if self._h_rim_auto:
             raw["h_rim"] = None
         return raw
 
 
 @dataclass(frozen=True)
-class Stopping(_Section):
+class Stopping(Section):
     """When a run ends (paper section 2.3: escape and choke thresholds).
 
     Attributes:
@@ -315,14 +410,14 @@ class Stopping(_Section):
     """
 
     _section: ClassVar[str] = "stopping"
-    t_end: float = _field(20.0, gt=0)
-    b_choke: float = _field(0.05, gt=0, lt=1)
-    escape_gap: float = _field(0.1, gt=0)
-    steady_tol: float = _field(1e-4, ge=0)
+    t_end: float = setting(20.0, gt=0)
+    b_choke: float = setting(0.05, gt=0, lt=1)
+    escape_gap: float = setting(0.1, gt=0)
+    steady_tol: float = setting(1e-4, ge=0)
 
 
 @dataclass(frozen=True)
-class Output(_Section):
+class Output(Section):
     """How often results are written (counted in accepted steps).
 
     Attributes:
@@ -332,12 +427,12 @@ class Output(_Section):
     """
 
     _section: ClassVar[str] = "output"
-    profiles_every: int = _field(1, int, ge=1)
-    fields_every: int = _field(10, int, ge=0)
-    checkpoint_every: int = _field(20, int, ge=0)
+    profiles_every: int = setting(1, int, ge=1)
+    fields_every: int = setting(10, int, ge=0)
+    checkpoint_every: int = setting(20, int, ge=0)
 
 
-_SECTIONS: dict[str, type[_Section]] = {
+SECTIONS: dict[str, type[Section]] = {
     c._section: c for c in (Cell, Injection, Bubble, Numerics, Stopping, Output)
 }
 _TOP = ("name", "description")
@@ -371,17 +466,17 @@ class Scene:
     def __post_init__(self) -> None:
         for key in _TOP:
             if not isinstance(getattr(self, key), str):
-                raise ValueError(f"{key} = {getattr(self, key)!r}: must be a string")
-        for key, cls in _SECTIONS.items():
+                raise SceneError(f"{key} = {getattr(self, key)!r}: must be a string")
+        for key, cls in SECTIONS.items():
             value = getattr(self, key)
             if isinstance(value, Mapping):
                 object.__setattr__(self, key, cls.from_mapping(value))
             elif not isinstance(value, cls):
-                raise ValueError(f"{key} = {value!r}: must be a {cls.__name__} or a mapping")
+                raise SceneError(f"{key} = {value!r}: must be a {cls.__name__} or a mapping")
         if self.two_phase:
             limit = self.cell.Rout - self.stopping.escape_gap
             if not 0 < self.bubble.Rinit < limit:
-                raise ValueError(
+                raise SceneError(
                     f"bubble.Rinit = {self.bubble.Rinit!r}: must be > 0 and"
                     f" < cell.Rout - stopping.escape_gap = {limit!r}"
                 )
@@ -415,8 +510,8 @@ class Scene:
 
     def _raw(self, resolved: bool) -> dict[str, Any]:
         d: dict[str, Any] = {key: getattr(self, key) for key in _TOP}
-        for key in _SECTIONS:
-            d[key] = getattr(self, key)._raw()
+        for key in SECTIONS:
+            d[key] = getattr(self, key).raw()
         if resolved:
             d["numerics"]["h_rim"] = self.numerics.h_rim
             d["injection"]["V0"] = self.V0
@@ -441,33 +536,36 @@ class Scene:
         """Build a scene from a nested mapping (missing keys take their defaults).
 
         Raises:
-            ValueError: On unknown sections or keys (listing the allowed ones) or bad values.
+            SceneError: On unknown sections or keys (listing the allowed ones) or bad values.
         """
         if not isinstance(d, Mapping):
-            raise ValueError(f"a scene must be a mapping, got {d!r}")
-        allowed = (*_TOP, *_SECTIONS)
+            raise SceneError(f"a scene must be a mapping, got {d!r}")
+        allowed = (*_TOP, *SECTIONS)
         unknown = sorted(set(d) - set(allowed))
         if unknown:
-            raise ValueError(
+            raise SceneError(
                 f"unknown section(s) or key(s) {', '.join(map(repr, unknown))};"
                 f" allowed: {', '.join(allowed)}"
             )
         kwargs: dict[str, Any] = {k: d[k] for k in _TOP if k in d}
-        for key, section in _SECTIONS.items():
+        for key, section in SECTIONS.items():
             kwargs[key] = section.from_mapping(d.get(key, {}))
         return cls(**kwargs)
 
     def replace(self, overrides: Mapping[str, Any]) -> Scene:
         """A new validated scene with dotted-key overrides, e.g. ``{"injection.Q0": 29.0}``.
 
-        Keys are ``section.key`` (or ``section__key``) or a top-level ``name`` / ``description``.
-        Defaults that follow other fields (``h_rim``, ``V0``) keep following them unless set.
+        Keys are ``section.key`` (or ``section__key``), ``numerics.petsc.OPTION`` for one PETSc
+        option, or a top-level ``name`` / ``description``. Defaults that follow other fields
+        (``h_rim``, ``V0``) keep following them unless set.
         """
         d = self._raw(resolved=False)
         for dotted, value in overrides.items():
             section, key = _split_key(dotted)
             if section is None:
                 d[key] = value
+            elif section == "numerics" and key.startswith("petsc."):
+                d[section]["petsc"][key.removeprefix("petsc.")] = value
             else:
                 d[section][key] = value
         return Scene.from_dict(d)
@@ -486,17 +584,19 @@ def _split_key(dotted: str) -> tuple[str | None, str]:
     if not sep:
         if text in _TOP:
             return None, text
-        raise ValueError(
+        raise SceneError(
             f"unknown key {dotted!r}: use section.key with a section among "
-            f"{', '.join(_SECTIONS)}, or one of {', '.join(_TOP)}"
+            f"{', '.join(SECTIONS)}, or one of {', '.join(_TOP)}"
         )
-    if section not in _SECTIONS:
-        raise ValueError(
-            f"unknown section {section!r} in {dotted!r}; allowed: {', '.join(_SECTIONS)}"
+    if section not in SECTIONS:
+        raise SceneError(
+            f"unknown section {section!r} in {dotted!r}; allowed: {', '.join(SECTIONS)}"
         )
-    if key not in _SECTIONS[section].keys():
-        allowed = ", ".join(_SECTIONS[section].keys())
-        raise ValueError(f"unknown key {dotted!r}; allowed in [{section}]: {allowed}")
+    if section == "numerics" and key.startswith("petsc."):
+        return section, key  # one PETSc option; its name is checked with the table
+    if key not in SECTIONS[section].keys():
+        allowed = ", ".join(SECTIONS[section].keys())
+        raise SceneError(f"unknown key {dotted!r}; allowed in [{section}]: {allowed}")
     return section, key
 
 
@@ -513,7 +613,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     """Parse one CLI override ``section.key=value``; the value is TOML, else a bare string."""
     key, sep, raw = text.partition("=")
     if not sep or not key.strip():
-        raise ValueError(f"override {text!r}: expected section.key=value")
+        raise SceneError(f"override {text!r}: expected section.key=value")
     raw = raw.strip()
     try:
         parsed = tomllib.loads(f"v = {raw}")
@@ -534,17 +634,16 @@ def load_scene(name_or_path: str | Path, overrides: Sequence[str] = ()) -> Scene
         The validated scene. A file without ``name`` takes its file stem as name.
 
     Raises:
-        ValueError: Unknown scene name (listing the bundled ones), bad keys or values.
-        FileNotFoundError: A ``.toml`` path that does not exist.
+        SceneError: Unknown scene name (listing the bundled ones), a missing or malformed
+            ``.toml`` file, bad keys or values.
     """
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.is_file():
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+        data = _read_toml(path)
     else:
         name = str(name_or_path)
         if name not in bundled_scenes():
-            raise ValueError(
+            raise SceneError(
                 f"unknown scene {name!r}: not a .toml file; bundled scenes: "
                 + ", ".join(bundled_scenes())
             )
@@ -552,6 +651,16 @@ def load_scene(name_or_path: str | Path, overrides: Sequence[str] = ()) -> Scene
     data.setdefault("name", path.stem)
     scene = Scene.from_dict(data)
     return scene.replace(dict(parse_override(o) for o in overrides)) if overrides else scene
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise SceneError(f"scene file {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"scene file {str(path)!r} is not valid TOML: {exc}") from None
 
 
 # TOML basic strings: escape quote, backslash and every control character.
@@ -580,9 +689,18 @@ def scene_to_toml(scene: Scene) -> str:
     """The scene as TOML text; unresolved defaults (None) are omitted, inf is written ``inf``."""
     d = scene._raw(resolved=False)
     lines = [f"{k} = {_toml_value(d[k])}" for k in _TOP]
-    for section in _SECTIONS:
+    for section in SECTIONS:
+        tables = {k: v for k, v in d[section].items() if isinstance(v, dict)}
         lines += ["", f"[{section}]"]
-        lines += [f"{k} = {_toml_value(v)}" for k, v in d[section].items() if v is not None]
+        lines += [
+            f"{k} = {_toml_value(v)}"
+            for k, v in d[section].items()
+            if v is not None and k not in tables
+        ]
+        for name, table in tables.items():
+            if table:
+                lines += ["", f"[{section}.{name}]"]
+                lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
     return "\n".join(lines) + "\n"
 
 

@@ -12,13 +12,13 @@ from collections.abc import Mapping
 from dataclasses import MISSING, dataclass
 from typing import Any, ClassVar
 
-from .scene import _SECTIONS, Scene, _field, _Section
+from .scene import SECTIONS, Scene, Section, setting
 
 __all__ = ["PhysicalParameters", "nondimensional", "scene_from_physical"]
 
 
 @dataclass(frozen=True)
-class PhysicalParameters(_Section):
+class PhysicalParameters(Section):
     """Dimensional (SI) inputs of the paper's experiments; converts to a scene.
 
     Attributes:
@@ -30,16 +30,16 @@ class PhysicalParameters(_Section):
     """
 
     _section: ClassVar[str] = "physical"
-    Rout: float = _field(MISSING, gt=0)
-    b0: float = _field(MISSING, gt=0)
-    d: float = _field(MISSING, gt=0)
-    G: float = _field(MISSING, gt=0)
-    mu: float = _field(MISSING, gt=0)
-    gamma: float = _field(MISSING, gt=0)
-    Q0: float = _field(MISSING, ge=0)
-    p_a: float = _field(101325.0, gt=0, allow_inf=True)
-    Rinit: float | None = _field(None, gt=0, optional=True)
-    V0: float | None = _field(None, gt=0, optional=True)
+    Rout: float = setting(MISSING, gt=0)
+    b0: float = setting(MISSING, gt=0)
+    d: float = setting(MISSING, gt=0)
+    G: float = setting(MISSING, gt=0)
+    mu: float = setting(MISSING, gt=0)
+    gamma: float = setting(MISSING, gt=0)
+    Q0: float = setting(MISSING, ge=0)
+    p_a: float = setting(101325.0, gt=0, allow_inf=True)
+    Rinit: float | None = setting(None, gt=0, optional=True)
+    V0: float | None = setting(None, gt=0, optional=True)
 
     @property
     def length_scale(self) -> float:
@@ -124,7 +124,7 @@ def scene_from_physical(
     if nd["V0"] is not None:
         overrides["injection.V0"] = nd["V0"]
     for key, value in section_overrides.items():
-        if key in _SECTIONS and isinstance(value, Mapping):
+        if key in SECTIONS and isinstance(value, Mapping):
             overrides.update({f"{key}.{k}": v for k, v in value.items()})
         else:
             overrides[key] = value

@@ -17,7 +17,7 @@ import threading
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +26,17 @@ import gmsh
 import numpy as np
 from dolfinx.mesh import Mesh, compute_midpoints
 from mpi4py import MPI
+
+from femcell.config.scene import (
+    Cell,
+    Numerics,
+    SceneError,
+    Spec,
+    check_value,
+    default_h_rim,
+    setting_like,
+    validate_fields,
+)
 
 __all__ = [
     "AXIS",
@@ -52,30 +63,31 @@ DEFAULT_CACHE = Path(__file__).resolve().parents[2] / "meshes"
 _REVISION = 2  # bump when build_gmsh_model changes, to invalidate cached meshes
 
 
-def _number(name: str, value, lo: float, hi: float, lo_open=True, hi_open=False) -> float:
-    """``value`` as a float, or a ValueError naming the field, the value and the allowed range."""
-    field = name.rsplit(".", 1)[-1].split("[")[0]
-    rng = f"{lo} {'<' if lo_open else '<='} {field} {'<' if hi_open else '<='} {hi}"
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"MeshParams.{name} = {value!r} is not a number; allowed: {rng}") from None
-    if not ((lo < v) if lo_open else (lo <= v)) or not ((v < hi) if hi_open else (v <= hi)):
-        raise ValueError(f"MeshParams.{name} = {value!r} is out of range; allowed: {rng}")
-    return v
+# Spec of the mesh-only sizes; the ones a scene sets share its specs (written once, there).
+_SIZE = Spec(float, gt=0.0, le="h_surface")
+
+
+def _checked(where: str, value: Any, spec: Spec, **bounds: float) -> float:
+    """``value`` checked against ``spec`` with the given numeric bounds filled in."""
+    return float(check_value(where, value, replace(spec, **bounds)))
 
 
 @dataclass(frozen=True)
 class MeshParams:
     """Size controls of the slab mesh (non-dimensional, slab thickness 1).
 
+    ``Rout``, ``h_surface``, ``growth``, ``h_max`` and ``h_rim`` take their defaults and ranges
+    from the scene's ``cell.Rout`` and ``numerics`` (:mod:`femcell.config.scene`); use
+    :meth:`from_scene` to build the parameters a scene asks for. Bad values raise
+    :class:`~femcell.config.scene.SceneError` naming ``MeshParams.field``.
+
     Attributes:
-        Rout: Slab radius, 1 < Rout <= 500.
-        h_surface: Element size along the bottom z = 0, 0 < h_surface <= 0.5.
-        growth: Size ratio of neighbouring elements away from the refined lines, 1 < growth <= 3.
-        h_max: Largest element size, h_surface <= h_max <= 1.
-        h_rim: Size on the bottom within 1 of the rim; default h_surface / 2;
-            0 < h_rim <= h_surface.
+        Rout: Slab radius (as ``cell.Rout``).
+        h_surface: Element size along the bottom z = 0 (as ``numerics.h_surface``).
+        growth: Size ratio of neighbouring elements away from the refined lines.
+        h_max: Largest element size.
+        h_rim: Size on the bottom within 1 of the rim; default
+            :func:`~femcell.config.scene.default_h_rim` (h_surface / 4); <= h_surface.
         h_corner: Size at the clamped rim corner (Rout, 0), graded geometrically away from it:
             the elastic field is singular there and a closing bulge is pinned next to it;
             default h_rim / 10; 0 < h_corner <= h_rim.
@@ -88,47 +100,53 @@ class MeshParams:
             front needs its cut-off zone (a half-disc of radius ~0.5) resolved.
     """
 
-    Rout: float
-    h_surface: float = 0.05
-    growth: float = 1.25
-    h_max: float = 0.25
-    h_rim: float | None = None
-    h_axis: float | None = None
-    h_corner: float | None = None
+    Rout: float = setting_like(Cell, "Rout")
+    h_surface: float = setting_like(Numerics, "h_surface")
+    growth: float = setting_like(Numerics, "growth")
+    h_max: float = setting_like(Numerics, "h_max")
+    h_rim: float | None = setting_like(Numerics, "h_rim")
+    h_axis: float | None = field(default=None, metadata={"spec": replace(_SIZE, optional=True)})
+    h_corner: float | None = field(
+        default=None, metadata={"spec": Spec(float, gt=0.0, le="rim_size", optional=True)}
+    )
     bottom_points: tuple[float, ...] = ()
     bands: tuple[tuple[float, float, float], ...] = ()
-    surface_layer: float = 0.0
+    surface_layer: float = field(default=0.0, metadata={"spec": Spec(float, ge=0.0, lt=1.0)})
 
     def __post_init__(self) -> None:
-        def put(name, value):  # frozen: normalise through object.__setattr__
-            object.__setattr__(self, name, value)
-
-        put("Rout", R := _number("Rout", self.Rout, 1.0, 500.0))
-        put("h_surface", hs := _number("h_surface", self.h_surface, 0.0, 0.5))
-        put("growth", _number("growth", self.growth, 1.0, 3.0))
-        put("h_max", _number("h_max", self.h_max, hs, 1.0, lo_open=False))
-        for name in ("h_rim", "h_axis"):
-            if getattr(self, name) is not None:
-                put(name, _number(name, getattr(self, name), 0.0, hs))
-        if self.h_corner is not None:
-            put("h_corner", _number("h_corner", self.h_corner, 0.0, self.rim_size))
-        pts = self.bottom_points
-        pts = [_number(f"bottom_points[{i}]", r, 0.0, R, hi_open=True) for i, r in enumerate(pts)]
-        put("bottom_points", tuple(sorted(set(pts))))
+        validate_fields(self, "MeshParams")
+        R = self.Rout
+        inside = Spec(float, gt=0.0, lt=R)
+        pts = [check_value(f"MeshParams.bottom_points[{i}]", r, inside) for i, r in
+               enumerate(self.bottom_points)]  # fmt: skip
+        object.__setattr__(self, "bottom_points", tuple(sorted(set(pts))))
         bands = []
         for i, band in enumerate(self.bands):
+            where = f"MeshParams.bands[{i}]"
             if len(band) != 3:
-                raise ValueError(f"MeshParams.bands[{i}] = {band!r} is not a triple (r0, r1, h)")
-            r0 = _number(f"bands[{i}].r0", band[0], 0.0, R, lo_open=False)
-            r1 = _number(f"bands[{i}].r1", band[1], r0, R)
-            bands.append((r0, r1, _number(f"bands[{i}].h", band[2], 0.0, hs)))
-        put("bands", tuple(sorted(bands)))
-        put("surface_layer", _number("surface_layer", self.surface_layer, 0.0, 1.0, lo_open=False))
+                raise SceneError(f"{where} = {band!r}: must be a triple (r0, r1, h)")
+            r0 = _checked(f"{where}.r0", band[0], Spec(float), ge=0.0, le=R)
+            r1 = _checked(f"{where}.r1", band[1], Spec(float), gt=r0, le=R)
+            bands.append((r0, r1, _checked(f"{where}.h", band[2], _SIZE, le=self.h_surface)))
+        object.__setattr__(self, "bands", tuple(sorted(bands)))
+
+    @classmethod
+    def from_numerics(cls, numerics: Numerics, Rout: float, **extra: Any) -> MeshParams:
+        """The mesh sizes a scene's ``numerics`` ask for, on a slab of radius ``Rout``;
+        ``extra`` sets the mesh-only fields (bottom_points, h_axis, surface_layer, ...)."""
+        return cls(
+            Rout=Rout,
+            h_surface=numerics.h_surface,
+            growth=numerics.growth,
+            h_max=numerics.h_max,
+            h_rim=numerics.h_rim,
+            **extra,
+        )
 
     @property
     def rim_size(self) -> float:
-        """The effective ``h_rim`` (default h_surface / 2)."""
-        return self.h_surface / 2 if self.h_rim is None else self.h_rim
+        """The effective ``h_rim`` (default :func:`~femcell.config.scene.default_h_rim`)."""
+        return default_h_rim(self.h_surface) if self.h_rim is None else self.h_rim
 
     @property
     def corner_size(self) -> float:
