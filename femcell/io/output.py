@@ -36,7 +36,7 @@ import numpy as np
 from mpi4py import MPI
 
 from femcell import __version__
-from femcell.io.results import _rows, load_checkpoint, read_csv
+from femcell.io.results import complete_rows, load_checkpoint, read_csv
 
 __all__ = [
     "DIAGNOSTICS_COLUMNS",
@@ -121,7 +121,7 @@ def _now() -> str:
 def _open_csv(path: Path, columns: Sequence[str], t_resume: float | None):
     """An append handle on a CSV file: new with its header, or (resuming) cut to t <= t_resume."""
     if t_resume is not None and path.is_file():
-        header, rows = _rows(path)
+        header, rows = complete_rows(path)
         buf = io.StringIO()
         csv.writer(buf, lineterminator="\n").writerows(
             [header, *(r for r in rows if float(r[0]) <= t_resume)]
@@ -210,8 +210,10 @@ class RunWriter:
         }
         for name, columns in csvs.items():  # refuse a mismatched resume before changing a file
             path = self.dir / name
-            if t_res is not None and path.is_file() and tuple(_rows(path)[0]) != columns:
-                raise ValueError(f"{path}: header {_rows(path)[0]} does not match {list(columns)}")
+            if t_res is not None and path.is_file() and tuple(complete_rows(path)[0]) != columns:
+                raise ValueError(
+                    f"{path}: header {complete_rows(path)[0]} does not match {list(columns)}"
+                )
         self._open_profiles()
         self._files = [_open_csv(self.dir / n, cols, t_res) for n, cols in csvs.items()]
         if t_res is not None:

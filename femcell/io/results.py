@@ -21,10 +21,10 @@ from typing import Any
 import h5py
 import numpy as np
 
-__all__ = ["RunData", "load_checkpoint", "load_run", "read_csv"]
+__all__ = ["RunData", "complete_rows", "load_checkpoint", "load_run", "read_csv"]
 
 
-def _rows(path: Path) -> tuple[list[str], list[list[str]]]:
+def complete_rows(path: Path) -> tuple[list[str], list[list[str]]]:
     """Header and complete rows of a CSV file (a row cut short by a killed run is dropped).
 
     Also used by :class:`femcell.io.output.RunWriter` to check and cut the files it resumes.
@@ -47,7 +47,7 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     Args:
         path: The file.
     """
-    header, rows = _rows(Path(path))
+    header, rows = complete_rows(Path(path))
     data = np.array(rows, dtype=float).reshape(len(rows), len(header))
     out = {name: data[:, i].copy() for i, name in enumerate(header)}
     if "newton_its" in out:
