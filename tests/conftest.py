@@ -1,11 +1,11 @@
-"""Shared fixtures: structured meshes for manufactured solutions, MPI subprocess runner."""
+"""Shared fixtures: structured meshes for manufactured solutions.
+
+``tests/mpi`` holds the tests that every rank of ``mpirun -n 2 python -m pytest tests/mpi`` runs;
+a serial pytest does not collect them (``tests/test_mpi.py`` launches them instead).
+"""
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import dolfinx
@@ -16,6 +16,7 @@ from mpi4py import MPI
 from femcell.fem.mesh import AXIS, BOTTOM, RIM, TOP
 
 ROOT = Path(__file__).resolve().parents[1]
+collect_ignore = [] if MPI.COMM_WORLD.size > 1 else ["mpi"]
 
 
 def rectangle(Rout: float, nr: int, nz: int, comm=MPI.COMM_WORLD):
@@ -59,30 +60,3 @@ def slab_fields():
 @pytest.fixture
 def rectangle_mesh():
     return rectangle
-
-
-def run_mpi(script: str, nprocs: int = 2, timeout: float = 600) -> dict:
-    """Run a Python snippet under mpirun; it must print one JSON line (from rank 0) last."""
-    # A pytest process that initialised MPI itself must not hand its MPI state to mpirun.
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PRTE_"))}
-    env.update(
-        OMPI_ALLOW_RUN_AS_ROOT="1",
-        OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-        OMPI_MCA_rmaps_base_oversubscribe="1",
-        OMP_NUM_THREADS="1",
-        OPENBLAS_NUM_THREADS="1",
-        PYTHONPATH=str(ROOT) + os.pathsep + env.get("PYTHONPATH", ""),
-    )
-    cmd = ["mpirun", "--allow-run-as-root", "-n", str(nprocs), sys.executable, "-c", script]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env, cwd=ROOT)
-    if proc.returncode != 0:
-        raise AssertionError(f"mpirun failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
-    if not lines:
-        raise AssertionError(f"no JSON from mpirun:\n{proc.stdout}\n{proc.stderr}")
-    return json.loads(lines[-1])
-
-
-@pytest.fixture
-def mpi_run():
-    return run_mpi

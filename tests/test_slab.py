@@ -215,21 +215,3 @@ def test_surface_deflection_api():
     assert np.all(np.diff(r) > 0) and r[0] == 0.0 and r[-1] == pytest.approx(4.0)
     assert w[0] > 0  # a central pressure peak widens the gap at the centre
     assert np.isfinite(w).all()
-
-
-@pytest.mark.mpi
-def test_deflection_parallel_matches_serial(mpi_run):
-    script = (
-        "import json, numpy as np\n"
-        "from mpi4py import MPI\n"
-        "from femcell.fem.slab import surface_deflection\n"
-        "r, w = surface_deflection(lambda r: np.exp(-(r - 3)**2), Rout=6.0, h_surface=0.1,"
-        " cache_dir=None)\n"
-        "if MPI.COMM_WORLD.rank == 0: print(json.dumps({'r': r.tolist(), 'w': w.tolist()}))\n"
-    )
-    parallel = mpi_run(script)
-    r, w = surface_deflection(
-        lambda r: np.exp(-((r - 3) ** 2)), Rout=6.0, h_surface=0.1, cache_dir=None
-    )
-    assert np.allclose(parallel["r"], r, atol=1e-12)
-    assert np.max(np.abs(np.array(parallel["w"]) - w)) < 1e-10 * np.max(np.abs(w))

@@ -151,23 +151,3 @@ def test_resume_continues_the_same_run(tmp_path):
     assert load_run(tmp_path).series["p_b"][-1] == pytest.approx(
         full["series"]["p_b"][-1], rel=1e-3
     )
-
-
-@pytest.mark.mpi
-def test_parallel_series_matches_serial(mpi_run):
-    script = (
-        "import json\n"
-        "from mpi4py import MPI\n"
-        "from femcell.config.scene import load_scene\n"
-        "from femcell.stepping.stepper import run\n"
-        "sc = load_scene('two-phase-st', ['numerics.h_surface=0.2', 'stopping.t_end=0.01'])\n"
-        "s = run(sc, None, progress=False)['series']\n"
-        "if MPI.COMM_WORLD.rank == 0:\n"
-        "    print(json.dumps({k: s[k].tolist() for k in ('t', 'R', 'p_b', 'b_min')}))\n"
-    )
-    parallel = mpi_run(script)
-    scene = load_scene("two-phase-st", [*COARSE, "stopping.t_end=0.01"])
-    serial = run(scene, None, progress=False)["series"]
-    assert len(parallel["t"]) == serial["t"].size
-    for key in ("t", "R", "p_b", "b_min"):
-        assert np.allclose(parallel[key], serial[key], rtol=1e-8, atol=1e-10)

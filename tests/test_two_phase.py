@@ -80,24 +80,3 @@ def test_each_scene_builds_only_what_it_needs():
     assert st.problem.singular is not None and mesh_params(st.scene).surface_layer > 0
     off = load_scene("two-phase-st", [*COARSE, "numerics.singular_subtraction=false"])
     assert Model.from_scene(off).problem.singular is None
-
-
-@pytest.mark.mpi
-def test_two_phase_parallel_matches_serial(mpi_run):
-    script = (
-        "import json\n"
-        "from mpi4py import MPI\n"
-        "from femcell.config.scene import load_scene\n"
-        "from femcell.stepping.stepper import run\n"
-        "sc = load_scene('two-phase', ['numerics.h_surface=0.2', 'stopping.t_end=0.3'])\n"
-        "s = run(sc, None, progress=False)['series']\n"
-        "if MPI.COMM_WORLD.rank == 0:\n"
-        "    print(json.dumps({k: s[k].tolist() for k in ('t', 'R', 'p_b', 'b_min')}))\n"
-    )
-    parallel = mpi_run(script)
-    serial = run(load_scene("two-phase", [*COARSE, "stopping.t_end=0.3"]), None, progress=False)[
-        "series"
-    ]
-    assert len(parallel["t"]) == serial["t"].size
-    for key in ("t", "R", "p_b", "b_min"):
-        assert np.allclose(parallel[key], serial[key], rtol=1e-8, atol=1e-10)

@@ -1,0 +1,29 @@
+"""Time-dependent runs on two ranks reproduce the serial series to solver tolerance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+from replicated import COMM, same_on_every_rank
+
+from femcell.config.scene import load_scene
+from femcell.stepping.stepper import run
+
+KEYS = ("t", "R", "p_b", "b_min")
+
+
+@pytest.mark.parametrize(
+    ("name", "t_end"),
+    [("two-phase-st", 0.01), ("two-phase", 0.3), ("single-phase", 0.05)],
+)
+def test_parallel_series_matches_serial(name, t_end):
+    scene = load_scene(name, ["numerics.h_surface=0.2", f"stopping.t_end={t_end}"])
+    parallel = run(scene, None, comm=COMM, progress=False)
+    serial = run(scene, None, comm=MPI.COMM_SELF, progress=False)
+    assert parallel["nprocs"] == COMM.size and serial["nprocs"] == 1
+    assert parallel["outcome"] == serial["outcome"] == "t_end"
+    series = same_on_every_rank({k: parallel["series"][k] for k in KEYS})
+    assert series["t"].size == serial["series"]["t"].size >= 3
+    for key in KEYS:
+        assert np.allclose(series[key], serial["series"][key], rtol=1e-8, atol=1e-10), key
