@@ -1,4 +1,5 @@
-"""Time-dependent single-phase runs: steady state, volume balance, choking, failures, MPI."""
+"""Time stepping: single-phase runs (steady state, volume balance, choking, failures, resume)
+and the stepper's pieces (step control, events, output schedule, predictor, observers)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,14 @@ import json
 import numpy as np
 import pytest
 
-from femcell.config.scene import load_scene
+from femcell.config.scene import Output, load_scene
 from femcell.coupling.model import Model
+from femcell.coupling.predictor import deviation, extrapolate
 from femcell.io.results import load_run
+from femcell.stepping.control import StepControl, StepRejected
+from femcell.stepping.events import EventDetector
+from femcell.stepping.observers import RunObserver
+from femcell.stepping.schedule import OutputSchedule
 from femcell.stepping.stepper import Stepper, run
 
 COARSE = ["numerics.h_surface=0.2"]
@@ -151,3 +157,85 @@ def test_resume_continues_the_same_run(tmp_path):
     assert load_run(tmp_path).series["p_b"][-1] == pytest.approx(
         full["series"]["p_b"][-1], rel=1e-3
     )
+
+
+# -- the pieces of the stepper, one by one ---------------------------------------------------
+
+
+def test_step_control_constants_act_as_documented():
+    """The growth bounds, the cuts and the Newton-limit cap, each on an exact case."""
+    c = StepControl(dt_min=1e-6, dt_max=0.1, max_retries=3, snes_max_it=12)
+    assert c.first_try(0.5, t=1.0, t_end=1.05) == pytest.approx(0.05)  # lands on t_end
+    assert c.first_try(0.5, t=0.0, t_end=9.0) == 0.1  # dt_max
+    assert c.next_dt(1.0, err=0.0, retries=0, newton_its=3) == c.MAX_GROWTH
+    assert c.next_dt(1.0, err=1e-6, retries=0, newton_its=3) == c.MAX_GROWTH
+    assert c.next_dt(1.0, err=0.81, retries=0, newton_its=3) == pytest.approx(1.0)  # 0.9/0.9
+    assert c.next_dt(1.0, err=1.9, retries=0, newton_its=3) == pytest.approx(0.9 / 1.9**0.5)
+    assert c.next_dt(1.0, err=100.0, retries=0, newton_its=3) == c.MIN_GROWTH
+    assert c.next_dt(1.0, err=0.0, retries=1, newton_its=3) == c.GROWTH_AFTER_RETRY
+    assert c.next_dt(1.0, err=0.0, retries=0, newton_its=9) == c.MAX_GROWTH
+    assert c.next_dt(1.0, err=0.0, retries=0, newton_its=10) == c.GROWTH_NEAR_LIMIT
+    assert c.rejects(2.01, dt=1e-3) and not c.rejects(2.0, dt=1e-3)
+    assert not c.rejects(50.0, dt=1e-6)  # at dt_min a step is kept, whatever its error
+    assert c.cut(StepRejected(4.0)) == pytest.approx(0.45)
+    assert c.cut(StepRejected(1e4)) == c.MIN_RETRY_FACTOR
+    assert c.cut(ValueError("nan")) == c.FAILURE_CUT
+    assert c.gives_up(4, 1e-3) and c.gives_up(1, 5e-7) and not c.gives_up(3, 1e-6)
+
+
+def test_events_in_order_of_precedence():
+    scene = load_scene("single-phase", ["stopping.steady_tol=1e-3", "stopping.t_end=1.0"])
+    ev = EventDetector(scene)
+    b = np.ones(4)
+    assert ev.detect(0.1, 0.0, b * 0.04, b, 0.1) == "choked"
+    for k in range(ev.STEADY_STEPS - 1):
+        assert ev.detect(0.1 * k, 0.0, b, b + 1e-5, 0.1) is None
+    assert ev.detect(0.5, 0.0, b, b + 1e-5, 0.1) == "steady"
+    assert ev.detect(0.6, 0.0, b, b + 1.0, 0.1) is None and ev.steady_count == 0
+    assert ev.detect(1.0 - 1e-13, 0.0, b, b + 1.0, 0.1) == "t_end"
+    two = EventDetector(load_scene("two-phase"))
+    assert two.detect(0.1, 19.95, b, b, 0.1) == "escaped"
+    assert two.detect(0.1, 10.0, b, b, 0.1) is None  # a moving front is never steady
+
+
+def test_output_schedule():
+    due = OutputSchedule(Output(profiles_every=2, fields_every=0, checkpoint_every=3))
+    assert [due.profile(k, False) for k in range(1, 5)] == [False, True, False, True]
+    assert due.profile(5, final=True) and due.checkpoint(5, final=True)
+    assert not any(due.fields(k, False) for k in range(1, 7)) and not due.fields(6, True)
+    assert [due.checkpoint(k, False) for k in (3, 4, 6)] == [True, False, True]
+
+
+def test_predictor_is_exact_on_a_straight_line():
+    x0, x1 = np.array([1.0, -2.0]), np.array([1.5, -1.0])
+    assert np.array_equal(extrapolate(x1, x0, 2.0), [2.5, 1.0])
+    assert np.array_equal(deviation(np.array([2.5, 1.25]), x1, x0, 2.0), [0.0, 0.25])
+    assert extrapolate(3.0, 1.0, 0.5) == 4.0
+
+
+class StopAfter(RunObserver):
+    """Asks the run to stop after n steps; records what it was told."""
+
+    def __init__(self, n):
+        self.n, self.steps, self.summary = n, [], None
+
+    def on_step(self, step):
+        self.steps.append((step.index, step.final, step.record.t))
+
+    def stop_requested(self):
+        return "interrupted" if len(self.steps) + 1 >= self.n else None
+
+    def on_finish(self, summary):
+        self.summary = summary
+
+
+def test_an_observer_sees_every_step_and_can_stop_the_run():
+    model = Model.from_scene(load_scene("single-phase", COARSE))
+    watcher = StopAfter(3)
+    stepper = Stepper(model, [watcher])
+    stepper.start()
+    result = stepper.run()
+    assert result.outcome == "interrupted" and result.steps == 3
+    assert [(i, final) for i, final, _ in watcher.steps] == [(1, False), (2, False), (3, True)]
+    assert [t for *_, t in watcher.steps] == list(result.series["t"])
+    assert watcher.summary["outcome"] == "interrupted" and watcher.summary["steps"] == 3
