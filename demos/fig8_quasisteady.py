@@ -55,7 +55,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 
 from femcell.config.scene import load_scene  # noqa: E402
 from femcell.io.results import RunData, load_run  # noqa: E402
-from femcell.studies.quasisteady import max_flux  # noqa: E402
+from femcell.studies.quasisteady import FluxStudy  # noqa: E402
 
 GAPS_BRANCH = (1, 2, 3, 4, 6, 8, 12, 19.5)  # panels (a, b)
 GAPS_TABLE = tuple(sorted({0.5, 1.5, 5, 7, 10, 14, 16, *GAPS_BRANCH}))  # panel (c)
@@ -75,12 +75,11 @@ def _scene(h: float, geometry: str, sets: list[str]):
     )
 
 
-def _table(scene, gaps) -> tuple[dict, object]:
-    """max_flux at every gap, one mesh (slab) for all; returns ({gap: result}, slab)."""
-    out, slab = {}, None
+def _table(scene, gaps) -> tuple[dict, FluxStudy]:
+    """max_flux at every gap, one mesh for all; returns ({gap: result}, the study)."""
+    out, study = {}, FluxStudy(scene)
     for g in gaps:
-        res = max_flux(scene, g, slab=slab)
-        slab = res.pop("slab")
+        res = study.max_flux(g).to_dict()
         out[g] = res
         print(
             f"  gap {g:5g}: Q_max/Rout = {res['Q_max_over_Rout']:.5f} at p_b = "
@@ -88,10 +87,10 @@ def _table(scene, gaps) -> tuple[dict, object]:
             f"({res['solutions']} solutions, stop: {res['stop']}; {res['wall_s']:.1f} s)",
             flush=True,
         )
-    return out, slab
+    return out, study
 
 
-def _boundary(scene, slab, table: dict, target: float) -> dict:
+def _boundary(study: FluxStudy, table: dict, target: float) -> dict:
     """Gap at which Q_max/Rout = target: bisection inside the bracketing table gaps, then
     linear interpolation in the final bracket."""
     gaps = sorted(table)
@@ -104,7 +103,7 @@ def _boundary(scene, slab, table: dict, target: float) -> dict:
     evals = []
     while (hi - lo) / hi > BOUNDARY_RTOL:
         mid = 0.5 * (lo + hi)
-        q_mid = max_flux(scene, mid, slab=slab)["Q_max_over_Rout"]
+        q_mid = study.max_flux(mid).Q_max_over_Rout
         evals.append((mid, q_mid))
         if q_mid > target:
             lo, q_lo = mid, q_mid
@@ -216,9 +215,9 @@ def main(argv=None) -> Path:
         t0 = time.perf_counter()
         scene = _scene(args.h, geo, args.set)
         print(f"{geo}: max_flux at {len(GAPS_TABLE)} gaps, h = {args.h:g}")
-        tables[geo], slab = _table(scene, GAPS_TABLE)
+        tables[geo], study = _table(scene, GAPS_TABLE)
         t1 = time.perf_counter()
-        bounds[geo] = _boundary(scene, slab, tables[geo], TARGET)
+        bounds[geo] = _boundary(study, tables[geo], TARGET)
         b = bounds[geo]
         print(
             f"  Q/Rout = {TARGET} boundary: gap {b['gap']:.4f} (bracket {b['bracket'][0]:.4f}"

@@ -92,6 +92,54 @@ def test_jacobian_matches_finite_differences(case):
     assert rel(ev.dload.toarray(), L_fd) < 1e-7
 
 
+@pytest.mark.parametrize("case", ["bubble-st", "bubble-st-near-axis", "planar-syringe"])
+def test_front_values_derivatives_match_finite_differences(case):
+    """The closure's inputs at r = R+ and their total derivatives in R (and dp) at fixed nodal
+    values, which the chain rule of the Jacobian uses."""
+    c = dict(R=3.37, dp=0.8, planar=False, quasi=False) | CASES[case]
+    film = Film(uniform_line(planar=c["planar"]), c["closure"], subtract_singular=c["sub"])
+    w, y = iterate(film, c["R"], c["dp"])
+    layout, eps = film.layout, 1e-6
+    p, s = layout.pressure(y), layout.scalars(y)
+    V = film.vertex_psi(w)
+
+    def values(**change):
+        return film.front_point(p, w, s.replace(**change), V).values
+
+    fv, up, down = values(), values(R=s.R + eps), values(R=s.R - eps)
+    pairs = [
+        ("dp_dR", "p"),
+        ("db_dR", "b"),
+        ("dsigma_dR", "sigma"),
+        ("dswept_gap_dR", "swept_gap"),
+        ("dswept_area_dR", "swept_area"),
+        ("domega_dR", "omega"),
+    ]
+    for derivative, value in pairs:
+        fd = (getattr(up, value) - getattr(down, value)) / (2 * eps)
+        assert getattr(fv, derivative) == pytest.approx(fd, rel=1e-6, abs=1e-7), derivative
+    fd = (values(dp=s.dp + eps).sigma - values(dp=s.dp - eps).sigma) / (2 * eps)
+    assert fv.dsigma_ddp == pytest.approx(fd, rel=1e-6, abs=1e-7)
+
+
+def test_closures_do_not_import_the_film():
+    """The closure contract (FrontValues, ClosureRows) keeps the closures apart from the
+    film's discretisation: neither the contract nor the closures import the film."""
+    import ast
+    import inspect
+
+    from femcell.physics import closure, front
+
+    for module in (closure, front):
+        tree = ast.parse(inspect.getsource(module))
+        imported = [
+            (node.module or "") + "." + ".".join(a.name for a in node.names)
+            for node in ast.walk(tree)
+            if isinstance(node, ast.ImportFrom)
+        ]
+        assert not [name for name in imported if "film" in name], module.__name__
+
+
 def test_residual_is_continuous_as_the_front_crosses_a_vertex():
     film = Film(uniform_line(), BubbleClosure(1.0, 0.1, 0.1, ImposedFlux(5.0)))
     w, y = iterate(film, 3.3, 0.8)

@@ -10,19 +10,24 @@ from femcell.cli import main
 from femcell.config.scene import load_scene
 from femcell.coupling.model import Model
 from femcell.stepping.stepper import Stepper
-from femcell.studies.quasisteady import max_flux, pressure_branch, quasi_steady_model
+from femcell.studies.quasisteady import FluxStudy, max_flux, pressure_branch, quasi_steady_model
 
 COARSE = ["numerics.h_surface=0.2"]
 
 
 @pytest.fixture(scope="module")
-def gap6():
-    return max_flux(load_scene("two-phase", COARSE), 6.0)
+def study():
+    return FluxStudy(load_scene("two-phase", COARSE))
+
+
+@pytest.fixture(scope="module")
+def gap6(study):
+    return study.max_flux(6.0)
 
 
 def test_small_bubble_pressure_gives_the_rigid_flux(gap6):
     """p_b -> 0: the cell barely deforms and Q = p_b / ln(Rout / R)."""
-    branch = gap6["branch"]
+    branch = gap6.branch
     assert branch.Q[0] == pytest.approx(branch.p_b[0] / np.log(20.0 / 14.0), rel=0.02)
 
 
@@ -30,22 +35,21 @@ def test_flux_saturates_as_the_gap_closes(gap6):
     """Q rises with p_b to a maximum and then stays near it while b_min -> 0 (paper Fig. 8a,b),
     and the maximum for a front 6 from the rim is Q/Rout ~ 1.45 (the paper's boundary for the
     Q0 = 1.45 Rout runs lies near Rout - R ~ 6; femcell finds 6.04)."""
-    a = gap6["branch"].arrays()
-    assert gap6["stop"].startswith("b_min <") and a["b_min"][-1] < 0.03
+    a = gap6.branch.arrays()
+    assert gap6.stop.startswith("b_min <") and a["b_min"][-1] < 0.03
     # b_min falls steadily while the bulge is resolved (below ~0.05 the minimum sits within
     # 0.01 of the clamped corner and this coarse mesh only roughly resolves it)
     resolved = a["b_min"] > 0.1
     assert np.all(np.diff(a["b_min"][resolved]) < 0)
-    assert a["Q"][-1] > 0.97 * gap6["Q_max"] and gap6["Q_max"] >= a["Q"].max()
-    assert 0.25 < gap6["b_min_at_max"] < 0.45
-    assert gap6["Q_max_over_Rout"] == pytest.approx(1.45, abs=0.01)
+    assert a["Q"][-1] > 0.97 * gap6.Q_max and gap6.Q_max >= a["Q"].max()
+    assert 0.25 < gap6.b_min_at_max < 0.45
+    assert gap6.Q_max_over_Rout == pytest.approx(1.45, abs=0.01)
 
 
-def test_nearer_the_rim_sustains_more_flux(gap6):
-    scene = load_scene("two-phase", COARSE)
-    near = max_flux(scene, 3.0, slab=gap6["slab"])["Q_max_over_Rout"]
-    far = max_flux(scene, 12.0, slab=gap6["slab"])["Q_max_over_Rout"]
-    assert near > gap6["Q_max_over_Rout"] > far > 1.36
+def test_nearer_the_rim_sustains_more_flux(study, gap6):
+    near = study.max_flux(3.0).Q_max_over_Rout
+    far = study.max_flux(12.0).Q_max_over_Rout
+    assert near > gap6.Q_max_over_Rout > far > 1.36
 
 
 def test_far_from_the_rim_the_maximum_is_the_single_phase_threshold():
@@ -54,13 +58,14 @@ def test_far_from_the_rim_the_maximum_is_the_single_phase_threshold():
     cell settles, above it the cell chokes (the bisection of `femcell threshold` gives
     Q0_crit/Rout = 1.3652 here; the quasi-steady maximum is 1.3657)."""
     scene = load_scene("single-phase", COARSE)
-    res = max_flux(scene, 20.0 - scene.cell.r_inlet)
-    Q_max = res["Q_max"]
+    study = FluxStudy(scene)
+    res = study.max_flux(20.0 - scene.cell.r_inlet)
+    Q_max = res.Q_max
     assert Q_max / 20.0 == pytest.approx(1.366, abs=0.003)
     outcomes = []
     for factor in (0.99, 1.01):
         sc = scene.replace({"injection.Q0": factor * Q_max})
-        model = Model.from_scene(sc, slab=res["slab"])
+        model = Model.from_scene(sc, slab=study.slab)
         stepper = Stepper(model)
         stepper.start()
         outcomes.append(stepper.run().outcome)
@@ -94,7 +99,7 @@ def test_quasi_steady_profiles_match_the_time_dependent_run():
 
 def test_planar_cell_agrees_near_the_rim(gap6):
     planar = max_flux(load_scene("two-phase", [*COARSE, "cell.geometry='planar'"]), 6.0)
-    assert planar["Q_max_over_Rout"] == pytest.approx(gap6["Q_max_over_Rout"], rel=0.03)
+    assert planar.Q_max_over_Rout == pytest.approx(gap6.Q_max_over_Rout, rel=0.03)
 
 
 def test_quasisteady_command_prints_json(capsys):

@@ -15,6 +15,8 @@ from femcell.physics.singular import (
     cutoff_radius,
     singular_integral,
     surface_shape,
+    surface_shape_derivative,
+    surface_shape_drho_c,
     tail_integrals,
 )
 
@@ -66,6 +68,18 @@ def test_cutoff_and_surface_shape():
     assert cutoff_radius(10.0, 20.0) == (0.5, 0.0)
     assert cutoff_radius(0.6, 20.0) == (0.3, 0.5)
     assert cutoff_radius(19.7, 20.0)[0] == pytest.approx(0.15)
+
+
+def test_surface_shape_derivative_matches_finite_differences():
+    """d g / dx away from the front (log-singular at x = 0) and through the cut-off's joints;
+    d g / d rho_c likewise."""
+    rho_c, eps = 0.5, 1e-7
+    x = np.concatenate([np.linspace(-0.6, -0.01, 41), np.linspace(0.01, 0.6, 41)])
+    fd = (surface_shape(x + eps, rho_c) - surface_shape(x - eps, rho_c)) / (2 * eps)
+    np.testing.assert_allclose(surface_shape_derivative(x, rho_c), fd, rtol=1e-6, atol=1e-8)
+    fd = (surface_shape(x, rho_c + eps) - surface_shape(x, rho_c - eps)) / (2 * eps)
+    np.testing.assert_allclose(surface_shape_drho_c(x, rho_c), fd, rtol=1e-6, atol=1e-8)
+    assert np.all(surface_shape_derivative(np.array([0.7, -0.7]), rho_c) == 0.0)
 
 
 def test_singular_integrals_are_accurate():

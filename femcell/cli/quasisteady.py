@@ -56,11 +56,10 @@ def cmd_quasisteady(args) -> int:
     if args.target is not None:
         out = boundary_gap(scene, args.target, rtol=args.rtol)
     else:
-        out = max_flux(scene, args.gap)
-        out.pop("slab")
-        branch = out.pop("branch")
+        res = max_flux(scene, args.gap)
+        out = res.to_dict()
         if args.branch is not None and MPI.COMM_WORLD.rank == 0:
-            write_branch(args.branch, branch, args.Rout)
+            write_branch(args.branch, res.branch, args.Rout)
     if MPI.COMM_WORLD.rank == 0:
         print(json.dumps(out, indent=2))
     return 0

@@ -23,12 +23,11 @@ from ..fem.slab import Slab
 from ..physics.film import Film
 from ..physics.front import BubbleClosure, InletClosure, QuasiSteadyClosure, film_factor
 from ..physics.gas import injection_law
+from ..physics.singular import RHO_MAX
 from ..physics.state import CoupledState, Scalars
 from .problem import CoupledProblem
 
-__all__ = ["Model", "mesh_params", "RHO_MAX"]
-
-RHO_MAX = 0.5  # cut-off radius of the singular subtraction (slab thicknesses)
+__all__ = ["Model", "mesh_params"]
 
 
 def has_jump(scene: Scene) -> bool:
@@ -107,6 +106,7 @@ class Model:
             rtol=num.snes_rtol,
             atol=num.snes_atol,
             max_it=num.snes_max_it,
+            petsc_options=dict(num.petsc),
         )
         timings["compliance"] = slab.timings.compliance
         timings["problem"] = time.perf_counter() - t0
@@ -154,8 +154,8 @@ class Model:
     def slab_fields(self, X):
         """(u, p_s) Functions of the slab for output, singular part included."""
         problem = self.problem
-        y = problem.split(X)
-        u, p = self.slab.displacement(problem._x)
+        x, y = problem.slab_part(X)
+        u, p = self.slab.displacement(x)
         s = self.film.layout.scalars(y)
         if self.film.subtract and s.dp != 0.0:
             expr = problem.singular.displacement_expression(self.slab.mesh, s.R)

@@ -8,17 +8,11 @@ on the last rank of the PETSc vector and are broadcast to every rank for evaluat
     F_film = film residual(T x, y)                   (T: the bottom trace u_z(r, 0))
 
 with b_s the singular-subtraction forcing (only when the scene has a pressure jump). The Newton
-Jacobian is [[A, J_sy], [J_w T, D]]. Two linear solvers are available:
-
-* ``"schur"`` (default): block elimination that reuses the slab factors. With the compliance
-  C = T A^-1 T^T (computed once per mesh), the film Schur complement
-  S = D + J_w (C dload + T A^-1 [b_s, dp db_s/dR] in the dp, R columns) is a dense matrix of the
-  film's size; each Newton iteration costs two back-substitutions (plus two when the front
-  carries a jump and moved) and one dense LU of S.
-* ``"lu"``: the whole Jacobian assembled as a sparse matrix and factored by MUMPS every
-  iteration (the plain monolithic reference).
-
-Both are exact Newton; they agree to round-off and the tests check that.
+Jacobian is [[A, J_sy], [J_w T, D]]; the strategy that solves with it is chosen by name
+(``numerics.solver``) from :mod:`.solvers`. PETSc options of the scene's ``[numerics.petsc]``
+table are set under the problem's options prefix while the SNES reads its options, so SNES
+(and its KSP) can be tuned without editing code, as dolfinx's NonlinearProblem does with its
+``petsc_options``.
 """
 
 from __future__ import annotations
@@ -26,14 +20,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse as sp
 from petsc4py import PETSc
 
 from ..fem.slab import Slab
-from ..physics.film import Film
+from ..physics.film import Film, FilmEvaluation
 from ..physics.singular import SingularForcing
 from ..physics.state import CoupledState
+from .solvers import SOLVERS, Linearisation, make_solver
 
 __all__ = ["CoupledProblem", "SolveInfo", "ConvergenceFailure"]
 
@@ -67,9 +60,11 @@ class CoupledProblem:
     Args:
         slab: the factored slab.
         film: the film equations (with their closure).
-        solver: "schur" or "lu".
-        rtol, atol, max_it: Newton tolerances.
+        solver: a name in :data:`femcell.coupling.solvers.SOLVERS` ("schur" or "lu").
+        rtol, atol, max_it: Newton tolerances (PETSc options may override them).
         options_prefix: PETSc options prefix (``-femcell_snes_monitor`` etc. work).
+        petsc_options: PETSc options (without the prefix: ``{"snes_monitor": ""}``) set
+            under ``options_prefix`` while the SNES reads its options.
     """
 
     def __init__(
@@ -81,10 +76,11 @@ class CoupledProblem:
         atol: float = 1e-10,
         max_it: int = 12,
         options_prefix: str = "femcell_",
+        petsc_options: dict | None = None,
     ):
-        if solver not in ("schur", "lu"):
-            raise ValueError(f"numerics.solver = {solver!r}: must be 'schur' or 'lu'")
-        self.slab, self.film, self.solver = slab, film, solver
+        if solver not in SOLVERS:
+            raise ValueError(f"numerics.solver = {solver!r}: must be one of {sorted(SOLVERS)}")
+        self.slab, self.film = slab, film
         self.comm = slab.comm
         self.singular = (
             SingularForcing(
@@ -93,27 +89,32 @@ class CoupledProblem:
             if film.subtract
             else None
         )
-        self.C = slab.compliance() if solver == "schur" else None
-        self._layout()
+        self.last = self.comm.size - 1  # the rank that owns the film unknowns
+        self.n_slab_local = slab.A.getLocalSize()[0]
+        self.n_slab = slab.A.getSize()[0]
+        self.nf = film.size
+        self.n_local = self.n_slab_local + (self.nf if self.comm.rank == self.last else 0)
+        self.n_global = self.n_slab + self.nf
         self._x = slab.create_vector()  # slab part of the current iterate
         self._b = slab.create_vector()
         self._tmp = slab.create_vector()
-        self._rs = slab.create_vector()  # the slab part of a residual, for the Schur solve
-        self._eval = None
-        self._sing_cache = (None, None, None)
+        self._singular_R: float | None = None  # front position of the cached forcing
+        self._singular_pair: tuple[PETSc.Vec, PETSc.Vec] | None = None
+        self.linearisation: Linearisation | None = None
         self.failure_detail = ""
-        self._snes = self._make_snes(rtol, atol, max_it, options_prefix)
+        self._fnorms: list[float] = []
+        self.linear_solve = make_solver(solver, self)
+        self._F = self.create_vector()
+        shape = ((self.n_local, self.n_global), (self.n_local, self.n_global))
+        self._J = PETSc.Mat().createPython(shape, context=_JacobianShell(self), comm=self.comm)
+        self._J.setUp()
+        self._snes = self._make_snes(rtol, atol, max_it, options_prefix, petsc_options or {})
+
+    @property
+    def snes(self) -> PETSc.SNES:
+        return self._snes
 
     # -- vector layout ----------------------------------------------------------------------
-    def _layout(self):
-        comm = self.comm
-        self.last = comm.size - 1
-        self.n_slab_local = self.slab.A.getLocalSize()[0]
-        self.n_slab = self.slab.A.getSize()[0]
-        self.nf = self.film.size
-        self.n_local = self.n_slab_local + (self.nf if comm.rank == self.last else 0)
-        self.n_global = self.n_slab + self.nf
-
     def create_vector(self) -> PETSc.Vec:
         v = PETSc.Vec().createMPI((self.n_local, self.n_global), comm=self.comm)
         v.set(0.0)
@@ -138,17 +139,18 @@ class CoupledProblem:
         return X
 
     # -- slab right-hand side -----------------------------------------------------------------
-    def _singular_vectors(self, R: float):
-        if self._sing_cache[0] != R:
-            b, db = self.singular.vectors(R)
-            self._sing_cache = (R, b, db)
-        return self._sing_cache[1], self._sing_cache[2]
+    def singular_vectors(self, R: float) -> tuple[PETSc.Vec, PETSc.Vec]:
+        """(b_s(R), db_s/dR), assembled once per front position."""
+        if self._singular_R != R:
+            self._singular_pair = self.singular.vectors(R)
+            self._singular_R = R
+        return self._singular_pair
 
     def slab_rhs(self, load: np.ndarray, y: np.ndarray, out: PETSc.Vec) -> PETSc.Vec:
         self.slab.rhs(load, out)
         dp = self.film.layout.value(y, "dp")
         if self.singular is not None and dp != 0.0:
-            b, _ = self._singular_vectors(self.film.layout.value(y, "R"))
+            b, _ = self.singular_vectors(self.film.layout.value(y, "R"))
             out.axpy(dp, b)
         return out
 
@@ -156,10 +158,18 @@ class CoupledProblem:
         """The slab state that the film unknowns y load it into (the slab has no memory)."""
         out = self.slab.create_vector() if out is None else out
         layout = self.film.layout
-        p, s = layout.pressure(y), layout.scalars(y)
-        ec = self.film.line.locate(s.R)
-        load = self.film._load(p, s, ec, s.R)
+        load = self.film.load(layout.pressure(y), layout.scalars(y))
         return self.slab.solve(self.slab_rhs(load, y, self._b), out)
+
+    def jw_apply(self, ev: FilmEvaluation, X: np.ndarray) -> np.ndarray:
+        """J_w @ X using the suffix structure of psi (O(N^2) for a matrix X)."""
+        out = ev.Jw_sparse @ X
+        if ev.suffix_rows.size:
+            SX = self.film.suffix_apply(X)
+            out[ev.suffix_rows] += (
+                ev.suffix_coef.reshape((-1,) + (1,) * (X.ndim - 1)) * SX[ev.suffix_start]
+            )
+        return out
 
     # -- SNES callbacks -----------------------------------------------------------------------
     def _residual(self, snes, X, F):
@@ -176,157 +186,61 @@ class CoupledProblem:
         self.join(self._tmp, ev.residual, F)
 
     def _jacobian(self, snes, X, J, P):
+        self.linearise(X)
+        J.assemble()
+
+    def linearise(self, X: PETSc.Vec) -> Linearisation:
+        """The Newton Jacobian at X (after :meth:`begin_step`), factored by the strategy;
+        :attr:`jacobian` then applies it."""
         y = self.split(X)
         w = self.slab.trace(self._x)
         ev = self.film.evaluate(w, y, jacobian=True)
-        self._eval = ev
-        self._dp, self._R = self.film.layout.value(y, "dp"), self.film.layout.value(y, "R")
-        if self.singular is not None:
-            self._bs, self._dbs = self._singular_vectors(self._R)
-        if self.solver == "schur":
-            self._factor_schur(ev)
-        else:
-            self._factor_monolithic(ev)
-        J.assemble()
-
-    def _jw_apply(self, ev, X: np.ndarray) -> np.ndarray:
-        """J_w @ X using the suffix structure of psi (O(N^2) for a matrix X)."""
-        out = ev.Jw_sparse @ X
-        if ev.suffix_rows.size:
-            SX = self.film.suffix_apply(X)
-            out[ev.suffix_rows] += (
-                ev.suffix_coef.reshape((-1,) + (1,) * (X.ndim - 1)) * SX[ev.suffix_start]
-            )
-        return out
-
-    def _singular_columns(self):
-        """T A^-1 of the slab columns dp -> b_s and R -> dp db_s/dR (zero without a jump)."""
         layout = self.film.layout
-        cols = {}
-        if self.singular is not None:
-            key = ("cols", self._R)
-            if getattr(self, "_cols_key", None) != key:
-                zb = self.slab.trace(self.slab.solve(self._bs, self._tmp))
-                zdb = self.slab.trace(self.slab.solve(self._dbs, self._tmp))
-                self._cols, self._cols_key = (zb, zdb), key
-            zb, zdb = self._cols
-            cols[layout.index("dp")] = zb
-            cols[layout.index("R")] = self._dp * zdb
-        return cols
+        dp, R = layout.value(y, "dp"), layout.value(y, "R")
+        bs, dbs = self.singular_vectors(R) if self.singular is not None else (None, None)
+        self.linearisation = Linearisation(film=ev, dp=dp, R=R, bs=bs, dbs=dbs)
+        self.linear_solve.factor(self.linearisation)
+        return self.linearisation
 
-    def _factor_schur(self, ev):
-        CL = (ev.dload.T @ self.C).T  # C dload, with C symmetric: N x nf
-        for j, z in self._singular_columns().items():
-            CL[:, j] += z
-        S = ev.D + self._jw_apply(ev, CL)
-        self._lu = scipy.linalg.lu_factor(S, check_finite=False)
+    @property
+    def jacobian(self) -> PETSc.Mat:
+        """The Jacobian of the last :meth:`linearise` as a matrix-free PETSc operator."""
+        return self._J
 
-    def _schur_apply(self, r_s: PETSc.Vec, r_f: np.ndarray, out: PETSc.Vec):
-        ev = self._eval
-        z = self.slab.solve(r_s, self._tmp)
-        t = self.slab.trace(z)
-        dy = scipy.linalg.lu_solve(self._lu, r_f - self._jw_apply(ev, t), check_finite=False)
-        rhs = self.slab.rhs(ev.dload @ dy, self._b)
-        if self.singular is not None:
-            layout = self.film.layout
-            rhs.axpy(dy[layout.index("dp")], self._bs)
-            rhs.axpy(self._dp * dy[layout.index("R")], self._dbs)
-        rhs.axpy(1.0, r_s)
-        dx = self.slab.solve(rhs, self._tmp)
-        self.join(dx, dy, out)
-
-    # -- the monolithic reference: assemble everything, factor with MUMPS ------------------
-    def _slab_coupling(self, ev) -> sp.csr_matrix:
-        """Local slab rows of J_sy = -(T^T dload + b_s e_dp + dp db_s e_R), (n_slab_local x nf)."""
-        bottom = self.slab._bottom
-        keep = np.ones(bottom.local.size, dtype=bool)
-        for bc in self.slab.bcs:  # Dirichlet rows stay identity rows
-            dofs, n_owned = bc.dof_indices()
-            keep &= ~np.isin(bottom.local, dofs[:n_owned])
-        pick = sp.csr_matrix(
-            (np.ones(keep.sum()), (bottom.local[keep], bottom.local_nodes[keep])),
-            shape=(self.n_slab_local, self.film.N),
-        )
-        J = -(pick @ ev.dload)
-        if self.singular is not None:
-            layout = self.film.layout
-            cols = np.zeros((self.n_slab_local, self.nf))
-            cols[:, layout.index("dp")] = -self._bs.getArray(readonly=True)
-            cols[:, layout.index("R")] = -self._dp * self._dbs.getArray(readonly=True)
-            J = J + sp.csr_matrix(cols)
-        return J.tocsr()
-
-    def _factor_monolithic(self, ev):
-        indptr, indices, values = self.slab.A.getValuesCSR()
-        A_local = sp.csr_matrix((values, indices, indptr), shape=(self.n_slab_local, self.n_global))
-        coupling = self._slab_coupling(ev)
-        coupling = sp.csr_matrix(
-            (coupling.data, coupling.indices + self.n_slab, coupling.indptr),
-            shape=(self.n_slab_local, self.n_global),
-        )
-        blocks = [A_local + coupling]
-        if self.comm.rank == self.last:
-            Jw = self._jw_apply(ev, np.eye(self.film.N))  # dense film rows in trace columns
-            gidx = self.slab._bottom.global_index
-            film_rows = sp.lil_matrix((self.nf, self.n_global))
-            film_rows[:, gidx] = Jw
-            film_rows[:, self.n_slab :] = ev.D
-            blocks.append(film_rows.tocsr())
-        M_local = sp.vstack(blocks).tocsr()
-        M_local.sort_indices()
-        M = PETSc.Mat().createAIJ(
-            size=((self.n_local, self.n_global), (self.n_local, self.n_global)),
-            csr=(
-                M_local.indptr.astype(PETSc.IntType),
-                M_local.indices.astype(PETSc.IntType),
-                M_local.data,
-            ),
-            comm=self.comm,
-        )
-        M.assemble()
-        ksp = PETSc.KSP().create(self.comm)
-        ksp.setOperators(M)
-        ksp.setType("preonly")
-        ksp.getPC().setType("lu")
-        ksp.getPC().setFactorSolverType("mumps")
-        ksp.setUp()
-        if getattr(self, "_mono", None) is not None:
-            self._mono[1].destroy()
-            self._mono[0].destroy()
-        self._mono = (M, ksp)
+    def begin_step(self, prev: CoupledState, dt: float | None) -> None:
+        """Fix the previous state and the step (ignored by a quasi-steady film)."""
+        self.film.begin_step(prev, dt)
+        self.failure_detail = ""
+        self.linear_solve.begin_solve()
 
     # -- SNES -------------------------------------------------------------------------------
-    def _make_snes(self, rtol, atol, max_it, prefix) -> PETSc.SNES:
+    def _make_snes(self, rtol, atol, max_it, prefix, petsc_options: dict) -> PETSc.SNES:
         snes = PETSc.SNES().create(self.comm)
         snes.setOptionsPrefix(prefix)
         snes.setType("newtonls")
         snes.setTolerances(rtol=rtol, atol=atol, stol=1e-14, max_it=max_it)
-        self._tol = (rtol, atol, max_it)
         snes.setConvergenceTest(self._converged)
-        self._F = self.create_vector()
         snes.setFunction(self._residual, self._F)
-        shape = ((self.n_local, self.n_global), (self.n_local, self.n_global))
-        self._J = PETSc.Mat().createPython(shape, context=_JacobianShell(self), comm=self.comm)
-        self._J.setUp()
         snes.setJacobian(self._jacobian, self._J)
-        opts = PETSc.Options()
-        if not opts.hasName(prefix + "snes_linesearch_type"):  # full Newton steps (+ precheck)
-            opts[prefix + "snes_linesearch_type"] = "basic"
         ksp = snes.getKSP()
         ksp.setType("preonly")
         pc = ksp.getPC()
         pc.setType("python")
         pc.setPythonContext(_NewtonSolve(self))
         snes.setLineSearchPreCheck(self._precheck)
-        snes.setFromOptions()
+        with _prefixed_options(prefix, petsc_options) as opts:
+            if not opts.hasName(prefix + "snes_linesearch_type"):  # full Newton steps (+ precheck)
+                opts[prefix + "snes_linesearch_type"] = "basic"
+            snes.setFromOptions()
         return snes
 
     def _converged(self, snes, it, norms):
-        """PETSc's tests (absolute, relative, iteration count) plus a round-off floor: at tiny
-        steps near choking the 1/dt and 1/b^3 terms lift the residual's round-off above
-        rtol ||F0||; once ||F|| is 1e-6 of ||F0|| and stops falling, Newton has converged."""
+        """PETSc's tests (absolute, relative, iteration count, with the SNES's tolerances) plus
+        a round-off floor: at tiny steps near choking the 1/dt and 1/b^3 terms lift the
+        residual's round-off above rtol ||F0||; once ||F|| is 1e-6 of ||F0|| and stops falling,
+        Newton has converged."""
         _, _, fnorm = norms
-        rtol, atol, max_it = self._tol
+        rtol, atol, _, max_it = snes.getTolerances()
         R = PETSc.SNES.ConvergedReason
         if it == 0:
             self._fnorms = [fnorm]
@@ -372,15 +286,14 @@ class CoupledProblem:
             return Y, True
         return Y, False
 
-    def solve(self, prev: CoupledState, dt: float, X: PETSc.Vec) -> SolveInfo:
-        """Newton for one backward-Euler step from ``prev``; X holds the guess and the result.
+    def solve(self, prev: CoupledState, dt: float | None, X: PETSc.Vec) -> SolveInfo:
+        """Newton for one backward-Euler step from ``prev`` (dt is ignored by a quasi-steady
+        film); X holds the guess and the result.
 
         Raises:
             ConvergenceFailure: with the PETSc reason, if Newton fails.
         """
-        self.film.begin_step(prev, dt)
-        self.failure_detail = ""
-        self._cols_key = None
+        self.begin_step(prev, dt)
         self._snes.solve(None, X)
         reason = self._snes.getConvergedReason()
         its = self._snes.getIterationNumber()
@@ -395,6 +308,11 @@ class CoupledProblem:
         w = self.slab.trace(self._x)
         return self.film.layout.state(y, t, w)
 
+    def slab_part(self, X: PETSc.Vec) -> tuple[PETSc.Vec, np.ndarray]:
+        """(x_slab, y) of X: a new slab vector and the film unknowns."""
+        x = self.slab.create_vector()
+        return x, self.split(X, x)
+
     def vector_from(self, state: CoupledState, X: PETSc.Vec | None = None) -> PETSc.Vec:
         """X for a coupled state, with the slab solved from its load."""
         X = self.create_vector() if X is None else X
@@ -403,8 +321,28 @@ class CoupledProblem:
         return self.join(x, y, X)
 
 
+class _prefixed_options:
+    """Context: ``options`` set under ``prefix`` in the PETSc options database, removed again
+    on exit (every problem shares the prefix; one scene's options must not leak into the
+    next). A value True is the bare flag (``-snes_monitor``), anything else its string."""
+
+    def __init__(self, prefix: str, options: dict):
+        self.prefix = prefix
+        self.options = {k: "" if v is True else str(v) for k, v in options.items()}
+        self.db = PETSc.Options()
+
+    def __enter__(self) -> PETSc.Options:
+        for key, value in self.options.items():
+            self.db[self.prefix + key] = value
+        return self.db
+
+    def __exit__(self, *exc) -> None:
+        for key in self.options:
+            self.db.delValue(self.prefix + key)
+
+
 class _NewtonSolve:
-    """PC of the SNES's preonly KSP: the exact Newton solve, Schur or monolithic."""
+    """PC of the SNES's preonly KSP: the exact Newton solve of the chosen strategy."""
 
     def __init__(self, problem: CoupledProblem):
         self.problem = problem
@@ -413,12 +351,7 @@ class _NewtonSolve:
         pass
 
     def apply(self, pc, r, out):
-        pr = self.problem
-        if pr.solver == "schur":
-            r_f = pr.split(r, pr._rs)
-            pr._schur_apply(pr._rs, r_f, out)
-        else:
-            pr._mono[1].solve(r, out)
+        self.problem.linear_solve.solve(r, out)
 
 
 class _JacobianShell:
@@ -429,17 +362,19 @@ class _JacobianShell:
 
     def mult(self, mat, v, out):
         pr = self.problem
-        ev, layout = pr._eval, pr.film.layout
+        lin, layout = pr.linearisation, pr.film.layout
+        ev = lin.film
         vs = pr.slab.create_vector()
         vy = pr.split(v, vs)
         t = pr.slab.trace(vs)
         Av = pr.slab.create_vector()
         pr.slab.A.mult(vs, Av)
-        Av.axpy(-1.0, pr.slab.rhs(ev.dload @ vy, pr._b))
-        if pr.singular is not None:
-            Av.axpy(-vy[layout.index("dp")], pr._bs)
-            Av.axpy(-pr._dp * vy[layout.index("R")], pr._dbs)
-        top = pr._jw_apply(ev, t) + ev.D @ vy
+        rhs = pr.slab.create_vector()
+        Av.axpy(-1.0, pr.slab.rhs(ev.dload @ vy, rhs))
+        if lin.bs is not None:
+            Av.axpy(-vy[layout.index("dp")], lin.bs)
+            Av.axpy(-lin.dp * vy[layout.index("R")], lin.dbs)
+        top = pr.jw_apply(ev, t) + ev.D @ vy
         pr.join(Av, top, out)
-        vs.destroy()
-        Av.destroy()
+        for vec in (vs, Av, rhs):
+            vec.destroy()

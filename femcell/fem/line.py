@@ -19,7 +19,11 @@ from functools import cached_property, lru_cache
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["BottomLine", "gauss_legendre", "p2_basis", "p2_basis_derivative"]
+__all__ = ["EXACT_POINTS", "BottomLine", "gauss_legendre", "p2_basis", "p2_basis_derivative"]
+
+# Gauss points per element that integrate P2 x P2 x (r or 1), degree 5, exactly (cut or whole
+# elements): the mass matrix, the film's load and its psi integrals.
+EXACT_POINTS = 4
 
 
 @lru_cache(maxsize=64)
@@ -134,7 +138,7 @@ class BottomLine:
         """M_ij = integral of phi_i phi_j weight dr over [0, Rout] (exact: 4-point Gauss)."""
         rows, cols, vals = [], [], []
         for e in range(self.num_elements):
-            rq, wq, xi = self.element_quadrature(e, 4)
+            rq, wq, xi = self.element_quadrature(e, EXACT_POINTS)
             phi = p2_basis(xi)
             local = (phi * (wq * self.weight(rq))) @ phi.T
             idx = np.arange(2 * e, 2 * e + 3)

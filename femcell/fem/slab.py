@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import dolfinx
 import dolfinx.fem.petsc
 import numpy as np
+import scipy.sparse as sp
 import ufl
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -237,6 +238,24 @@ class Slab:
     def pressure_rhs(self, p_nodes: np.ndarray, out: PETSc.Vec | None = None) -> PETSc.Vec:
         """Right-hand side for a bottom pressure given by its P2 nodal values."""
         return self.rhs(self.line.mass_matrix @ np.asarray(p_nodes, dtype=float), out)
+
+    @property
+    def bottom_index(self) -> np.ndarray:
+        """Global PETSc index of the u_z dof of every bottom node, in node order."""
+        return self._bottom.global_index
+
+    def load_matrix(self) -> sp.csr_matrix:
+        """What :meth:`rhs` does, as a sparse matrix (owned slab rows x bottom nodes): a nodal
+        load goes to its owned bottom u_z row; Dirichlet rows (the rim corner) get nothing."""
+        bottom = self._bottom
+        keep = np.ones(bottom.local.size, dtype=bool)
+        for bc in self.bcs:
+            dofs, n_owned = bc.dof_indices()
+            keep &= ~np.isin(bottom.local, dofs[:n_owned])
+        return sp.csr_matrix(
+            (np.ones(keep.sum()), (bottom.local[keep], bottom.local_nodes[keep])),
+            shape=(self.A.getLocalSize()[0], self.line.num_nodes),
+        )
 
     def trace(self, x: PETSc.Vec) -> np.ndarray:
         """Surface deflection w = u_z(r, 0) at the bottom P2 nodes, on every rank."""

@@ -40,19 +40,84 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-from ..fem.line import BottomLine, gauss_legendre, p2_basis, p2_basis_derivative
+from ..fem.line import EXACT_POINTS, BottomLine, gauss_legendre, p2_basis, p2_basis_derivative
+from .closure import Closure, ClosureRows, FrontValues
 from .singular import (
-    _surface_shape_drho_c,
+    RHO_MAX,
     cutoff_radius,
     singular_integral,
     surface_shape,
+    surface_shape_derivative,
+    surface_shape_drho_c,
     tail_integrals,
 )
 from .state import CoupledState, Scalars, StateLayout, scalar_index
 
-__all__ = ["Film", "FilmEvaluation"]
+__all__ = ["Film", "FilmEvaluation", "FluxWeight", "FrontPoint", "QuadratureFields"]
 
-_NQ = 4  # Gauss points per element for the film ODE
+FILM_POINTS = 4  # Gauss points per element of the Petrov-Galerkin film ODE
+
+
+@dataclass(frozen=True)
+class FluxWeight:
+    """omega(r) = scale * weight(r), the weight of the film flux sigma, with the line's
+    geometric weight r (axisymmetric) or 1 (planar).
+
+    scale is 1 axisymmetric and Rout planar: the planar sigma and Q are Rout times the flux
+    per unit width, which makes the planar cell's Q comparable with the axisymmetric Q near
+    the rim (omega = r ~ Rout there).
+    """
+
+    line: BottomLine
+
+    @property
+    def scale(self) -> float:
+        return self.line.Rout if self.line.planar else 1.0
+
+    def __call__(self, r) -> np.ndarray:
+        return self.scale * self.line.weight(r)
+
+    @property
+    def slope(self) -> float:
+        """d omega / dr."""
+        return 0.0 if self.line.planar else 1.0
+
+    def area(self, R: float) -> float:
+        """int_0^R omega dr: the undeformed gap volume inside R (R^2/2, or Rout R planar)."""
+        return self.line.Rout * R if self.line.planar else 0.5 * R * R
+
+
+@dataclass(frozen=True)
+class SingularPart:
+    """The subtracted singular deflection dp g(r - R) at the film quadrature points."""
+
+    x: np.ndarray  # r_q - R
+    rho_c: float
+    drho: float  # d rho_c / d R
+    g: np.ndarray  # g(r_q - R)
+    S: np.ndarray  # int_{r_q}^Rout g(s - R) omega ds
+
+
+@dataclass(frozen=True)
+class QuadratureFields:
+    """Gap b and flux sigma at the film quadrature points (E, nq) of one iterate."""
+
+    b: np.ndarray
+    sigma: np.ndarray
+    singular: SingularPart | None
+
+
+@dataclass(frozen=True)
+class FrontPoint:
+    """The front values with what the chain rule needs: the cut element ec, its nodes, the P2
+    basis at R, int_R^{r_ec+1} phi omega, and d sigma(R) / d psi(R) (1/dt, or 0)."""
+
+    ec: int
+    nodes: np.ndarray
+    phi: np.ndarray
+    part: np.ndarray
+    dsigma_dpsi: float
+    values: FrontValues
 
 
 @dataclass
@@ -82,7 +147,7 @@ class Film:
 
     Args:
         line: the bottom P2 line of the slab.
-        closure: the five scalar equations (see :mod:`femcell.physics.front`).
+        closure: the scalar equations at the front (see :mod:`femcell.physics.front`).
         subtract_singular: the slab load uses the continuous pressure and the step at the
             front is carried by the subtracted singular solution (True), or the step is loaded
             directly (False).
@@ -93,9 +158,9 @@ class Film:
     def __init__(
         self,
         line: BottomLine,
-        closure,
+        closure: Closure,
         subtract_singular: bool = True,
-        rho_max: float = 0.5,
+        rho_max: float = RHO_MAX,
         quasi_steady: bool = False,
     ):
         self.line = line
@@ -106,25 +171,19 @@ class Film:
         self.N = line.num_nodes
         self.layout = StateLayout(self.N)
         self.size = self.layout.size
+        self.flux_weight = FluxWeight(line)
         self._setup_quadrature()
         self._prev = None
-        self.dt = np.inf
+        self.dt: float | None = None
 
     # -- geometry and quadrature ------------------------------------------------------------
-    def flux_weight(self, r):
-        r = np.asarray(r, dtype=float)
-        return np.full_like(r, self.line.Rout) if self.line.planar else r
-
     def enclosed_area(self, R: float) -> float:
         """int_0^R omega dr: the undeformed gap volume inside R (R^2/2, or Rout R planar)."""
-        return self.line.Rout * R if self.line.planar else 0.5 * R * R
-
-    def _flux_weight_slope(self) -> float:
-        return 0.0 if self.line.planar else 1.0
+        return self.flux_weight.area(R)
 
     def _setup_quadrature(self):
         line, E = self.line, self.line.num_elements
-        xi, wxi = gauss_legendre(_NQ, 0.0, 1.0)
+        xi, wxi = gauss_legendre(FILM_POINTS, 0.0, 1.0)
         h = line.sizes
         self.xi = xi
         self.rq = line.vertices[:-1, None] + h[:, None] * xi[None, :]  # (E, nq)
@@ -137,19 +196,20 @@ class Film:
         self.K = np.einsum("eq,kq,eiq->eki", self.wq, self.tau, self.dphi)
         # m[e, i] = int_e phi_i omega; P[e, q, i] = int_{r_q}^{r_{e+1}} phi_i omega (exact)
         self.m = np.zeros((E, 3))
-        self.P = np.zeros((E, _NQ, 3))
+        self.P = np.zeros((E, FILM_POINTS, 3))
         for e in range(E):
-            rr, ww, xx = line.element_quadrature(e, 4)
+            rr, ww, xx = line.element_quadrature(e, EXACT_POINTS)
             self.m[e] = p2_basis(xx) @ (ww * self.flux_weight(rr))
-            for q in range(_NQ):
-                rr, ww, xx = line.element_quadrature(e, 4, a=self.rq[e, q])
+            for q in range(FILM_POINTS):
+                rr, ww, xx = line.element_quadrature(e, EXACT_POINTS, a=self.rq[e, q])
                 self.P[e, q] = p2_basis(xx) @ (ww * self.flux_weight(rr))
         self.nodes = 2 * np.arange(E)[:, None] + np.arange(3)[None, :]  # (E, 3)
+        self.node_rows = 2 * np.arange(E)[:, None] + np.arange(2)[None, :]  # ODE rows (e, k)
         # basis at the quadrature points as a sparse (E*nq) x N matrix
-        rows = np.repeat(np.arange(E * _NQ), 3)
-        cols = np.repeat(self.nodes, _NQ, axis=0).ravel()
+        rows = np.repeat(np.arange(E * FILM_POINTS), 3)
+        cols = np.repeat(self.nodes, FILM_POINTS, axis=0).ravel()
         vals = np.tile(self.phi.T, (E, 1)).ravel()
-        self.Phi = sp.csr_matrix((vals, (rows, cols)), shape=(E * _NQ, self.N))
+        self.Phi = sp.csr_matrix((vals, (rows, cols)), shape=(E * FILM_POINTS, self.N))
 
     # -- psi from a nodal trace -------------------------------------------------------------
     def vertex_psi(self, w: np.ndarray) -> np.ndarray:
@@ -180,7 +240,7 @@ class Film:
         """psi_h(r) for one point r."""
         V = self.vertex_psi(w) if V is None else V
         e = self.line.locate(r)
-        rr, ww, xx = self.line.element_quadrature(e, 4, a=r)
+        rr, ww, xx = self.line.element_quadrature(e, EXACT_POINTS, a=r)
         return float((p2_basis(xx) @ (ww * self.flux_weight(rr))) @ w[self.nodes[e]] + V[e + 1])
 
     def singular_psi(self, r: np.ndarray, R: float, rho_c: float, kind: str = "g") -> np.ndarray:
@@ -190,8 +250,15 @@ class Film:
         return vals.reshape(r.shape)
 
     # -- steps ------------------------------------------------------------------------------
-    def begin_step(self, prev: CoupledState, dt: float) -> None:
-        """Fix the previous state and the step size for the backward-Euler residual."""
+    def begin_step(self, prev: CoupledState, dt: float | None = None) -> None:
+        """Fix the previous state and the step size for the backward-Euler residual.
+
+        A quasi-steady film (the one flag is ``quasi_steady``) has no step: dt is ignored and
+        the closure is told ``dt = None``.
+        """
+        dt = None if self.quasi_steady else dt
+        if not self.quasi_steady and not (dt is not None and dt > 0 and np.isfinite(dt)):
+            raise ValueError(f"dt = {dt!r}: a time-dependent film needs a finite step > 0")
         self.dt = dt
         self.closure.begin_step(prev, dt)
         w = prev.w
@@ -225,179 +292,217 @@ class Film:
     # -- the residual and its derivatives -----------------------------------------------------
     def evaluate(self, w: np.ndarray, y: np.ndarray, jacobian: bool = True) -> FilmEvaluation:
         """Residual (and, by default, all derivatives) at the iterate (w_h, y)."""
-        line, N, E = self.line, self.N, self.line.num_elements
         p, s = self.layout.pressure(y), self.layout.scalars(y)
-        R, Q, dp = s.R, s.Q, s.dp
-        ec = line.locate(R)
-        xiR = float(line.reference_coordinate(ec, R))
-        dt = self.dt
-        sub = self.subtract and (dp != 0.0 or self.closure.has_jump)
-
-        # fields at the quadrature points
-        wq = (self.Phi @ w).reshape(E, _NQ)
         V = self.vertex_psi(w)
+        fields = self.quadrature_fields(w, s, V)
+        point = self.front_point(p, w, s, V)
+        rows = self.closure.residual(s, point.values)
+        out = FilmEvaluation(residual=self.residual(p, fields, rows), load=self.load(p, s))
+        if jacobian:
+            jw = self.jacobian_w(fields, point, rows)
+            out.Jw_sparse, out.suffix_rows, out.suffix_start, out.suffix_coef = jw
+            out.D = self.jacobian_y(fields, point, rows, s)
+            out.dload = self.dload(p, s)
+        return out
+
+    def quadrature_fields(self, w: np.ndarray, s: Scalars, V: np.ndarray) -> QuadratureFields:
+        """Gap, psi and flux at the film quadrature points, singular part included."""
+        E = self.line.num_elements
+        wq = (self.Phi @ w).reshape(E, FILM_POINTS)
         psi = self.psi_at_quadrature(w, V)
-        if sub:
-            rho_c, drho = cutoff_radius(R, line.Rout, self.rho_max)
-            x = self.rq - R
-            near = np.abs(x) < rho_c
+        singular = None
+        if self.subtract:
+            rho_c, drho = cutoff_radius(s.R, self.line.Rout, self.rho_max)
+            x = self.rq - s.R
             g = surface_shape(x, rho_c)
-            S = self.singular_psi(self.rq, R, rho_c).reshape(psi.shape)
-            wq = wq + dp * g
-            psi = psi + dp * S
+            S = self.singular_psi(self.rq, s.R, rho_c).reshape(psi.shape)
+            wq = wq + s.dp * g
+            psi = psi + s.dp * S
+            singular = SingularPart(x=x, rho_c=rho_c, drho=drho, g=g, S=S)
         b = 1.0 + wq
         if np.any(b <= 0.0):
             raise FloatingPointError("the gap closed (b <= 0) inside a Newton iterate")
-        rate = np.zeros_like(psi) if self.quasi_steady else (psi - self._prev["psi_q"]) / dt
-        sigma = Q + rate
-        f = sigma / (self.omega_q * b**3)
+        rate = np.zeros_like(psi) if self.quasi_steady else (psi - self._prev["psi_q"]) / self.dt
+        sigma = s.Q + rate
+        return QuadratureFields(b=b, sigma=sigma, singular=singular)
 
-        # ODE rows on every element (extended into the gas, where nothing loads with it, so
-        # that no row changes meaning as R crosses a vertex), outlet at the last node
-        active = np.ones(E, dtype=bool)
+    def residual(self, p: np.ndarray, fields: QuadratureFields, rows: ClosureRows) -> np.ndarray:
+        """ODE rows on every element (extended into the gas, where nothing loads with it, so
+        that no row changes meaning as R crosses a vertex), the outlet p(Rout) = 0 at the last
+        node, then the closure rows."""
+        f = fields.sigma / (self.omega_q * fields.b**3)
         dpdr = np.einsum("eiq,ei->eq", self.dphi, p[self.nodes])
         ode = np.einsum("eq,kq,eq->ek", self.wq, self.tau, dpdr + f)  # (E, 2)
         F = np.zeros(self.size)
-        node_rows = 2 * np.arange(E)[:, None] + np.arange(2)[None, :]  # rows of (e, k)
-        F[node_rows[active].ravel()] = ode[active].ravel()
-        F[N - 1] = p[N - 1]
+        F[self.node_rows.ravel()] = ode.ravel()
+        F[self.N - 1] = p[self.N - 1]
+        F[self.layout.scalar_slice] = rows.residual
+        return F
 
-        # point quantities at the front, handed to the closure
+    def front_point(self, p: np.ndarray, w: np.ndarray, s: Scalars, V: np.ndarray) -> FrontPoint:
+        """The film's values at r = R+ for the closure, with what the chain rule needs."""
+        line, R, dp = self.line, s.R, s.dp
+        ec = line.locate(R)
+        xiR = float(line.reference_coordinate(ec, R))
         phiR = p2_basis(np.array([xiR]))[:, 0]
         dphiR = p2_basis_derivative(np.array([xiR]))[:, 0] / line.sizes[ec]
-        nodes_c = self.nodes[ec]
-        pR, dpR_dR = phiR @ p[nodes_c], dphiR @ p[nodes_c]
-        wR, dwR_dR = phiR @ w[nodes_c], dphiR @ w[nodes_c]
-        rr, ww, xx = line.element_quadrature(ec, 4, a=R)
+        nodes = self.nodes[ec]
+        wR, dwR_dR = phiR @ w[nodes], dphiR @ w[nodes]
+        rr, ww, xx = line.element_quadrature(ec, EXACT_POINTS, a=R)
         part = p2_basis(xx) @ (ww * self.flux_weight(rr))  # int_R^{r_{ec+1}} phi omega
-        psiR = part @ w[nodes_c] + V[ec + 1]
+        psiR = part @ w[nodes] + V[ec + 1]
         omR = float(self.flux_weight(np.array([R]))[0])
         dpsiR_dR, dpsiR_ddp = -wR * omR, 0.0
-        if sub:
-            S0 = singular_integral(R, R + rho_c, R, rho_c, self.flux_weight)
-            dS0 = singular_integral(
-                R, R + rho_c, R, rho_c, lambda r: np.full_like(r, self._flux_weight_slope())
-            )
-            if drho:
-                dS0 += drho * singular_integral(R, R + rho_c, R, rho_c, self.flux_weight, "drho")
+        if self.subtract:
+            S0, dS0 = self._singular_psi_at_front(R)
             psiR += dp * S0
             dpsiR_dR += dp * dS0
             dpsiR_ddp = S0
-        swept = dict(swept_gap=0.0, dswept_gap_dR=0.0, swept_area=0.0, dswept_area_dR=omR)
-        if self.quasi_steady:
-            sigR, dsig_dR = Q, 0.0
-            dsig_dw_scale = 0.0
-        else:
-            psi_prev_R, w_prev_R = self.prev_psi_at(R)
-            sigR = Q + (psiR - psi_prev_R) / dt
-            dsig_dR = (dpsiR_dR + w_prev_R * omR) / dt
-            dsig_dw_scale = 1.0 / dt
-            # the gap volume the front swept this step, under the previous gap, and its area
-            R0 = self._prev["state"].R
-            area = self.enclosed_area(R) - self.enclosed_area(R0)
-            swept = dict(
-                swept_gap=area - (psi_prev_R - self._prev["psi_at_front"]),
-                dswept_gap_dR=(1.0 + w_prev_R) * omR,
-                swept_area=area,
-                dswept_area_dR=omR,
-            )
-        front = dict(
-            **swept,
+        sigma = dict(sigma=s.Q, dsigma_dR=0.0, dsigma_ddp=0.0, dswept_area_dR=omR)
+        dsigma_dpsi = 0.0 if self.quasi_steady else 1.0 / self.dt
+        if not self.quasi_steady:
+            sigma = self._swept(R, s.Q, psiR, dpsiR_dR, omR)
+            sigma["dsigma_ddp"] = dpsiR_ddp * dsigma_dpsi
+        values = FrontValues(
             R=R,
-            pR=pR,
-            dpR_dR=dpR_dR,
-            bR=1.0 + wR,
-            dbR_dR=dwR_dR,
-            sigmaR=sigR,
-            dsigmaR_dR=dsig_dR,
-            dsigmaR_ddp=dpsiR_ddp * dsig_dw_scale,
-            omegaR=omR,
-            domegaR=self._flux_weight_slope(),
+            p=phiR @ p[nodes],
+            dp_dR=dphiR @ p[nodes],
+            b=1.0 + wR,
+            db_dR=dwR_dR,
+            omega=omR,
+            domega_dR=self.flux_weight.slope,
+            **sigma,
         )
-        closure_rows = self.closure.residual(s, front)
-        F[self.layout.scalar_slice] = closure_rows.residual
+        return FrontPoint(
+            ec=ec, nodes=nodes, phi=phiR, part=part, dsigma_dpsi=dsigma_dpsi, values=values
+        )
 
-        load = self._load(p, s, ec, R)
-        out = FilmEvaluation(residual=F, load=load)
-        if not jacobian:
-            return out
+    def _singular_psi_at_front(self, R: float) -> tuple[float, float]:
+        """(S0, dS0/dR): int_R^Rout g(s - R) omega ds of the subtracted part and its total
+        derivative in R (the slope of omega and the R dependence of rho_c)."""
+        rho_c, drho = cutoff_radius(R, self.line.Rout, self.rho_max)
+        slope = self.flux_weight.slope
+        S0 = singular_integral(R, R + rho_c, R, rho_c, self.flux_weight)
+        dS0 = singular_integral(R, R + rho_c, R, rho_c, lambda r: np.full_like(r, slope))
+        if drho:
+            dS0 += drho * singular_integral(R, R + rho_c, R, rho_c, self.flux_weight, "drho")
+        return S0, dS0
 
-        # ---- derivatives with respect to w (slab trace) ----
-        A1 = self.wq[:, None, :] * self.tau[None] / (self.omega_q * b**3)[:, None, :]  # (E,2,nq)
-        A2 = 3 * self.wq[:, None, :] * self.tau[None] * (sigma / (self.omega_q * b**4))[:, None]
-        rows, cols, vals = [], [], []
-        act_e = np.nonzero(active)[0]
+    def _swept(self, R: float, Q: float, psiR: float, dpsiR_dR: float, omR: float) -> dict:
+        """sigma(R) = Q + d psi(R)/dt over the step, and the gap volume (and area) the front
+        swept this step under the previous gap."""
+        dt = self.dt
+        psi_prev_R, w_prev_R = self.prev_psi_at(R)
+        area = self.flux_weight.area(R) - self.flux_weight.area(self._prev["state"].R)
+        return dict(
+            sigma=Q + (psiR - psi_prev_R) / dt,
+            dsigma_dR=(dpsiR_dR + w_prev_R * omR) / dt,
+            swept_gap=area - (psi_prev_R - self._prev["psi_at_front"]),
+            dswept_gap_dR=(1.0 + w_prev_R) * omR,
+            swept_area=area,
+            dswept_area_dR=omR,
+        )
+
+    def _ode_coefficients(self, fields: QuadratureFields) -> tuple[np.ndarray, np.ndarray]:
+        """(A1, A2), (E, 2, nq): d(ODE row)/d(sigma) and -d(ODE row)/d(b) per quadrature
+        point."""
+        wt = self.wq[:, None, :] * self.tau[None]
+        A1 = wt / (self.omega_q * fields.b**3)[:, None, :]
+        A2 = (
+            3
+            * self.wq[:, None, :]
+            * self.tau[None]
+            * (fields.sigma / (self.omega_q * fields.b**4))[:, None]
+        )
+        return A1, A2
+
+    def jacobian_w(self, fields: QuadratureFields, point: FrontPoint, rows: ClosureRows):
+        """d(residual)/d(w_h) as (Jw_sparse, suffix_rows, suffix_start, suffix_coef), see
+        :class:`FilmEvaluation`."""
+        N, E = self.N, self.line.num_elements
+        A1, A2 = self._ode_coefficients(fields)
+        rate_scale = 0.0 if self.quasi_steady else 1.0 / self.dt  # d(d psi/dt)/d psi
+        elements = np.arange(E)
+        r_idx, c_idx, vals = [], [], []
         for k in range(2):
             # local: A1 P / dt (psi) - A2 phi (b)
             loc = -np.einsum("eq,iq->ei", A2[:, k], self.phi)
             if not self.quasi_steady:
-                loc += np.einsum("eq,eqi->ei", A1[:, k], self.P) / dt
-            rows.append(np.repeat(node_rows[act_e, k], 3))
-            cols.append(self.nodes[act_e].ravel())
-            vals.append(loc[act_e].ravel())
-        suffix_rows = [node_rows[act_e, 0], node_rows[act_e, 1]]
-        suffix_start = [act_e + 1, act_e + 1]
-        rate_scale = 0.0 if self.quasi_steady else 1.0 / dt  # d(d psi/dt)/d psi
-        suffix_coef = [A1[act_e, k].sum(axis=1) * rate_scale for k in range(2)]
+                loc += np.einsum("eq,eqi->ei", A1[:, k], self.P) / self.dt
+            r_idx.append(np.repeat(self.node_rows[:, k], 3))
+            c_idx.append(self.nodes.ravel())
+            vals.append(loc.ravel())
+        suffix_rows = [self.node_rows[:, 0], self.node_rows[:, 1]]
+        suffix_start = [elements + 1, elements + 1]
+        suffix_coef = [A1[:, k].sum(axis=1) * rate_scale for k in range(2)]
         # closure rows: through b(R) (local) and sigma(R) (local part + suffix)
-        for row, (db, dsig) in enumerate(zip(closure_rows.d_bR, closure_rows.d_sigmaR)):
-            coeff = db * phiR + dsig * dsig_dw_scale * part
-            rows.append(np.full(3, N + row))
-            cols.append(nodes_c)
-            vals.append(coeff)
-            if dsig != 0.0 and dsig_dw_scale:
+        scale = point.dsigma_dpsi
+        for row, (db, dsig) in enumerate(zip(rows.d_bR, rows.d_sigmaR)):
+            r_idx.append(np.full(3, N + row))
+            c_idx.append(point.nodes)
+            vals.append(db * point.phi + dsig * scale * point.part)
+            if dsig != 0.0 and scale:
                 suffix_rows.append(np.array([N + row]))
-                suffix_start.append(np.array([ec + 1]))
-                suffix_coef.append(np.array([dsig * dsig_dw_scale]))
-        out.Jw_sparse = sp.csr_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                suffix_start.append(np.array([point.ec + 1]))
+                suffix_coef.append(np.array([dsig * scale]))
+        Jw = sp.csr_matrix(
+            (np.concatenate(vals), (np.concatenate(r_idx), np.concatenate(c_idx))),
             shape=(self.size, N),
         )
-        out.suffix_rows = np.concatenate(suffix_rows)
-        out.suffix_start = np.concatenate(suffix_start)
-        out.suffix_coef = np.concatenate(suffix_coef)
+        return (
+            Jw,
+            np.concatenate(suffix_rows),
+            np.concatenate(suffix_start),
+            np.concatenate(suffix_coef),
+        )
 
-        # ---- derivatives with respect to y = (p, scalars) ----
+    def jacobian_y(
+        self, fields: QuadratureFields, point: FrontPoint, rows: ClosureRows, s: Scalars
+    ) -> np.ndarray:
+        """D = d(residual)/d(y), dense (size x size)."""
+        N, layout = self.N, self.layout
+        A1, A2 = self._ode_coefficients(fields)
         D = np.zeros((self.size, self.size))
-        iR, iQ, iDP = (self.layout.index(name) for name in ("R", "Q", "dp"))
+        iR, iQ, iDP = (layout.index(name) for name in ("R", "Q", "dp"))
         for k in range(2):
-            r_k = node_rows[act_e, k]
-            D[np.repeat(r_k, 3), self.nodes[act_e].ravel()] += self.K[act_e, k].ravel()
-            # d f / d Q = 1 / (omega b^3)
-            D[r_k, iQ] = A1[act_e, k].sum(axis=1)
+            r_k = self.node_rows[:, k]
+            D[np.repeat(r_k, 3), self.nodes.ravel()] += self.K[:, k].ravel()
+            D[r_k, iQ] = A1[:, k].sum(axis=1)  # d f / d Q = 1 / (omega b^3)
         D[N - 1, N - 1] = 1.0
-        if sub:
-            # b and psi at the quadrature points depend on dp and R through the singular part
-            dg_dx = _shape_derivative(x, rho_c)
-            db_ddp = g
-            db_dR = -dp * dg_dx + (dp * drho * _surface_shape_drho_c(x, rho_c) if drho else 0.0)
-            dpsi_ddp = S
-            dpsi_dR = dp * self._dS_dR(R, rho_c, drho, near)
+        if fields.singular is not None:
+            db_ddp, dpsi_ddp, db_dR, dpsi_dR = self._singular_derivatives(fields.singular, s)
+            rate_scale = 0.0 if self.quasi_steady else 1.0 / self.dt
             for k in range(2):
-                r_k = node_rows[act_e, k]
-                c1, c2 = A1[act_e, k], A2[act_e, k]
-                D[r_k, iDP] += np.sum(
-                    c1 * dpsi_ddp[act_e] * rate_scale - c2 * db_ddp[act_e], axis=1
-                )
-                D[r_k, iR] += np.sum(c1 * dpsi_dR[act_e] * rate_scale - c2 * db_dR[act_e], axis=1)
+                r_k = self.node_rows[:, k]
+                c1, c2 = A1[:, k], A2[:, k]
+                D[r_k, iDP] += np.sum(c1 * dpsi_ddp * rate_scale - c2 * db_ddp, axis=1)
+                D[r_k, iR] += np.sum(c1 * dpsi_dR * rate_scale - c2 * db_dR, axis=1)
         # closure rows: explicit scalar derivatives plus the chain rule through the front
-        # quantities p(R+) (nodes of the cut element, R), b(R) (R) and sigma(R) (Q, R, dp)
-        cr = closure_rows
-        D[N:, nodes_c] += np.outer(cr.d_pR, phiR)
-        D[N:, self.layout.scalar_slice] += cr.d_scalars
-        D[N:, iR] += cr.d_pR * dpR_dR + cr.d_bR * dwR_dR + cr.d_sigmaR * front["dsigmaR_dR"]
-        D[N:, iQ] += cr.d_sigmaR
-        D[N:, iDP] += cr.d_sigmaR * front["dsigmaR_ddp"]
-        out.D = D
-        out.dload = self._dload(p, s, ec, R)
-        return out
+        # values p(R+) (nodes of the cut element, R), b(R) (R) and sigma(R) (Q, R, dp)
+        fv = point.values
+        D[N:, point.nodes] += np.outer(rows.d_pR, point.phi)
+        D[N:, layout.scalar_slice] += rows.d_scalars
+        D[N:, iR] += rows.d_pR * fv.dp_dR + rows.d_bR * fv.db_dR + rows.d_sigmaR * fv.dsigma_dR
+        D[N:, iQ] += rows.d_sigmaR
+        D[N:, iDP] += rows.d_sigmaR * fv.dsigma_ddp
+        return D
 
-    def _dS_dR(self, R, rho_c, drho, near):
+    def _singular_derivatives(self, sing: SingularPart, s: Scalars):
+        """d b / d dp, d psi / d dp, d b / d R, d psi / d R at the quadrature points, through
+        the subtracted singular part dp g(r - R; rho_c(R))."""
+        x, rho_c, drho, dp = sing.x, sing.rho_c, sing.drho, s.dp
+        db_dR = -dp * surface_shape_derivative(x, rho_c)
+        if drho:
+            db_dR = db_dR + dp * drho * surface_shape_drho_c(x, rho_c)
+        dpsi_dR = dp * self._dS_dR(s.R, rho_c, drho)
+        return sing.g, sing.S, db_dR, dpsi_dR
+
+    def _dS_dR(self, R, rho_c, drho):
         """d/dR of S(r_q; R) = int_{r_q}^inf g(s - R; rho_c(R)) omega(s) ds at fixed r_q:
         the moving lower limit (in x = s - R), omega' inside, and the rho_c(R) dependence."""
         x = self.rq - R
         out = surface_shape(x, rho_c) * self.omega_q
-        if self._flux_weight_slope():
+        if self.flux_weight.slope:
             out += tail_integrals(x.ravel(), rho_c, np.ones_like).reshape(x.shape)
         if drho:
             out += drho * self.singular_psi(self.rq, R, rho_c, "drho")
@@ -414,7 +519,7 @@ class Film:
         line, E = self.line, self.line.num_elements
         vec, mass = np.zeros((E, 3)), np.zeros((E, 3, 3))
         for e in range(E):
-            rr, ww, xx = line.element_quadrature(e, 4)
+            rr, ww, xx = line.element_quadrature(e, EXACT_POINTS)
             ph = p2_basis(xx)
             vec[e] = ph @ (ww * line.weight(rr))
             mass[e] = (ph * (ww * line.weight(rr))) @ ph.T
@@ -426,10 +531,10 @@ class Film:
         lo, hi = line.vertices[ec], line.vertices[ec + 1]
         gas, liq = np.zeros(3), np.zeros((3, 3))
         if R > lo:
-            rr, ww, xx = line.element_quadrature(ec, 4, b=R)
+            rr, ww, xx = line.element_quadrature(ec, EXACT_POINTS, b=R)
             gas = p2_basis(xx) @ (ww * line.weight(rr))
         if R < hi:
-            rr, ww, xx = line.element_quadrature(ec, 4, a=R)
+            rr, ww, xx = line.element_quadrature(ec, EXACT_POINTS, a=R)
             ph = p2_basis(xx)
             liq = (ph * (ww * line.weight(rr))) @ ph.T
         return gas, liq
@@ -441,8 +546,10 @@ class Film:
         out[self.nodes[ec]] += self._cut_parts(ec, R)[0]
         return out
 
-    def _load(self, p, s, ec, R) -> np.ndarray:
+    def load(self, p: np.ndarray, s: Scalars) -> np.ndarray:
         """Nodal loads of the continuous pressure, int phi_i p_load weight, cut at R."""
+        R = s.R
+        ec = self.line.locate(R)
         _, mass = self._element_data
         liquid = self.nodes[ec + 1 :]
         local = np.einsum("eij,ej->ei", mass[ec + 1 :], p[liquid])
@@ -450,8 +557,10 @@ class Film:
         out[self.nodes[ec]] += self._cut_parts(ec, R)[1] @ p[self.nodes[ec]]
         return out + self.gas_load_pressure(s) * self._gas_vector(ec, R)
 
-    def _dload(self, p, s, ec, R) -> sp.csr_matrix:
+    def dload(self, p: np.ndarray, s: Scalars) -> sp.csr_matrix:
         """d(load)/d(y): the cut mass for p, the gas vector for p_b (and -dp), and d/dR."""
+        R = s.R
+        ec = self.line.locate(R)
         line, N = self.line, self.N
         _, mass = self._element_data
         masses = np.concatenate([self._cut_parts(ec, R)[1][None], mass[ec + 1 :]])
@@ -487,18 +596,3 @@ class Film:
         out = np.array(p, dtype=float)
         out[self.line.r < s.R] = s.p_b
         return out
-
-
-def _shape_derivative(x: np.ndarray, rho_c: float) -> np.ndarray:
-    """d g / d x for g(x) = chi(|x|) u_z,s(x, 0) (finite away from x = 0)."""
-    from .singular import _smoothstep_derivative, _uz_surface
-
-    x = np.asarray(x, dtype=float)
-    ax = np.abs(x)
-    s = np.clip(2 * ax / rho_c - 1, 0.0, 1.0)
-    chi = 1 - s**3 * (10 - 15 * s + 6 * s**2)
-    dchi = np.where((s > 0) & (s < 1), -_smoothstep_derivative(s) * 2 / rho_c, 0.0) * np.sign(x)
-    duz = np.zeros_like(x)
-    nz = x != 0
-    duz[nz] = -(1 - np.log(x[nz] ** 2) - 2) / (4 * np.pi)
-    return chi * duz + dchi * _uz_surface(x)

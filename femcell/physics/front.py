@@ -13,21 +13,19 @@ models decides which equations hold them:
 * :class:`QuasiSteadyClosure`: the front fixed at R, the static capillary jump, and either the
   bubble pressure or the flux imposed.
 
-Each closure returns its residuals with the partial derivatives with respect to the front
-quantities p(R+), b(R) and sigma(R) and to the scalars; the film applies the chain rule.
+Each closure follows :class:`femcell.physics.closure.Closure`: from the scalars and the film's
+:class:`~femcell.physics.closure.FrontValues` it returns its residuals with the partial
+derivatives with respect to p(R+), b(R), sigma(R) and to the scalars; the film applies the
+chain rule. Closures know nothing of the film's discretisation.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-import numpy as np
-
+from .closure import ClosureRows, FrontValues
 from .gas import InjectionLaw, Step
-from .state import SCALAR_NAMES, CoupledState, Scalars, scalar_index
+from .state import CoupledState, Scalars
 
 __all__ = [
-    "ClosureRows",
     "InletClosure",
     "BubbleClosure",
     "QuasiSteadyClosure",
@@ -77,32 +75,14 @@ def pressure_factor(Ca: float) -> tuple[float, float]:
     ) ** 2 * du + 1.59
 
 
-@dataclass
-class ClosureRows:
-    """Residuals of the closure equations (one per scalar) and their partial derivatives;
-    ``d_scalars[i, scalar_index(name)]`` is d(row i)/d(scalar ``name``)."""
-
-    residual: np.ndarray
-    d_pR: np.ndarray
-    d_bR: np.ndarray
-    d_sigmaR: np.ndarray
-    d_scalars: np.ndarray
-
-    @classmethod
-    def empty(cls) -> ClosureRows:
-        n = len(SCALAR_NAMES)
-        return cls(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, n)))
-
-    def set_partial(self, i: int, name: str, value: float) -> None:
-        self.d_scalars[i, scalar_index(name)] = value
-
-
 class _Closure:
+    """What every closure shares: the step it is in and the rows that fix or balance."""
+
     has_jump = False
 
-    def begin_step(self, prev: CoupledState, dt: float) -> None:
+    def begin_step(self, prev: CoupledState, dt: float | None) -> None:
         self.prev = prev
-        self.step = Step(t_prev=prev.t, dt=dt, p_b_prev=prev.p_b) if np.isfinite(dt) else None
+        self.step = Step(t_prev=prev.t, dt=dt, p_b_prev=prev.p_b) if dt is not None else None
 
     def _law_row(self, rows: ClosureRows, i: int, law: InjectionLaw, s: Scalars) -> None:
         G, dQ, dpb = law.residual(s.Q, s.p_b, self.step)
@@ -122,9 +102,9 @@ class InletClosure(_Closure):
     def __init__(self, r_inlet: float, law: InjectionLaw):
         self.r_inlet, self.law = r_inlet, law
 
-    def residual(self, s: Scalars, front: dict) -> ClosureRows:
+    def residual(self, s: Scalars, front: FrontValues) -> ClosureRows:
         rows = ClosureRows.empty()
-        rows.residual[0] = front["pR"] - s.p_b  # the needle pressure continues the film's
+        rows.residual[0] = front.p - s.p_b  # the needle pressure continues the film's
         rows.d_pR[0] = 1.0
         rows.set_partial(0, "p_b", -1.0)
         self._fix(rows, 1, "dp", 0.0, s)
@@ -136,8 +116,8 @@ class InletClosure(_Closure):
 
 def _jump_rows(rows: ClosureRows, i: int, s, front, Gamma, H, f2, df2_dRdot) -> None:
     """p(R+) - p_b = -dp and dp = 2 Gamma (1 + f2) / b + H / R, in rows i and i+1."""
-    bR, R = front["bR"], s.R
-    rows.residual[i] = front["pR"] - s.p_b + s.dp
+    bR, R = front.b, s.R
+    rows.residual[i] = front.p - s.p_b + s.dp
     rows.d_pR[i] = 1.0
     rows.set_partial(i, "p_b", -1.0)
     rows.set_partial(i, "dp", 1.0)
@@ -156,7 +136,7 @@ class BubbleClosure(_Closure):
         self.Gamma, self.C, self.H, self.law = Gamma, C, H, law
         self.has_jump = Gamma > 0 or H > 0
 
-    def residual(self, s: Scalars, front: dict) -> ClosureRows:
+    def residual(self, s: Scalars, front: FrontValues) -> ClosureRows:
         rows = ClosureRows.empty()
         Rdot = s.Rdot
         f1, df1 = film_factor(self.C * Rdot)
@@ -165,13 +145,13 @@ class BubbleClosure(_Closure):
         # kinematic, integrated over the step so that gas volume is conserved exactly:
         #   sigma(R) dt = int_{R_n}^{R} b_prev omega dr - f1 b(R) int_{R_n}^{R} omega dr
         # (-> sigma(R) = omega b (1 - f1) Rdot as dt -> 0, the paper's condition)
-        bR, dt = front["bR"], self.step.dt
-        gap, area = front["swept_gap"], front["swept_area"]
-        rows.residual[2] = front["sigmaR"] - (gap - f1 * bR * area) / dt
+        bR, dt = front.b, self.step.dt
+        gap, area = front.swept_gap, front.swept_area
+        rows.residual[2] = front.sigma - (gap - f1 * bR * area) / dt
         rows.d_sigmaR[2] = 1.0
         rows.d_bR[2] = f1 * area / dt
         rows.set_partial(2, "Rdot", df1 * self.C * bR * area / dt)
-        rows.set_partial(2, "R", -(front["dswept_gap_dR"] - f1 * bR * front["dswept_area_dR"]) / dt)
+        rows.set_partial(2, "R", -(front.dswept_gap_dR - f1 * bR * front.dswept_area_dR) / dt)
         # backward Euler for the front position
         rows.residual[3] = Rdot - (s.R - self.prev.R) / self.step.dt
         rows.set_partial(3, "Rdot", 1.0)
@@ -189,7 +169,7 @@ class QuasiSteadyClosure(_Closure):
         self.R, self.Gamma, self.H, self.control, self.value = R, Gamma, H, control, value
         self.has_jump = Gamma > 0 or H > 0
 
-    def residual(self, s: Scalars, front: dict) -> ClosureRows:
+    def residual(self, s: Scalars, front: FrontValues) -> ClosureRows:
         rows = ClosureRows.empty()
         _jump_rows(rows, 0, s, front, self.Gamma, self.H, 0.0, 0.0)
         self._fix(rows, 2, "R", self.R, s)

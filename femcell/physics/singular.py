@@ -37,15 +37,21 @@ from petsc4py import PETSc
 from ..fem import compat
 from ..fem.line import gauss_legendre
 from ..fem.mesh import BOTTOM
+from ..fem.slab import weight as slab_weight
 
 __all__ = [
+    "RHO_MAX",
     "cutoff",
     "cutoff_radius",
     "surface_shape",
+    "surface_shape_derivative",
+    "surface_shape_drho_c",
     "SingularForcing",
     "singular_integral",
+    "tail_integrals",
 ]
 
+RHO_MAX = 0.5  # largest cut-off radius of the singular subtraction (slab thicknesses)
 FOUR_PI = 4.0 * np.pi
 _BAND_SLACK = 1.0  # how far the front may move before the integration band is rebuilt
 _BAND_CELL = 0.6  # an upper bound on the size of cells within rho_max of the bottom
@@ -77,7 +83,7 @@ def _cutoff_drho_c(rho: np.ndarray, rho_c: float) -> np.ndarray:
     return out
 
 
-def cutoff_radius(R: float, Rout: float, rho_max: float = 0.5) -> tuple[float, float]:
+def cutoff_radius(R: float, Rout: float, rho_max: float = RHO_MAX) -> tuple[float, float]:
     """Cut-off radius rho_c(R) and its derivative: the support stays clear of axis and rim.
 
     rho_c = min(rho_max, R/2, (Rout - R)/2), so the subtracted field vanishes on every Dirichlet
@@ -111,9 +117,35 @@ def surface_shape(x: np.ndarray, rho_c: float) -> np.ndarray:
     return cutoff(np.abs(x), rho_c) * _uz_surface(x)
 
 
-def _surface_shape_drho_c(x: np.ndarray, rho_c: float) -> np.ndarray:
+def surface_shape_drho_c(x: np.ndarray, rho_c: float) -> np.ndarray:
+    """d g / d rho_c at fixed x."""
     x = np.asarray(x, dtype=float)
     return _cutoff_drho_c(np.abs(x), rho_c) * _uz_surface(x)
+
+
+def _cutoff_derivative(rho: np.ndarray, rho_c: float) -> np.ndarray:
+    """d chi / d rho at fixed rho_c."""
+    rho = np.asarray(rho, dtype=float)
+    s = np.clip(2 * rho / rho_c - 1, 0.0, 1.0)
+    return np.where((s > 0) & (s < 1), -_smoothstep_derivative(s) * 2 / rho_c, 0.0)
+
+
+def _uz_surface_derivative(x: np.ndarray) -> np.ndarray:
+    """d u_z,s(x, 0) / dx per unit dp: -(1 - ln x^2 - 2) / 4 pi (log-singular at x = 0, where
+    0 is returned: the quadrature points never sit on the front)."""
+    x = np.asarray(x, dtype=float)
+    out = np.zeros_like(x)
+    nz = x != 0
+    out[nz] = -(1 - np.log(x[nz] ** 2) - 2) / FOUR_PI
+    return out
+
+
+def surface_shape_derivative(x: np.ndarray, rho_c: float) -> np.ndarray:
+    """d g / d x for g(x) = chi(|x|) u_z,s(x, 0) (finite away from x = 0)."""
+    x = np.asarray(x, dtype=float)
+    ax = np.abs(x)
+    dchi = _cutoff_derivative(ax, rho_c) * np.sign(x)
+    return cutoff(ax, rho_c) * _uz_surface_derivative(x) + dchi * _uz_surface(x)
 
 
 def _graded_rule(lo: float, hi: float, end: str | None, n: int = 12):
@@ -147,7 +179,7 @@ def tail_integrals(
     and each x0 adds its partial piece, with a Gauss rule graded towards the front (x = t^2)
     wherever the piece touches it: 12 points give ~1e-10.
     """
-    shape = {"g": surface_shape, "drho": _surface_shape_drho_c}[kind]
+    shape = {"g": surface_shape, "drho": surface_shape_drho_c}[kind]
     x0 = np.clip(np.asarray(x0, dtype=float), -rho_c, rho_c)
     breaks = np.array([-rho_c, -0.5 * rho_c, 0.0, 0.5 * rho_c, rho_c])
     ends = (None, "hi", "lo", None)  # pieces touching the front are graded towards it
@@ -203,7 +235,7 @@ class SingularForcing:
         bcs,
         planar: bool,
         Rout: float,
-        rho_max: float = 0.5,
+        rho_max: float = RHO_MAX,
         quadrature_degree: int = 8,
     ):
         mesh = W.mesh
@@ -262,7 +294,7 @@ class SingularForcing:
         sigma = -p * ufl.Identity(2) + ufl.grad(u) + ufl.grad(u).T
         # div sigma(chi u, chi p) with div sigma(u, p) = 0 (planar Stokes) taken analytically.
         div_sigma = sigma * gchi + ufl.div(ufl.outer(u, gchi) + ufl.outer(gchi, u))
-        weight = 1 if planar else r
+        weight = slab_weight(X, planar)
         s_r = chi * u[0]
         s_z = chi * u[1]
         if planar:

@@ -16,17 +16,26 @@ branch: the quasi-steady estimate of the largest flux the cell sustains with the
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from mpi4py import MPI
 
 from ..config.scene import Scene
 from ..coupling.model import Model, quasi_steady_closure
+from ..coupling.predictor import deviation, extrapolate_vector
 from ..coupling.problem import ConvergenceFailure
 from ..physics.state import CoupledState, Scalars
 
-__all__ = ["Branch", "quasi_steady_model", "pressure_branch", "max_flux", "boundary_gap"]
+__all__ = [
+    "Branch",
+    "MaxFlux",
+    "FluxStudy",
+    "quasi_steady_model",
+    "pressure_branch",
+    "max_flux",
+    "boundary_gap",
+]
 
 
 @dataclass
@@ -87,13 +96,13 @@ class _Continuation:
         if X0 is not None:
             X0.copy(self.X_try)
         else:
-            self.X.copy(self.X_try)
             if self.last_step:
                 ratio = (target - self.p_b) / self.last_step
-                self.X_try.axpy(ratio, self.X)
-                self.X_try.axpy(-ratio, self.X_prev)
+                extrapolate_vector(self.X_try, self.X, self.X_prev, ratio)
+            else:
+                self.X.copy(self.X_try)
         self.film.closure.value = target
-        info = self.problem.solve(self.state, np.inf, self.X_try)
+        info = self.problem.solve(self.state, None, self.X_try)
         new = self.problem.state_from(self.X_try, 0.0)
         b = self.model.gap(new)
         if not np.all(np.isfinite(b)) or b.min() <= 0:
@@ -113,9 +122,9 @@ def _predictor_error(branch: Branch, p: float, Q: float, b_min: float) -> float:
         return max(abs(b_min - branch.b_min[-1]), abs(Q - branch.Q[-1]) / max(abs(Q), 1.0))
     p1, p0 = branch.p_b[-1], branch.p_b[-2]
     ratio = (p - p1) / (p1 - p0)
-    Q_pred = branch.Q[-1] + ratio * (branch.Q[-1] - branch.Q[-2])
-    b_pred = branch.b_min[-1] + ratio * (branch.b_min[-1] - branch.b_min[-2])
-    return max(abs(b_min - b_pred), abs(Q - Q_pred) / max(abs(Q), 1.0))
+    db = deviation(b_min, branch.b_min[-1], branch.b_min[-2], ratio)
+    dQ = deviation(Q, branch.Q[-1], branch.Q[-2], ratio)
+    return max(abs(db), abs(dQ) / max(abs(Q), 1.0))
 
 
 def pressure_branch(
@@ -207,31 +216,75 @@ def _refine_maximum(model: Model, branch: Branch, rtol: float = 1e-4) -> tuple[f
     return cache[p_best][0], p_best, cache[p_best][1]
 
 
-def max_flux(scene: Scene, gap: float, comm=MPI.COMM_WORLD, slab=None, **branch_kw) -> dict:
-    """The largest quasi-steady Q with the front at R = Rout - gap, and where it occurs."""
-    t0 = time.perf_counter()
-    Rout = scene.cell.Rout
-    model = quasi_steady_model(scene, Rout - gap, comm, slab=slab)
-    branch = pressure_branch(model, **branch_kw)
-    if not branch.Q:
-        raise RuntimeError(f"gap = {gap}: no quasi-steady solution converged ({branch.stop})")
-    Q_max, p_at, b_at = _refine_maximum(model, branch)
-    return dict(
-        Rout=Rout,
-        gap=gap,
-        R=Rout - gap,
-        geometry=scene.cell.geometry,
-        Q_max=Q_max,
-        Q_max_over_Rout=Q_max / Rout,
-        p_b_at_max=p_at,
-        b_min_at_max=b_at,
-        solutions=len(branch.Q),
-        stop=branch.stop,
-        wall_s=time.perf_counter() - t0,
-        h_surface=scene.numerics.h_surface,
-        slab=model.slab,
-        branch=branch,
-    )
+@dataclass(frozen=True)
+class MaxFlux:
+    """The largest quasi-steady flux with the front at R = Rout - gap, and where it occurs."""
+
+    Rout: float
+    gap: float
+    R: float
+    geometry: str
+    Q_max: float
+    Q_max_over_Rout: float
+    p_b_at_max: float
+    b_min_at_max: float
+    solutions: int  # converged points on the branch
+    stop: str  # why the branch ended
+    wall_s: float
+    h_surface: float
+    branch: Branch = field(repr=False, compare=False)
+
+    def to_dict(self) -> dict:
+        """The numbers (JSON-ready), without the branch."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "branch"}
+
+
+class FluxStudy:
+    """Quasi-steady flux maxima of one scene's cell at several front positions on one mesh: the
+    slab (its factorisation and compliance) is built by the first solve and reused."""
+
+    def __init__(self, scene: Scene, comm=MPI.COMM_WORLD):
+        self.scene, self.comm = scene, comm
+        self._slab = None
+
+    @property
+    def slab(self):
+        """The study's slab once a solve has built it (other models of the same mesh may reuse
+        its factorisation), else None."""
+        return self._slab
+
+    def max_flux(self, gap: float, **branch_kw) -> MaxFlux:
+        """The largest quasi-steady Q with the front at R = Rout - gap (see
+        :func:`pressure_branch` for ``branch_kw``)."""
+        t0 = time.perf_counter()
+        scene, Rout = self.scene, self.scene.cell.Rout
+        model = quasi_steady_model(scene, Rout - gap, self.comm, slab=self._slab)
+        self._slab = model.slab
+        branch = pressure_branch(model, **branch_kw)
+        if not branch.Q:
+            raise RuntimeError(f"gap = {gap}: no quasi-steady solution converged ({branch.stop})")
+        Q_max, p_at, b_at = _refine_maximum(model, branch)
+        return MaxFlux(
+            Rout=Rout,
+            gap=gap,
+            R=Rout - gap,
+            geometry=scene.cell.geometry,
+            Q_max=Q_max,
+            Q_max_over_Rout=Q_max / Rout,
+            p_b_at_max=p_at,
+            b_min_at_max=b_at,
+            solutions=len(branch.Q),
+            stop=branch.stop,
+            wall_s=time.perf_counter() - t0,
+            h_surface=scene.numerics.h_surface,
+            branch=branch,
+        )
+
+
+def max_flux(scene: Scene, gap: float, comm=MPI.COMM_WORLD, **branch_kw) -> MaxFlux:
+    """The largest quasi-steady Q with the front at R = Rout - gap (one gap; several gaps of
+    one scene share their mesh through :class:`FluxStudy`)."""
+    return FluxStudy(scene, comm).max_flux(gap, **branch_kw)
 
 
 def boundary_gap(
@@ -245,13 +298,10 @@ def boundary_gap(
 ) -> dict:
     """The gap Rout - R at which Q_max/Rout equals ``Q_over_Rout`` (bisection: Q_max grows
     as the bubble nears the rim, so a smaller gap sustains more)."""
-    slab = None
+    study = FluxStudy(scene, comm)
 
     def q(g):
-        nonlocal slab
-        res = max_flux(scene, g, comm, slab=slab, **branch_kw)
-        slab = res.pop("slab")
-        return res["Q_max_over_Rout"]
+        return study.max_flux(g, **branch_kw).Q_max_over_Rout
 
     q_lo, q_hi = q(lo), q(hi)
     if not q_hi < Q_over_Rout < q_lo:

@@ -1,0 +1,205 @@
+"""Linear-solve strategies for the Newton step of the coupled slab–film system.
+
+Every Newton iteration solves [[A, J_sy], [J_w T, D]] dX = r (see :mod:`.problem`). A strategy
+is a class with the :class:`LinearSolve` interface, registered by name in :data:`SOLVERS` and
+chosen by ``numerics.solver``:
+
+* ``"schur"`` (:class:`SchurSolve`, default): block elimination that reuses the slab factors.
+  With the compliance C = T A^-1 T^T (computed once per mesh), the film Schur complement
+  S = D + J_w (C dload + T A^-1 [b_s, dp db_s/dR] in the dp, R columns) is a dense matrix of
+  the film's size; each Newton iteration costs two back-substitutions (plus two when the front
+  carries a jump and moved) and one dense LU of S.
+* ``"lu"`` (:class:`MonolithicLU`): the whole Jacobian assembled as a sparse matrix and
+  factored by MUMPS every iteration (the plain monolithic reference).
+
+Both are exact Newton; they agree to round-off and the tests check that.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+from petsc4py import PETSc
+
+from ..physics.film import FilmEvaluation
+
+if TYPE_CHECKING:
+    from .problem import CoupledProblem
+
+__all__ = ["Linearisation", "LinearSolve", "SchurSolve", "MonolithicLU", "SOLVERS", "make_solver"]
+
+
+@dataclass(frozen=True)
+class Linearisation:
+    """The Newton Jacobian at one iterate, in parts: the film's evaluation (J_w, D, dload) and
+    the singular forcing b_s(R), db_s/dR with the jump dp that scales them (None, None without
+    a jump)."""
+
+    film: FilmEvaluation
+    dp: float
+    R: float
+    bs: PETSc.Vec | None
+    dbs: PETSc.Vec | None
+
+
+class LinearSolve(ABC):
+    """One way to solve the Newton system; ``factor`` at each Jacobian, ``solve`` per step."""
+
+    name: ClassVar[str]
+
+    def __init__(self, problem: CoupledProblem):
+        self.problem = problem
+
+    def begin_solve(self) -> None:  # noqa: B027 (optional hook: most strategies keep nothing)
+        """A new Newton solve starts (caches that live for one solve are dropped)."""
+
+    @abstractmethod
+    def factor(self, lin: Linearisation) -> None:
+        """Prepare solves with the Jacobian ``lin``."""
+
+    @abstractmethod
+    def solve(self, r: PETSc.Vec, out: PETSc.Vec) -> None:
+        """out = J^-1 r for the last factored Jacobian."""
+
+
+class SchurSolve(LinearSolve):
+    """Block elimination of the slab with its stored factors (see the module docstring)."""
+
+    name = "schur"
+
+    def __init__(self, problem: CoupledProblem):
+        super().__init__(problem)
+        slab = problem.slab
+        self.C = slab.compliance()
+        self._r_slab = slab.create_vector()  # slab part of a residual
+        self._tmp = slab.create_vector()
+        self._rhs = slab.create_vector()
+        self._lin: Linearisation | None = None
+        self._lu = None
+        self._columns_R: float | None = None  # front position the singular columns are for
+        self._columns: tuple[np.ndarray, np.ndarray] | None = None
+
+    def begin_solve(self) -> None:
+        self._columns_R = None
+
+    def _singular_columns(self, lin: Linearisation) -> dict[int, np.ndarray]:
+        """T A^-1 of the slab columns dp -> b_s and R -> dp db_s/dR (none without a jump)."""
+        if lin.bs is None:
+            return {}
+        slab, layout = self.problem.slab, self.problem.film.layout
+        if self._columns_R != lin.R:
+            zb = slab.trace(slab.solve(lin.bs, self._tmp))
+            zdb = slab.trace(slab.solve(lin.dbs, self._tmp))
+            self._columns, self._columns_R = (zb, zdb), lin.R
+        zb, zdb = self._columns
+        return {layout.index("dp"): zb, layout.index("R"): lin.dp * zdb}
+
+    def factor(self, lin: Linearisation) -> None:
+        ev = lin.film
+        CL = (ev.dload.T @ self.C).T  # C dload, with C symmetric: N x nf
+        for j, z in self._singular_columns(lin).items():
+            CL[:, j] += z
+        S = ev.D + self.problem.jw_apply(ev, CL)
+        self._lu = scipy.linalg.lu_factor(S, check_finite=False)
+        self._lin = lin
+
+    def solve(self, r: PETSc.Vec, out: PETSc.Vec) -> None:
+        pr, lin = self.problem, self._lin
+        slab, layout, ev = pr.slab, pr.film.layout, lin.film
+        r_f = pr.split(r, self._r_slab)
+        t = slab.trace(slab.solve(self._r_slab, self._tmp))
+        dy = scipy.linalg.lu_solve(self._lu, r_f - pr.jw_apply(ev, t), check_finite=False)
+        rhs = slab.rhs(ev.dload @ dy, self._rhs)
+        if lin.bs is not None:
+            rhs.axpy(dy[layout.index("dp")], lin.bs)
+            rhs.axpy(lin.dp * dy[layout.index("R")], lin.dbs)
+        rhs.axpy(1.0, self._r_slab)
+        dx = slab.solve(rhs, self._tmp)
+        pr.join(dx, dy, out)
+
+
+class MonolithicLU(LinearSolve):
+    """The whole Jacobian as one sparse matrix, factored by MUMPS at every iteration."""
+
+    name = "lu"
+
+    def __init__(self, problem: CoupledProblem):
+        super().__init__(problem)
+        self._load_map = problem.slab.load_matrix()  # nodal loads -> owned slab rows
+        self._matrix: PETSc.Mat | None = None
+        self._ksp: PETSc.KSP | None = None
+
+    def _slab_coupling(self, lin: Linearisation) -> sp.csr_matrix:
+        """Local slab rows of J_sy = -(T^T dload + b_s e_dp + dp db_s e_R), (n_slab_local x nf)."""
+        pr = self.problem
+        J = -(self._load_map @ lin.film.dload)
+        if lin.bs is not None:
+            layout = pr.film.layout
+            cols = np.zeros((pr.n_slab_local, pr.nf))
+            cols[:, layout.index("dp")] = -lin.bs.getArray(readonly=True)
+            cols[:, layout.index("R")] = -lin.dp * lin.dbs.getArray(readonly=True)
+            J = J + sp.csr_matrix(cols)
+        return J.tocsr()
+
+    def _local_rows(self, lin: Linearisation) -> sp.csr_matrix:
+        """This rank's rows of the whole Jacobian (the film rows live on the last rank)."""
+        pr = self.problem
+        indptr, indices, values = pr.slab.A.getValuesCSR()
+        A_local = sp.csr_matrix((values, indices, indptr), shape=(pr.n_slab_local, pr.n_global))
+        coupling = self._slab_coupling(lin)
+        coupling = sp.csr_matrix(
+            (coupling.data, coupling.indices + pr.n_slab, coupling.indptr),
+            shape=(pr.n_slab_local, pr.n_global),
+        )
+        blocks = [A_local + coupling]
+        if pr.comm.rank == pr.last:
+            Jw = pr.jw_apply(lin.film, np.eye(pr.film.N))  # dense film rows in trace columns
+            film_rows = sp.lil_matrix((pr.nf, pr.n_global))
+            film_rows[:, pr.slab.bottom_index] = Jw
+            film_rows[:, pr.n_slab :] = lin.film.D
+            blocks.append(film_rows.tocsr())
+        M_local = sp.vstack(blocks).tocsr()
+        M_local.sort_indices()
+        return M_local
+
+    def factor(self, lin: Linearisation) -> None:
+        pr = self.problem
+        M_local = self._local_rows(lin)
+        M = PETSc.Mat().createAIJ(
+            size=((pr.n_local, pr.n_global), (pr.n_local, pr.n_global)),
+            csr=(
+                M_local.indptr.astype(PETSc.IntType),
+                M_local.indices.astype(PETSc.IntType),
+                M_local.data,
+            ),
+            comm=pr.comm,
+        )
+        M.assemble()
+        ksp = PETSc.KSP().create(pr.comm)
+        ksp.setOperators(M)
+        ksp.setType("preonly")
+        ksp.getPC().setType("lu")
+        ksp.getPC().setFactorSolverType("mumps")
+        ksp.setUp()
+        if self._ksp is not None:
+            self._ksp.destroy()
+            self._matrix.destroy()
+        self._matrix, self._ksp = M, ksp
+
+    def solve(self, r: PETSc.Vec, out: PETSc.Vec) -> None:
+        self._ksp.solve(r, out)
+
+
+SOLVERS: dict[str, type[LinearSolve]] = {cls.name: cls for cls in (SchurSolve, MonolithicLU)}
+
+
+def make_solver(name: str, problem: CoupledProblem) -> LinearSolve:
+    """The strategy registered as ``name`` (``numerics.solver``) for ``problem``."""
+    if name not in SOLVERS:
+        raise ValueError(f"numerics.solver = {name!r}: must be one of {sorted(SOLVERS)}")
+    return SOLVERS[name](problem)

@@ -1,0 +1,85 @@
+"""Linear-solve strategies of the coupled problem and the PETSc options it passes through."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from petsc4py import PETSc
+
+from femcell.config.scene import load_scene
+from femcell.coupling.model import Model
+from femcell.coupling.problem import ConvergenceFailure, CoupledProblem
+from femcell.coupling.solvers import SOLVERS, LinearSolve, MonolithicLU, SchurSolve, make_solver
+
+SMALL = ["numerics.h_surface=0.2", "cell.Rout=6", "bubble.Rinit=2"]
+DT = 0.01
+
+
+@pytest.fixture(scope="module")
+def model():
+    """A small two-phase cell with surface tension (so the singular columns take part)."""
+    return Model.from_scene(load_scene("two-phase-st", SMALL))
+
+
+def iterate(problem: CoupledProblem, state):
+    """A generic iterate near the start: the initial state's vector, perturbed."""
+    X = problem.vector_from(state)
+    rng = np.random.default_rng(3)
+    X.getArray()[:] += 1e-3 * rng.standard_normal(X.getLocalSize())
+    return X
+
+
+def test_strategies_are_registered_by_name(model):
+    assert SOLVERS == {"schur": SchurSolve, "lu": MonolithicLU}
+    assert all(issubclass(cls, LinearSolve) for cls in SOLVERS.values())
+    with pytest.raises(ValueError, match="numerics.solver = 'cg'"):
+        make_solver("cg", model.problem)
+    with pytest.raises(ValueError, match="numerics.solver = 'cg'"):
+        CoupledProblem(model.slab, model.film, solver="cg")
+
+
+def test_schur_and_lu_solve_the_same_newton_system(model):
+    """Both strategies invert the same Jacobian: J dX = r to round-off, and equal dX."""
+    state = model.initial_state()
+    lu = CoupledProblem(model.slab, model.film, solver="lu")
+    steps = {}
+    for name, problem in (("schur", model.problem), ("lu", lu)):
+        problem.begin_step(state, DT)
+        X = iterate(problem, state)
+        problem.linearise(X)
+        r = problem.create_vector()
+        r.setArray(np.linspace(1.0, 2.0, r.getLocalSize()))
+        dX = problem.create_vector()
+        problem.linear_solve.solve(r, dX)
+        check = problem.create_vector()
+        problem.jacobian.mult(dX, check)
+        check.axpy(-1.0, r)
+        assert check.norm() < 1e-9 * r.norm(), name
+        steps[name] = dX.getArray().copy()
+    scale = np.abs(steps["lu"]).max()
+    assert np.abs(steps["schur"] - steps["lu"]).max() < 1e-9 * scale
+
+
+def test_petsc_options_reach_the_snes(model, capfd):
+    """``[numerics.petsc]`` options are set under the prefix while the SNES reads them: the
+    iteration limit is PETSc's (and femcell's convergence test honours it), a monitor prints,
+    and nothing is left behind for the next problem."""
+    state = model.initial_state()
+    options = {"snes_max_it": 1, "snes_monitor": True}
+    problem = CoupledProblem(model.slab, model.film, petsc_options=options)
+    assert problem.snes.getTolerances()[3] == 1
+    assert not PETSc.Options().hasName("femcell_snes_monitor")
+    X = problem.vector_from(state)
+    with pytest.raises(ConvergenceFailure, match="DIVERGED_MAX_IT after 1 iterations"):
+        problem.solve(state, DT, X)
+    assert "SNES Function norm" in capfd.readouterr().out
+    plain = CoupledProblem(model.slab, model.film)
+    assert plain.snes.getTolerances()[3] == 12
+    X = plain.vector_from(state)
+    assert plain.solve(state, DT, X).iterations > 1
+    assert "SNES Function norm" not in capfd.readouterr().out
+
+
+def test_scene_petsc_table_reaches_the_model():
+    scene = load_scene("two-phase-st", [*SMALL, "numerics.petsc.snes_max_it=7"])
+    assert Model.from_scene(scene).problem.snes.getTolerances()[3] == 7
