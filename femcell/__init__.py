@@ -4,9 +4,10 @@ The public API, imported lazily so that ``import femcell`` stays instant (dolfin
 on first use):
 
 * scenes: :class:`Scene`, :func:`load_scene`, :func:`scene_from_physical`,
-  :class:`PhysicalParameters`
-* running: :func:`run` (time-dependent run writing a result directory),
-  :func:`choking_threshold` (single-phase critical flux)
+  :class:`PhysicalParameters`, :class:`SceneError` (bad input, raised before any solver starts)
+* running: :func:`run` (time-dependent run writing a result directory; pass
+  :class:`RunObserver` subclasses to watch or stop it), :func:`choking_threshold`
+  (single-phase critical flux)
 * results: :func:`load_run`, :func:`save_run_plots`
 * the slab alone: :func:`surface_deflection`, :class:`Slab`, :class:`MeshParams`,
   :func:`create_mesh`
@@ -20,11 +21,13 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     "Scene": "config.scene",
+    "SceneError": "config.scene",
     "PhysicalParameters": "config.units",
     "load_scene": "config.scene",
     "scene_from_physical": "config.units",
     "bundled_scenes": "config.scene",
     "run": "stepping.stepper",
+    "RunObserver": "stepping.observers",
     "choking_threshold": "studies.threshold",
     "load_run": "io.results",
     "save_run_plots": "io.plotting",
