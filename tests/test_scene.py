@@ -235,7 +235,7 @@ EXPECTED = {
 
 
 def test_bundled_scenes_are_listed_and_packaged():
-    assert sorted(bundled_scenes()) == sorted(EXPECTED)
+    assert sorted(bundled_scenes()) == sorted([*EXPECTED, "experiment"])  # SI: test_units.py
     folder = resources.files("femcell") / "scenes"
     assert all((folder / f"{n}.toml").is_file() for n in EXPECTED)
 

@@ -540,6 +540,10 @@ class Scene:
         """
         if not isinstance(d, Mapping):
             raise SceneError(f"a scene must be a mapping, got {d!r}")
+        if "physical" in d:  # SI inputs instead of non-dimensional values: see units.py
+            from .units import physical_scene_from_dict
+
+            return physical_scene_from_dict(d)
         allowed = (*_TOP, *SECTIONS)
         unknown = sorted(set(d) - set(allowed))
         if unknown:
@@ -689,7 +693,7 @@ def scene_to_toml(scene: Scene) -> str:
     """The scene as TOML text; unresolved defaults (None) are omitted, inf is written ``inf``."""
     d = scene._raw(resolved=False)
     lines = [f"{k} = {_toml_value(d[k])}" for k in _TOP]
-    for section in SECTIONS:
+    for section in (*(["physical"] if "physical" in d else []), *SECTIONS):
         tables = {k: v for k, v in d[section].items() if isinstance(v, dict)}
         lines += ["", f"[{section}]"]
         lines += [

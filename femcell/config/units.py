@@ -2,44 +2,175 @@
 
 Non-dimensionalisation of the paper (section 2.3, eq. params): lengths with the slab thickness
 d, gaps and displacements with the relaxed gap b0, pressures with G b0/d, time with
-12 mu d^3/(G b0^3), fluxes with 2 pi G b0^4/(12 mu d).
+12 mu d^3/(G b0^3), fluxes with 2 pi G b0^4/(12 mu d), volumes with 2 pi b0 d^2.
+
+A scene file may give a ``[physical]`` table instead of the non-dimensional values it implies
+(``cell.Rout``, ``injection.Q0``, ``injection.p_a``, ``injection.V0``, ``bubble.*``)::
+
+    [physical]
+    Rout = "60 mm"
+    Q0 = "450 ml/min"      # a number alone is read in SI units (m^3/s)
+    ...
+
+:func:`physical_scene_from_dict` turns such a mapping into a :class:`PhysicalScene`: a
+:class:`~femcell.config.scene.Scene` that remembers its SI inputs, writes them back to TOML in
+the units they were given, and accepts ``physical.KEY`` overrides. :func:`si_summary` is the
+conversion a run writes into ``summary.json``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import re
 from collections.abc import Mapping
-from dataclasses import MISSING, dataclass
-from typing import Any, ClassVar
+from dataclasses import MISSING, dataclass, field
+from typing import Any
 
-from .scene import SECTIONS, Scene, Section, setting
+from .scene import Scene
 
-__all__ = ["PhysicalParameters", "nondimensional", "scene_from_physical"]
+__all__ = [
+    "DERIVED_KEYS",
+    "PhysicalParameters",
+    "PhysicalScene",
+    "compressibility_number",
+    "nondimensional",
+    "parse_quantity",
+    "physical_scene_from_dict",
+    "scene_from_physical",
+    "si_series",
+    "si_summary",
+]
+
+# Units accepted after a number, by dimension, as factors to SI.
+_LENGTH = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6, "µm": 1e-6}
+_VOLUME = {"m^3": 1.0, "l": 1e-3, "L": 1e-3, "ml": 1e-6, "mL": 1e-6, "ul": 1e-9, "µl": 1e-9}
+_VOLUME |= {"cm^3": 1e-6, "mm^3": 1e-9}
+_PER = {"s": 1.0, "min": 60.0, "h": 3600.0}
+UNITS: dict[str, dict[str, float]] = {
+    "length": _LENGTH,
+    "pressure": {"Pa": 1.0, "hPa": 1e2, "kPa": 1e3, "MPa": 1e6, "bar": 1e5, "atm": 101325.0},
+    "viscosity": {"Pa s": 1.0, "Pa.s": 1.0, "mPa s": 1e-3, "mPa.s": 1e-3, "cP": 1e-3, "P": 0.1},
+    "tension": {"N/m": 1.0, "mN/m": 1e-3, "dyn/cm": 1e-3},
+    "volume": _VOLUME,
+    "flux": {f"{v}/{t}": fv / ft for v, fv in _VOLUME.items() for t, ft in _PER.items()},
+    "time": {"s": 1.0, "ms": 1e-3, "min": 60.0, "h": 3600.0},
+}
+_NUMBER = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?inf)\s*(.*?)\s*\Z")
+
+
+def parse_quantity(where: str, value: Any, dimension: str) -> float:
+    """An SI float from a number (already SI) or a string ``"<number> <unit>"``.
+
+    Args:
+        where: The key, for the error message (``physical.Q0``).
+        value: e.g. ``7.5e-6``, ``"450 ml/min"``, ``"60 mm"``, ``"1 atm"``.
+        dimension: A key of ``UNITS`` ("length", "flux", ...).
+
+    Raises:
+        ValueError: Not a number, or a unit not known for this dimension (the known are listed).
+    """
+    if isinstance(value, bool):
+        raise ValueError(f"{where} = {value!r}: must be a number or a string like '60 mm'")
+    if isinstance(value, int | float):
+        return float(value)
+    match = _NUMBER.match(value) if isinstance(value, str) else None
+    if match is None:
+        raise ValueError(f"{where} = {value!r}: must be a number or a string like '60 mm'")
+    number, unit = float(match.group(1)), match.group(2)
+    units = UNITS[dimension]
+    if unit and unit not in units:
+        known = ", ".join(units) if dimension != "flux" else "e.g. m^3/s, ml/min, l/h, ul/s"
+        raise ValueError(f"{where} = {value!r}: unknown {dimension} unit {unit!r}; use {known}")
+    return number * (units[unit] if unit else 1.0)
+
+
+def _quantity(dimension: str, default: Any = MISSING, *, positive: bool = True, **kw) -> Any:
+    meta = {"dimension": dimension, "positive": positive, **kw}
+    return field(default=default, metadata=meta)
 
 
 @dataclass(frozen=True)
-class PhysicalParameters(Section):
+class PhysicalParameters:
     """Dimensional (SI) inputs of the paper's experiments; converts to a scene.
+
+    Every field may be given as an SI number or a string with a unit ("450 ml/min"); it is
+    stored in SI. ``given`` keeps the original text, so a scene is written back as it was read.
 
     Attributes:
         Rout: Slab radius [m]. b0: relaxed gap [m]. d: slab thickness [m].
         G: shear modulus [Pa]. mu: liquid viscosity [Pa s]. gamma: surface tension [N/m].
         Q0: nominal injection rate [m^3/s]. p_a: atmospheric pressure [Pa].
         Rinit: initial bubble radius [m] (None: d/2). V0: initial gas volume [m^3] (None:
-        the law's default).
+        the law's default). t_end: final time [s] (None: the scene's ``stopping.t_end``).
     """
 
-    _section: ClassVar[str] = "physical"
-    Rout: float = setting(MISSING, gt=0)
-    b0: float = setting(MISSING, gt=0)
-    d: float = setting(MISSING, gt=0)
-    G: float = setting(MISSING, gt=0)
-    mu: float = setting(MISSING, gt=0)
-    gamma: float = setting(MISSING, gt=0)
-    Q0: float = setting(MISSING, ge=0)
-    p_a: float = setting(101325.0, gt=0, allow_inf=True)
-    Rinit: float | None = setting(None, gt=0, optional=True)
-    V0: float | None = setting(None, gt=0, optional=True)
+    Rout: float = _quantity("length")
+    b0: float = _quantity("length")
+    d: float = _quantity("length")
+    G: float = _quantity("pressure")
+    mu: float = _quantity("viscosity")
+    gamma: float = _quantity("tension")
+    Q0: float = _quantity("flux", positive=False)
+    p_a: float = _quantity("pressure", 101325.0, allow_inf=True)
+    Rinit: float | None = _quantity("length", None, optional=True)
+    V0: float | None = _quantity("volume", None, optional=True)
+    t_end: float | None = _quantity("time", None, optional=True)
+    given: Mapping[str, str] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        given = dict(self.given)
+        for f in dataclasses.fields(self):
+            if "dimension" not in f.metadata:
+                continue
+            where, value, meta = f"physical.{f.name}", getattr(self, f.name), f.metadata
+            if value is None and meta.get("optional"):
+                continue
+            if isinstance(value, str):
+                given[f.name] = value
+            si = parse_quantity(where, value, meta["dimension"])
+            if si != si or (math.isinf(si) and not meta.get("allow_inf")):
+                raise ValueError(f"{where} = {value!r}: must be finite")
+            if (si <= 0) if meta["positive"] else (si < 0):
+                raise ValueError(f"{where} = {value!r}: must be {'>' if meta['positive'] else '>='} 0")
+            object.__setattr__(self, f.name, si)
+        object.__setattr__(self, "given", given)
+
+    @classmethod
+    def keys(cls) -> list[str]:
+        """The keys a ``[physical]`` table accepts."""
+        return [f.name for f in dataclasses.fields(cls) if "dimension" in f.metadata]
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> PhysicalParameters:
+        """Build from a ``[physical]`` table, rejecting unknown and missing keys."""
+        if not isinstance(values, Mapping):
+            raise ValueError(f"[physical] must be a table of keys, got {values!r}")
+        unknown = sorted(set(values) - set(cls.keys()))
+        if unknown:
+            raise ValueError(
+                f"unknown key(s) {', '.join(f'physical.{k}' for k in unknown)}; "
+                f"allowed in [physical]: {', '.join(cls.keys())}"
+            )
+        required = [f.name for f in dataclasses.fields(cls) if f.default is MISSING and f.init]
+        required = [k for k in required if k in cls.keys()]
+        missing = [k for k in required if k not in values]
+        if missing:
+            raise ValueError(f"[physical] needs {', '.join(f'physical.{k}' for k in missing)}")
+        return cls(**values)
+
+    def to_mapping(self) -> dict[str, Any]:
+        """The table as given: original strings where there were any, SI numbers otherwise."""
+        out = {}
+        for key in self.keys():
+            value = getattr(self, key)
+            if value is not None:
+                out[key] = self.given.get(key, value)
+        return out
+
+    def si(self) -> dict[str, float | None]:
+        """Every input in SI units (numbers only)."""
+        return {key: getattr(self, key) for key in self.keys()}
 
     @property
     def length_scale(self) -> float:
@@ -71,12 +202,24 @@ class PhysicalParameters(Section):
         """Volumes scale with 2 pi b0 d^2 [m^3] (flux scale times time scale)."""
         return 2 * math.pi * self.b0 * self.d**2
 
+    def scales(self) -> dict[str, float]:
+        """The SI value of one non-dimensional unit of each kind of quantity."""
+        return {
+            "length_m": self.length_scale,
+            "gap_m": self.gap_scale,
+            "pressure_Pa": self.pressure_scale,
+            "time_s": self.time_scale,
+            "flux_m3_per_s": self.flux_scale,
+            "volume_m3": self.volume_scale,
+            "velocity_m_per_s": self.length_scale / self.time_scale,
+        }
+
     def nondimensional(self) -> dict[str, float | None]:
         """Non-dimensional parameters (paper eq. params).
 
         Returns:
-            Dict with keys Rout, Q0, Gamma, C, H, p_a, Rinit (0.5 if not given) and V0 (None if
-            not given).
+            Dict with keys Rout, Q0, Gamma, C, H, p_a, Rinit (0.5 if not given), V0 and t_end
+            (None if not given).
         """
         gamma_nd = self.d * self.gamma / (self.G * self.b0**2)
         return {
@@ -88,7 +231,28 @@ class PhysicalParameters(Section):
             "p_a": self.p_a / self.pressure_scale,
             "Rinit": 0.5 if self.Rinit is None else self.Rinit / self.d,
             "V0": None if self.V0 is None else self.V0 / self.volume_scale,
+            "t_end": None if self.t_end is None else self.t_end / self.time_scale,
         }
+
+    def scene_values(self) -> dict[str, float]:
+        """The non-dimensional scene values (``section.key``) these inputs determine."""
+        nd = self.nondimensional()
+        values = {dotted: nd[name] for dotted, name in DERIVED_KEYS.items()}
+        return {k: v for k, v in values.items() if v is not None}
+
+
+# The scene keys a [physical] table determines, and the non-dimensional number each one takes.
+DERIVED_KEYS = {
+    "cell.Rout": "Rout",
+    "injection.Q0": "Q0",
+    "injection.p_a": "p_a",
+    "injection.V0": "V0",
+    "bubble.Rinit": "Rinit",
+    "bubble.Gamma": "Gamma",
+    "bubble.C": "C",
+    "bubble.H": "H",
+    "stopping.t_end": "t_end",
+}
 
 
 def nondimensional(phys: PhysicalParameters) -> dict[str, float | None]:
@@ -96,10 +260,89 @@ def nondimensional(phys: PhysicalParameters) -> dict[str, float | None]:
     return phys.nondimensional()
 
 
+def compressibility_number(scene: Scene) -> float | None:
+    """C = 4 Q0 V0 / (Rout^2 p_a) of a compressible scene (None otherwise): the relative gas
+    compression per unit bubble pressure over the time Rout^2 / (2 Q0) the bubble takes to fill
+    the cell, measuring how far the injected flux departs from Q0."""
+    if not scene.compressible:
+        return None
+    i = scene.injection
+    return 4 * i.Q0 * scene.V0 / (scene.cell.Rout**2 * i.p_a)
+
+
+@dataclass(frozen=True)
+class PhysicalScene(Scene):
+    """A scene given in SI units: the non-dimensional values follow from ``physical``.
+
+    ``replace`` takes ``physical.KEY`` overrides (values as in the table: "300 ml/min");
+    overriding a key that the physical table determines (``injection.Q0``) is refused, naming
+    the physical key to change instead.
+    """
+
+    physical: PhysicalParameters | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.physical, PhysicalParameters):
+            raise ValueError(f"physical = {self.physical!r}: must be a PhysicalParameters")
+
+    def _raw(self, resolved: bool) -> dict[str, Any]:
+        d = super()._raw(resolved)
+        if not resolved:  # the table alone stands for the values it determines
+            for dotted in self.physical.scene_values():
+                section, key = dotted.split(".")
+                d[section].pop(key, None)
+        d["physical"] = self.physical.si() if resolved else self.physical.to_mapping()
+        return d
+
+    def replace(self, overrides: Mapping[str, Any]) -> Scene:
+        d, determined = self._raw(resolved=False), self.physical.scene_values()
+        for dotted, value in overrides.items():
+            section, sep, key = dotted.strip().replace("__", ".", 1).partition(".")
+            if not sep:
+                d[section] = value  # name or description; Scene.from_dict rejects the rest
+            elif f"{section}.{key}" in determined:
+                raise ValueError(
+                    f"{dotted} is set by the scene's [physical] table;"
+                    f" override physical.{DERIVED_KEYS[f'{section}.{key}']} instead"
+                )
+            else:
+                d.setdefault(section, {})[key] = value
+        return Scene.from_dict(d)
+
+
+def physical_scene_from_dict(d: Mapping[str, Any]) -> PhysicalScene:
+    """The scene of a mapping holding a ``[physical]`` table (``Scene.from_dict`` calls this).
+
+    Raises:
+        ValueError: A bad physical value, or a section that also sets a value the table
+            determines (``cell.Rout`` beside ``physical.Rout``).
+    """
+    d = dict(d)
+    table = d.pop("physical")
+    phys = PhysicalParameters.from_mapping(table)
+    sections = {k: dict(v) if isinstance(v, Mapping) else v for k, v in d.items()}
+    for dotted, value in phys.scene_values().items():
+        section, key = dotted.split(".")
+        given = sections.setdefault(section, {})
+        if not isinstance(given, dict):
+            continue  # Scene.from_dict reports the bad section
+        old = given.get(key)
+        if old is not None and not math.isclose(float(old), value, rel_tol=1e-12):
+            raise ValueError(
+                f"{dotted} = {old!r} is set by [physical] (physical.{DERIVED_KEYS[dotted]});"
+                " give one or the other"
+            )
+        given[key] = value
+    scene = Scene.from_dict(sections)
+    values = {f.name: getattr(scene, f.name) for f in dataclasses.fields(Scene)}
+    return PhysicalScene(**values, physical=phys)
+
+
 def scene_from_physical(
     phys: PhysicalParameters, law: str = "syringe", **section_overrides: Any
 ) -> Scene:
-    """A scene for the given SI parameters.
+    """A scene for the given SI parameters (Python counterpart of a ``[physical]`` table).
 
     Args:
         phys: The dimensional parameters.
@@ -108,24 +351,70 @@ def scene_from_physical(
             (``numerics={"solver": "lu"}``), ``name`` / ``description``, or ``section__key``.
 
     Returns:
-        The validated scene.
+        The validated :class:`PhysicalScene`.
     """
-    nd = phys.nondimensional()
-    overrides: dict[str, Any] = {
-        "cell.Rout": nd["Rout"],
-        "injection.law": law,
-        "injection.Q0": nd["Q0"],
-        "injection.p_a": nd["p_a"],
-        "bubble.Rinit": nd["Rinit"],
-        "bubble.Gamma": nd["Gamma"],
-        "bubble.C": nd["C"],
-        "bubble.H": nd["H"],
-    }
-    if nd["V0"] is not None:
-        overrides["injection.V0"] = nd["V0"]
+    d: dict[str, Any] = {"injection": {"law": law}, "physical": phys.to_mapping()}
     for key, value in section_overrides.items():
-        if key in SECTIONS and isinstance(value, Mapping):
-            overrides.update({f"{key}.{k}": v for k, v in value.items()})
+        if isinstance(value, Mapping):
+            d.setdefault(key, {}).update(value)
+        elif "__" in key:
+            section, name = key.split("__", 1)
+            d.setdefault(section, {})[name] = value
         else:
-            overrides[key] = value
-    return Scene().replace(overrides)
+            d[key] = value
+    return physical_scene_from_dict(d)
+
+
+# Non-dimensional series columns and the scale (a PhysicalParameters property) of each.
+_SERIES_SCALES = {
+    "t": ("time_scale", "s"),
+    "R": ("length_scale", "m"),
+    "Rdot": (None, "m/s"),
+    "p_b": ("pressure_scale", "Pa"),
+    "Q": ("flux_scale", "m^3/s"),
+    "b_min": ("gap_scale", "m"),
+    "r_bmin": ("length_scale", "m"),
+    "dt": ("time_scale", "s"),
+    "Q_out": ("flux_scale", "m^3/s"),
+}
+
+
+def si_series(physical: Mapping[str, Any], columns: Mapping[str, Any]) -> dict[str, tuple]:
+    """Series columns converted to SI: ``name -> (name_unit, values)``; unknown columns kept.
+
+    Args:
+        physical: The SI inputs (a summary's ``scene["physical"]``).
+        columns: Non-dimensional column name -> numpy array.
+    """
+    phys = PhysicalParameters(**{k: v for k, v in physical.items() if v is not None})
+    out = {}
+    for name, values in columns.items():
+        if name not in _SERIES_SCALES:
+            out[name] = (name, values)
+            continue
+        scale, unit = _SERIES_SCALES[name]
+        factor = phys.length_scale / phys.time_scale if scale is None else getattr(phys, scale)
+        out[name] = (f"{name}_{unit.replace('^3', '3').replace('/', '_per_')}", values * factor)
+    return out
+
+
+def si_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """The SI conversion for ``summary.json``: empty unless the scene came from SI inputs.
+
+    Args:
+        summary: The summary being written (its ``scene`` and, once known, ``t_final``).
+
+    Returns:
+        ``{"si": {...}}`` with the inputs, the scales, the non-dimensional numbers and the final
+        time in seconds, or ``{}``.
+    """
+    physical = summary.get("scene", {}).get("physical")
+    if not physical:
+        return {}
+    phys = PhysicalParameters(**{k: v for k, v in physical.items() if v is not None})
+    si: dict[str, Any] = {"inputs": phys.si(), "scales": phys.scales()}
+    si["nondimensional"] = {k: v for k, v in phys.nondimensional().items() if v is not None}
+    t_final = summary.get("t_final")
+    if isinstance(t_final, int | float):
+        si["t_final_s"] = t_final * phys.time_scale
+    return {"si": si}

@@ -1,0 +1,128 @@
+"""SI scenes: the [physical] table, its units, the conversion and the TOML round trip."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+from femcell.config.scene import Scene, load_scene, save_scene, scene_to_toml
+from femcell.config.units import (
+    PhysicalParameters,
+    PhysicalScene,
+    compressibility_number,
+    parse_quantity,
+    si_series,
+    si_summary,
+)
+
+
+@pytest.fixture(scope="module")
+def experiment() -> PhysicalScene:
+    return load_scene("experiment")
+
+
+def test_experiment_scene_gives_the_papers_numbers(experiment):
+    s = experiment
+    assert isinstance(s, PhysicalScene) and s.injection.law == "syringe"
+    assert s.cell.Rout == pytest.approx(4.0, rel=1e-12)
+    assert s.injection.Q0 == pytest.approx(7.11, rel=5e-4)
+    assert s.bubble.Gamma == pytest.approx(0.174, rel=5e-3)
+    assert s.bubble.C == pytest.approx(0.064, rel=5e-3)
+    assert s.injection.p_a == pytest.approx(559, rel=5e-4)
+    assert s.bubble.Rinit == pytest.approx(0.5, rel=1e-12)  # d/2
+    assert s.V0 == pytest.approx(8.0)  # the syringe default pi b0 Rout^2 -> Rout^2 / 2
+    # By hand from the caption: Q0* = 12 mu Q0 d / (2 pi G b0^4), t* = t G b0^3 / (12 mu d^3).
+    Q0 = 450e-6 / 60
+    assert s.injection.Q0 == pytest.approx(12 * 0.72 * Q0 * 0.015 / (2 * math.pi * 1360 * 2e-3**4))
+    assert s.stopping.t_end == pytest.approx(60 * 1360 * 2e-3**3 / (12 * 0.72 * 0.015**3))
+    # the two surface-tension numbers are tied: Gamma = (b0/d) / (12 C) = (d/b0)(4/pi) H
+    assert s.bubble.Gamma == pytest.approx(2 / 15 / (12 * s.bubble.C), rel=1e-12)
+    assert s.bubble.Gamma == pytest.approx(7.5 * 4 / math.pi * s.bubble.H, rel=1e-12)
+    C = compressibility_number(s)
+    assert C == pytest.approx(4 * s.injection.Q0 * 8.0 / (16 * s.injection.p_a), rel=1e-12)
+    assert compressibility_number(load_scene("two-phase")) is None
+
+
+@pytest.mark.parametrize(
+    "text, dimension, si",
+    [
+        ("450 ml/min", "flux", 7.5e-6),
+        ("7.5e-6", "flux", 7.5e-6),
+        ("2 l/h", "flux", 2e-3 / 3600),
+        ("60 mm", "length", 0.06),
+        ("1 atm", "pressure", 101325.0),
+        ("1.36 kPa", "pressure", 1360.0),
+        ("720 cP", "viscosity", 0.72),
+        ("63 mN/m", "tension", 0.063),
+        ("22.6 ml", "volume", 22.6e-6),
+        ("1 min", "time", 60.0),
+        (0.015, "length", 0.015),
+    ],
+)
+def test_quantities_are_read_with_their_units(text, dimension, si):
+    assert parse_quantity("physical.x", text, dimension) == pytest.approx(si, rel=1e-14)
+
+
+def test_bad_quantities_name_the_key():
+    with pytest.raises(ValueError, match=r"physical.Q0 = '450 ml/day': unknown flux unit"):
+        parse_quantity("physical.Q0", "450 ml/day", "flux")
+    with pytest.raises(ValueError, match=r"physical.d = '15 kPa': unknown length unit 'kPa'"):
+        parse_quantity("physical.d", "15 kPa", "length")
+    with pytest.raises(ValueError, match=r"physical.G = 'soft'"):
+        PhysicalParameters(Rout=1, b0=1, d=1, G="soft", mu=1, gamma=1, Q0=1)
+    with pytest.raises(ValueError, match=r"physical.b0 = '-2 mm': must be > 0"):
+        PhysicalParameters(Rout=1, b0="-2 mm", d=1, G=1, mu=1, gamma=1, Q0=1)
+
+
+def test_physical_scene_toml_round_trip(experiment, tmp_path):
+    text = scene_to_toml(experiment)
+    table = tomllib.loads(text)["physical"]
+    assert table["Q0"] == "450 ml/min" and table["Rout"] == "60 mm"  # written as given
+    assert "Rout" not in tomllib.loads(text)["cell"]  # derived values are not repeated
+    again = load_scene(save_scene(experiment, tmp_path / "exp.toml"))
+    assert again == experiment and isinstance(again, PhysicalScene)
+    assert scene_to_toml(again) == text
+    # the resolved dict (as in summary.json) rebuilds the same scene values
+    rebuilt = Scene.from_dict(experiment.to_dict())
+    assert rebuilt.physical == experiment.physical and rebuilt.cell == experiment.cell
+
+
+def test_physical_overrides_and_conflicts(experiment, tmp_path):
+    s = experiment.replace({"physical.Q0": "300 ml/min", "numerics.h_surface": 0.2})
+    assert s.injection.Q0 == pytest.approx(experiment.injection.Q0 * 300 / 450, rel=1e-12)
+    assert s.numerics.h_surface == 0.2 and s.physical.given["Q0"] == "300 ml/min"
+    assert load_scene("experiment", ["physical.Q0='300 ml/min'"]) == s.replace(
+        {"numerics.h_surface": 0.1}
+    )
+    with pytest.raises(ValueError, match=r"injection.Q0 is set by .*override physical.Q0"):
+        experiment.replace({"injection.Q0": 3.0})
+    path = tmp_path / "both.toml"
+    path.write_text(scene_to_toml(experiment) + "\n")
+    text = path.read_text().replace("[cell]\n", "[cell]\nRout = 5.0\n")
+    path.write_text(text)
+    with pytest.raises(ValueError, match=r"cell.Rout = 5.0 is set by \[physical\]"):
+        load_scene(path)
+    with pytest.raises(ValueError, match=r"unknown key\(s\) physical.nu"):
+        load_scene("experiment", ["physical.nu=0.495"])
+    with pytest.raises(ValueError, match=r"\[physical\] needs physical.b0"):
+        Scene.from_dict({"physical": {"Rout": 1, "d": 1, "G": 1, "mu": 1, "gamma": 1, "Q0": 1}})
+
+
+def test_si_summary_and_series(experiment):
+    d = {"scene": experiment.to_dict(), "t_final": 2.5}
+    si = si_summary(d)["si"]
+    phys = experiment.physical
+    assert si["scales"]["time_s"] == pytest.approx(12 * 0.72 * 0.015**3 / (1360 * 0.002**3))
+    assert si["t_final_s"] == pytest.approx(2.5 * si["scales"]["time_s"], rel=1e-14)
+    assert si["nondimensional"]["Q0"] == experiment.injection.Q0
+    assert si["scales"]["flux_m3_per_s"] * si["scales"]["time_s"] == pytest.approx(
+        si["scales"]["volume_m3"], rel=1e-12
+    )
+    assert si_summary({"scene": load_scene("two-phase").to_dict()}) == {}
+    cols = {"t": np.array([0.0, 1.0]), "Q": np.array([experiment.injection.Q0] * 2)}
+    out = si_series(d["scene"]["physical"], cols)
+    assert out["t"][0] == "t_s" and out["t"][1][1] == pytest.approx(phys.time_scale)
+    assert out["Q"][0] == "Q_m3_per_s" and np.allclose(out["Q"][1], 7.5e-6, rtol=1e-12)
