@@ -200,11 +200,12 @@ def test_exception_leaves_failed_run_with_rows(tmp_path, slab_fields):
 
 
 def xdmf_times(path) -> dict[str, list[float]]:
-    root = ET.parse(path).getroot()
-    out = {}
-    for grid in root.iter("Grid"):
-        if grid.get("CollectionType") == "Temporal":
-            out[grid.get("Name")] = [float(g.find("Time").get("Value")) for g in grid]
+    """Field name -> the times of the grids carrying it (one grid per time holds both)."""
+    out: dict[str, list[float]] = {}
+    for grid in ET.parse(path).getroot().iter("Grid"):
+        if grid.get("GridType") == "Uniform":
+            for attribute in grid.iter("Attribute"):
+                out.setdefault(attribute.get("Name"), []).append(float(grid.find("Time").get("Value")))
     return out
 
 
@@ -233,7 +234,11 @@ def test_resume_truncates_and_appends(tmp_path, slab_fields):
     assert run.profiles["t"].tolist() == [rec.t for rec in recs[:3]]
     assert xdmf_times(tmp_path / "fields.xdmf")["displacement"] == [recs[1].t]
     with h5py.File(tmp_path / "fields.h5") as h5:
-        assert len(h5["Function/displacement"]) == len(h5["Function/solid_pressure"]) == 1
+        assert len(h5["steps"]) == 1 and sorted(h5["steps"][next(iter(h5["steps"]))]) == [
+            "displacement",
+            "solid_pressure",
+        ]
+    assert "ns0" not in (tmp_path / "fields.xdmf").read_text()
 
     later = records(3, True, t0=recs[2].t)
     for rec in later:
@@ -267,24 +272,27 @@ def test_xdmf_fields_readable(tmp_path, slab_fields):
     times = [recs[1].t, recs[-1].t]
     assert xdmf_times(tmp_path / "fields.xdmf") == {"displacement": times, "solid_pressure": times}
     with h5py.File(tmp_path / "fields.h5") as h5:
-        geometry = h5["Mesh/mesh/geometry"][:]
-        series = [h5["Function/displacement"], h5["Function/solid_pressure"]]
-        data = [[g[k][:] for k in sorted(g)] for g in series]
-    for f, values, width in ((u, data[0], 3), (p_s, data[1], 1)):
-        x, exact = nodal_values(f)  # P2 (or P1) nodes include the vertices: exact comparison
-        dist, idx = cKDTree(x).query(geometry)
-        assert dist.max() < 1e-12 and len(values) == 2
-        for v in values:
-            assert v.shape == (geometry.shape[0], width)
-            assert np.allclose(v[:, : exact.shape[1]], exact[idx], rtol=0, atol=1e-14)
+        geometry = h5["mesh/points"][:, :2]
+        steps = [h5["steps"][k] for k in sorted(h5["steps"])]
+        data = [[g["displacement"][:] for g in steps], [g["solid_pressure"][:] for g in steps]]
+    x, exact = nodal_values(u)  # the P2 nodes of u: an exact comparison
+    dist, idx = cKDTree(x).query(geometry)
+    assert dist.max() < 1e-12 and geometry.shape[0] == x.shape[0] and len(data[0]) == 2
+    for v in data[0]:
+        assert v.shape == (x.shape[0], 3) and np.all(v[:, 2] == 0)
+        assert np.allclose(v[:, :2], exact[idx], rtol=0, atol=1e-14)
+    xp, pressure = nodal_values(p_s)  # P1: equal at the vertices
+    dist, idx = cKDTree(geometry).query(xp)
+    assert dist.max() < 1e-12 and np.allclose(data[1][-1][idx], pressure[:, 0], atol=1e-13)
     pv = pytest.importorskip("pyvista")
     reader = pv.get_reader(tmp_path / "fields.xdmf")  # VTK's XDMF reader, as in ParaView
     assert np.allclose(reader.time_values, times)
     reader.set_active_time_value(times[-1])
-    blocks = reader.read()
-    names = [blocks.get_block_name(i) for i in range(blocks.n_blocks)]
-    grid = blocks[names.index("displacement")]
-    assert grid.n_points == geometry.shape[0] and np.allclose(grid["displacement"], data[0][-1])
+    grid = reader.read()
+    grid = grid.combine() if isinstance(grid, pv.MultiBlock) else grid
+    assert grid.n_points == geometry.shape[0]  # the mesh once, with both fields
+    assert np.allclose(grid["displacement"], data[0][-1])
+    assert np.allclose(grid["solid_pressure"], data[1][-1])
 
 
 def test_final_fields_are_p2(tmp_path, slab_fields):
@@ -292,7 +300,7 @@ def test_final_fields_are_p2(tmp_path, slab_fields):
     write_run(tmp_path, r, False, u=u, p_s=p_s)
     pv = pytest.importorskip("pyvista")
     grid = pv.read(tmp_path / "fields_final.pvd").combine()
-    assert set(grid.celltypes) == {pv.CellType.LAGRANGE_TRIANGLE}
+    assert set(grid.celltypes) == {pv.CellType.QUADRATIC_TRIANGLE}
     x, exact = nodal_values(u)
     assert grid.n_points == x.shape[0]
     dist, idx = cKDTree(x).query(grid.points[:, :2])

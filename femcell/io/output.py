@@ -4,8 +4,9 @@
 * ``diagnostics.csv``: ``t,dt,newton_its,volume_error,Q_out`` plus the caller's extra columns.
 * ``profiles.h5``: ``r`` (N,); growing ``t`` (n,), ``b``, ``p``, ``w`` (n, N) and, two-phase,
   ``R`` (n,), ``m`` (n, N); attributes ``scene`` (JSON), ``femcell_version``, ``two_phase``.
-* ``fields.xdmf`` (+ ``.h5``): ``displacement`` and ``solid_pressure`` over time, interpolated to
-  P1 (XDMF holds P1 only); ``fields_final.pvd``: the last state at full P2 resolution.
+* ``fields.xdmf`` (+ ``.h5``, P2), ``fields_p1.xdmf`` (+ ``.h5``, P1 vertices): ``displacement``
+  and ``solid_pressure`` over time, one grid per time; ``fields_final.vtu`` (+ ``.pvd``): the
+  last state. The field files are written by :mod:`femcell.io.fields`.
 * ``summary.json``: outcome ("running" while the run lives), t_final, steps, wall_s, scene, ...
 * ``checkpoint.npz``: the caller's restart state.
 
@@ -25,7 +26,6 @@ import json
 import math
 import os
 import time
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -36,6 +36,7 @@ import numpy as np
 from mpi4py import MPI
 
 from femcell import __version__
+from femcell.io.fields import append_run_fields, gather_fields, prune_run_fields, write_final_vtu
 from femcell.io.results import complete_rows, load_checkpoint, read_csv
 
 __all__ = [
@@ -51,8 +52,6 @@ __all__ = [
 SERIES_COLUMNS = ("t", "R", "Rdot", "p_b", "Q", "b_min", "r_bmin")
 DIAGNOSTICS_COLUMNS = ("t", "dt", "newton_its", "volume_error", "Q_out")
 OUTCOMES = ("escaped", "choked", "steady", "t_end", "failed")
-_XI = "http://www.w3.org/2001/XInclude"
-_XML_HEAD = '<?xml version="1.0"?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n'
 
 
 @dataclass(frozen=True)
@@ -178,7 +177,6 @@ class RunWriter:
         self.steps, self.t_last, self._fields_t = 0, None, None  # _fields_t: last XDMF time
         self._t0, self._started, self._finished = time.perf_counter(), _now(), False
         self._files: list = []
-        self._spaces: dict = {}
         if resume and t_resume is None and (self.dir / "checkpoint.npz").is_file():
             t_resume = load_checkpoint(self.dir).get("t")
         self.t_resume = (math.inf if t_resume is None else float(t_resume)) if resume else None
@@ -219,8 +217,7 @@ class RunWriter:
         if t_res is not None:
             kept = read_csv(self.dir / "series.csv")["t"]
             self.steps, self.t_last = kept.size, (float(kept[-1]) if kept.size else None)
-            if (self.dir / "fields.xdmf").is_file():
-                self._fields_t = _prune_xdmf(self.dir / "fields.xdmf", t_res)
+            self._fields_t = prune_run_fields(self.dir, t_res)  # field files: io/fields.py
         self._write_summary({"outcome": "running"})
 
     def _open_profiles(self) -> None:
@@ -319,31 +316,9 @@ class RunWriter:
 
         self._on_root(write)
 
-    def _interpolated(self, u, p_s, degree: int):
-        """(u, p_s) interpolated into Lagrange spaces of ``degree``, named for the output."""
-        import dolfinx
-
-        from femcell.fem import compat
-
-        mesh, out = u.function_space.mesh, []
-        for f, shape, name in (
-            (u, (mesh.geometry.dim,), "displacement"),
-            (p_s, (), "solid_pressure"),
-        ):
-            key = (id(mesh), degree, shape)
-            if key not in self._spaces:  # the mesh is kept with its space, so ids stay unique
-                self._spaces[key] = (mesh, compat.lagrange_space(mesh, degree, shape))
-            g = dolfinx.fem.Function(self._spaces[key][1])
-            g.interpolate(f)
-            g.name = name
-            out.append(g)
-        bad = not all(np.all(np.isfinite(g.x.array)) for g in out)
-        if mesh.comm.allreduce(bad, op=MPI.LOR):
-            raise ValueError("slab fields are not finite; nothing written")
-        return mesh, out
-
+    # --- slab fields: the file formats live in femcell.io.fields ---------------------------
     def write_fields(self, t: float, u, p_s) -> None:
-        """Append u and p_s at time t to ``fields.xdmf`` as P1 fields (collective).
+        """Append u and p_s at time t to the field series (collective; see io/fields.py).
 
         A time already in the file (a resumed run rewriting its restart state) is skipped.
 
@@ -352,39 +327,26 @@ class RunWriter:
             u: The displacement, a vector Function (P2).
             p_s: The solid pressure, a scalar Function (P1).
         """
-        from femcell.fem import compat
-
         _finite("t", t)
         if self._fields_t is not None and t <= self._fields_t:
             if t == self._fields_t:
                 return
             raise ValueError(f"fields at t = {t!r} precede the last written t {self._fields_t!r}")
-        mesh, (u1, p1) = self._interpolated(u, p_s, 1)
-        mode = "w" if self._fields_t is None else "a"
-        # closed after every write: a killed run leaves a consistent file
-        with compat.xdmf_file(mesh.comm, self.dir / "fields.xdmf", mode) as xdmf:
-            if mode == "w":
-                xdmf.write_mesh(mesh)
-            xdmf.write_function(u1, float(t))
-            xdmf.write_function(p1, float(t))
+        grid = gather_fields(u, p_s)
+        self._on_root(lambda: append_run_fields(self.dir, float(t), grid))
         self._fields_t = float(t)
 
     def write_final_fields(self, u, p_s, t: float | None = None) -> None:
-        """Write u and p_s at P2 resolution to ``fields_final.pvd`` (collective).
+        """Write u and p_s at P2 resolution to ``fields_final.vtu`` / ``.pvd`` (collective).
 
         Args:
             u: The displacement, a vector Function.
-            p_s: The solid pressure, interpolated to P2 (one VTK file holds one element).
+            p_s: The solid pressure.
             t: The time stamp (default: the last step's t, else 0).
         """
-        from femcell.fem import compat
-
         t = (self.t_last or 0.0) if t is None else float(t)
-        mesh, functions = self._interpolated(u, p_s, 2)
-        with compat.vtk_file(mesh.comm, self.dir / "fields_final.pvd", "w") as vtk:
-            vtk.write_function(functions, t)
-        mesh.comm.barrier()
-        self._on_root(lambda: _dedupe_pieces(self.dir, "fields_final"))
+        grid = gather_fields(u, p_s)
+        self._on_root(lambda: write_final_vtu(self.dir, grid, t))
 
     def checkpoint(self, state: Mapping[str, Any]) -> None:
         """Replace ``checkpoint.npz`` by ``state`` and refresh the "running" summary.
@@ -439,43 +401,3 @@ class RunWriter:
                 if exc_type is None:
                     raise
         return False
-
-
-def _dedupe_pieces(out_dir: Path, stem: str) -> None:
-    """dolfinx 0.5.2's VTKFile lists each piece of a .pvtu once per function written; ParaView
-    would then load the mesh twice. Keep the first listing of each piece."""
-    for path in out_dir.glob(f"{stem}*.pvtu"):
-        seen, lines = set(), []
-        for line in path.read_text().splitlines(keepends=True):
-            if line.strip().startswith("<Piece "):
-                if line.strip() in seen:
-                    continue
-                seen.add(line.strip())
-            lines.append(line)
-        _replace_atomically(path, "".join(lines).encode())
-
-
-def _prune_xdmf(path: Path, t_resume: float) -> float | None:
-    """Drop the field times > t_resume, or whose data is missing, from an XDMF file and its HDF5.
-
-    Returns:
-        The last time left in the file, or None.
-    """
-    ET.register_namespace("xi", _XI)
-    tree, last = ET.parse(path), None
-    with h5py.File(path.with_suffix(".h5"), "a") as h5:
-        for series in tree.getroot().iter("Grid"):
-            if series.get("CollectionType") != "Temporal":
-                continue
-            for grid in series.findall("Grid"):
-                t = float(grid.find("Time").get("Value"))
-                data = [d.text.split(":", 1)[1] for d in grid.iter("DataItem") if d.text]
-                if t > t_resume or not all(name in h5 for name in data):
-                    series.remove(grid)
-                    for name in (n for n in data if n in h5):
-                        del h5[name]
-                else:
-                    last = t if last is None else max(last, t)
-    body = ET.tostring(tree.getroot(), encoding="unicode")
-    _replace_atomically(path, (_XML_HEAD + body + "\n").encode())
-    return last

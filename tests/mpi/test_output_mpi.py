@@ -49,14 +49,13 @@ def test_writer_parallel_matches_serial(shared_dir):
     times = [rec.t for rec in recs]
     assert xdmf_times(shared_dir / "fields.xdmf")["displacement"] == times
     with h5py.File(shared_dir / "fields.h5", "r") as h5:
-        geometry = h5["Mesh/mesh/geometry"][:]
-        last = h5["Function/displacement"][sorted(h5["Function/displacement"])[-1]][:]
-    x, exact = nodal_values(u_1)  # the serial solution
+        geometry = h5["mesh/points"][:, :2]
+        last = h5["steps"][sorted(h5["steps"])[-1]]["displacement"][:]
+    x, exact = nodal_values(u_1)  # the serial solution, at its P2 nodes
     dist, idx = cKDTree(x).query(geometry)
-    assert geometry.shape[0] == u_1.function_space.mesh.geometry.x.shape[0]
+    assert geometry.shape[0] == x.shape[0]  # gathered on rank 0: every node once
     assert dist.max() < 1e-12
     assert np.allclose(last[:, :2], exact[idx], rtol=1e-8, atol=1e-12)
     pv = pytest.importorskip("pyvista")
     grid = pv.read(shared_dir / "fields_final.pvd").combine()
-    assert grid.n_points >= x.shape[0]  # one piece per rank, shared nodes repeated
-    assert len(list(shared_dir.glob("fields_final_p*_000000.vtu"))) == COMM.size
+    assert grid.n_points == x.shape[0]  # one piece, written by rank 0

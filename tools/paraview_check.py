@@ -1,0 +1,96 @@
+"""Open a femcell run in ParaView, warp the slab by its displacement, colour by |u|, save a PNG.
+
+Run with ParaView's Python (Debian's ``paraview`` package ships ``pvbatch``), under a virtual X
+server when there is no display (``make check-paraview`` does this)::
+
+    xvfb-run -a pvbatch tools/paraview_check.py RUN_DIR [PNG]
+
+It checks what a user would see: the default reader of ``fields.xdmf`` reports the mesh once
+(the number of points of ``fields_final.vtu``), its times are those of the file, both point
+arrays are there, and |u| has a non-zero range. It exits 1 with a message otherwise.
+"""
+
+import sys
+from pathlib import Path
+
+from paraview import simple as pv  # noqa: N813 (ParaView's own module)
+
+
+def fail(message):
+    print(f"check-paraview: {message}", file=sys.stderr)
+    sys.exit(1)
+
+
+def open_series(run):
+    reader = pv.OpenDataFile(str(run / "fields.xdmf"))
+    if reader is None:
+        fail(f"ParaView cannot open {run / 'fields.xdmf'}")
+    reader.UpdatePipelineInformation()
+    times = list(reader.TimestepValues) if reader.TimestepValues else []
+    if not times:
+        fail("no time steps in fields.xdmf")
+    reader.UpdatePipeline(times[-1])
+    return reader, times
+
+
+def check_reader(reader, times, run):
+    final = pv.OpenDataFile(str(run / "fields_final.vtu"))
+    final.UpdatePipeline()
+    n_final = final.GetDataInformation().GetNumberOfPoints()
+    info = reader.GetDataInformation()
+    n_points = info.GetNumberOfPoints()
+    if n_points != n_final:
+        fail(f"the XDMF reader reports {n_points} points, the final mesh has {n_final}")
+    names = [reader.PointData.GetArray(i).GetName() for i in range(len(reader.PointData))]
+    if sorted(names) != ["displacement", "solid_pressure"]:
+        fail(f"point arrays {names}, expected displacement and solid_pressure")
+    reader_name = reader.GetXMLName()
+    print(f"reader {reader_name}: {n_points} points, {len(times)} times {times[0]}..{times[-1]}")
+    return n_points
+
+
+def render(reader, png, t):
+    warp = pv.WarpByVector(Input=reader, Vectors=["POINTS", "displacement"], ScaleFactor=1.0)
+    view = pv.CreateView("RenderView")
+    view.ViewSize = [1600, 700]
+    view.ViewTime = t
+    if hasattr(view, "UseColorPaletteForBackground"):  # ParaView >= 5.10
+        view.UseColorPaletteForBackground = 0
+    view.Background = [1, 1, 1]
+    view.OrientationAxesVisibility = 0
+    shown = pv.Show(warp, view)
+    pv.ColorBy(shown, ("POINTS", "displacement", "Magnitude"))
+    lut = pv.GetColorTransferFunction("displacement")
+    lut.ApplyPreset("Viridis (matplotlib)", True)
+    shown.RescaleTransferFunctionToDataRange(True, False)
+    lo, hi = lut.RGBPoints[0], lut.RGBPoints[-4]
+    if not hi > lo:
+        fail(f"|u| has no range ({lo}, {hi}): the colouring would be uniform")
+    shown.SetScalarBarVisibility(view, True)
+    bar = pv.GetScalarBar(lut, view)
+    bar.Title, bar.ComponentTitle = "|u|", ""
+    bar.TitleColor = bar.LabelColor = [0, 0, 0]
+    edges = pv.FeatureEdges(Input=pv.ExtractSurface(Input=reader))  # the undeformed boundary
+    edges.FeatureEdges = edges.NonManifoldEdges = edges.ManifoldEdges = 0
+    outline = pv.Show(edges, view)
+    outline.ColorArrayName = ["POINTS", ""]
+    outline.DiffuseColor = outline.AmbientColor = [0.5, 0.5, 0.5]
+    view.CameraPosition, view.CameraFocalPoint, view.CameraViewUp = [0, 0, 1], [0, 0, 0], [0, 1, 0]
+    view.CameraParallelProjection = 1
+    pv.ResetCamera(view)
+    view.CameraParallelScale *= 0.6
+    pv.SaveScreenshot(str(png), view, ImageResolution=[1600, 700])
+    print(f"|u| range {lo:.4g} .. {hi:.4g} at t = {t}; wrote {png}")
+
+
+def main():
+    if len(sys.argv) < 2:
+        fail("usage: pvbatch tools/paraview_check.py RUN_DIR [PNG]")
+    run = Path(sys.argv[1])
+    png = Path(sys.argv[2]) if len(sys.argv) > 2 else run / "paraview_warp.png"
+    reader, times = open_series(run)
+    check_reader(reader, times, run)
+    render(reader, png, times[-1])
+
+
+main()
