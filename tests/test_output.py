@@ -204,8 +204,9 @@ def xdmf_times(path) -> dict[str, list[float]]:
     out: dict[str, list[float]] = {}
     for grid in ET.parse(path).getroot().iter("Grid"):
         if grid.get("GridType") == "Uniform":
+            t = float(grid.find("Time").get("Value"))
             for attribute in grid.iter("Attribute"):
-                out.setdefault(attribute.get("Name"), []).append(float(grid.find("Time").get("Value")))
+                out.setdefault(attribute.get("Name"), []).append(t)
     return out
 
 

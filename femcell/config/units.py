@@ -132,7 +132,8 @@ class PhysicalParameters:
             if si != si or (math.isinf(si) and not meta.get("allow_inf")):
                 raise ValueError(f"{where} = {value!r}: must be finite")
             if (si <= 0) if meta["positive"] else (si < 0):
-                raise ValueError(f"{where} = {value!r}: must be {'>' if meta['positive'] else '>='} 0")
+                op = ">" if meta["positive"] else ">="
+                raise ValueError(f"{where} = {value!r}: must be {op} 0")
             object.__setattr__(self, f.name, si)
         object.__setattr__(self, "given", given)
 

@@ -89,7 +89,8 @@ def _owned_p2(u, p_s):
         raise RuntimeError("vector and scalar P2 spaces number their nodes differently")
     imap = S.dofmap.index_map
     n_owned = imap.size_local
-    to_global = np.asarray(imap.local_to_global(np.arange(n_owned + imap.num_ghosts, dtype=np.int32)))
+    local = np.arange(n_owned + imap.num_ghosts, dtype=np.int32)
+    to_global = np.asarray(imap.local_to_global(local))
     n_cells = mesh.topology.index_map(tdim).size_local
     cells = to_global[np.asarray(topology).reshape(-1, 7)[:n_cells, 1:]]
     disp = np.zeros((n_owned, 3))
