@@ -38,6 +38,9 @@ def main(argv: list[str] | None = None) -> int:
 
     args = build_parser().parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
+    from ..io.progress import quiet_compilers
+
+    quiet_compilers(verbose=getattr(args, "verbose", False))  # JIT compiler log: --verbose only
     try:
         return args.func(args)
     except SceneError as exc:  # bad input: say what, not where

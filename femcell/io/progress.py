@@ -1,0 +1,142 @@
+"""What a run shows while it runs: a progress bar on a terminal, and nothing else unless asked.
+
+* :class:`ProgressBar` observes accepted steps: on a terminal a tqdm bar of t against t_end with
+  R (two-phase), b_min, the step size and tqdm's ETA; when stderr is not a terminal (a log file,
+  a pipe, CI) one plain line every ``every_s`` seconds instead; nothing with ``quiet``.
+* :func:`quiet_compilers` keeps the form compiler's JIT chatter (``INFO:root: running build_ext``
+  and the gcc command lines that setuptools logs while FFCx compiles a form) off stderr unless
+  ``verbose``: ffcx installs a root logging handler and setuptools lowers the root level to
+  INFO for every compilation, so the level cannot be set once; a filter on the handlers drops
+  the records below WARNING instead. Warnings and errors still show.
+
+Only rank 0 shows anything; the other ranks get a bar that does nothing.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import sys
+import time
+from typing import IO, Any
+
+__all__ = ["ProgressBar", "quiet_compilers"]
+
+
+class _BelowWarning(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.levelno >= logging.WARNING
+
+
+_FILTER = _BelowWarning()
+
+
+def quiet_compilers(verbose: bool = False) -> None:
+    """Drop log records below WARNING (the JIT's compiler lines) from the root handlers.
+
+    With ``verbose`` the filter is removed again and the root logger shows INFO records.
+    Safe to call more than once; installs the stderr handler ffcx would install anyway.
+    """
+    root = logging.getLogger()
+    if not root.handlers:
+        logging.basicConfig()  # what ffcx does on import; doing it first keeps one handler
+    for handler in root.handlers:
+        handler.removeFilter(_FILTER)
+        if not verbose:
+            handler.addFilter(_FILTER)
+    if verbose:
+        root.setLevel(logging.INFO)
+
+
+def _is_terminal(stream: IO[str]) -> bool:
+    try:
+        return stream.isatty()
+    except (AttributeError, ValueError):  # closed or not a real stream
+        return False
+
+
+class ProgressBar:
+    """An observer of accepted steps showing t against t_end (see the module docstring).
+
+    Args:
+        t_end: The final time of the run (the bar's total).
+        two_phase: Show the front radius R.
+        quiet: Show nothing.
+        stream: Where to show it (default stderr).
+        rank: The MPI rank; only rank 0 shows anything.
+        t_start: The time the run starts from (a resumed run: the checkpoint's).
+        every_s: Seconds between plain lines when ``stream`` is not a terminal.
+        terminal: Force the bar on (True) or off (False); default: ``stream.isatty()``.
+    """
+
+    def __init__(
+        self,
+        t_end: float,
+        two_phase: bool,
+        *,
+        quiet: bool = False,
+        stream: IO[str] | None = None,
+        rank: int = 0,
+        t_start: float = 0.0,
+        every_s: float = 10.0,
+        terminal: bool | None = None,
+    ):
+        self.stream = sys.stderr if stream is None else stream
+        self.t_end, self.two_phase, self.every_s = float(t_end), two_phase, every_s
+        self.enabled = not quiet and rank == 0
+        self.terminal = _is_terminal(self.stream) if terminal is None else terminal
+        self.steps, self._last_line = 0, -math.inf
+        self._bar: Any = None
+        if self.enabled and self.terminal:
+            from tqdm import tqdm
+
+            self._bar = tqdm(
+                total=self.t_end,
+                initial=min(float(t_start), self.t_end),
+                file=self.stream,
+                dynamic_ncols=True,
+                bar_format="{l_bar}{bar}| t {n:.4g}/{total:.4g} [{elapsed}<{remaining}{postfix}]",
+                leave=True,
+            )
+
+    def values(self, t: float, R: float, b_min: float, dt: float) -> dict[str, str]:
+        """The numbers shown beside the bar."""
+        shown = {"R": f"{R:.4g}"} if self.two_phase else {}
+        shown.update(b_min=f"{b_min:.4f}", dt=f"{dt:.2e}")
+        return shown
+
+    def update(self, t: float, R: float, b_min: float, dt: float) -> None:
+        """One accepted step at time t (front radius R, smallest gap b_min, step dt)."""
+        if not self.enabled:
+            return
+        self.steps += 1
+        shown = self.values(t, R, b_min, dt)
+        if self._bar is not None:
+            self._bar.n = min(float(t), self.t_end)
+            self._bar.set_postfix(shown, refresh=False)
+            self._bar.refresh()
+            return
+        now = time.perf_counter()
+        if now - self._last_line >= self.every_s:
+            self._last_line = now
+            fields = "  ".join(f"{k}={v}" for k, v in shown.items())
+            print(f"  step {self.steps:5d}  t={t:.5g}/{self.t_end:.5g}  {fields}", file=self.stream)
+            self.stream.flush()
+
+    def on_step(self, record: Any) -> None:
+        """Observer form: a record with ``t``, ``R``, ``b_min`` and ``dt`` attributes."""
+        self.update(record.t, record.R, record.b_min, record.dt)
+
+    def close(self, outcome: str | None = None) -> None:
+        """End the bar (it stays on screen, labelled with the outcome)."""
+        if self._bar is not None:
+            if outcome:
+                self._bar.set_description_str(outcome, refresh=False)
+            self._bar.close()
+            self._bar = None
+
+    def __enter__(self) -> ProgressBar:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
