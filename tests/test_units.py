@@ -126,3 +126,18 @@ def test_si_summary_and_series(experiment):
     out = si_series(d["scene"]["physical"], cols)
     assert out["t"][0] == "t_s" and out["t"][1][1] == pytest.approx(phys.time_scale)
     assert out["Q"][0] == "Q_m3_per_s" and np.allclose(out["Q"][1], 7.5e-6, rtol=1e-12)
+
+
+def test_show_prints_the_derived_numbers_as_toml_comments(capsys, tmp_path):
+    from femcell.cli import main
+
+    assert main(["show", "experiment"]) == 0
+    text = capsys.readouterr().out
+    assert "# Q0/Rout = 1.777, above the single-phase choking threshold 1.3656" in text
+    assert "# compressibility C = 4 Q0 V0/(Rout^2 p_a) = 0.02545 (V0 = 8)" in text
+    assert "# time scale 12 mu d^3/(G b0^3) = 2.68 s, t_end = 60 s" in text
+    (tmp_path / "e.toml").write_text(text)
+    assert load_scene(tmp_path / "e.toml") == load_scene("experiment")  # still valid TOML
+    assert main(["show", "single-phase"]) == 0
+    text = capsys.readouterr().out
+    assert "Q0/Rout = 1, below" in text and "compressibility" not in text and "scale" not in text

@@ -30,7 +30,9 @@ from typing import Any
 from .scene import Scene
 
 __all__ = [
+    "CHOKING_Q_OVER_ROUT",
     "DERIVED_KEYS",
+    "derived_numbers",
     "PhysicalParameters",
     "PhysicalScene",
     "compressibility_number",
@@ -269,6 +271,37 @@ def compressibility_number(scene: Scene) -> float | None:
         return None
     i = scene.injection
     return 4 * i.Q0 * scene.V0 / (scene.cell.Rout**2 * i.p_a)
+
+
+# The single-phase choking threshold Q0/Rout measured by femcell (README, "Verification": h = 0.1
+# and 0.05 by bisection on time-dependent runs at Rout = 20; the paper quotes about 1.4).
+CHOKING_Q_OVER_ROUT = 1.3656
+
+
+def derived_numbers(scene: Scene) -> dict[str, Any]:
+    """The numbers that say what a scene will do, beyond its inputs.
+
+    Returns:
+        ``Q0_over_Rout`` and the single-phase threshold it compares with; for compressible
+        scenes ``V0`` and the compressibility number ``compressibility``; for SI scenes the
+        time, pressure and flux scales and ``t_end_s``.
+    """
+    out: dict[str, Any] = {
+        "Q0_over_Rout": scene.injection.Q0 / scene.cell.Rout,
+        "choking_threshold_Q0_over_Rout": CHOKING_Q_OVER_ROUT,
+    }
+    if scene.compressible:
+        out.update(V0=scene.V0, compressibility=compressibility_number(scene))
+    physical = getattr(scene, "physical", None)
+    if isinstance(physical, PhysicalParameters):
+        scales = physical.scales()
+        out.update(
+            time_scale_s=scales["time_s"],
+            pressure_scale_Pa=scales["pressure_Pa"],
+            flux_scale_ml_per_min=scales["flux_m3_per_s"] * 6e7,
+            t_end_s=scene.stopping.t_end * scales["time_s"],
+        )
+    return out
 
 
 @dataclass(frozen=True)
