@@ -141,3 +141,20 @@ def test_show_prints_the_derived_numbers_as_toml_comments(capsys, tmp_path):
     assert main(["show", "single-phase"]) == 0
     text = capsys.readouterr().out
     assert "Q0/Rout = 1, below" in text and "compressibility" not in text and "scale" not in text
+
+
+def test_summary_json_holds_the_si_conversion(experiment, tmp_path):
+    from mpi4py import MPI
+
+    from femcell.io.output import RunWriter, StepRecord
+    from femcell.io.results import load_run
+
+    scene = experiment.to_dict()
+    with RunWriter(tmp_path, MPI.COMM_WORLD, scene, np.linspace(0, 4, 5), True) as w:
+        w.write_step(StepRecord(0.5, 1.0, 1.0, 2.0, 7.0, 0.9, 3.9, 0.1, 2, 0.0, 7.0))
+        w.finish({"outcome": "escaped"})
+    summary = load_run(tmp_path).summary
+    si = summary["si"]
+    assert si["t_final_s"] == pytest.approx(0.5 * experiment.physical.time_scale, rel=1e-14)
+    assert si["inputs"]["Q0"] == pytest.approx(7.5e-6) and si["nondimensional"]["Rout"] == 4.0
+    assert summary["scene"]["physical"]["Rout"] == 0.06

@@ -36,6 +36,7 @@ import numpy as np
 from mpi4py import MPI
 
 from femcell import __version__
+from femcell.config.units import si_summary
 from femcell.io.fields import append_run_fields, gather_fields, prune_run_fields, write_final_vtu
 from femcell.io.results import complete_rows, load_checkpoint, read_csv
 
@@ -251,6 +252,7 @@ class RunWriter:
         if self.t_resume is not None:
             data["resumed_from"] = self.t_resume
         data.update({"updated": _now(), **summary})
+        data.update(si_summary(data))  # SI scenes: scales, numbers and t_final in seconds
         text = json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n"
         _replace_atomically(self.dir / "summary.json", text.encode())
 
