@@ -21,7 +21,7 @@ import sys
 __all__ = ["main", "build_parser", "COMMANDS", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
-COMMANDS = ("run", "threshold", "sweep", "quasisteady", "scenes", "plot")
+COMMANDS = ("run", "threshold", "sweep", "quasisteady", "scenes", "plot", "export")
 
 
 def build_parser() -> argparse.ArgumentParser:

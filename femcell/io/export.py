@@ -1,0 +1,141 @@
+"""Export a run's slab fields to other formats (meshio), optionally in SI units.
+
+The run's ``fields.xdmf`` time series (P2 nodes, 6-node triangles) is read with meshio's own
+XDMF time-series reader and written
+
+* as one XDMF time series (``--format xdmf``, meshio's time-series writer), or
+* as one file per stored time in any meshio format that takes quadratic triangles and point
+  data (``vtu``, ``vtk``, ``gmsh``, ``med``, ``ply`` ...), with a ParaView ``.pvd`` collection
+  beside ``vtu`` files so the times stay attached.
+
+With ``si`` the coordinates are in metres (scale d), the displacement in metres (scale b0, the
+gap scale: the paper scales deflections with b0, not d) and the solid pressure in pascals
+(scale G b0/d); ``series_si.csv`` gets the run's series in SI units (columns named with their
+unit, e.g. ``t_s``, ``p_b_Pa``). ``si`` needs a run of a scene given in SI units.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+
+import numpy as np
+
+from femcell.config.units import PhysicalParameters, si_series
+from femcell.io.results import load_run, read_csv
+
+__all__ = ["FORMATS", "export_run"]
+
+# meshio format name -> file extension (formats that store triangle6 with point data).
+FORMATS = {
+    "xdmf": ".xdmf",
+    "vtu": ".vtu",
+    "vtk": ".vtk",
+    "gmsh": ".msh",
+    "med": ".med",
+    "ply": ".ply",
+}
+
+
+def _physical(run_dir: Path) -> PhysicalParameters:
+    physical = load_run(run_dir).summary.get("scene", {}).get("physical")
+    if not physical:
+        raise ValueError(
+            f"{run_dir}: --si needs a run of a scene with a [physical] table (SI inputs)"
+        )
+    return PhysicalParameters(**{k: v for k, v in physical.items() if v is not None})
+
+
+def _read_series(xdmf: Path):
+    import meshio
+
+    with meshio.xdmf.TimeSeriesReader(xdmf) as reader:
+        points, cells = reader.read_points_cells()
+        steps = [reader.read_data(k)[:2] for k in range(reader.num_steps)]
+    if any(sorted(data) != ["displacement", "solid_pressure"] for _, data in steps):
+        raise ValueError(f"{xdmf}: not one grid per time with both fields (an older femcell?)")
+    return points, cells, steps
+
+
+def _to_si(points, point_data, phys: PhysicalParameters | None):
+    if phys is None:
+        return points, point_data
+    data = dict(point_data)
+    data["displacement"] = point_data["displacement"] * phys.gap_scale
+    data["solid_pressure"] = point_data["solid_pressure"] * phys.pressure_scale
+    return points * phys.length_scale, data
+
+
+def _write_pvd(path: Path, entries: list[tuple[float, str]]) -> None:
+    rows = "".join(f'<DataSet timestep="{t!r}" part="0" file="{name}"/>\n' for t, name in entries)
+    path.write_text(
+        '<?xml version="1.0"?>\n<VTKFile type="Collection" version="1.0">\n<Collection>\n'
+        f"{rows}</Collection>\n</VTKFile>\n"
+    )
+
+
+def _export_fields(run_dir: Path, fmt: str, out: Path, phys) -> list[Path]:
+    out = out.resolve()
+    import meshio
+
+    source = run_dir / "fields.xdmf"
+    if not source.is_file():
+        raise FileNotFoundError(f"{source} is missing (a run writes it every few steps)")
+    points, cells, steps = _read_series(source)
+    time_scale = 1.0 if phys is None else phys.time_scale
+    si_points, _ = _to_si(points, steps[0][1], phys) if steps else (points, {})
+    if fmt == "xdmf":
+        path = out / "fields.xdmf"
+        # meshio 5.0 puts the .h5 in the working directory, not beside the .xdmf
+        with contextlib.chdir(out), meshio.xdmf.TimeSeriesWriter(path.name) as writer:
+            writer.write_points_cells(si_points, cells)
+            for t, data in steps:
+                writer.write_data(t * time_scale, point_data=_to_si(points, data, phys)[1])
+        return [path, path.with_suffix(".h5")]
+    written, entries = [], []
+    for k, (t, data) in enumerate(steps):
+        path = out / f"fields_{k:06d}{FORMATS[fmt]}"
+        pts, data = _to_si(points, data, phys)
+        meshio.write(path, meshio.Mesh(pts, cells, point_data=data), file_format=fmt)
+        written.append(path)
+        entries.append((t * time_scale, path.name))
+    if fmt == "vtu":
+        _write_pvd(out / "fields.pvd", entries)
+        written.append(out / "fields.pvd")
+    return written
+
+
+def _export_series(run_dir: Path, out: Path, phys: PhysicalParameters) -> Path:
+    columns = read_csv(run_dir / "series.csv")
+    converted = si_series(phys.si(), columns)
+    path = out / "series_si.csv"
+    names = [converted[name][0] for name in columns]
+    data = np.column_stack([converted[name][1] for name in columns])
+    np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+    return path
+
+
+def export_run(
+    run_dir: str | Path, fmt: str, out_dir: str | Path | None = None, si: bool = False
+) -> list[Path]:
+    """Write a run's fields in another format (see the module docstring).
+
+    Args:
+        run_dir: The run directory.
+        fmt: One of ``FORMATS``.
+        out_dir: Where to write (default ``RUN/export-FMT`` or ``RUN/export-FMT-si``).
+        si: Convert to SI units and also write ``series_si.csv``.
+
+    Returns:
+        The paths written.
+    """
+    run_dir = Path(run_dir)
+    if fmt not in FORMATS:
+        raise ValueError(f"--format {fmt!r}: must be one of {', '.join(FORMATS)}")
+    phys = _physical(run_dir) if si else None
+    out = Path(out_dir) if out_dir is not None else run_dir / f"export-{fmt}{'-si' if si else ''}"
+    out.mkdir(parents=True, exist_ok=True)
+    written = _export_fields(run_dir, fmt, out, phys)
+    if phys is not None:
+        written.append(_export_series(run_dir, out, phys))
+    return written
