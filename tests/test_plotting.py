@@ -107,3 +107,21 @@ def test_import_is_light():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
+
+
+@pytest.mark.parametrize("two_phase", [True, False])
+def test_animations_of_gap_and_slab(tmp_path, slab_fields, two_phase):
+    from PIL import Image
+
+    from femcell.io.plotting import save_run_animations
+
+    synthetic_run(tmp_path, slab_fields, two_phase, n=6)
+    paths = save_run_animations(tmp_path, "gif", slab=two_phase)
+    assert [p.name for p in paths] == ["animation_gap.gif", "animation_slab.gif"][: 1 + two_phase]
+    with Image.open(paths[0]) as gif:
+        assert gif.n_frames == 6  # one frame per stored profile
+        first = np.asarray(gif.convert("RGB"))
+        gif.seek(5)
+        assert not np.array_equal(first, np.asarray(gif.convert("RGB")))  # the gap moves
+    with pytest.raises(ValueError, match="gif"):
+        save_run_animations(tmp_path, "avi")

@@ -9,15 +9,24 @@ def register(sub) -> None:
     q = sub.add_parser("plot", help="write the standard PNG plots of a run directory")
     q.add_argument("run", type=Path)
     q.add_argument("--no-slab", action="store_true", help="skip the slab field picture")
+    q.add_argument(
+        "--animate",
+        action="store_true",
+        help="also animate the gap profile and the slab displacement over time",
+    )
+    q.add_argument("--format", choices=("gif", "mp4"), default="gif", help="animation format")
     q.set_defaults(func=cmd_plot)
 
 
 def cmd_plot(args) -> int:
     from ..config.scene import SceneError
-    from ..io.plotting import save_run_plots
+    from ..io.plotting import save_run_animations, save_run_plots
 
     if not args.run.is_dir():
         raise SceneError(f"{str(args.run)!r} is not a run directory")
     for path in save_run_plots(args.run, slab=not args.no_slab):
         print(path)
+    if args.animate:
+        for path in save_run_animations(args.run, args.format, slab=not args.no_slab):
+            print(path)
     return 0

@@ -24,7 +24,15 @@ from matplotlib.figure import Figure
 
 from femcell.io.results import RunData, load_run
 
-__all__ = ["plot_profiles", "plot_series", "plot_slab_field", "save_run_plots"]
+__all__ = [
+    "animate_gap",
+    "animate_slab",
+    "plot_profiles",
+    "plot_series",
+    "plot_slab_field",
+    "save_run_animations",
+    "save_run_plots",
+]
 
 LABELS = {
     "t": "$t$",
@@ -166,44 +174,41 @@ def plot_profiles(
 
 def _grid_from_functions(pv, u, p_s):
     """A P2 UnstructuredGrid with point data "displacement" (3-vector) and "solid_pressure"."""
-    import dolfinx
+    from femcell.io.fields import gather_fields
 
-    from femcell.fem import compat
+    grid = gather_fields(u, p_s)
+    if grid is None:
+        raise ValueError("plot_slab_field of Functions is serial; under MPI pass the run directory")
+    cells = np.hstack([np.full((grid.cells.shape[0], 1), 6), grid.cells]).ravel()
+    types = np.full(grid.cells.shape[0], pv.CellType.QUADRATIC_TRIANGLE, dtype=np.uint8)
+    out = pv.UnstructuredGrid(cells, types, grid.points)
+    out.point_data.update(grid.point_data())
+    return out
 
-    mesh = u.function_space.mesh
-    gdim = mesh.geometry.dim
-    V, S = compat.lagrange_space(mesh, 2, (gdim,)), compat.lagrange_space(mesh, 2)
-    u2, p2 = dolfinx.fem.Function(V), dolfinx.fem.Function(S)
-    u2.interpolate(u)
-    p2.interpolate(p_s)
-    topology, cell_types, x = compat.vtk_mesh(V)
-    if not np.array_equal(x, S.tabulate_dof_coordinates()):
-        raise RuntimeError("vector and scalar P2 spaces number their nodes differently")
-    grid = pv.UnstructuredGrid(topology, cell_types, x)
-    disp = np.zeros((x.shape[0], 3))
-    disp[:, :gdim] = u2.x.array.reshape(-1, gdim)
-    grid.point_data["displacement"] = disp
-    grid.point_data["solid_pressure"] = p2.x.array.copy()
-    return grid
+
+def _single(pv, data):
+    return data.combine() if isinstance(data, pv.MultiBlock) else data
+
+
+def _field_times(pv, out_dir: Path):
+    """The reader of a run's ``fields.xdmf`` and its times."""
+    path = out_dir / "fields.xdmf"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} is missing (the run wrote no fields yet)")
+    reader = pv.get_reader(path)
+    return reader, np.asarray(reader.time_values)
 
 
 def _grid_from_dir(pv, out_dir: Path, t: float | None):
-    """The final P2 fields (t None) or the P1 fields of ``fields.xdmf`` nearest t."""
+    """The final fields (t None) or the fields of ``fields.xdmf`` nearest t (all P2)."""
     if t is None:
         path = out_dir / "fields_final.pvd"
         if not path.is_file():
             raise FileNotFoundError(f"{path} is missing (the run has not finished)")
-        data = pv.read(path)
-        return data.combine() if isinstance(data, pv.MultiBlock) else data
-    reader = pv.get_reader(out_dir / "fields.xdmf")
-    times = np.asarray(reader.time_values)
+        return _single(pv, pv.read(path))
+    reader, times = _field_times(pv, out_dir)
     reader.set_active_time_value(float(times[np.argmin(np.abs(times - t))]))
-    blocks = reader.read()
-    names = [blocks.get_block_name(i) for i in range(blocks.n_blocks)]
-    grid = blocks[names.index("displacement")].copy()
-    pressure = blocks[names.index("solid_pressure")].point_data["solid_pressure"]
-    grid.point_data["solid_pressure"] = np.ravel(pressure)
-    return grid
+    return _single(pv, reader.read())
 
 
 def _render(pv, grid, scalars: str, clim, outline, width: int) -> np.ndarray:
@@ -266,35 +271,148 @@ def plot_slab_field(
     if filename is None:
         filename = (Path(source) if from_dir else Path.cwd()) / f"slab_{field}.png"
     filename = Path(filename)
-    quiet = getattr(pv, "vtk_verbosity", None)  # keeps VTK's "no X server" notice off stderr
-    with quiet("off") if quiet else contextlib.nullcontext():
+    with _vtk_quiet(pv):
         grid = (
             _grid_from_dir(pv, Path(source), t) if from_dir else _grid_from_functions(pv, *source)
         )
-        if field == "displacement":
-            name, label = "|u|", r"$|\mathbf{u}|$"
-            grid.point_data[name] = np.linalg.norm(grid.point_data["displacement"], axis=1)
-        else:
-            name, label = "solid_pressure", "$p_s$"
-        values = np.asarray(grid.point_data[name])
+        when = "final state" if t is None and from_dir else ("" if t is None else f"t = {t:.4g}")
+        fig = _slab_figure(pv, grid, field, when, None, warp, width)
+    filename.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(filename, dpi=160)
+    return filename
+
+
+def _vtk_quiet(pv):
+    """Keeps VTK's "bad X server connection" notice off stderr (it renders off-screen anyway)."""
+    quiet = getattr(pv, "vtk_verbosity", None)
+    return quiet("off") if quiet else contextlib.nullcontext()
+
+
+def _color_values(grid, field: str) -> tuple[str, str, np.ndarray]:
+    """(array name, label, values) that colour the slab: |u| or p_s."""
+    if field == "displacement":
+        grid.point_data["|u|"] = np.linalg.norm(grid.point_data["displacement"], axis=1)
+        return "|u|", r"$|\mathbf{u}|$", np.asarray(grid.point_data["|u|"])
+    return "solid_pressure", "$p_s$", np.asarray(grid.point_data["solid_pressure"])
+
+
+def _slab_figure(pv, grid, field: str, title: str, clim, warp, width: int) -> Figure:
+    """The rendered slab with a matplotlib title and colour bar (clim None: the data range)."""
+    name, label, values = _color_values(grid, field)
+    if clim is None:
         clim = (float(values.min()), float(values.max()))
-        clim = clim if clim[1] > clim[0] else (clim[0] - 0.5, clim[0] + 0.5)
-        factor = float(warp)  # True: 1, False: 0
-        shown = grid.warp_by_vector("displacement", factor=factor) if factor else grid
-        outline = grid.extract_feature_edges() if factor else None
-        img = _render(pv, shown, name, clim, outline, width)
+    clim = clim if clim[1] > clim[0] else (clim[0] - 0.5, clim[0] + 0.5)
+    factor = float(warp)  # True: 1, False: 0
+    shown = grid.warp_by_vector("displacement", factor=factor) if factor else grid
+    outline = grid.extract_feature_edges() if factor else None
+    img = _render(pv, shown, name, clim, outline, width)
     height, px = img.shape[0], img.shape[1]
     fig = Figure(figsize=(10.0, max(2.0, 10.0 * height / px * 0.92 + 0.8)), layout="constrained")
     ax = fig.subplots()
     ax.imshow(img, interpolation="antialiased")
     ax.set_axis_off()
-    when = "final state" if t is None and from_dir else ("" if t is None else f"t = {t:.4g}")
     warped = f"displacement shown x{factor:g}" if factor else ""
-    ax.set_title(", ".join(filter(None, (when, warped))), fontsize="medium")
+    ax.set_title(", ".join(filter(None, (title, warped))), fontsize="medium")
     fig.colorbar(ScalarMappable(Normalize(*clim), "viridis"), ax=ax, label=label, shrink=0.9)
-    filename.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(filename, dpi=160)
-    return filename
+    return fig
+
+
+# --- animations ------------------------------------------------------------------------------
+
+
+def _rgb(fig: Figure, dpi: int) -> np.ndarray:
+    """The figure drawn by the Agg canvas, as an (h, w, 3) uint8 image."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    fig.set_dpi(dpi)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def _save_frames(frames: list[np.ndarray], path: Path, fps: float) -> Path:
+    """Frames (same size) as an animated GIF (pillow) or an MP4 (matplotlib's ffmpeg writer)."""
+    if not frames:
+        raise ValueError(f"{path}: nothing to animate")
+    if path.suffix == ".gif":
+        from PIL import Image
+
+        images = [Image.fromarray(f) for f in frames]
+        duration = int(round(1000 / fps))
+        images[0].save(path, save_all=True, append_images=images[1:], duration=duration, loop=0)
+        return path
+    from matplotlib import animation
+
+    if not animation.writers.is_available("ffmpeg"):
+        raise ValueError(f"{path}: MP4 needs ffmpeg (apt-get install ffmpeg); use --format gif")
+    h, w = frames[0].shape[:2]
+    fig = Figure(figsize=(w / 100, h / 100), dpi=100)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.set_axis_off()
+    shown = ax.imshow(frames[0])
+    writer = animation.FFMpegWriter(fps=fps)
+    with writer.saving(fig, str(path), dpi=100):
+        for frame in frames:
+            shown.set_data(frame)
+            writer.grab_frame()
+    return path
+
+
+def _pick(n: int, max_frames: int) -> np.ndarray:
+    return np.unique(np.linspace(0, n - 1, min(n, max_frames)).round().astype(int))
+
+
+def animate_gap(run, path: str | Path, fps: float = 10, max_frames: int = 80) -> Path:
+    """The gap profile b(r) over time (and the front, two-phase) as a GIF or MP4."""
+    run = _runs(run)[0]
+    prof = run.profiles
+    if not prof or prof["t"].size == 0:
+        raise ValueError(f"{run.path}: no profiles stored")
+    r, t, b = prof["r"], prof["t"], prof["b"]
+    frames = []
+    for i in _pick(t.size, max_frames):
+        fig = Figure(figsize=(6.4, 3.2), layout="constrained")
+        ax = fig.subplots()
+        ax.plot(r, b[i], color="C0", lw=1.5)
+        ax.axhline(1.0, color="0.6", lw=0.8, ls="--")
+        if run.two_phase:
+            ax.axvline(prof["R"][i], color="C3", ls=":", lw=1.2, label="front R")
+            ax.legend(loc="upper left", fontsize="small")
+        ax.set(xlim=(r[0], r[-1]), ylim=(0, 1.05 * max(1.0, float(b.max()))))
+        ax.set(xlabel=LABELS["r"], ylabel=LABELS["b"], title=f"gap b(r), t = {t[i]:.4g}")
+        ax.grid(alpha=0.3)
+        frames.append(_rgb(fig, 100))
+    return _save_frames(frames, Path(path), fps)
+
+
+def animate_slab(out_dir: str | Path, path: str | Path, fps: float = 5, max_frames: int = 40):
+    """The slab warped by its displacement and coloured by |u| at every stored field time."""
+    import pyvista as pv
+
+    pv.OFF_SCREEN = True
+    frames = []
+    with _vtk_quiet(pv):
+        reader, times = _field_times(pv, Path(out_dir))
+        grids = []
+        for i in _pick(times.size, max_frames):
+            reader.set_active_time_value(float(times[i]))
+            grids.append((times[i], _single(pv, reader.read()).copy()))
+        top = max(float(np.linalg.norm(g["displacement"], axis=1).max()) for _, g in grids)
+        for ti, grid in grids:  # one colour scale for the whole film
+            fig = _slab_figure(pv, grid, "displacement", f"t = {ti:.4g}", (0.0, top), True, 1000)
+            frames.append(_rgb(fig, 80))
+    return _save_frames(frames, Path(path), fps)
+
+
+def save_run_animations(out_dir: str | Path, fmt: str = "gif", slab: bool = True) -> list[Path]:
+    """``animation_gap.FMT`` and (with fields and ``slab``) ``animation_slab.FMT`` in a run."""
+    if fmt not in ("gif", "mp4"):
+        raise ValueError(f"--format {fmt!r}: must be 'gif' or 'mp4'")
+    out_dir = Path(out_dir)
+    paths = [animate_gap(out_dir, out_dir / f"animation_gap.{fmt}")]
+    if slab and (out_dir / "fields.xdmf").is_file():
+        paths.append(animate_slab(out_dir, out_dir / f"animation_slab.{fmt}"))
+    return paths
 
 
 def save_run_plots(out_dir: str | Path, slab: bool = True, dpi: int = 150) -> list[Path]:
