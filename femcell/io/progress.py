@@ -123,9 +123,22 @@ class ProgressBar:
             print(f"  step {self.steps:5d}  t={t:.5g}/{self.t_end:.5g}  {fields}", file=self.stream)
             self.stream.flush()
 
-    def on_step(self, record: Any) -> None:
-        """Observer form: a record with ``t``, ``R``, ``b_min`` and ``dt`` attributes."""
+    # The run-observer protocol of femcell.stepping (every method optional there).
+    def on_start(self, stepper: Any) -> None:
+        """Before the first step: nothing to do (the bar is set up on construction)."""
+
+    def on_step(self, step: Any) -> None:
+        """After an accepted step: an object with a ``record`` (t, R, b_min, dt), or the
+        record itself."""
+        record = getattr(step, "record", step)
         self.update(record.t, record.R, record.b_min, record.dt)
+
+    def stop_requested(self) -> None:
+        return None
+
+    def on_finish(self, summary: dict[str, Any]) -> None:
+        """Once at the end: the bar stays on screen, labelled with the outcome."""
+        self.close(summary.get("outcome"))
 
     def close(self, outcome: str | None = None) -> None:
         """End the bar (it stays on screen, labelled with the outcome)."""
