@@ -15,7 +15,7 @@ STAMP := $(VENV)/.femcell-installed
 # libopenblas0-pthread replaces the reference BLAS/LAPACK (numpy, scipy and PETSc load it through
 # the libblas.so.3/liblapack.so.3 alternatives; see the blas target).
 APT_PACKAGES := python3-dolfinx python3-gmsh python3-meshio python3-petsc4py python3-mpi4py \
-	python3-numpy python3-scipy python3-h5py python3-matplotlib python3-venv python3-pip \
+	python3-numpy python3-scipy python3-h5py python3-matplotlib python3-venv python3-pip python3-tqdm \
 	openmpi-bin libopenblas0-pthread libgl1 libegl1 libxrender1
 # MPI as root (containers, CI) needs this; harmless otherwise.
 export OMPI_ALLOW_RUN_AS_ROOT := 1
@@ -26,7 +26,7 @@ export OMP_NUM_THREADS ?= 1
 export OPENBLAS_NUM_THREADS ?= 1
 
 .PHONY: setup apt blas demo test test-slow test-mpi bench lint clean test-debian12 \
-	test-debian13 clean-roots
+	test-debian13 clean-roots check-paraview gallery
 
 setup: $(STAMP)
 
@@ -80,6 +80,26 @@ bench: setup
 lint: setup
 	$(PY) -m ruff check femcell tests demos benchmarks
 	$(PY) -m ruff format --check femcell tests demos benchmarks
+
+# Not in CI: opens out/demo in ParaView (Debian's paraview; pvbatch, ParaView's Python, under a
+# virtual X server), warps the slab by its displacement, colours it by |u| and writes a PNG.
+PARAVIEW_PACKAGES := paraview python3-paraview xvfb xauth
+check-paraview: setup
+	@missing=""; for p in $(PARAVIEW_PACKAGES); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  SUDO=""; [ "$$(id -u)" -ne 0 ] && SUDO=sudo; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+	@test -f out/demo/fields_final.vtu || $(PY) -m femcell run single-phase --out out/demo --quiet
+	xvfb-run -a -s "-screen 0 1920x1080x24" pvbatch tools/paraview_check.py out/demo out/demo/paraview_warp.png
+
+# The README's gallery pictures: every demo with --fast, its PNG copied to docs/gallery/.
+gallery: setup
+	@mkdir -p docs/gallery
+	for d in demos/fig*.py; do n=$$(basename $$d .py); \
+	  $(PY) $$d --fast --out out/gallery/$$n && cp out/gallery/$$n/$$n.png docs/gallery/; done
 
 clean:
 	rm -rf out .pytest_cache

@@ -1,42 +1,37 @@
 """Paper Fig. 5(a, b, i): single-phase injection, Q0 = Rout = 20.
 
-Runs the bundled ``single-phase`` scene to its steady state and draws the gap b(r, t) and the
-pressure p(r, t) at several times (with the rigid-cell profile Q0 ln(Rout/r) dotted) and the
-minimum gap b_min(t). Ends with asserts on what the figure shows.
+The claims checked (paper section 3.1): liquid injected at the centre inflates the gap at the
+inlet and, confined, the slab bulges near the rim and constricts the gap there; the middle of
+the cell stays flat, where the pressure is the rigid cell's Q0 ln(Rout/r) plus a constant
+offset (the bulge's extra resistance); b_min decreases monotonically to a steady value.
 
-    python demos/fig5_single_phase.py [--h 0.1] [--out out/fig5_single_phase]
+    python demos/fig5_single_phase.py [--h 0.1] [--fast] [--out out/fig5_single_phase]
 """
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from common import demo_parser, finish_args, run_scene
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from femcell.config.scene import load_scene  # noqa: E402
-from femcell.io.plotting import plot_profiles  # noqa: E402
-from femcell.io.results import load_run  # noqa: E402
-from femcell.stepping.stepper import run  # noqa: E402
+from femcell.io.plotting import plot_profiles
+from femcell.io.results import RunData
 
 TIMES = (0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 3.0)
 
 
-def main(argv=None) -> Path:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--h", type=float, default=0.1, help="element size along the bottom")
-    ap.add_argument("--out", type=Path, default=Path("out/fig5_single_phase"))
-    args = ap.parse_args(argv)
+# ## Step 1: simulate
+# The bundled scene runs until the film stops changing (outcome "steady").
+def simulate(h: float, out: Path, reuse: bool) -> RunData:
+    return run_scene("single-phase", [f"numerics.h_surface={h}"], out / "run", reuse)
 
-    scene = load_scene("single-phase", [f"numerics.h_surface={args.h}"])
-    summary = run(scene, args.out / "run", progress=True)
-    data = load_run(args.out / "run")
-    Q0, Rout = scene.injection.Q0, scene.cell.Rout
 
+# ## Step 2: draw the figure
+# (a) b(r, t) and (b) p(r, t) at several times, the rigid-cell pressure dotted; (i) b_min(t).
+def draw(data: RunData, png: Path) -> Path:
+    Q0, Rout = data.scene["injection"]["Q0"], data.scene["cell"]["Rout"]
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.5))
     plot_profiles(data, "b", times=TIMES, ax=axes[0])
     axes[0].set_title("(a) gap b(r, t)")
@@ -48,19 +43,20 @@ def main(argv=None) -> Path:
     axes[1].set_title("(b) pressure p(r, t)")
     s = data.series
     axes[2].plot(s["t"], s["b_min"], "k-")
-    axes[2].set_xlabel("t")
-    axes[2].set_ylabel("b_min")
-    axes[2].set_title("(i) minimum gap")
+    axes[2].set(xlabel="t", ylabel="b_min", title="(i) minimum gap")
     fig.tight_layout()
-    png = args.out / "fig5_single_phase.png"
     fig.savefig(png, dpi=120)
     print(f"wrote {png}")
+    return png
 
-    # What the figure shows (paper section 3.1):
-    assert summary["outcome"] == "steady", summary["outcome"]
-    b = data.profiles["b"][-1]
-    p = data.profiles["p"][-1]
-    rr = data.profiles["r"]
+
+# ## Step 3: check what the figure shows
+def check(data: RunData) -> None:
+    Q0, Rout = data.scene["injection"]["Q0"], data.scene["cell"]["Rout"]
+    assert data.summary["outcome"] == "steady", data.summary["outcome"]
+    b, p, rr = data.profiles["b"][-1], data.profiles["p"][-1], data.profiles["r"]
+    s = data.series
+    print(f"steady b_min = {s['b_min'][-1]:.4f} at r = {rr[np.argmin(b)]:.3f}; b(0) = {b[0]:.3f}")
     assert b[0] > 1.5, "the gap opens at the inlet"
     assert b.min() < 0.8 and rr[np.argmin(b)] > Rout - 1, "a bulge constricts the gap at the rim"
     middle = (rr > 10) & (rr < 16)
@@ -69,6 +65,13 @@ def main(argv=None) -> Path:
     assert offset.min() > 0 and np.ptp(offset) < 0.25, "rigid profile plus a constant offset"
     assert np.all(np.diff(s["b_min"]) <= 1e-9), "b_min decreases monotonically to its steady value"
     assert 0.65 < s["b_min"][-1] < 0.78
+
+
+def main(argv=None) -> Path:
+    args = finish_args(demo_parser(__doc__, "out/fig5_single_phase"), argv)
+    data = simulate(args.h, args.out, args.reuse)
+    png = draw(data, args.out / "fig5_single_phase.png")
+    check(data)
     return png
 
 

@@ -1,57 +1,35 @@
 """Paper Fig. 5(c-j): incompressible gas injection, Q0 = Rout = 20, with and without films.
 
-Runs the bundled ``two-phase`` (no surface tension) and ``two-phase-st`` (Gamma = 1,
-H = 0.1 pi/4, C = 0.1/12) scenes until the bubble escapes, plus the ``single-phase`` scene for
-comparison in (i), one after another, and draws (c, e) the gap b(r, t) and (d, f) the pressure
-p(r, t) at several times (dotted: the front R(t); thin lines in (e): the residual films), and
-(g) R(t), (h) p_b(t), (i) b_min(t), (j) b_min against R, with the rigid-cell results
-R^2 = Rinit^2 + 2 Q0 t and p_b = Q0 ln(Rout/R) dotted. Ends with asserts on what the figure
-shows (paper section 3.2).
+The claims checked (paper section 3.2): the bubble radius follows the rigid cell
+R^2 = Rinit^2 + 2 Q0 t closely; with surface tension the residual films take up part of the gap
+and the bubble reaches the rim sooner; the bubble pressure rises, peaks and falls, lying
+slightly above the rigid Q0 ln(Rout/R) (bulge-limited) and higher with the capillary jump;
+b_min first decreases (to the single-phase bulge without surface tension, further with it) and
+then recovers towards 1 as the front nears the rim; behind the front the cell relaxes to b = 1;
+with surface tension the gap is expanded just behind the front and constricted ahead of it.
 
-    python demos/fig5_two_phase.py [--h 0.1] [--out out/fig5_two_phase] [--reuse]
+Runs the bundled ``two-phase`` (no surface tension) and ``two-phase-st`` (Gamma = 1,
+H = 0.1 pi/4, C = 0.1/12) scenes until the bubble escapes, plus ``single-phase`` for (i).
+
+    python demos/fig5_two_phase.py [--h 0.1] [--fast] [--out out/fig5_two_phase] [--reuse]
                                    [--single-phase out/fig5_single_phase/run]
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import time
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from common import demo_parser, finish_args, run_scene
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from femcell.config.scene import load_scene  # noqa: E402
-from femcell.fem.analytic import rigid_bubble_radius, rigid_pressure  # noqa: E402
-from femcell.io.plotting import plot_profiles  # noqa: E402
-from femcell.io.results import RunData, load_run  # noqa: E402
-from femcell.stepping.stepper import run  # noqa: E402
+from femcell.fem.analytic import rigid_bubble_radius, rigid_pressure
+from femcell.io.plotting import plot_profiles
+from femcell.io.results import RunData, load_run
 
 TIMES = (0.05, 0.25, 1.0, 2.5, 4.5, 7.0, 9.0)
-FINAL = ("escaped", "choked", "steady", "t_end")  # "failed" (or an interrupted run) is redone
 LABELS = {"two-phase": "no surface tension", "two-phase-st": "surface tension"}
-
-
-def _run(name: str, h: float, run_dir: Path, reuse: bool) -> RunData:
-    """Run a bundled scene into run_dir, or reuse a finished run of the same scene there."""
-    scene = load_scene(name, [f"numerics.h_surface={h}"])
-    summary = run_dir / "summary.json"
-    if reuse and summary.is_file():
-        old = json.loads(summary.read_text())
-        same = old.get("scene") == json.loads(json.dumps(scene.to_dict()))
-        if old.get("outcome") in FINAL and same:
-            print(f"{name}: reusing {run_dir} (outcome {old['outcome']})")
-            return load_run(run_dir)
-        why = "a different scene" if not same else f"outcome {old.get('outcome')!r}"
-        print(f"{name}: not reusing {run_dir} ({why}); running again")
-    t0 = time.perf_counter()
-    run(scene, run_dir, progress=True)
-    print(f"{name}: {time.perf_counter() - t0:.1f} s")
-    return load_run(run_dir)
 
 
 def _profile_near_R(data: RunData, R: float) -> int:
@@ -59,28 +37,33 @@ def _profile_near_R(data: RunData, R: float) -> int:
     return int(np.argmin(np.abs(data.profiles["R"] - R)))
 
 
-def main(argv=None) -> Path:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--h", type=float, default=0.1, help="element size along the bottom")
-    ap.add_argument("--out", type=Path, default=Path("out/fig5_two_phase"))
-    ap.add_argument("--reuse", action="store_true", help="reuse finished runs in --out")
-    ap.add_argument(
-        "--single-phase", type=Path, default=None, metavar="DIR", help="existing single-phase run"
-    )
-    args = ap.parse_args(argv)
-    t_start = time.perf_counter()
-
-    runs = {name: _run(name, args.h, args.out / name, args.reuse) for name in LABELS}
+# ## Step 1: simulate
+# Both gas scenes run until the bubble escapes; the single-phase run (or --single-phase DIR) is
+# the comparison of panel (i).
+def simulate(args) -> tuple[RunData, RunData, RunData]:
+    h = [f"numerics.h_surface={args.h}"]
+    nost, st = (run_scene(name, h, args.out / name, args.reuse) for name in LABELS)
     if args.single_phase is not None:
         single = load_run(args.single_phase)
         if single.two_phase:
             raise SystemExit(f"--single-phase {args.single_phase}: not a single-phase run")
     else:
-        single = _run("single-phase", args.h, args.out / "single-phase", args.reuse)
-    nost, st = runs["two-phase"], runs["two-phase-st"]
-    cell, bubble, inj = (nost.scene[k] for k in ("cell", "bubble", "injection"))
-    Rout, Rinit, Q0 = cell["Rout"], bubble["Rinit"], inj["Q0"]
+        single = run_scene("single-phase", h, args.out / "single-phase", args.reuse)
+    return nost, st, single
 
+
+def _numbers(data: RunData) -> tuple[float, float, float]:
+    cell, bubble, inj = (data.scene[k] for k in ("cell", "bubble", "injection"))
+    return cell["Rout"], bubble["Rinit"], inj["Q0"]
+
+
+# ## Step 2: draw the figure
+# (c, e) b(r, t) and (d, f) p(r, t) at several times (dotted: the front R(t); thin lines in
+# (e): the residual films), (g) R(t), (h) p_b(t), (i) b_min(t), (j) b_min against R, with the
+# rigid-cell R^2 = Rinit^2 + 2 Q0 t and p_b = Q0 ln(Rout/R) dotted.
+def draw(nost: RunData, st: RunData, single: RunData, png: Path) -> Path:
+    runs = {"two-phase": nost, "two-phase-st": st}
+    Rout, Rinit, Q0 = _numbers(nost)
     fig, axes = plt.subplots(2, 4, figsize=(22, 9), layout="constrained")
     (ax_c, ax_d, ax_e, ax_f), (ax_g, ax_h, ax_i, ax_j) = axes
     for data, ax_b, ax_p, tag in ((nost, ax_c, ax_d, "cd"), (st, ax_e, ax_f, "ef")):
@@ -118,10 +101,18 @@ def main(argv=None) -> Path:
         ax.set_title(title)
         ax.grid(alpha=0.3)
         ax.legend(fontsize="small")
-    png = args.out / "fig5_two_phase.png"
     fig.savefig(png, dpi=110)
     print(f"wrote {png}")
 
+    return png
+
+
+# ## Step 3: check what the figure shows
+# The numbers are printed before the asserts, so a failing claim shows its context.
+def check_front(nost: RunData, st: RunData, single: RunData) -> None:
+    """R(t) against the rigid cell and the films; p_b against Q0 ln(Rout/R) and the jump."""
+    runs = {"two-phase": nost, "two-phase-st": st}
+    Rout, Rinit, Q0 = _numbers(nost)
     # What the figure shows (paper section 3.2). The numbers are printed first.
     sn, ss = nost.series, st.series
     Rr_n = rigid_bubble_radius(sn["t"], Q0, Rinit)
@@ -174,6 +165,31 @@ def main(argv=None) -> Path:
         f"p_b, ST - no ST: at equal t in [{jump_t.min():.3g}, {jump_t.max():.3g}],"
         f" at equal R in [{jump_R.min():.3g}, {jump_R.max():.3g}]"
     )
+    for data in runs.values():
+        assert data.summary["outcome"] == "escaped", (data.label, data.summary["outcome"])
+    # R follows the rigid cell closely on the scale of the figure. Not within 3 % at early
+    # times: the gap around the small bubble inflates and holds a gas volume of O(1), which
+    # is a large fraction of R^2 / 2 while R is small (converged in h and dt).
+    assert dev.max() < 0.03, f"R(t) follows the rigid cell: {dev.max():.4f} Rout"
+    assert rel[late].max() < 0.03, f"within 3 % once R >= Rout/2: {rel[late].max():.4f}"
+    # Residual films take up part of the gap, so the same Q0 pushes the front faster.
+    assert ss["t"][-1] < sn["t"][-1], "with films the bubble reaches the rim sooner"
+    assert t_cross < 0.05 * ss["t"][-1], f"R_st > R_nost except at the start (t <= {t_cross})"
+    assert ss["R"][-1] > Rr_s[-1] and dev_s.max() < 0.05, "slightly ahead of the rigid cell"
+    for data in runs.values():
+        p = data.series["p_b"]
+        i = int(np.argmax(p))
+        assert 0 < i < p.size - 1, f"{data.label}: p_b rises, then falls"
+        assert max(p[0], p[-1]) < 0.5 * p[i], f"{data.label}: p_b peaks well inside the run"
+    assert frac > 0.75, f"p_b above Q0 ln(Rout/R) over most of the run ({frac:.3f})"
+    assert 0 < offset.min() and offset.max() < sp_offset, "slightly above, bulge-limited"
+    assert jump_t.min() > 0 and jump_R.min() > 0, "capillary jump: p_b larger with ST"
+
+
+def check_gap(nost: RunData, st: RunData, single: RunData) -> None:
+    """b_min against the single-phase bulge, its recovery, and the gap around the front."""
+    runs = {"two-phase": nost, "two-phase-st": st}
+    Rout = _numbers(nost)[0]
     bmins = {}
     for data in runs.values():
         b = data.series["b_min"]
@@ -199,27 +215,7 @@ def main(argv=None) -> Path:
     behind = (r > 2) & (r < nost.profiles["R"][k] - 3)
     flat = np.abs(nost.profiles["b"][k][behind] - 1).max()
     print(f"no ST, R = {nost.profiles['R'][k]:.3f}: max |b - 1| on 2 < r < R - 3 = {flat:.4f}")
-    print(f"wall time {time.perf_counter() - t_start:.1f} s")
 
-    for data in runs.values():
-        assert data.summary["outcome"] == "escaped", (data.label, data.summary["outcome"])
-    # R follows the rigid cell closely on the scale of the figure. Not within 3 % at early
-    # times: the gap around the small bubble inflates and holds a gas volume of O(1), which
-    # is a large fraction of R^2 / 2 while R is small (converged in h and dt).
-    assert dev.max() < 0.03, f"R(t) follows the rigid cell: {dev.max():.4f} Rout"
-    assert rel[late].max() < 0.03, f"within 3 % once R >= Rout/2: {rel[late].max():.4f}"
-    # Residual films take up part of the gap, so the same Q0 pushes the front faster.
-    assert ss["t"][-1] < sn["t"][-1], "with films the bubble reaches the rim sooner"
-    assert t_cross < 0.05 * ss["t"][-1], f"R_st > R_nost except at the start (t <= {t_cross})"
-    assert ss["R"][-1] > Rr_s[-1] and dev_s.max() < 0.05, "slightly ahead of the rigid cell"
-    for data in runs.values():
-        p = data.series["p_b"]
-        i = int(np.argmax(p))
-        assert 0 < i < p.size - 1, f"{data.label}: p_b rises, then falls"
-        assert max(p[0], p[-1]) < 0.5 * p[i], f"{data.label}: p_b peaks well inside the run"
-    assert frac > 0.75, f"p_b above Q0 ln(Rout/R) over most of the run ({frac:.3f})"
-    assert 0 < offset.min() and offset.max() < sp_offset, "slightly above, bulge-limited"
-    assert jump_t.min() > 0 and jump_R.min() > 0, "capillary jump: p_b larger with ST"
     for label, (b0, j, bj, _, bend, n) in bmins.items():
         assert 0 < j < n - 1 and b0 > bj + 0.1, f"{label}: b_min first decreases"
         assert bend > bj + 0.1 and bend > 0.9, f"{label}: b_min recovers towards 1 at the rim"
@@ -229,6 +225,18 @@ def main(argv=None) -> Path:
     assert flat < 0.03, "no ST: the cell relaxes to b = 1 behind the front"
     (nb, na), (sb, sa) = front["two-phase"], front["two-phase-st"]
     assert sb > nb and sa < na, "ST: gap expanded just behind the front, constricted ahead"
+
+
+def main(argv=None) -> Path:
+    ap = demo_parser(__doc__, "out/fig5_two_phase")
+    ap.add_argument("--single-phase", type=Path, metavar="DIR", help="existing single-phase run")
+    args = finish_args(ap, argv)
+    t_start = time.perf_counter()
+    nost, st, single = simulate(args)
+    png = draw(nost, st, single, args.out / "fig5_two_phase.png")
+    check_front(nost, st, single)
+    check_gap(nost, st, single)
+    print(f"wall time {time.perf_counter() - t_start:.1f} s")
     return png
 
 

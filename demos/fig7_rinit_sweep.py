@@ -11,70 +11,40 @@ minimum of b_min), and b_min against (d, f) t and (e, g) R for Rinit = 8, 10, 11
 ``--boundary X`` adds the quasi-steady choking boundary R = X to (e) (dash-dotted; from
 ``femcell quasisteady``). Ends with asserts on what the figure shows (paper section 4.1).
 
-    python demos/fig7_rinit_sweep.py [--h 0.1] [--out out/fig7_rinit_sweep] [--reuse]
+    python demos/fig7_rinit_sweep.py [--h 0.1] [--fast] [--out out/fig7_rinit_sweep] [--reuse]
                                      [--workers 2] [--boundary X] [--set SECTION.KEY=VALUE]
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from common import demo_parser, finish_args, run_scene, same_scene
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.cm import ScalarMappable  # noqa: E402
-from matplotlib.colors import Normalize  # noqa: E402
-
-from femcell.config.scene import load_scene  # noqa: E402
-from femcell.io.plotting import plot_profiles  # noqa: E402
-from femcell.io.results import RunData, load_run  # noqa: E402
-from femcell.stepping.stepper import run  # noqa: E402
+from femcell.config.scene import load_scene
+from femcell.io.plotting import plot_profiles
+from femcell.io.results import RunData, load_run
 
 RINITS = (8, 10, 11, 12, 14, 16, 17, 18)  # the paper's panels (d-g)
+FAST = {"no-st": (10, 11, 12), "st": (16, 17)}  # --fast: the variants either side of each edge
 SMALL = 0.5  # panel (a); run in the no-ST sweep too
 ST = ("bubble.Gamma=1.0", "bubble.H=0.07853981633974483", "bubble.C=0.008333333333333333")
-FINAL = ("escaped", "choked", "steady", "t_end")  # "failed" (or an interrupted run) is redone
 DT = 0.2  # time increment of the profiles in (a-c)
 R_LO = 15.0  # left end of the profile panels
 R_COLLAPSE = 19.0  # where the escaping b_min(R) curves of (e) are compared
 
 
-def _same_scene(run_dir: Path, scene) -> tuple[bool, str]:
-    """Whether run_dir holds a finished run of scene (the name aside); else why not."""
-    summary = run_dir / "summary.json"
-    if not summary.is_file():
-        return False, "no summary.json"
-    old = json.loads(summary.read_text())
-    want = json.loads(json.dumps(scene.to_dict()))
-    have = dict(old.get("scene") or {})
-    want.pop("name", None), have.pop("name", None)
-    if have != want:
-        return False, "a different scene"
-    if old.get("outcome") not in FINAL:
-        return False, f"outcome {old.get('outcome')!r}"
-    return True, old["outcome"]
-
-
 def _single(sets: list[str], run_dir: Path, reuse: bool) -> RunData:
     """The single-phase Q0 = 29 run (in this process)."""
-    scene = load_scene("single-phase", [*sets, "injection.Q0=29"])
-    if reuse:
-        ok, why = _same_scene(run_dir, scene)
-        print(f"single-phase: {'reusing' if ok else 'not reusing'} {run_dir} ({why})")
-        if ok:
-            return load_run(run_dir)
-    t0 = time.perf_counter()
-    run(scene, run_dir, progress=False)
-    print(f"single-phase: {time.perf_counter() - t0:.1f} s")
-    return load_run(run_dir)
+    return run_scene("single-phase", [*sets, "injection.Q0=29"], run_dir, reuse)
 
 
 def _sweep(sets: list[str], values, out: Path, reuse: bool, workers: int) -> dict:
@@ -85,7 +55,7 @@ def _sweep(sets: list[str], values, out: Path, reuse: bool, workers: int) -> dic
         todo = []
         for v in values:
             scene = load_scene("choke", [*sets, f"bubble.Rinit={v}"])
-            ok, why = _same_scene(dirs[v], scene)
+            ok, why = same_scene(dirs[v], scene)
             if not ok:
                 todo.append(v)
             print(f"  Rinit = {v:g}: {'reusing' if ok else 'running again'} ({why})")
@@ -146,38 +116,29 @@ def _bmin_at_R(data: RunData, R: float) -> float:
     return float(np.interp(R, s["R"], s["b_min"])) if s["R"][-1] >= R else float("nan")
 
 
-def main(argv=None) -> Path:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--h", type=float, default=0.1, help="element size along the bottom")
-    ap.add_argument("--out", type=Path, default=Path("out/fig7_rinit_sweep"))
-    ap.add_argument("--reuse", action="store_true", help="reuse finished runs in --out")
-    ap.add_argument("--workers", type=int, default=2, help="sweep workers (default 2)")
-    ap.add_argument(
-        "--boundary",
-        type=float,
-        default=None,
-        metavar="X",
-        help="quasi-steady choking boundary R = X, drawn in (e)",
-    )
-    ap.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="SECTION.KEY=VALUE",
-        help="another scene override for every run (TOML value), repeatable",
-    )
-    args = ap.parse_args(argv)
-    t_start = time.perf_counter()
+# ## Step 1: simulate
+# Two sweeps over Rinit (``femcell sweep``: two variants at a time), without and with surface
+# tension, and the single-phase run at the same Q0 = 29. --fast runs the variants either side
+# of each choke/escape boundary only.
+def simulate(args) -> tuple[RunData, dict, dict, RunData]:
     h = [f"numerics.h_surface={args.h}", *args.set]
-
+    values = FAST if args.fast else {"no-st": RINITS, "st": RINITS}
     print("no surface tension:")
-    nost = _sweep(h, (SMALL, *RINITS), args.out / "no-st", args.reuse, args.workers)
+    nost = _sweep(h, (SMALL, *values["no-st"]), args.out / "no-st", args.reuse, args.workers)
     print("surface tension:")
-    st = _sweep([*h, *ST], RINITS, args.out / "st", args.reuse, args.workers)
+    st = _sweep([*h, *ST], values["st"], args.out / "st", args.reuse, args.workers)
     single = _single(h, args.out / "single-phase", args.reuse)
-    small, r11 = nost.pop(SMALL), nost[11]
-    Rout = small.scene["cell"]["Rout"]
+    return nost.pop(SMALL), nost, st, single
 
+
+# ## Step 2: draw the figure
+# (a) b(r, t) near the rim every 0.2 for Rinit = 0.5 (single phase dashed), (b, c) Rinit = 11
+# constricting and relaxing (split at the minimum of b_min), b_min against (d, f) t and (e, g)
+# R without (d, e) and with (f, g) surface tension, the initial radii marked with circles.
+def draw(small, nost: dict, st: dict, single, args) -> Path:
+    r11 = nost[11]
+    Rout = small.scene["cell"]["Rout"]
+    rinits = sorted({*nost, *st})
     fig = plt.figure(figsize=(22, 10), layout="constrained")
     top, bottom = fig.subfigures(2, 1, height_ratios=(1, 1.05))
     ax_a, ax_b, ax_c = top.subplots(1, 3)
@@ -200,7 +161,7 @@ def main(argv=None) -> Path:
         ax.set_ylim(0, 1.05)
 
     cmap = plt.get_cmap("turbo")
-    colour = {v: cmap(0.05 + 0.9 * i / (len(RINITS) - 1)) for i, v in enumerate(RINITS)}
+    colour = {v: cmap(0.05 + 0.9 * i / max(1, len(rinits) - 1)) for i, v in enumerate(rinits)}
     for runs, ax_t, ax_R, tag in ((nost, ax_d, ax_e, "no ST"), (st, ax_f, ax_g, "ST")):
         for v, d in runs.items():
             s, c = d.series, colour[v]
@@ -233,7 +194,7 @@ def main(argv=None) -> Path:
         ax.legend(fontsize="small", loc=where)  # (e, g): the same colours, circles at Rinit
     for ax in (ax_e, ax_g):
         ax.set_xlabel("R")
-        ax.set_xlim(min(RINITS) - 0.5, Rout)
+        ax.set_xlim(min(rinits) - 0.5, Rout)
     if args.boundary is not None:
         ax_e.legend(handles=ax_e.lines[-1:], fontsize="small", loc="lower left")
     for ax in (ax_d, ax_e, ax_f, ax_g):
@@ -246,17 +207,29 @@ def main(argv=None) -> Path:
     fig.savefig(png, dpi=100)
     print(f"wrote {png}")
 
-    # What the figure shows (paper section 4.1). The numbers are printed first.
+    return png
+
+
+# ## Step 3: check what the figure shows
+# The numbers are printed before the asserts, so a failing claim shows its context.
+def report(small, nost: dict, st: dict, single) -> dict:
+    """The tables of every run; returns the runs that failed (neither choked nor escaped)."""
     _report("no surface tension", {SMALL: small, **nost})
     _report("surface tension", st)
     _report("single phase, Q0 = 29", {0: single})
-    failed = {
+    return {
         f"{tag} Rinit = {v:g}": d.summary.get("message", "")
         for tag, runs in (("no ST", {SMALL: small, **nost}), ("ST", st))
         for v, d in runs.items()
         if d.summary.get("outcome") == "failed"
     }
+
+
+def check_small_bubble(small, single) -> None:
+    """(a): a small bubble (Rinit = 0.5) chokes the cell like the liquid alone, at t ~ 1.5."""
     t_sp = single.summary["t_final"]
+    times_a = _times(0.0, small.series["t"][-1])
+    t_a = small.profiles["t"][[small.profile_at(ti) for ti in times_a]]  # as drawn
     common = t_a[t_a < t_a[-1]]  # the drawn profiles but the last, at the choke
     r2 = small.profiles["r"]
     rim = r2 >= R_LO
@@ -270,14 +243,19 @@ def main(argv=None) -> Path:
         f"Rinit = 0.5 vs single phase: choke at t = {small.series['t'][-1]:.4f} vs {t_sp:.4f};"
         f" max |b - b_sp| on r >= {R_LO:g} up to t = {common[-1]:.3g}: {dev_max:.4f}"
     )
-    escaping = [v for v in (12, 14, 16, 18) if nost[v].summary.get("outcome") == "escaped"]
-    at19 = {v: _bmin_at_R(nost[v], R_COLLAPSE) for v in escaping}
-    spread = np.ptp(list(at19.values())) if at19 else float("nan")
-    print(
-        f"(e) b_min at R = {R_COLLAPSE:g}: "
-        + ", ".join(f"Rinit {v}: {b:.4f}" for v, b in at19.items())
-        + f"; spread {spread:.4f}"
-    )
+    assert small.summary["outcome"] == "choked" and single.summary["outcome"] == "choked"
+    assert abs(small.series["t"][-1] - t_sp) < 0.05 * t_sp, "Rinit = 0.5 chokes like 1 phase"
+    assert 1.3 < t_sp < 1.7, f"single phase chokes at t ~ 1.5 ({t_sp:.4f})"
+    # The gap closes fast just before the choke, where the 1 % earlier choke of the two-phase
+    # run shows as a larger difference at equal times.
+    early = max(d for d, ti in zip(dev, common, strict=True) if ti <= 0.85 * t_sp)
+    assert early < 0.02, f"Rinit = 0.5: near-rim profiles as in single phase ({early:.4f})"
+    assert dev_max < 0.1, f"Rinit = 0.5: close to single phase up to the choke ({dev_max:.4f})"
+
+
+def check_outcomes(nost: dict, st: dict, Rout: float) -> dict:
+    """(d-g): chokes for Rinit <= 10 without and <= 16 with surface tension, else escapes;
+    chokes at t ~ 1.5-2 with the front off the rim; escaping runs recover towards b = 1."""
     choked = {
         f"{tag} {v:g}": d
         for tag, runs in (("no ST", nost), ("ST", st))
@@ -287,43 +265,70 @@ def main(argv=None) -> Path:
     t_ch = {k: d.summary["t_final"] for k, d in choked.items()}
     if t_ch:
         print(f"choke times: {min(t_ch.values()):.4f} ... {max(t_ch.values()):.4f}")
-    if args.boundary is not None:
-        ends = [d.series["R"][-1] for k, d in choked.items() if k.startswith("no ST")]
-        R_choke = max(ends, default=0.0)
-        print(f"(e) boundary R = {args.boundary:g}: no-ST chokes at R <= {R_choke:.3f}")
-    print(f"wall time {time.perf_counter() - t_start:.1f} s")
-
     for tag, runs, last_choke in (("no ST", nost, 10), ("ST", st, 16)):
         for v, d in runs.items():
             if d.summary["outcome"] == "failed":
                 continue  # neither choked nor escaped: reported by the last assert
             want = "choked" if v <= last_choke else "escaped"
             assert d.summary["outcome"] == want, f"{tag}, Rinit = {v}: {d.summary['outcome']}"
-    assert small.summary["outcome"] == "choked" and single.summary["outcome"] == "choked"
-    assert abs(small.series["t"][-1] - t_sp) < 0.05 * t_sp, "Rinit = 0.5 chokes like 1 phase"
-    assert 1.3 < t_sp < 1.7, f"single phase chokes at t ~ 1.5 ({t_sp:.4f})"
-    # The gap closes fast just before the choke, where the 1 % earlier choke of the two-phase
-    # run shows as a larger difference at equal times.
-    early = max(d for d, ti in zip(dev, common, strict=True) if ti <= 0.85 * t_sp)
-    assert early < 0.02, f"Rinit = 0.5: near-rim profiles as in single phase ({early:.4f})"
-    assert dev_max < 0.1, f"Rinit = 0.5: close to single phase up to the choke ({dev_max:.4f})"
-    for k, t in t_ch.items():
-        assert 1.4 < t < 2.1, f"{k}: chokes at t ~ 1.5-2 ({t:.4f})"
-        assert choked[k].series["R"][-1] < Rout - 1, f"{k}: chokes with the front off the rim"
-    for tag, runs in (("no ST", nost), ("ST", st)):
-        for v, d in runs.items():
-            if d.summary["outcome"] == "escaped":
+            if want == "escaped":
                 b = d.series["b_min"]
                 assert b.min() < 0.8, f"{tag}, Rinit = {v}: b_min first shrinks"
                 assert b[-1] > 0.9, f"{tag}, Rinit = {v}: b_min returns towards 1 ({b[-1]:.3f})"
-    b11 = s11["b_min"]
-    assert b11.min() < 0.4, f"Rinit = 11 nearly chokes (min b_min {b11.min():.3f})"
-    lows = [d.series["b_min"].min() for v, d in nost.items() if v >= 11]
+    for k, t in t_ch.items():
+        assert 1.4 < t < 2.1, f"{k}: chokes at t ~ 1.5-2 ({t:.4f})"
+        assert choked[k].series["R"][-1] < Rout - 1, f"{k}: chokes with the front off the rim"
+    return choked
+
+
+def check_near_miss(nost: dict, choked: dict, boundary: float | None) -> None:
+    """(b, c, e): Rinit = 11 nearly chokes, constricting then relaxing; the later the start,
+    the smaller the bulge; the escaping b_min(R) curves collapse near the rim."""
+    s11 = nost[11].series
+    t_split = float(s11["t"][np.argmin(s11["b_min"])])
+    escaping = [v for v in (12, 14, 16, 18) if v in nost]
+    at19 = {v: _bmin_at_R(nost[v], R_COLLAPSE) for v in escaping}
+    spread = np.ptp(list(at19.values())) if at19 else float("nan")
+    print(
+        f"(e) b_min at R = {R_COLLAPSE:g}: "
+        + ", ".join(f"Rinit {v}: {b:.4f}" for v, b in at19.items())
+        + f"; spread {spread:.4f}"
+    )
+    assert s11["b_min"].min() < 0.4, f"Rinit = 11 nearly chokes ({s11['b_min'].min():.3f})"
+    lows = [d.series["b_min"].min() for v, d in sorted(nost.items()) if v >= 11]
     assert np.all(np.diff(lows) > 0), "no ST: the later the start, the smaller the bulge"
     assert 0.5 < t_split < s11["t"][-1] - 1, "(b, c): a constricting then a relaxing phase"
-    assert len(at19) == 4 and spread < 0.01, f"(e) escaping curves collapse at R = 19: {at19}"
-    if args.boundary is not None:
-        assert R_choke < args.boundary, "(e) the no-ST runs choke before the boundary"
+    assert all(np.isfinite(list(at19.values()))), f"(e) every escaping run passes R = 19: {at19}"
+    assert len(at19) < 2 or spread < 0.01, f"(e) escaping curves collapse at R = 19: {at19}"
+    if boundary is not None:
+        ends = [d.series["R"][-1] for k, d in choked.items() if k.startswith("no ST")]
+        R_choke = max(ends, default=0.0)
+        print(f"(e) boundary R = {boundary:g}: no-ST chokes at R <= {R_choke:.3f}")
+        assert R_choke < boundary, "(e) the no-ST runs choke before the boundary"
+
+
+def main(argv=None) -> Path:
+    ap = demo_parser(__doc__, "out/fig7_rinit_sweep")
+    ap.add_argument("--workers", type=int, default=2, help="sweep workers (default 2)")
+    ap.add_argument(
+        "--boundary", type=float, metavar="X", help="quasi-steady choking boundary R = X, in (e)"
+    )
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="another scene override for every run (TOML value), repeatable",
+    )
+    args = finish_args(ap, argv)
+    t_start = time.perf_counter()
+    small, nost, st, single = simulate(args)
+    png = draw(small, nost, st, single, args)
+    failed = report(small, nost, st, single)
+    check_small_bubble(small, single)
+    choked = check_outcomes(nost, st, small.scene["cell"]["Rout"])
+    check_near_miss(nost, choked, args.boundary)
+    print(f"wall time {time.perf_counter() - t_start:.1f} s")
     # Last, so that the checks above cover every variant that did finish.
     assert not failed, f"solver failures (neither choked nor escaped): {failed}"
     return png

@@ -33,7 +33,7 @@ is still growing, or relaxing, so the liquid volume changes and the flux is not 
 Those quasi-steady Q(p_b) are printed next to 1.45: here they are within 0.1 % at R = 14, ~7-10
 % above at R = 16-19 (relaxing bulge) and ~14 % below at R = 12, just after the start.
 
-    python demos/fig8_quasisteady.py [--h 0.1] [--out out/fig8_quasisteady] [--rinit11 DIR]
+    python demos/fig8_quasisteady.py [--h 0.1] [--fast] [--out out/fig8_quasisteady] [--rinit11 DIR]
                                      [--set SECTION.KEY=VALUE]
 
 Ends with asserts on what the figure shows (paper section 4.1).
@@ -41,29 +41,40 @@ Ends with asserts on what the figure shows (paper section 4.1).
 
 from __future__ import annotations
 
-import argparse
 import csv
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from common import demo_parser, finish_args
+from matplotlib.lines import Line2D
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-
-from femcell.config.scene import load_scene  # noqa: E402
-from femcell.io.results import RunData, load_run  # noqa: E402
-from femcell.studies.quasisteady import FluxStudy  # noqa: E402
+from femcell.config.scene import load_scene
+from femcell.io.results import RunData, load_run
+from femcell.studies.quasisteady import FluxStudy
 
 GAPS_BRANCH = (1, 2, 3, 4, 6, 8, 12, 19.5)  # panels (a, b)
 GAPS_TABLE = tuple(sorted({0.5, 1.5, 5, 7, 10, 14, 16, *GAPS_BRANCH}))  # panel (c)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Which gaps are solved: the branches of (a, b), the table of (c), the boundary bracket."""
+
+    branch: tuple = GAPS_BRANCH
+    table: tuple = GAPS_TABLE
+    rtol: float = 5e-3  # relative width of the final bracket of the boundary gap
+
+
+# --fast: the gaps the claims name (1 and 19.5, the bracket 6-8 of the boundary), a coarser
+# bracket; the plateau and monotonicity checks then run on these gaps.
+FAST = Plan(branch=(1, 4, 8, 19.5), table=(1, 4, 6, 8, 19.5), rtol=5e-2)
 GEOMETRIES = ("axisymmetric", "planar")
 STYLE = {"axisymmetric": "-", "planar": "-."}
 Q0_CRIT = 1.3657  # single-phase quasi-steady Q_max/Rout (time-dependent: 1.3652-1.3656)
 TARGET = 1.45  # Q0/Rout of the choke scene, Fig. 7
-BOUNDARY_RTOL = 5e-3  # relative width of the final bracket of the boundary gap
 B_RESOLVED = 0.1  # below this b_min the constriction sits in the last elements at the rim
 PLATEAU = 0.95  # past its maximum (b_min >= B_RESOLVED), Q stays above this fraction of Q_max
 PLATEAU_NEAR = {0.5: 0.75, 1: 0.88, 1.5: 0.92}  # the same for gaps < 2: a larger decline
@@ -90,7 +101,7 @@ def _table(scene, gaps) -> tuple[dict, FluxStudy]:
     return out, study
 
 
-def _boundary(study: FluxStudy, table: dict, target: float) -> dict:
+def _boundary(study: FluxStudy, table: dict, target: float, rtol: float) -> dict:
     """Gap at which Q_max/Rout = target: bisection inside the bracketing table gaps, then
     linear interpolation in the final bracket."""
     gaps = sorted(table)
@@ -101,7 +112,7 @@ def _boundary(study: FluxStudy, table: dict, target: float) -> dict:
     lo, hi = pairs[0]
     q_lo, q_hi = table[lo]["Q_max_over_Rout"], table[hi]["Q_max_over_Rout"]
     evals = []
-    while (hi - lo) / hi > BOUNDARY_RTOL:
+    while (hi - lo) / hi > rtol:
         mid = 0.5 * (lo + hi)
         q_mid = study.max_flux(mid).Q_max_over_Rout
         evals.append((mid, q_mid))
@@ -138,13 +149,13 @@ def _branch_checks(res: dict) -> dict:
     )
 
 
-def _draw_qmax(ax, tables: dict, bounds: dict, colour: dict, label: bool) -> None:
+def _draw_qmax(ax, tables: dict, bounds: dict, colour: dict, label: bool, plan) -> None:
     """Panel (c): Q_max/Rout against the gap, the threshold and the boundary."""
     for geo in GEOMETRIES:
-        g = np.array(GAPS_TABLE, dtype=float)
-        q = np.array([tables[geo][x]["Q_max_over_Rout"] for x in GAPS_TABLE])
+        g = np.array(plan.table, dtype=float)
+        q = np.array([tables[geo][x]["Q_max_over_Rout"] for x in plan.table])
         ax.plot(g, q, color="k", ls=STYLE[geo], lw=1.2, marker=".")
-        for x in GAPS_BRANCH:
+        for x in plan.branch:
             ax.plot(x, tables[geo][x]["Q_max_over_Rout"], "o", color=colour[x], ms=7)
     ax.axhline(Q0_CRIT, color="k", ls=":", lw=1.2)
     ax.axhline(TARGET, color="0.5", ls="--", lw=0.8)
@@ -188,36 +199,18 @@ def _write_csv(path: Path, header: list[str], rows) -> None:
             w.writerow([repr(float(v)) if isinstance(v, float | np.floating) else v for v in row])
 
 
-def main(argv=None) -> Path:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--h", type=float, default=0.1, help="element size along the bottom")
-    ap.add_argument("--out", type=Path, default=Path("out/fig8_quasisteady"))
-    ap.add_argument(
-        "--rinit11",
-        type=Path,
-        default=None,
-        metavar="DIR",
-        help="finished time-dependent choke run with bubble.Rinit=11: crosses in (a)",
-    )
-    ap.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="SECTION.KEY=VALUE",
-        help="another scene override (TOML value), repeatable",
-    )
-    args = ap.parse_args(argv)
-    t_start = time.perf_counter()
-    args.out.mkdir(parents=True, exist_ok=True)
-
+# ## Step 1: solve the quasi-steady problems
+# For each geometry: the maximal flux at every gap of the table (one mesh for all), then the
+# gap where Q_max/Rout = 1.45 by bisection.
+def solve(args, plan: Plan) -> tuple[dict, dict, dict]:
     tables, bounds, wall = {}, {}, {}
     for geo in GEOMETRIES:
         t0 = time.perf_counter()
         scene = _scene(args.h, geo, args.set)
-        print(f"{geo}: max_flux at {len(GAPS_TABLE)} gaps, h = {args.h:g}")
-        tables[geo], study = _table(scene, GAPS_TABLE)
+        print(f"{geo}: max_flux at {len(plan.table)} gaps, h = {args.h:g}")
+        tables[geo], study = _table(scene, plan.table)
         t1 = time.perf_counter()
-        bounds[geo] = _boundary(study, tables[geo], TARGET)
+        bounds[geo] = _boundary(study, tables[geo], TARGET, plan.rtol)
         b = bounds[geo]
         print(
             f"  Q/Rout = {TARGET} boundary: gap {b['gap']:.4f} (bracket {b['bracket'][0]:.4f}"
@@ -226,9 +219,12 @@ def main(argv=None) -> Path:
             flush=True,
         )
         wall[geo] = (t1 - t0, time.perf_counter() - t1)
-    Rout = tables["axisymmetric"][GAPS_TABLE[0]]["Rout"]
-    td = _rinit11(args.rinit11, args.h) if args.rinit11 is not None else None
+    return tables, bounds, wall
 
+
+# ## Step 2: write the tables (qmax.csv, branches.csv, boundary.csv)
+def write_tables(args, tables: dict, bounds: dict, plan: Plan) -> None:
+    Rout = tables["axisymmetric"][plan.table[0]]["Rout"]
     _write_csv(
         args.out / "qmax.csv",
         ["geometry", "gap", "R", "Q_max", "Q_max_over_Rout", "p_b_at_max", "b_min_at_max"]
@@ -246,7 +242,7 @@ def main(argv=None) -> Path:
         (
             [geo, float(g), *(float(v) for v in (p, q, q / Rout, b, rb))]
             for geo in GEOMETRIES
-            for g in GAPS_BRANCH
+            for g in plan.branch
             for p, q, b, rb in zip(*tables[geo][g]["branch"].arrays().values(), strict=True)
         ),
     )
@@ -259,12 +255,17 @@ def main(argv=None) -> Path:
         ),
     )
 
-    # --- the figure ---------------------------------------------------------------------------
+
+# ## Step 3: draw the figure
+# (a) Q/Rout against p_b, (b) against b_min for the branch gaps (crosses: the Rinit = 11 run),
+# (c) Q_max/Rout against the gap with the single-phase threshold and the boundary.
+def draw(args, tables: dict, bounds: dict, td, plan: Plan) -> tuple[Path, dict]:
+    Rout = tables["axisymmetric"][plan.table[0]]["Rout"]
     fig, (ax_a, ax_b, ax_c) = plt.subplots(1, 3, figsize=(19, 6), layout="constrained")
     cmap = plt.get_cmap("viridis")
-    colour = {g: cmap(0.9 * i / (len(GAPS_BRANCH) - 1)) for i, g in enumerate(GAPS_BRANCH)}
+    colour = {g: cmap(0.9 * i / (len(plan.branch) - 1)) for i, g in enumerate(plan.branch)}
     for geo in GEOMETRIES:
-        for g in GAPS_BRANCH:
+        for g in plan.branch:
             a = tables[geo][g]["branch"].arrays()
             m = _branch_checks(tables[geo][g])["m"]
             for part, kw in (
@@ -277,7 +278,7 @@ def main(argv=None) -> Path:
     crosses = {}
     if td is not None:
         s = td.series
-        for g in GAPS_BRANCH:
+        for g in plan.branch:
             R = Rout - g
             if s["R"][0] <= R <= s["R"][-1]:
                 p, q = np.interp(R, s["R"], s["p_b"]), np.interp(R, s["R"], s["Q"])
@@ -291,12 +292,12 @@ def main(argv=None) -> Path:
     ax_b.set_xlabel("b_min")
     ax_b.set_title("(b) Q/Rout against b_min")
 
-    q_near = max(t[g]["Q_max_over_Rout"] for t in tables.values() for g in GAPS_BRANCH)
+    q_near = max(t[g]["Q_max_over_Rout"] for t in tables.values() for g in plan.branch)
     ax_in = ax_c.inset_axes([0.3, 0.1, 0.67, 0.42])
     for ax in (ax_c, ax_in):
-        _draw_qmax(ax, tables, bounds, colour, label=ax is ax_c)
+        _draw_qmax(ax, tables, bounds, colour, ax is ax_c, plan)
     ax_c.set_ylim(1.3, 1.1 * q_near)
-    for g in GAPS_TABLE:  # off the scale (the gaps nearer the rim than the plotted ones)
+    for g in plan.table:  # off the scale (the gaps nearer the rim than the plotted ones)
         q = tables["axisymmetric"][g]["Q_max_over_Rout"]
         if q > 1.1 * q_near:
             ax_c.annotate(
@@ -307,13 +308,13 @@ def main(argv=None) -> Path:
                 arrowprops=dict(arrowstyle="->", lw=0.8),
                 fontsize="small",
             )
-    ax_in.set_xlim(GAPS_BRANCH[2] - 0.5, Rout)
-    ax_in.set_ylim(Q0_CRIT - 0.02, tables["planar"][GAPS_BRANCH[2]]["Q_max_over_Rout"] + 0.02)
+    ax_in.set_xlim(plan.branch[2] - 0.5, Rout)
+    ax_in.set_ylim(Q0_CRIT - 0.02, tables["planar"][plan.branch[2]]["Q_max_over_Rout"] + 0.02)
     ax_in.tick_params(labelsize="small")
     ax_c.set_xlabel("Rout - R")
     ax_c.set_title(f"(c) maximal Q/Rout (inset: zoom); squares: Q/Rout = {TARGET} boundary")
     handles = [
-        Line2D([], [], color=colour[g], marker="o", label=f"Rout - R = {g:g}") for g in GAPS_BRANCH
+        Line2D([], [], color=colour[g], marker="o", label=f"Rout - R = {g:g}") for g in plan.branch
     ]
     handles += [Line2D([], [], color="k", ls=STYLE[geo], label=geo) for geo in GEOMETRIES]
     handles += [Line2D([], [], color="k", ls=":", label=f"single phase {Q0_CRIT}")]
@@ -335,7 +336,12 @@ def main(argv=None) -> Path:
     fig.savefig(png, dpi=100)
     print(f"wrote {png}")
 
-    # --- what the figure shows (paper section 4.1); the numbers first ----------------------
+    return png, crosses
+
+
+# ## Step 4: the numbers behind the figure
+def report(args, tables: dict, bounds: dict, wall: dict, crosses: dict, plan: Plan) -> dict:
+    Rout = tables["axisymmetric"][plan.table[0]]["Rout"]
     checks = {geo: {g: _branch_checks(r) for g, r in tables[geo].items()} for geo in GEOMETRIES}
     print(
         f"branches (resolved part: b_min >= {B_RESOLVED}, solutions [:m] of n):\n"
@@ -350,11 +356,11 @@ def main(argv=None) -> Path:
                 f"{c['plateau']:.4f} ({c['plateau_all']:.4f})"
                 f"{'':18s}{c['p_res']:7.1f}            {c['p_end']:.1f}"
             )
-    qa = {g: tables["axisymmetric"][g]["Q_max_over_Rout"] for g in GAPS_TABLE}
-    qp = {g: tables["planar"][g]["Q_max_over_Rout"] for g in GAPS_TABLE}
-    rel = {g: (qp[g] - qa[g]) / qa[g] for g in GAPS_TABLE}
+    qa = {g: tables["axisymmetric"][g]["Q_max_over_Rout"] for g in plan.table}
+    qp = {g: tables["planar"][g]["Q_max_over_Rout"] for g in plan.table}
+    rel = {g: (qp[g] - qa[g]) / qa[g] for g in plan.table}
     print("Q_max/Rout: gap  axisymmetric  planar   (planar - axi)/axi")
-    for g in GAPS_TABLE:
+    for g in plan.table:
         print(f"  {g:5g}  {qa[g]:.5f}       {qp[g]:.5f}  {rel[g]:+.4%}")
     far = (qa[19.5] - Q0_CRIT) / Q0_CRIT
     print(f"gap 19.5, axisymmetric: {qa[19.5]:.5f} vs single phase {Q0_CRIT}: {far:+.4%}")
@@ -375,10 +381,16 @@ def main(argv=None) -> Path:
                 f"({(q_qs / Rout - q) / q:+.2%})"
             )
     for geo, (t_tab, t_bnd) in wall.items():
-        n = len(GAPS_TABLE)
+        n = len(plan.table)
         print(f"{geo}: table {t_tab:.1f} s ({t_tab / n:.1f} s per gap), boundary {t_bnd:.1f} s")
-    print(f"wall time {time.perf_counter() - t_start:.1f} s")
 
+    return dict(checks=checks, qa=qa, rel=rel, far=far)
+
+
+# ## Step 5: check what the figure shows (paper section 4.1)
+def check(tables: dict, bounds: dict, crosses: dict, numbers: dict, plan: Plan) -> None:
+    checks, qa, rel, far = (numbers[k] for k in ("checks", "qa", "rel", "far"))
+    Rout = tables["axisymmetric"][plan.table[0]]["Rout"]
     for geo in GEOMETRIES:
         for g, c in checks[geo].items():
             tag, res = f"{geo}, gap {g:g}", tables[geo][g]
@@ -389,10 +401,10 @@ def main(argv=None) -> Path:
             # Near the rim the decline past the maximum is larger (see the printout).
             want = PLATEAU if g >= 2 else PLATEAU_NEAR[g]
             assert c["plateau"] > want, f"{tag}: Q stays near Q_max ({c['plateau']:.4f})"
-        q = [tables[geo][g]["Q_max_over_Rout"] for g in GAPS_TABLE]
+        q = [tables[geo][g]["Q_max_over_Rout"] for g in plan.table]
         assert np.all(np.diff(q) < 0), f"{geo}: Q_max/Rout decreases with the gap {q}"
     assert abs(far) < 0.005, f"gap 19.5 -> single-phase threshold ({far:+.4%})"
-    near = {g: q for g, q in qa.items() if g < GAPS_TABLE[-1]}
+    near = {g: q for g, q in qa.items() if g < plan.table[-1]}
     assert all(q > Q0_CRIT for q in near.values()), f"the bubble raises the threshold {near}"
     g_axi = bounds["axisymmetric"]["gap"]
     assert 5.5 < g_axi < 6.5, f"Q/Rout = {TARGET} boundary near Rout - R = 6 ({g_axi:.4f})"
@@ -410,6 +422,33 @@ def main(argv=None) -> Path:
         assert all(abs(q - TARGET) < 1e-9 for _, q, _ in crosses.values()), "Q = Q0 = 29"
         off = {g: q_qs / Rout / q - 1 for g, (_, q, q_qs) in crosses.items()}
         assert all(abs(d) < 0.2 for d in off.values()), f"crosses near the curves {off}"
+
+
+def main(argv=None) -> Path:
+    ap = demo_parser(__doc__, "out/fig8_quasisteady")
+    ap.add_argument(
+        "--rinit11",
+        type=Path,
+        metavar="DIR",
+        help="finished time-dependent choke run with bubble.Rinit=11: crosses in (a)",
+    )
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="another scene override (TOML value), repeatable",
+    )
+    args = finish_args(ap, argv)
+    plan = FAST if args.fast else Plan()
+    t_start = time.perf_counter()
+    tables, bounds, wall = solve(args, plan)
+    td = _rinit11(args.rinit11, args.h) if args.rinit11 is not None else None
+    write_tables(args, tables, bounds, plan)
+    png, crosses = draw(args, tables, bounds, td, plan)
+    numbers = report(args, tables, bounds, wall, crosses, plan)
+    print(f"wall time {time.perf_counter() - t_start:.1f} s")
+    check(tables, bounds, crosses, numbers, plan)
     return png
 
 
