@@ -26,7 +26,7 @@ def test_run_writes_results(tmp_path, capsys):
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["outcome"] == "t_end" and summary["scene"]["numerics"]["h_surface"] == 0.2
-    assert "t_end" in capsys.readouterr().err
+    assert "t_end" in capsys.readouterr().out  # the result line goes to stdout
 
 
 def test_bad_input_is_one_line_and_exit_code_2(tmp_path, capsys):

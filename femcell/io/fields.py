@@ -85,7 +85,7 @@ def _owned_p2(u, p_s):
     u2.interpolate(u)
     p2.interpolate(p_s)
     topology, _, x = compat.vtk_mesh(V)
-    if not np.array_equal(x, compat.tabulate_dof_coordinates(S)):
+    if not np.array_equal(x, S.tabulate_dof_coordinates()):
         raise RuntimeError("vector and scalar P2 spaces number their nodes differently")
     imap = S.dofmap.index_map
     n_owned = imap.size_local
