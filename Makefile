@@ -95,11 +95,9 @@ check-paraview: setup
 	@test -f out/demo/fields_final.vtu || $(PY) -m femcell run single-phase --out out/demo --quiet
 	xvfb-run -a -s "-screen 0 1920x1080x24" pvbatch tools/paraview_check.py out/demo out/demo/paraview_warp.png
 
-# The README's gallery pictures: every demo with --fast, its PNG copied to docs/gallery/.
+# The README's gallery pictures: every demo with --fast, a small copy in docs/gallery/.
 gallery: setup
-	@mkdir -p docs/gallery
-	for d in demos/fig*.py; do n=$$(basename $$d .py); \
-	  $(PY) $$d --fast --out out/gallery/$$n && cp out/gallery/$$n/$$n.png docs/gallery/; done
+	$(PY) tools/gallery.py
 
 clean:
 	rm -rf out .pytest_cache

@@ -49,8 +49,16 @@ def check_reader(reader, times, run):
     return n_points
 
 
+def warp_scale(reader):
+    """Displacements are in units of b0, lengths in d (the paper's scales), so a warp by 1
+    exaggerates them d/b0 times and can fold the slab; show the largest one as 0.2 d."""
+    lo, hi = reader.PointData["displacement"].GetRange(-1)  # the magnitude
+    return 1.0 if hi <= 0.2 else float(f"{0.2 / hi:.2g}")
+
+
 def render(reader, png, t):
-    warp = pv.WarpByVector(Input=reader, Vectors=["POINTS", "displacement"], ScaleFactor=1.0)
+    scale = warp_scale(reader)
+    warp = pv.WarpByVector(Input=reader, Vectors=["POINTS", "displacement"], ScaleFactor=scale)
     view = pv.CreateView("RenderView")
     view.ViewSize = [1600, 700]
     view.ViewTime = t
@@ -80,7 +88,7 @@ def render(reader, png, t):
     pv.ResetCamera(view)
     view.CameraParallelScale *= 0.6
     pv.SaveScreenshot(str(png), view, ImageResolution=[1600, 700])
-    print(f"|u| range {lo:.4g} .. {hi:.4g} at t = {t}; wrote {png}")
+    print(f"|u| range {lo:.4g} .. {hi:.4g} at t = {t}; warped x{scale:g}; wrote {png}")
 
 
 def main():

@@ -256,7 +256,9 @@ def plot_slab_field(
         t: For a directory: the time of the XDMF fields to show (nearest); None: the final state.
         filename: The PNG (default: ``slab_<field>.png`` in the directory, or the current one).
         warp: Deform the slab by the displacement (grey: the undeformed outline); a number
-            scales the displacement.
+            scales the displacement; True scales it so that the largest shows as 0.2 slab
+            thicknesses (displacements are in units of b0, lengths in d: drawn 1:1 they would
+            be exaggerated d/b0 times and could fold the slab over).
         width: Width of the rendered slab image in pixels.
 
     Returns:
@@ -296,13 +298,25 @@ def _color_values(grid, field: str) -> tuple[str, str, np.ndarray]:
     return "solid_pressure", "$p_s$", np.asarray(grid.point_data["solid_pressure"])
 
 
+WARP_SHOWN = 0.2  # warp=True: the largest displacement drawn as this many slab thicknesses
+
+
+def warp_factor(grid, warp: bool | float) -> float:
+    """The scale of the drawn displacement: ``warp`` if a number, 0 if False, and for True the
+    factor showing the largest |u| as WARP_SHOWN (at most 1; two significant digits)."""
+    if warp is True:
+        top = float(np.linalg.norm(grid.point_data["displacement"], axis=1).max())
+        return 1.0 if top <= WARP_SHOWN else float(f"{WARP_SHOWN / top:.2g}")
+    return float(warp)
+
+
 def _slab_figure(pv, grid, field: str, title: str, clim, warp, width: int) -> Figure:
     """The rendered slab with a matplotlib title and colour bar (clim None: the data range)."""
     name, label, values = _color_values(grid, field)
     if clim is None:
         clim = (float(values.min()), float(values.max()))
     clim = clim if clim[1] > clim[0] else (clim[0] - 0.5, clim[0] + 0.5)
-    factor = float(warp)  # True: 1, False: 0
+    factor = warp_factor(grid, warp)
     shown = grid.warp_by_vector("displacement", factor=factor) if factor else grid
     outline = grid.extract_feature_edges() if factor else None
     img = _render(pv, shown, name, clim, outline, width)
@@ -398,8 +412,10 @@ def animate_slab(out_dir: str | Path, path: str | Path, fps: float = 5, max_fram
             reader.set_active_time_value(float(times[i]))
             grids.append((times[i], _single(pv, reader.read()).copy()))
         top = max(float(np.linalg.norm(g["displacement"], axis=1).max()) for _, g in grids)
+        scale = 1.0 if top <= WARP_SHOWN else float(f"{WARP_SHOWN / top:.2g}")  # one for all
         for ti, grid in grids:  # one colour scale for the whole film
-            fig = _slab_figure(pv, grid, "displacement", f"t = {ti:.4g}", (0.0, top), True, 1000)
+            title = f"t = {ti:.4g}"
+            fig = _slab_figure(pv, grid, "displacement", title, (0.0, top), scale, 1000)
             frames.append(_rgb(fig, 80))
     return _save_frames(frames, Path(path), fps)
 
