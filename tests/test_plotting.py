@@ -125,3 +125,15 @@ def test_animations_of_gap_and_slab(tmp_path, slab_fields, two_phase):
         assert not np.array_equal(first, np.asarray(gif.convert("RGB")))  # the gap moves
     with pytest.raises(ValueError, match="gif"):
         save_run_animations(tmp_path, "avi")
+
+
+def test_warp_shows_the_largest_displacement_as_a_fifth_of_the_thickness():
+    pv = pytest.importorskip("pyvista")
+    from femcell.io.plotting import WARP_SHOWN, warp_factor
+
+    grid = pv.PolyData(np.zeros((3, 3)))
+    grid.point_data["displacement"] = np.array([[0, 0, 0], [0.3, 0.4, 0], [0, 1.0, 0]])
+    assert warp_factor(grid, True) == pytest.approx(WARP_SHOWN / 1.0)
+    assert warp_factor(grid, 2.5) == 2.5 and warp_factor(grid, False) == 0.0
+    grid.point_data["displacement"] *= 0.1  # small displacements are drawn 1:1
+    assert warp_factor(grid, True) == 1.0
