@@ -93,7 +93,7 @@ check-paraview: setup
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
 	fi
 	@test -f out/demo/fields_final.vtu || $(PY) -m femcell run single-phase --out out/demo --quiet
-	xvfb-run -a -s "-screen 0 1920x1080x24" pvbatch tools/paraview_check.py out/demo out/demo/paraview_warp.png
+	xvfb-run -a -n 47 -s "-screen 0 1920x1080x24" pvbatch tools/paraview_check.py out/demo out/demo/paraview_warp.png
 
 # The README's gallery pictures: every demo with --fast, a small copy in docs/gallery/.
 gallery: setup

@@ -60,7 +60,8 @@ def render(reader, png, t):
     scale = warp_scale(reader)
     warp = pv.WarpByVector(Input=reader, Vectors=["POINTS", "displacement"], ScaleFactor=scale)
     view = pv.CreateView("RenderView")
-    view.ViewSize = [1600, 700]
+    width, height = 1600, 560
+    view.ViewSize = [width, height]
     view.ViewTime = t
     if hasattr(view, "UseColorPaletteForBackground"):  # ParaView >= 5.10
         view.UseColorPaletteForBackground = 0
@@ -76,18 +77,20 @@ def render(reader, png, t):
         fail(f"|u| has no range ({lo}, {hi}): the colouring would be uniform")
     shown.SetScalarBarVisibility(view, True)
     bar = pv.GetScalarBar(lut, view)
-    bar.Title, bar.ComponentTitle = "|u|", ""
+    bar.Title, bar.ComponentTitle = "|u| (displacement magnitude)", ""
+    bar.Orientation, bar.WindowLocation = "Horizontal", "Lower Center"
     bar.TitleColor = bar.LabelColor = [0, 0, 0]
     edges = pv.FeatureEdges(Input=pv.ExtractSurface(Input=reader))  # the undeformed boundary
     edges.FeatureEdges = edges.NonManifoldEdges = edges.ManifoldEdges = 0
     outline = pv.Show(edges, view)
     outline.ColorArrayName = ["POINTS", ""]
     outline.DiffuseColor = outline.AmbientColor = [0.5, 0.5, 0.5]
-    view.CameraPosition, view.CameraFocalPoint, view.CameraViewUp = [0, 0, 1], [0, 0, 0], [0, 1, 0]
-    view.CameraParallelProjection = 1
-    pv.ResetCamera(view)
-    view.CameraParallelScale *= 0.6
-    pv.SaveScreenshot(str(png), view, ImageResolution=[1600, 700])
+    x0, x1, y0, y1 = reader.GetDataInformation().GetBounds()[:4]
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1) - 0.12 * (x1 - x0) * height / width  # bar below
+    view.CameraPosition, view.CameraFocalPoint = [cx, cy, 10 * (x1 - x0)], [cx, cy, 0]
+    view.CameraViewUp, view.CameraParallelProjection = [0, 1, 0], 1
+    view.CameraParallelScale = 0.55 * max((x1 - x0) * height / width, 2.5 * (y1 - y0))
+    pv.SaveScreenshot(str(png), view, ImageResolution=[width, height])
     print(f"|u| range {lo:.4g} .. {hi:.4g} at t = {t}; warped x{scale:g}; wrote {png}")
 
 
