@@ -61,6 +61,11 @@ def test_export_si_series_and_fields(si_run, capsys):
             assert t_s == pytest.approx(t * phys.time_scale, rel=1e-14)  # seconds
             assert np.allclose(data["displacement"], (k + 1) * grid.displacement * phys.b0)
             assert np.allclose(data["solid_pressure"], grid.solid_pressure * phys.pressure_scale)
+    assert "include" not in (out / "fields.xdmf").read_text()  # the layout of fields.xdmf
+    pv = pytest.importorskip("pyvista")
+    reader = pv.get_reader(out / "fields.xdmf")
+    reader.set_active_time_value(reader.time_values[-1])
+    assert reader.read().n_points == grid.points.shape[0]  # one grid: the mesh once
     header = (out / "series_si.csv").read_text().splitlines()[0].split(",")
     assert header[:4] == ["t_s", "R_m", "Rdot_m_per_s", "p_b_Pa"]
     series = np.loadtxt(out / "series_si.csv", delimiter=",", skiprows=1)

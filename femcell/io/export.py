@@ -3,7 +3,9 @@
 The run's ``fields.xdmf`` time series (P2 nodes, 6-node triangles) is read with meshio's own
 XDMF time-series reader and written
 
-* as one XDMF time series (``--format xdmf``, meshio's time-series writer), or
+* as one XDMF time series (``--format xdmf``) in the layout of ``fields.xdmf`` (one grid per
+  time, no XInclude: meshio's own time-series writer puts the mesh in a grid of its own, which
+  VTK's readers then show as a second block, and an XInclude of the 2003 namespace), or
 * as one file per stored time in any meshio format that takes quadratic triangles and point
   data (``vtu``, ``vtk``, ``gmsh``, ``med``, ``ply`` ...), with a ParaView ``.pvd`` collection
   beside ``vtu`` files so the times stay attached.
@@ -16,12 +18,12 @@ unit, e.g. ``t_s``, ``p_b_Pa``). ``si`` needs a run of a scene given in SI units
 
 from __future__ import annotations
 
-import contextlib
 from pathlib import Path
 
 import numpy as np
 
 from femcell.config.units import PhysicalParameters, si_series
+from femcell.io.fields import FieldGrid, FieldSeries
 from femcell.io.results import load_run, read_csv
 
 __all__ = ["FORMATS", "export_run"]
@@ -75,7 +77,6 @@ def _write_pvd(path: Path, entries: list[tuple[float, str]]) -> None:
 
 
 def _export_fields(run_dir: Path, fmt: str, out: Path, phys) -> list[Path]:
-    out = out.resolve()
     import meshio
 
     source = run_dir / "fields.xdmf"
@@ -83,14 +84,15 @@ def _export_fields(run_dir: Path, fmt: str, out: Path, phys) -> list[Path]:
         raise FileNotFoundError(f"{source} is missing (a run writes it every few steps)")
     points, cells, steps = _read_series(source)
     time_scale = 1.0 if phys is None else phys.time_scale
-    si_points, _ = _to_si(points, steps[0][1], phys) if steps else (points, {})
-    if fmt == "xdmf":
+    if fmt == "xdmf":  # femcell's own layout: one grid per time, no XInclude (io/fields.py)
         path = out / "fields.xdmf"
-        # meshio 5.0 puts the .h5 in the working directory, not beside the .xdmf
-        with contextlib.chdir(out), meshio.xdmf.TimeSeriesWriter(path.name) as writer:
-            writer.write_points_cells(si_points, cells)
-            for t, data in steps:
-                writer.write_data(t * time_scale, point_data=_to_si(points, data, phys)[1])
+        for name in (path, path.with_suffix(".h5")):
+            name.unlink(missing_ok=True)
+        series = FieldSeries(path)
+        for t, data in steps:
+            pts, data = _to_si(points, data, phys)
+            grid = FieldGrid(pts, cells[0].data, data["displacement"], data["solid_pressure"])
+            series.append(t * time_scale, grid)
         return [path, path.with_suffix(".h5")]
     written, entries = [], []
     for k, (t, data) in enumerate(steps):
