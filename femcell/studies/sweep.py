@@ -44,8 +44,10 @@ def run_variant(scene_dict: dict, out_dir: str) -> dict:
         petsc4py.init(comm=MPI.COMM_SELF)
 
     from ..config.scene import Scene
+    from ..io.progress import quiet_compilers
     from ..stepping.stepper import run
 
+    quiet_compilers()  # a worker never runs the command line's main(): keep its JIT log quiet
     t0 = time.perf_counter()
     scene = Scene.from_dict(scene_dict)
     summary = run(scene, out_dir, comm=MPI.COMM_SELF, progress=False)
