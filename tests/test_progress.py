@@ -23,7 +23,7 @@ def test_bar_shows_t_against_t_end_and_the_step_numbers():
     assert bar._bar.n == 1.0 and bar._bar.total == 2.0  # half way in t, not in steps
     bar.close("escaped")
     text = stream.getvalue()
-    assert "t 1/2" in text and "R=4.5" in text and "b_min=0.7500" in text and "dt=2.00e-03" in text
+    assert "t=1/2" in text and " 50%" in text and "R=4.5" in text and "b_min=0.7500" in text and "dt=2.00e-03" in text
     assert "escaped" in text and "<" in text  # the elapsed<remaining (ETA) field
 
 
@@ -40,7 +40,7 @@ def test_bar_is_off_when_quiet_or_not_rank_0_and_plain_without_a_terminal():
     bar.update(0.25, 0.0, 0.9, 1e-3)
     bar.update(0.5, 0.0, 0.85, 1e-3)
     lines = stream.getvalue().splitlines()
-    assert len(lines) == 1 and "t=0.25/1" in lines[0] and "R=" not in lines[0]
+    assert len(lines) == 1 and "t=0.25/1 " in lines[0] and "R=" not in lines[0]
 
 
 def test_quiet_run_with_a_fresh_compiler_cache_writes_nothing_on_stderr(tmp_path):

@@ -27,7 +27,7 @@ from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field
 from typing import Any
 
-from .scene import Scene
+from .scene import Scene, SceneError
 
 __all__ = [
     "CHOKING_Q_OVER_ROUT",
@@ -70,20 +70,20 @@ def parse_quantity(where: str, value: Any, dimension: str) -> float:
         dimension: A key of ``UNITS`` ("length", "flux", ...).
 
     Raises:
-        ValueError: Not a number, or a unit not known for this dimension (the known are listed).
+        SceneError: Not a number, or a unit not known for this dimension (the known are listed).
     """
     if isinstance(value, bool):
-        raise ValueError(f"{where} = {value!r}: must be a number or a string like '60 mm'")
+        raise SceneError(f"{where} = {value!r}: must be a number or a string like '60 mm'")
     if isinstance(value, int | float):
         return float(value)
     match = _NUMBER.match(value) if isinstance(value, str) else None
     if match is None:
-        raise ValueError(f"{where} = {value!r}: must be a number or a string like '60 mm'")
+        raise SceneError(f"{where} = {value!r}: must be a number or a string like '60 mm'")
     number, unit = float(match.group(1)), match.group(2)
     units = UNITS[dimension]
     if unit and unit not in units:
         known = ", ".join(units) if dimension != "flux" else "e.g. m^3/s, ml/min, l/h, ul/s"
-        raise ValueError(f"{where} = {value!r}: unknown {dimension} unit {unit!r}; use {known}")
+        raise SceneError(f"{where} = {value!r}: unknown {dimension} unit {unit!r}; use {known}")
     return number * (units[unit] if unit else 1.0)
 
 
@@ -132,10 +132,10 @@ class PhysicalParameters:
                 given[f.name] = value
             si = parse_quantity(where, value, meta["dimension"])
             if si != si or (math.isinf(si) and not meta.get("allow_inf")):
-                raise ValueError(f"{where} = {value!r}: must be finite")
+                raise SceneError(f"{where} = {value!r}: must be finite")
             if (si <= 0) if meta["positive"] else (si < 0):
                 op = ">" if meta["positive"] else ">="
-                raise ValueError(f"{where} = {value!r}: must be {op} 0")
+                raise SceneError(f"{where} = {value!r}: must be {op} 0")
             object.__setattr__(self, f.name, si)
         object.__setattr__(self, "given", given)
 
@@ -148,10 +148,10 @@ class PhysicalParameters:
     def from_mapping(cls, values: Mapping[str, Any]) -> PhysicalParameters:
         """Build from a ``[physical]`` table, rejecting unknown and missing keys."""
         if not isinstance(values, Mapping):
-            raise ValueError(f"[physical] must be a table of keys, got {values!r}")
+            raise SceneError(f"[physical] must be a table of keys, got {values!r}")
         unknown = sorted(set(values) - set(cls.keys()))
         if unknown:
-            raise ValueError(
+            raise SceneError(
                 f"unknown key(s) {', '.join(f'physical.{k}' for k in unknown)}; "
                 f"allowed in [physical]: {', '.join(cls.keys())}"
             )
@@ -159,7 +159,7 @@ class PhysicalParameters:
         required = [k for k in required if k in cls.keys()]
         missing = [k for k in required if k not in values]
         if missing:
-            raise ValueError(f"[physical] needs {', '.join(f'physical.{k}' for k in missing)}")
+            raise SceneError(f"[physical] needs {', '.join(f'physical.{k}' for k in missing)}")
         return cls(**values)
 
     def to_mapping(self) -> dict[str, Any]:
@@ -318,7 +318,7 @@ class PhysicalScene(Scene):
     def __post_init__(self) -> None:
         super().__post_init__()
         if not isinstance(self.physical, PhysicalParameters):
-            raise ValueError(f"physical = {self.physical!r}: must be a PhysicalParameters")
+            raise SceneError(f"physical = {self.physical!r}: must be a PhysicalParameters")
 
     def _raw(self, resolved: bool) -> dict[str, Any]:
         d = super()._raw(resolved)
@@ -336,7 +336,7 @@ class PhysicalScene(Scene):
             if not sep:
                 d[section] = value  # name or description; Scene.from_dict rejects the rest
             elif f"{section}.{key}" in determined:
-                raise ValueError(
+                raise SceneError(
                     f"{dotted} is set by the scene's [physical] table;"
                     f" override physical.{DERIVED_KEYS[f'{section}.{key}']} instead"
                 )
@@ -349,7 +349,7 @@ def physical_scene_from_dict(d: Mapping[str, Any]) -> PhysicalScene:
     """The scene of a mapping holding a ``[physical]`` table (``Scene.from_dict`` calls this).
 
     Raises:
-        ValueError: A bad physical value, or a section that also sets a value the table
+        SceneError: A bad physical value, or a section that also sets a value the table
             determines (``cell.Rout`` beside ``physical.Rout``).
     """
     d = dict(d)
@@ -363,7 +363,7 @@ def physical_scene_from_dict(d: Mapping[str, Any]) -> PhysicalScene:
             continue  # Scene.from_dict reports the bad section
         old = given.get(key)
         if old is not None and not math.isclose(float(old), value, rel_tol=1e-12):
-            raise ValueError(
+            raise SceneError(
                 f"{dotted} = {old!r} is set by [physical] (physical.{DERIVED_KEYS[dotted]});"
                 " give one or the other"
             )

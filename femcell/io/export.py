@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from femcell.config.scene import SceneError
 from femcell.config.units import PhysicalParameters, si_series
 from femcell.io.fields import FieldGrid, FieldSeries
 from femcell.io.results import load_run, read_csv
@@ -42,7 +43,7 @@ FORMATS = {
 def _physical(run_dir: Path) -> PhysicalParameters:
     physical = load_run(run_dir).summary.get("scene", {}).get("physical")
     if not physical:
-        raise ValueError(
+        raise SceneError(
             f"{run_dir}: --si needs a run of a scene with a [physical] table (SI inputs)"
         )
     return PhysicalParameters(**{k: v for k, v in physical.items() if v is not None})
@@ -55,7 +56,7 @@ def _read_series(xdmf: Path):
         points, cells = reader.read_points_cells()
         steps = [reader.read_data(k)[:2] for k in range(reader.num_steps)]
     if any(sorted(data) != ["displacement", "solid_pressure"] for _, data in steps):
-        raise ValueError(f"{xdmf}: not one grid per time with both fields (an older femcell?)")
+        raise SceneError(f"{xdmf}: not one grid per time with both fields (an older femcell?)")
     return points, cells, steps
 
 
@@ -81,7 +82,7 @@ def _export_fields(run_dir: Path, fmt: str, out: Path, phys) -> list[Path]:
 
     source = run_dir / "fields.xdmf"
     if not source.is_file():
-        raise FileNotFoundError(f"{source} is missing (a run writes it every few steps)")
+        raise SceneError(f"{source} is missing (a run writes it every few steps)")
     points, cells, steps = _read_series(source)
     time_scale = 1.0 if phys is None else phys.time_scale
     if fmt == "xdmf":  # femcell's own layout: one grid per time, no XInclude (io/fields.py)
@@ -133,7 +134,7 @@ def export_run(
     """
     run_dir = Path(run_dir)
     if fmt not in FORMATS:
-        raise ValueError(f"--format {fmt!r}: must be one of {', '.join(FORMATS)}")
+        raise SceneError(f"--format {fmt!r}: must be one of {', '.join(FORMATS)}")
     phys = _physical(run_dir) if si else None
     out = Path(out_dir) if out_dir is not None else run_dir / f"export-{fmt}{'-si' if si else ''}"
     out.mkdir(parents=True, exist_ok=True)

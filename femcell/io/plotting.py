@@ -22,6 +22,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
+from femcell.config.scene import SceneError
 from femcell.io.results import RunData, load_run
 
 __all__ = [
@@ -358,7 +359,7 @@ def _save_frames(frames: list[np.ndarray], path: Path, fps: float) -> Path:
     from matplotlib import animation
 
     if not animation.writers.is_available("ffmpeg"):
-        raise ValueError(f"{path}: MP4 needs ffmpeg (apt-get install ffmpeg); use --format gif")
+        raise SceneError(f"{path}: MP4 needs ffmpeg (apt-get install ffmpeg); use --format gif")
     h, w = frames[0].shape[:2]
     fig = Figure(figsize=(w / 100, h / 100), dpi=100)
     ax = fig.add_axes((0, 0, 1, 1))
@@ -423,7 +424,7 @@ def animate_slab(out_dir: str | Path, path: str | Path, fps: float = 5, max_fram
 def save_run_animations(out_dir: str | Path, fmt: str = "gif", slab: bool = True) -> list[Path]:
     """``animation_gap.FMT`` and (with fields and ``slab``) ``animation_slab.FMT`` in a run."""
     if fmt not in ("gif", "mp4"):
-        raise ValueError(f"--format {fmt!r}: must be 'gif' or 'mp4'")
+        raise SceneError(f"--format {fmt!r}: must be 'gif' or 'mp4'")
     out_dir = Path(out_dir)
     paths = [animate_gap(out_dir, out_dir / f"animation_gap.{fmt}")]
     if slab and (out_dir / "fields.xdmf").is_file():

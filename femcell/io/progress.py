@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import math
+import shutil
 import sys
 import time
 from typing import IO, Any
@@ -85,23 +86,25 @@ class ProgressBar:
         self.t_end, self.two_phase, self.every_s = float(t_end), two_phase, every_s
         self.enabled = not quiet and rank == 0
         self.terminal = _is_terminal(self.stream) if terminal is None else terminal
-        self.steps, self._last_line = 0, -math.inf
+        self.steps, self._last_line, self._shown = 0, -math.inf, ""
         self._bar: Any = None
         if self.enabled and self.terminal:
             from tqdm import tqdm
 
+            columns = shutil.get_terminal_size((100, 24)).columns
             self._bar = tqdm(
                 total=self.t_end,
                 initial=min(float(t_start), self.t_end),
                 file=self.stream,
-                dynamic_ncols=True,
-                bar_format="{l_bar}{bar}| t {n:.4g}/{total:.4g} [{elapsed}<{remaining}{postfix}]",
+                ncols=columns if columns >= 60 else 100,
+                bar_format="{desc} {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}]",
                 leave=True,
             )
 
     def values(self, t: float, R: float, b_min: float, dt: float) -> dict[str, str]:
-        """The numbers shown beside the bar."""
-        shown = {"R": f"{R:.4g}"} if self.two_phase else {}
+        """The numbers shown beside the bar (t against t_end first)."""
+        shown = {"t": f"{t:.4g}/{self.t_end:.4g}"}
+        shown.update({"R": f"{R:.4g}"} if self.two_phase else {})
         shown.update(b_min=f"{b_min:.4f}", dt=f"{dt:.2e}")
         return shown
 
@@ -113,19 +116,31 @@ class ProgressBar:
         shown = self.values(t, R, b_min, dt)
         if self._bar is not None:
             self._bar.n = min(float(t), self.t_end)
-            self._bar.set_postfix(shown, refresh=False)
+            self._shown = " ".join(f"{k}={v}" for k, v in shown.items())
+            self._bar.set_description_str(self._shown, refresh=False)
             self._bar.refresh()
             return
         now = time.perf_counter()
         if now - self._last_line >= self.every_s:
             self._last_line = now
             fields = "  ".join(f"{k}={v}" for k, v in shown.items())
-            print(f"  step {self.steps:5d}  t={t:.5g}/{self.t_end:.5g}  {fields}", file=self.stream)
+            print(f"  step {self.steps:5d}  {fields}", file=self.stream)
             self.stream.flush()
 
     # The run-observer protocol of femcell.stepping (every method optional there).
     def on_start(self, stepper: Any) -> None:
-        """Before the first step: nothing to do (the bar is set up on construction)."""
+        """Before the first step: a header above the bar, and the bar at the start time (a
+        resumed run starts where its checkpoint was)."""
+        if self._bar is None:
+            return
+        model, scene = stepper.model, stepper.scene
+        self._bar.write(
+            f"femcell: {scene.name or 'scene'}: {model.slab.num_dofs} slab dofs,"
+            f" {model.film.N} film nodes",
+            file=self.stream,
+        )
+        self._bar.n = min(float(stepper.history[-1].t), self.t_end)
+        self._bar.refresh()
 
     def on_step(self, step: Any) -> None:
         """After an accepted step: an object with a ``record`` (t, R, b_min, dt), or the
@@ -144,7 +159,7 @@ class ProgressBar:
         """End the bar (it stays on screen, labelled with the outcome)."""
         if self._bar is not None:
             if outcome:
-                self._bar.set_description_str(outcome, refresh=False)
+                self._bar.set_description_str(f"{outcome}: {self._shown}", refresh=False)
             self._bar.close()
             self._bar = None
 

@@ -29,6 +29,7 @@ from ..coupling.model import Model
 from ..coupling.predictor import extrapolate, extrapolate_vector
 from ..coupling.problem import ConvergenceFailure
 from ..io.output import RunWriter, StepRecord, load_checkpoint
+from ..io.progress import ProgressBar
 from ..physics.state import CoupledState, Scalars
 from .control import StepControl, StepFailure, StepRejected
 from .error import local_error
@@ -292,8 +293,9 @@ def run(
             resume=resume,
         )
         watchers.append(ResultsRecorder(writer))
-    if progress:
-        watchers.append(ProgressPrinter(setup))
+    if progress:  # a bar on a terminal (femcell.io.progress), else a line every few seconds
+        bar = ProgressBar(scene.stopping.t_end, scene.two_phase, rank=comm.rank)
+        watchers.append(bar if bar.terminal else ProgressPrinter(setup))
     stepper = Stepper(model, [*watchers, *observers])
     stepper.start()
     if resume:
