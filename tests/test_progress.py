@@ -23,7 +23,8 @@ def test_bar_shows_t_against_t_end_and_the_step_numbers():
     assert bar._bar.n == 1.0 and bar._bar.total == 2.0  # half way in t, not in steps
     bar.close("escaped")
     text = stream.getvalue()
-    assert "t=1/2" in text and " 50%" in text and "R=4.5" in text and "b_min=0.7500" in text and "dt=2.00e-03" in text
+    assert "t=1/2" in text and " 50%" in text and "R=4.5" in text
+    assert "b_min=0.7500" in text and "dt=2.00e-03" in text
     assert "escaped" in text and "<" in text  # the elapsed<remaining (ETA) field
 
 
