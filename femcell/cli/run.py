@@ -34,10 +34,12 @@ def cmd_run(args) -> int:
     if comm.rank == 0:
         si = si_summary({"scene": scene.to_dict(), "t_final": summary["t_final"]}).get("si")
         seconds = f" ({si['t_final_s']:.4g} s)" if si else ""  # an SI scene: also in seconds
+        failed = summary["outcome"] == "failed"  # the answer to stdout, a failure to stderr
         print(
             f"{scene.name or args.scene}: {summary['outcome']} at t = {summary['t_final']:.6g}"
-            f"{seconds} after {summary['steps']} steps; results in {args.out}"
-        )  # the answer goes to stdout; progress and problems to stderr
+            f"{seconds} after {summary['steps']} steps; results in {args.out}",
+            file=sys.stderr if failed else sys.stdout,
+        )
         if summary["message"]:
             print(f"  {summary['message']}", file=sys.stderr)
     if args.plots and comm.rank == 0:
