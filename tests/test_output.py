@@ -152,7 +152,7 @@ def test_checkpoint_round_trip(tmp_path, slab_fields):
     w.checkpoint(state)
     w.checkpoint({**state, "t": 2 / 3})  # replaced, not appended
     back = load_checkpoint(tmp_path)
-    assert back.keys() == state.keys() and back["t"] == 2 / 3 and back["R"] == 0.7
+    assert back.keys() == {*state, "scene_hash"} and back["t"] == 2 / 3 and back["R"] == 0.7
     assert isinstance(back["t"], float) and back["step"] == 12 and isinstance(back["step"], int)
     assert np.array_equal(back["x"], state["x"]) and back["ids"].dtype == state["ids"].dtype
     with pytest.raises(ValueError, match="numeric"):
@@ -256,7 +256,7 @@ def test_resume_truncates_and_appends(tmp_path, slab_fields):
     assert np.allclose(
         pv.get_reader(tmp_path / "fields.xdmf").time_values, [recs[1].t, later[-1].t]
     )
-    with pytest.raises(ValueError, match="radii"):  # refused before any file is changed
+    with pytest.raises(ValueError, match="film nodes"):  # refused before any file is changed
         RunWriter(tmp_path, MPI.COMM_WORLD, scene_dict(True), r[::2], True, EXTRA, resume=True)
     assert load_run(tmp_path).series["t"].size == 6
 

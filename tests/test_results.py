@@ -27,7 +27,8 @@ def test_read_csv_exact_and_drops_incomplete_rows(tmp_path):
         + rows[2]
         + "\n0.99,0.5,1e-"  # cut short by a killed writer
     )
-    data = read_csv(path)
+    with pytest.warns(UserWarning, match=r"dropped 3 row\(s\) \(a partial last row"):
+        data = read_csv(path)
     assert list(data) == ["t", "dt", "newton_its", "volume_error", "Q_out"]
     assert data["t"].tolist() == t and data["volume_error"].tolist() == [-ti / 11 for ti in t]
     assert data["newton_its"].dtype == np.int64 and data["newton_its"].tolist() == [1, 2, 3]

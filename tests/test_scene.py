@@ -113,8 +113,8 @@ def test_bad_values_name_field_value_and_range(make, message):
 
 def test_values_are_normalised_to_the_field_types():
     assert Injection(Q0=29).Q0 == 29.0 and isinstance(Injection(Q0=29).Q0, float)
-    assert Injection(p_a="inf").p_a == math.inf
-    n = Numerics(snes_max_it=5.0, singular_subtraction="false", h_rim="none")
+    assert Injection(p_a=math.inf).p_a == math.inf
+    n = Numerics(snes_max_it=5.0, singular_subtraction=False, h_rim="none")
     assert n.snes_max_it == 5 and isinstance(n.snes_max_it, int)
     assert n.singular_subtraction is False and n.h_rim == n.h_surface / 4
 
@@ -201,7 +201,7 @@ def test_to_dict_is_jsonable_and_resolved():
     d = s.to_dict()
     assert json.loads(json.dumps(d, allow_nan=False)) == d
     assert d["injection"]["V0"] == 200.0 and d["numerics"]["h_rim"] == 0.025
-    assert Scene().to_dict()["injection"]["p_a"] == "inf"
+    assert Scene().to_dict()["injection"]["p_a"] == math.inf
     assert set(d) == {"name", "description", "cell", "injection", "bubble", "numerics"} | {
         "stopping",
         "output",

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 
+from ..config.scene import SceneError
 from .common import add_set, cell_overrides
 
 
@@ -42,19 +44,41 @@ def write_branch(path: Path, branch, Rout: float) -> None:
             w.writerow([repr(float(v)) for v in row])
 
 
+def check_args(args, Rout: float) -> None:
+    """The options in the user's words (``--gap``, not the front radius R = Rout - gap)."""
+    if (args.gap is None) == (args.target is None):
+        raise SceneError(
+            "quasisteady: give exactly one of --gap G (the front's distance Rout - R from the"
+            " rim) or --target Q_OVER_ROUT"
+        )
+    if args.gap is not None and not (math.isfinite(args.gap) and 0 < args.gap < Rout):
+        raise SceneError(
+            f"--gap = {args.gap!r}: must be > 0 and < cell.Rout = {Rout!r} (the front sits at"
+            " R = Rout - gap inside the cell; --Rout sets cell.Rout)"
+        )
+    if args.target is not None and not (math.isfinite(args.target) and args.target > 0):
+        raise SceneError(f"--target = {args.target!r}: must be a flux Q_max/Rout > 0")
+    if not 0 < args.rtol < 1:
+        raise SceneError(f"--rtol = {args.rtol!r}: must be > 0 and < 1")
+
+
+def target_bracket(Rout: float) -> tuple[float, float]:
+    """Gaps bracketing the --target search: 1 and 15 for the paper's Rout = 20, inside the cell
+    for a smaller one."""
+    return min(1.0, Rout / 20), min(15.0, 0.75 * Rout)
+
+
 def cmd_quasisteady(args) -> int:
     from mpi4py import MPI
 
-    from ..config.scene import SceneError, load_scene
+    from ..config.scene import load_scene
     from ..studies.quasisteady import boundary_gap, max_flux
 
     scene = load_scene(args.scene, cell_overrides(args))
-    if args.target is None and args.gap is None:
-        raise SceneError("quasisteady: give --gap G (Rout - R) or --target Q_over_Rout")
-    if args.gap is not None and not 0 < args.gap < scene.cell.Rout:
-        raise SceneError(f"--gap = {args.gap!r}: must be > 0 and < cell.Rout = {scene.cell.Rout}")
+    check_args(args, scene.cell.Rout)
     if args.target is not None:
-        out = boundary_gap(scene, args.target, rtol=args.rtol)
+        lo, hi = target_bracket(scene.cell.Rout)
+        out = boundary_gap(scene, args.target, lo=lo, hi=hi, rtol=args.rtol)
     else:
         res = max_flux(scene, args.gap)
         out = res.to_dict()

@@ -1,19 +1,38 @@
-"""``femcell run SCENE --out DIR``: a time-dependent run into a result directory."""
+"""``femcell run SCENE --out DIR``: a time-dependent run into a result directory.
+
+The directory is checked before any solver starts (:mod:`femcell.io.rundir`): ``--out`` must be
+a directory (or not exist), an existing run is replaced only with ``--overwrite`` and continued
+only with ``--resume``, which takes the run's own ``DIR/scene.toml`` when no scene is given and
+refuses a scene that differs from it. A finished run resumes to itself (nothing is computed).
+
+SIGINT and SIGTERM end the current step, write a checkpoint and the outcome "interrupted", and
+exit with 128 + the signal number (130, 143); a second signal exits at once (the rows written so
+far stay whole, a resume restarts from the last checkpoint). A run whose outcome is "failed"
+(no step size converges, or a write failed, e.g. a full disk) exits with 1.
+"""
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 
 from . import EXIT_FAILED, EXIT_OK
-from .common import add_scene, scene_from_args
+from .common import add_set
 
 
 def register(sub) -> None:
     q = sub.add_parser("run", help="run a scene in time")
-    add_scene(q)
+    q.add_argument(
+        "scene",
+        nargs="?",
+        help="a TOML file or a bundled scene name (see `femcell scenes`); with --resume the"
+        " default is the run's DIR/scene.toml",
+    )
+    add_set(q)
     q.add_argument("--out", required=True, type=Path, help="result directory")
-    q.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.npz")
+    q.add_argument("--resume", action="store_true", help="continue the run in DIR")
+    q.add_argument("--overwrite", action="store_true", help="replace the run in DIR")
     q.add_argument("--plots", action="store_true", help="write PNG plots into DIR at the end")
     q.add_argument(
         "--quiet", action="store_true", help="nothing on stderr unless something is wrong"
@@ -22,29 +41,89 @@ def register(sub) -> None:
     q.set_defaults(func=cmd_run)
 
 
+def _scene(args):
+    from ..config.scene import SceneError, load_scene
+    from ..io.rundir import stored_scene
+
+    if args.scene is not None:
+        return load_scene(args.scene, args.set or ())
+    if not args.resume:
+        raise SceneError("run: give a scene (a TOML file or a bundled name), or --resume")
+    scene = stored_scene(args.out)
+    return scene.replace(dict(_overrides(args.set or ()))) if args.set else scene
+
+
+def _overrides(texts):
+    from ..config.scene import parse_override
+
+    return [parse_override(t) for t in texts]
+
+
+def _report(name: str, scene, summary: dict, out: Path, stop) -> int:
+    """The closing line: the answer on stdout, an interruption or failure on stderr; returns
+    the exit status."""
+    from ..config.units import si_summary
+
+    si = si_summary({"scene": scene.to_dict(), "t_final": summary["t_final"]}).get("si")
+    seconds = f" ({si['t_final_s']:.4g} s)" if si else ""  # an SI scene: also in seconds
+    where = f"at t = {summary['t_final']:.6g}{seconds} after {summary['steps']} steps"
+    if summary["outcome"] == "interrupted":
+        print(
+            f"femcell run: {summary['message']} {where}; checkpoint written; continue with"
+            f" `femcell run --out {out} --resume`",
+            file=sys.stderr,
+        )
+        return stop.exit_status
+    if summary["outcome"] == "failed":
+        print(f"femcell run: failed {where}: {summary['message']}", file=sys.stderr)
+        return EXIT_FAILED
+    print(f"{name}: {summary['outcome']} {where}; results in {out}")
+    if summary.get("message"):
+        print(f"  {summary['message']}", file=sys.stderr)
+    return EXIT_OK
+
+
 def cmd_run(args) -> int:
     from mpi4py import MPI
 
-    from ..config.units import si_summary
-    from ..stepping.stepper import run
+    from ..io.output import OutputError
+    from ..io.rundir import check_out_dir, check_resume
 
-    scene = scene_from_args(args)
-    summary = run(scene, args.out, progress=not args.quiet, resume=args.resume)
-    comm = MPI.COMM_WORLD
-    if comm.rank == 0:
-        si = si_summary({"scene": scene.to_dict(), "t_final": summary["t_final"]}).get("si")
-        seconds = f" ({si['t_final_s']:.4g} s)" if si else ""  # an SI scene: also in seconds
-        failed = summary["outcome"] == "failed"  # the answer to stdout, a failure to stderr
-        print(
-            f"{scene.name or args.scene}: {summary['outcome']} at t = {summary['t_final']:.6g}"
-            f"{seconds} after {summary['steps']} steps; results in {args.out}",
-            file=sys.stderr if failed else sys.stdout,
-        )
-        if summary["message"]:
-            print(f"  {summary['message']}", file=sys.stderr)
-    if args.plots and comm.rank == 0:
+    check_out_dir(args.out, args.resume, args.overwrite)
+    scene = _scene(args)
+    rank0 = MPI.COMM_WORLD.rank == 0
+    if args.resume:
+        done = check_resume(args.out, scene).finished  # a refusal here writes nothing
+        if done is not None:
+            if rank0:
+                print(
+                    f"femcell run: {args.out} already finished ({done['outcome']} at t ="
+                    f" {done['t_final']:.6g} after {done['steps']} steps); nothing to do",
+                    file=sys.stderr,
+                )
+            return 0
+
+    from ..stepping.stepper import run
+    from .signals import SignalStop
+
+    with SignalStop() as stop:
+        try:
+            summary = run(
+                scene, args.out, progress=not args.quiet, resume=args.resume, observers=[stop]
+            )
+        except OutputError as exc:
+            if rank0:
+                print(f"femcell run: failed: {exc}", file=sys.stderr)
+            return EXIT_FAILED
+        except KeyboardInterrupt:  # SIGINT while gmsh held the default handler (set-up)
+            if rank0:
+                print("femcell run: interrupted during set-up; no step taken", file=sys.stderr)
+            return 128 + signal.SIGINT
+    code = _report(scene.name or str(args.scene), scene, summary, args.out, stop) if rank0 else 0
+    code = MPI.COMM_WORLD.bcast(code)
+    if args.plots and rank0 and summary["outcome"] != "failed":
         from ..io.plotting import save_run_plots
 
-        for path in save_run_plots(args.out, slab=comm.size == 1):
+        for path in save_run_plots(args.out, slab=MPI.COMM_WORLD.size == 1):
             print(f"  wrote {path}")
-    return EXIT_FAILED if summary["outcome"] == "failed" else EXIT_OK
+    return code

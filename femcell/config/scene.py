@@ -121,19 +121,17 @@ _OPS = {">": float.__gt__, ">=": float.__ge__, "<": float.__lt__, "<=": float.__
 
 
 def _convert(value: Any, kind: type) -> Any:
-    """``value`` as ``kind`` (int -> float, "inf" -> inf, 2.0 -> 2, "true" -> True), else None."""
-    if kind is bool and isinstance(value, str) and value.strip().lower() in ("true", "false"):
-        return value.strip().lower() == "true"
-    if isinstance(value, bool) or kind in (bool, str):  # a bool is never a number
-        return value if isinstance(value, kind) else None
-    try:
-        if kind is float and isinstance(value, (int, float, str)):
-            return float(value)
-        integral = isinstance(value, float) and value.is_integer()
-        if kind is int and (isinstance(value, (int, str)) or integral):
-            return int(value)
-    except (TypeError, ValueError):
-        pass
+    """``value`` as ``kind`` (int -> float, 2.0 -> 2), else None.
+
+    Strict on purpose: a string is never a number or a boolean (a TOML ``Q0 = "20"`` is a typo
+    to report, not to guess), and a bool is never a number. Infinity is the TOML/float ``inf``.
+    """
+    if isinstance(value, bool) or kind in (bool, str):  # (bool is a subclass of int)
+        return value if type(value) is kind else None
+    if kind is float and isinstance(value, (int, float)):
+        return float(value)
+    if kind is int and (isinstance(value, int) or isinstance(value, float) and value.is_integer()):
+        return int(value)
     return None
 
 
@@ -438,12 +436,6 @@ SECTIONS: dict[str, type[Section]] = {
 _TOP = ("name", "description")
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return "inf" if value > 0 else "-inf"
-    return value
-
-
 # --- The scene ------------------------------------------------------------------------------------
 
 
@@ -518,18 +510,17 @@ class Scene:
         return d
 
     def to_dict(self, resolved: bool = True) -> dict[str, Any]:
-        """Plain, JSON-able nested dict; infinities become the strings "inf" / "-inf".
+        """Plain nested dict of str, int, float, bool and None (``p_a`` may be ``inf``).
+
+        JSON has no infinity: :func:`femcell.io.output.to_json` writes it as the number ``1e999``,
+        which JSON parsers (Python's ``json``, JavaScript's ``JSON.parse``) read back as inf.
 
         Args:
             resolved: Fill defaults that depend on other fields (``numerics.h_rim``,
                 ``injection.V0``). With False, unresolved values stay None and
                 ``Scene.from_dict(s.to_dict(False)) == s`` exactly.
         """
-        d = self._raw(resolved)
-        return {
-            k: {kk: _jsonable(vv) for kk, vv in v.items()} if isinstance(v, dict) else v
-            for k, v in d.items()
-        }
+        return self._raw(resolved)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Scene:
@@ -639,11 +630,12 @@ def load_scene(name_or_path: str | Path, overrides: Sequence[str] = ()) -> Scene
 
     Raises:
         SceneError: Unknown scene name (listing the bundled ones), a missing or malformed
-            ``.toml`` file, bad keys or values.
+            ``.toml`` file or one without ``injection.law``, bad keys or values.
     """
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.is_file():
         data = _read_toml(path)
+        _require_injection(data, f"scene file {str(path)!r}")
     else:
         name = str(name_or_path)
         if name not in bundled_scenes():
@@ -655,6 +647,17 @@ def load_scene(name_or_path: str | Path, overrides: Sequence[str] = ()) -> Scene
     data.setdefault("name", path.stem)
     scene = Scene.from_dict(data)
     return scene.replace(dict(parse_override(o) for o in overrides)) if overrides else scene
+
+
+def _require_injection(data: dict[str, Any], where: str) -> None:
+    """A scene file must name at least its injection law: an empty (or truncated) file would
+    otherwise silently run the defaults."""
+    injection = data.get("injection")
+    if not isinstance(injection, Mapping) or "law" not in injection:
+        raise SceneError(
+            f"{where}: a scene must set at least injection.law (one of {', '.join(LAWS)}),"
+            ' e.g. [injection] law = "incompressible"'
+        )
 
 
 def _read_toml(path: Path) -> dict[str, Any]:

@@ -8,23 +8,35 @@
   and ``solid_pressure`` over time, one grid per time; ``fields_final.vtu`` (+ ``.pvd``): the
   last state. The field files are written by :mod:`femcell.io.fields`.
 * ``summary.json``: outcome ("running" while the run lives), t_final, steps, wall_s, scene, ...
-* ``checkpoint.npz``: the caller's restart state.
+  Written by :func:`to_json`: JSON has no infinity, so ``inf`` (``injection.p_a`` of the
+  incompressible laws) is the number ``1e999`` and ``-inf`` is ``-1e999``, which JSON parsers
+  (Python's ``json``, JavaScript's ``JSON.parse``) read back as infinities; NaN is ``null``.
+* ``scene.toml``: the run's scene, canonical (:mod:`femcell.io.rundir`); a resume must match it.
+* ``checkpoint.npz``: the caller's restart state plus ``scene_hash`` (:mod:`femcell.io.rundir`).
 
 Numbers are written with ``repr`` (exact round trip), never NaN or inf, by rank 0 only (the
-fields: collectively). A run killed at any moment leaves readable files: CSV rows are flushed,
-the HDF5 and XDMF files are closed after every append, JSON and NPZ are replaced atomically.
+fields: collectively). A run killed at any moment leaves readable files: each CSV row is one
+``write`` (a failed one is cut back, so a full disk leaves no partial row in either file), the
+HDF5 and XDMF files are closed after every append and are only appended to when the disk has
+room for the append (a write that fails inside HDF5 would corrupt the file), JSON and NPZ are
+replaced atomically (``summary.json`` is overwritten in place if the disk is too full for a
+copy). A write that fails raises :class:`OutputError` ("no space left on device writing ...");
+after it the writer writes nothing but the final summary.
 
 ``load_checkpoint`` is re-exported from :mod:`femcell.io.results` for the stepper's resume.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import datetime
+import errno
 import io
 import json
 import math
 import os
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
@@ -36,23 +48,27 @@ import numpy as np
 from mpi4py import MPI
 
 from femcell import __version__
+from femcell.config.scene import Scene
 from femcell.config.units import si_summary
 from femcell.io.fields import append_run_fields, gather_fields, prune_run_fields, write_final_vtu
 from femcell.io.results import complete_rows, load_checkpoint, read_csv
+from femcell.io.rundir import SCENE_FILE, canonical_toml, clear_run_dir, scene_hash
 
 __all__ = [
     "DIAGNOSTICS_COLUMNS",
     "OUTCOMES",
+    "OutputError",
     "SERIES_COLUMNS",
     "Profile",
     "RunWriter",
     "StepRecord",
     "load_checkpoint",  # re-exported from femcell.io.results
+    "to_json",
 ]
 
 SERIES_COLUMNS = ("t", "R", "Rdot", "p_b", "Q", "b_min", "r_bmin")
 DIAGNOSTICS_COLUMNS = ("t", "dt", "newton_its", "volume_error", "Q_out")
-OUTCOMES = ("escaped", "choked", "steady", "t_end", "failed")
+OUTCOMES = ("escaped", "choked", "steady", "t_end", "interrupted", "failed")
 
 
 @dataclass(frozen=True)
@@ -90,16 +106,75 @@ def _finite(what: str, value: Any) -> None:
         raise ValueError(f"{what} is not finite: {value!r}")
 
 
+_INF = "\u0000femcell:inf:{}\u0000"  # placeholders that to_json turns into +-1e999
+
+
 def _jsonable(obj: Any) -> Any:
-    """Plain JSON types: numpy unwrapped, non-finite floats as the strings "inf", "nan"."""
+    """Plain JSON types: numpy unwrapped, paths as strings, NaN as None, inf as a placeholder."""
     if isinstance(obj, Mapping):
         return {str(k): _jsonable(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple | np.ndarray):
         return [_jsonable(v) for v in obj]
     obj = obj.item() if isinstance(obj, np.generic) else obj
-    if isinstance(obj, float) and not math.isfinite(obj) or isinstance(obj, Path):
+    if isinstance(obj, Path):
         return str(obj)
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None if math.isnan(obj) else _INF.format("+" if obj > 0 else "-")
     return obj
+
+
+def to_json(data: Any, indent: int | None = 2) -> str:
+    """Standard JSON that reads back to the same numbers: inf as ``1e999`` (see the module
+    docstring), NaN as ``null``."""
+    text = json.dumps(_jsonable(data), indent=indent, allow_nan=False)
+    for sign, literal in (("+", "1e999"), ("-", "-1e999")):
+        text = text.replace(json.dumps(_INF.format(sign)), literal)
+    return text
+
+
+class OutputError(OSError):
+    """Writing a result file failed (typically: no space left on device)."""
+
+    def __str__(self) -> str:
+        return str(self.strerror)
+
+
+def _output_error(path: Path, exc: BaseException) -> OutputError:
+    code = getattr(exc, "errno", None)
+    if code in (errno.ENOSPC, errno.EDQUOT) or "No space left" in str(exc):
+        return OutputError(errno.ENOSPC, f"no space left on device writing {path}")
+    return OutputError(code or errno.EIO, f"cannot write {path}: {exc}")
+
+
+def _ensure_space(path: Path, nbytes: int) -> None:
+    """Refuse an append that the file system has no room for (before HDF5 corrupts the file)."""
+    st = os.statvfs(path.parent)
+    free = st.f_bavail * st.f_frsize
+    if free < nbytes + 64 * 1024:
+        raise OutputError(
+            errno.ENOSPC,
+            f"no space left on device writing {path} ({free // 1024} KiB free,"
+            f" about {nbytes // 1024 + 64} KiB needed)",
+        )
+
+
+@contextlib.contextmanager
+def _h5_errors(path: Path):
+    """HDF5 write errors as OutputError; h5py reports a failed flush on close only as an
+    'Exception ignored' message (sys.unraisablehook), which this turns into the error."""
+    caught: list[BaseException] = []
+    hook = sys.unraisablehook
+    sys.unraisablehook = lambda u: caught.append(u.exc_value)
+    try:
+        yield
+    except OutputError:
+        raise
+    except (OSError, RuntimeError) as exc:
+        raise _output_error(path, exc) from None
+    finally:
+        sys.unraisablehook = hook
+    if caught:
+        raise _output_error(path, caught[0])
 
 
 def _replace_atomically(path: Path, data: bytes) -> None:
@@ -110,16 +185,56 @@ def _replace_atomically(path: Path, data: bytes) -> None:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        raise _output_error(path, exc) from None
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def _overwrite_in_place(path: Path, data: bytes) -> None:
+    """Overwrite an existing file's blocks (needs no free space when the file does not grow):
+    the last resort for the final summary on a full disk."""
+    try:
+        with open(path, "r+b") as fh:
+            fh.write(data)
+            fh.truncate()
+            fh.flush()
+            os.fsync(fh.fileno())
+    except OSError as exc:
+        raise _output_error(path, exc) from None
+
+
+class _RowFiles:
+    """Append handles on CSV files that add one whole row to each, or none at all."""
+
+    def __init__(self, paths: Sequence[Path]):
+        self.paths = list(paths)
+        self.fds = [os.open(p, os.O_WRONLY | os.O_APPEND) for p in self.paths]
+
+    def append(self, rows: Sequence[str]) -> None:
+        sizes = [os.fstat(fd).st_size for fd in self.fds]
+        for path, fd, row in zip(self.paths, self.fds, rows, strict=True):
+            data = row.encode()
+            try:
+                if os.write(fd, data) != len(data):  # a short write: the disk is full
+                    raise OSError(errno.ENOSPC, "short write")
+            except OSError as exc:
+                for fd_, size in zip(self.fds, sizes, strict=True):
+                    os.ftruncate(fd_, size)  # shrinking needs no space
+                raise _output_error(path, exc) from None
+
+    def close(self) -> None:
+        for fd in self.fds:
+            os.close(fd)
+        self.fds = []
 
 
 def _now() -> str:
     return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
 
 
-def _open_csv(path: Path, columns: Sequence[str], t_resume: float | None):
-    """An append handle on a CSV file: new with its header, or (resuming) cut to t <= t_resume."""
+def _start_csv(path: Path, columns: Sequence[str], t_resume: float | None) -> None:
+    """A new CSV file with its header, or (resuming) the old one cut to whole rows <= t_resume."""
     if t_resume is not None and path.is_file():
         header, rows = complete_rows(path)
         buf = io.StringIO()
@@ -128,8 +243,7 @@ def _open_csv(path: Path, columns: Sequence[str], t_resume: float | None):
         )
         _replace_atomically(path, buf.getvalue().encode())
     else:
-        path.write_text(",".join(columns) + "\n")
-    return open(path, "a", newline="")
+        _replace_atomically(path, (",".join(columns) + "\n").encode())
 
 
 class RunWriter:
@@ -165,7 +279,9 @@ class RunWriter:
     ):
         self.dir = Path(out_dir)
         self.comm = MPI.COMM_WORLD if comm is None else comm
-        self.scene = json.loads(json.dumps(_jsonable(scene_dict), allow_nan=False))
+        scene = Scene.from_dict(scene_dict)
+        self.scene = json.loads(to_json(scene_dict))
+        self.scene_toml, self.scene_hash = canonical_toml(scene), scene_hash(scene)
         self.r = np.array(r_nodes, dtype=float)
         if self.r.ndim != 1 or self.r.size < 2 or not np.all(np.isfinite(self.r)):
             raise ValueError(f"r_nodes must be a 1-D array of finite radii, got {self.r!r}")
@@ -177,7 +293,8 @@ class RunWriter:
             raise ValueError(f"diagnostics_extra: bad or duplicate column names {bad}")
         self.steps, self.t_last, self._fields_t = 0, None, None  # _fields_t: last XDMF time
         self._t0, self._started, self._finished = time.perf_counter(), _now(), False
-        self._files: list = []
+        self._files: _RowFiles | None = None
+        self._broken: OutputError | None = None  # the first failed write: nothing more is tried
         if resume and t_resume is None and (self.dir / "checkpoint.npz").is_file():
             t_resume = load_checkpoint(self.dir).get("t")
         self.t_resume = (math.inf if t_resume is None else float(t_resume)) if resume else None
@@ -185,8 +302,16 @@ class RunWriter:
         state = (self.steps, self.t_last, self._fields_t)
         self.steps, self.t_last, self._fields_t = self.comm.bcast(state, root=0)
 
+    @property
+    def broken(self) -> bool:
+        """Whether a write failed (after which the writer writes only the final summary)."""
+        return self._broken is not None
+
     def _on_root(self, fn) -> None:
-        """Run fn on rank 0; its exception is raised on every rank, so no rank waits forever."""
+        """Run fn on rank 0; its exception is raised on every rank, so no rank waits forever.
+        After an OutputError nothing more is written (the writer is broken)."""
+        if self._broken is not None:
+            raise self._broken
         error = None
         if self.comm.rank == 0:
             try:
@@ -194,14 +319,19 @@ class RunWriter:
             except Exception as exc:
                 error = exc
         if self.comm.size > 1:
-            msg = self.comm.bcast(None if error is None else f"{type(error).__name__}: {error}")
+            kind = None if error is None else isinstance(error, OutputError)
+            kind, msg = self.comm.bcast((kind, None if error is None else str(error)))
             if error is None and msg is not None:
-                raise OSError(f"rank 0 failed writing {self.dir}: {msg}")
+                error = OutputError(errno.EIO, msg) if kind else OSError(f"rank 0: {msg}")
+        if isinstance(error, OutputError):
+            self._broken = error
         if error is not None:
             raise error
 
     def _open(self) -> None:
         self.dir.mkdir(parents=True, exist_ok=True)
+        if self.t_resume is None:  # a new run: no stale checkpoint or fields of an older one
+            clear_run_dir(self.dir)
         t_res = self.t_resume
         csvs = {
             "series.csv": SERIES_COLUMNS,
@@ -209,25 +339,32 @@ class RunWriter:
         }
         for name, columns in csvs.items():  # refuse a mismatched resume before changing a file
             path = self.dir / name
-            if t_res is not None and path.is_file() and tuple(complete_rows(path)[0]) != columns:
-                raise ValueError(
-                    f"{path}: header {complete_rows(path)[0]} does not match {list(columns)}"
-                )
+            header = complete_rows(path, False)[0] if t_res is not None and path.is_file() else None
+            if header is not None and tuple(header) != columns:
+                raise ValueError(f"{path}: header {header} does not match {list(columns)}")
+        _replace_atomically(self.dir / SCENE_FILE, self.scene_toml.encode())
         self._open_profiles()
-        self._files = [_open_csv(self.dir / n, cols, t_res) for n, cols in csvs.items()]
+        for name, columns in csvs.items():
+            _start_csv(self.dir / name, columns, t_res)
+        self._files = _RowFiles([self.dir / name for name in csvs])
         if t_res is not None:
             kept = read_csv(self.dir / "series.csv")["t"]
             self.steps, self.t_last = kept.size, (float(kept[-1]) if kept.size else None)
-            self._fields_t = prune_run_fields(self.dir, t_res)  # field files: io/fields.py
+            with _h5_errors(self.dir / "fields.h5"):
+                self._fields_t = prune_run_fields(self.dir, t_res)  # field files: io/fields.py
         self._write_summary({"outcome": "running"})
 
     def _open_profiles(self) -> None:
         path = self.dir / "profiles.h5"
         names = ["t", "b", "p", "w"] + (["R", "m"] if self.two_phase else [])
         if self.t_resume is not None and path.is_file():
-            with h5py.File(path, "a") as f:
+            with _h5_errors(path), h5py.File(path, "a") as f:
                 if f["r"].shape != self.r.shape or not np.allclose(f["r"][:], self.r):
-                    raise ValueError(f"{path}: node radii differ from r_nodes; cannot resume")
+                    raise ValueError(
+                        f"{path}: the stored profiles lie on {f['r'].shape[0]} film nodes, this"
+                        f" run's mesh has {self.r.size} (other numerics.h_* or cell keys);"
+                        " cannot resume"
+                    )
                 if sorted(set(f) - {"r"}) != sorted(names):
                     raise ValueError(f"{path}: datasets {sorted(f)} do not match this run")
                 later = f["t"][:] > self.t_resume
@@ -237,7 +374,7 @@ class RunWriter:
                 f.attrs["scene"] = json.dumps(self.scene)
             return
         N, rows = self.r.size, max(1, min(64, 2**16 // self.r.size))  # chunks <= 512 KiB
-        with h5py.File(path, "w") as f:
+        with _h5_errors(path), h5py.File(path, "w") as f:
             f["r"] = self.r
             for name in names:
                 shape, chunks = ((0, N), (rows, N)) if name in "bpwm" else ((0,), (1024,))
@@ -253,8 +390,13 @@ class RunWriter:
             data["resumed_from"] = self.t_resume
         data.update({"updated": _now(), **summary})
         data.update(si_summary(data))  # SI scenes: scales, numbers and t_final in seconds
-        text = json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n"
-        _replace_atomically(self.dir / "summary.json", text.encode())
+        path, text = self.dir / "summary.json", (to_json(data) + "\n").encode()
+        try:
+            _replace_atomically(path, text)
+        except OutputError:
+            if not path.is_file():
+                raise
+            _overwrite_in_place(path, text)
 
     def write_step(self, rec: StepRecord) -> None:
         """Append one accepted step to ``series.csv`` and ``diagnostics.csv``.
@@ -281,12 +423,8 @@ class RunWriter:
         diag[2] = str(int(rec.newton_its))
         diag += [repr(float(rec.extra[name])) for name in self.extra]
 
-        def write() -> None:
-            for fh, row in zip(self._files, (series, diag), strict=True):
-                fh.write(",".join(row) + "\n")
-                fh.flush()  # a killed run keeps every row it accepted
-
-        self._on_root(write)
+        rows = (",".join(series) + "\n", ",".join(diag) + "\n")
+        self._on_root(lambda: self._files.append(rows))  # a killed run keeps every row it accepted
         self.steps, self.t_last = self.steps + 1, float(rec.t)
 
     def write_profile(self, prof: Profile) -> None:
@@ -309,9 +447,12 @@ class RunWriter:
             if value.shape != (() if name in "tR" else self.r.shape):
                 raise ValueError(f"Profile.{name} has shape {value.shape}, not {self.r.shape}")
 
+        path = self.dir / "profiles.h5"
+
         def write() -> None:
-            with h5py.File(self.dir / "profiles.h5", "a") as f:
+            with _h5_errors(path), h5py.File(path, "a") as f:
                 n = f["t"].shape[0]
+                _ensure_space(path, _new_chunk_bytes(f, values, n))
                 for name, value in values.items():
                     f[name].resize(n + 1, axis=0)
                     f[name][n] = value
@@ -319,6 +460,18 @@ class RunWriter:
         self._on_root(write)
 
     # --- slab fields: the file formats live in femcell.io.fields ---------------------------
+    def _write_grid(self, name: str, grid, write) -> None:
+        """Rank 0 writes the gathered grid with ``write()`` if the disk has room for about two
+        copies of it (P2 and P1 series), else OutputError; HDF5 errors become OutputError."""
+
+        def guarded() -> None:
+            nbytes = sum(a.nbytes for a in (grid.points, grid.cells, *grid.point_data().values()))
+            _ensure_space(self.dir / name, 2 * nbytes)
+            with _h5_errors(self.dir / name):
+                write()
+
+        self._on_root(guarded)
+
     def write_fields(self, t: float, u, p_s) -> None:
         """Append u and p_s at time t to the field series (collective; see io/fields.py).
 
@@ -335,7 +488,7 @@ class RunWriter:
                 return
             raise ValueError(f"fields at t = {t!r} precede the last written t {self._fields_t!r}")
         grid = gather_fields(u, p_s)
-        self._on_root(lambda: append_run_fields(self.dir, float(t), grid))
+        self._write_grid("fields.h5", grid, lambda: append_run_fields(self.dir, float(t), grid))
         self._fields_t = float(t)
 
     def write_final_fields(self, u, p_s, t: float | None = None) -> None:
@@ -348,7 +501,7 @@ class RunWriter:
         """
         t = (self.t_last or 0.0) if t is None else float(t)
         grid = gather_fields(u, p_s)
-        self._on_root(lambda: write_final_vtu(self.dir, grid, t))
+        self._write_grid("fields_final.vtu", grid, lambda: write_final_vtu(self.dir, grid, t))
 
     def checkpoint(self, state: Mapping[str, Any]) -> None:
         """Replace ``checkpoint.npz`` by ``state`` and refresh the "running" summary.
@@ -357,6 +510,7 @@ class RunWriter:
             state: The restart state: names to numpy arrays or numbers.
         """
         arrays = {str(k): np.asarray(v) for k, v in state.items()}
+        arrays["scene_hash"] = np.asarray(self.scene_hash)
         for key, arr in arrays.items():
             if arr.dtype == object:
                 raise ValueError(f"checkpoint[{key!r}] = {state[key]!r}: not a numeric array")
@@ -383,10 +537,11 @@ class RunWriter:
         self._finished = True
 
         def write() -> None:
-            for fh in self._files:
-                fh.close()
+            if self._files is not None:
+                self._files.close()
             self._write_summary({**summary, "finished": _now()})
 
+        self._broken = None  # the final summary is still worth a try on a full disk
         self._on_root(write)
 
     def __enter__(self) -> RunWriter:
@@ -403,3 +558,13 @@ class RunWriter:
                 if exc_type is None:
                     raise
         return False
+
+
+def _new_chunk_bytes(f: h5py.File, values: Mapping[str, np.ndarray], n: int) -> int:
+    """Bytes HDF5 allocates to append row n: a new chunk for every dataset whose last is full."""
+    total = 4096
+    for name in values:
+        chunks = f[name].chunks
+        if n % chunks[0] == 0:
+            total += 8 * int(np.prod(chunks))
+    return total

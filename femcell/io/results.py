@@ -12,8 +12,10 @@ stay light.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,16 +23,20 @@ from typing import Any
 import h5py
 import numpy as np
 
-__all__ = ["RunData", "complete_rows", "load_checkpoint", "load_run", "read_csv"]
+__all__ = ["RunData", "complete_rows", "load_checkpoint", "load_run", "load_summary", "read_csv"]
 
 
-def complete_rows(path: Path) -> tuple[list[str], list[list[str]]]:
-    """Header and complete rows of a CSV file (a row cut short by a killed run is dropped).
+def complete_rows(path: Path, warn: bool = True) -> tuple[list[str], list[list[str]]]:
+    """Header and complete rows of a CSV file.
 
+    The writer appends whole rows, but a file from an older femcell, a crash inside a write or a
+    full disk may end in a partial last line: it is dropped with a warning (``warn``), as is any
+    other row that is not a full set of finite numbers.
     Also used by :class:`femcell.io.output.RunWriter` to check and cut the files it resumes.
     """
     with open(path, newline="") as fh:
-        header, *rows = list(csv.reader(fh)) or [[]]
+        text = fh.read()
+    header, *rows = list(csv.reader(io.StringIO(text))) or [[]]
 
     def complete(row: list[str]) -> bool:
         try:
@@ -38,7 +44,15 @@ def complete_rows(path: Path) -> tuple[list[str], list[list[str]]]:
         except ValueError:
             return False
 
-    return header, [row for row in rows if complete(row)]
+    kept = [row for row in rows if complete(row)]
+    if warn and len(kept) < len(rows):
+        what = "a partial last row" if text and not text.endswith("\n") else "incomplete rows"
+        warnings.warn(
+            f"{path}: dropped {len(rows) - len(kept)} row(s) ({what}, e.g. from a killed run or"
+            " a full disk)",
+            stacklevel=3,
+        )
+    return header, kept
 
 
 def read_csv(path: str | Path) -> dict[str, np.ndarray]:
@@ -63,6 +77,21 @@ def load_checkpoint(out_dir: str | Path) -> dict[str, Any]:
     """
     with np.load(Path(out_dir) / "checkpoint.npz", allow_pickle=False) as data:
         return {k: (data[k].item() if data[k].ndim == 0 else data[k]) for k in data.files}
+
+
+def load_summary(out_dir: str | Path) -> dict[str, Any]:
+    """``summary.json`` of a run directory (empty if missing).
+
+    Infinity (``injection.p_a``) is stored as the JSON number ``1e999``, which ``json`` reads
+    back as ``inf``; see :func:`femcell.io.output.to_json`.
+    """
+    path = Path(out_dir) / "summary.json"
+    if not path.is_file():
+        return {}
+    try:
+        return json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not valid JSON ({exc})") from None
 
 
 def _read_profiles(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -131,13 +160,13 @@ def load_run(out_dir: str | Path) -> RunData:
         out_dir: The run directory; it must hold at least ``series.csv``.
     """
     path = Path(out_dir)
-    diag, prof, summ = (path / n for n in ("diagnostics.csv", "profiles.h5", "summary.json"))
+    diag, prof = path / "diagnostics.csv", path / "profiles.h5"
     profiles, attrs = _read_profiles(prof) if prof.is_file() else ({}, {})
     return RunData(
         path,
         read_csv(path / "series.csv"),
         read_csv(diag) if diag.is_file() else {},
         profiles,
-        json.loads(summ.read_text()) if summ.is_file() else {},
+        load_summary(path),
         attrs,
     )

@@ -6,6 +6,10 @@
   :attr:`EventDetector.STEADY_STEPS` consecutive steps (single-phase only: a moving front with
   a tiny deformation is not steady);
 * ``"t_end"``: the final time is reached.
+
+The two events with a threshold (choke and escape) should end a run on their criterion, not a
+whole step past it: :meth:`EventDetector.thresholds` gives their values, and the stepper
+shortens a step that crosses one by more than :data:`EVENT_TOL` of its threshold.
 """
 
 from __future__ import annotations
@@ -14,7 +18,10 @@ import numpy as np
 
 from ..config.scene import Scene
 
-__all__ = ["EventDetector"]
+__all__ = ["EVENT_TOL", "EventDetector"]
+
+#: A threshold may be crossed by at most this fraction of itself at the step that ends the run.
+EVENT_TOL = 0.01
 
 
 class EventDetector:
@@ -30,6 +37,13 @@ class EventDetector:
         self.two_phase = scene.two_phase
         self.Rout = scene.cell.Rout
         self.steady_count = 0
+
+    def thresholds(self, R: float, b: np.ndarray) -> dict[str, tuple[float, float]]:
+        """Event -> (value, threshold) of the events that happen when value < threshold."""
+        out = {"choked": (float(b.min()), self.stopping.b_choke)}
+        if self.two_phase:
+            out["escaped"] = (self.Rout - float(R), self.stopping.escape_gap)
+        return out
 
     def detect(
         self, t: float, R: float, b: np.ndarray, b_prev: np.ndarray, dt: float

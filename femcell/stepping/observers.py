@@ -5,7 +5,8 @@
 * ``on_start(stepper)``: before the first step (after a restart, too);
 * ``on_step(step)``: after each accepted step, with an :class:`AcceptedStep`;
 * ``stop_requested()``: asked between steps; an observer that returns an outcome (for instance
-  after an interrupt) ends the run after the current step, which is then the final one;
+  after an interrupt) ends the run after the current step, which is then the final one, and
+  its ``stop_reason`` becomes the summary's message;
 * ``on_finish(summary)``: once, with the run's summary (also after a failed run).
 
 :class:`ResultsRecorder` writes a result directory through :class:`~femcell.io.output.RunWriter`
@@ -54,6 +55,8 @@ class AcceptedStep:
 class RunObserver:
     """Base of the observers of a run; see the module docstring."""
 
+    stop_reason: str = ""  # why stop_requested() asked to stop (the summary's message)
+
     def on_start(self, stepper: Stepper) -> None:
         """Before the first step."""
 
@@ -89,12 +92,12 @@ class ResultsRecorder(RunObserver):
             w.write_profile(self.profile(state))
         if due.fields(step.index, final):
             w.write_fields(state.t, *model.slab_fields(stepper.X))
-        if due.checkpoint(step.index, final):
-            w.checkpoint(stepper.checkpoint_state())
-        if final:
+        if final:  # before the final checkpoint: if they fail, a resume redoes the last steps
             u, p = model.slab_fields(stepper.X)
             w.write_fields(state.t, u, p)
             w.write_final_fields(u, p, state.t)
+        if due.checkpoint(step.index, final):
+            w.checkpoint(stepper.checkpoint_state())
 
     def profile(self, state: CoupledState) -> Profile:
         model, ledger = self.stepper.model, self.stepper.ledger
@@ -105,7 +108,7 @@ class ResultsRecorder(RunObserver):
         return Profile(t=state.t, b=b, p=model.pressure(state), w=model.gap(state) - 1.0, **kw)
 
     def on_finish(self, summary: dict[str, Any]) -> None:
-        if summary["outcome"] == "failed" and self.steps_written:
+        if summary["outcome"] == "failed" and self.steps_written and not self.writer.broken:
             self.writer.checkpoint(self.stepper.checkpoint_state())  # the last good state
         self.writer.finish(summary)
 

@@ -28,12 +28,14 @@ from ..config.scene import Scene
 from ..coupling.model import Model
 from ..coupling.predictor import extrapolate, extrapolate_vector
 from ..coupling.problem import ConvergenceFailure
-from ..io.output import RunWriter, StepRecord, load_checkpoint
+from ..io.output import OutputError, RunWriter, StepRecord
 from ..io.progress import ProgressBar
+from ..io.results import load_run
+from ..io.rundir import check_resume
 from ..physics.state import CoupledState, Scalars
 from .control import StepControl, StepFailure, StepRejected
 from .error import local_error
-from .events import EventDetector
+from .events import EVENT_TOL, EventDetector
 from .ledger import VolumeLedger
 from .observers import AcceptedStep, ProgressPrinter, ResultsRecorder, RunObserver
 
@@ -44,6 +46,8 @@ SERIES = ("t", "R", "Rdot", "p_b", "Q", "b_min", "r_bmin", "dt", "its")
 GUESS_MIN_GAP_FRACTION = 0.5
 #: Errors that make a step be retried smaller (the solver raises the last two on bad states).
 RETRIED = (ConvergenceFailure, StepRejected, ValueError, FloatingPointError)
+#: Solves allowed to shorten a step onto an event's threshold (regula falsi).
+LANDING_TRIES = 8
 
 
 @dataclass
@@ -77,6 +81,8 @@ class Stepper:
         self.ledger = VolumeLedger(model)
         self.events = EventDetector(self.scene)
         self.steps = 0
+        self.notes: list[str] = []  # warnings for the summary's message
+        self.stop_message = ""  # why an observer stopped the run
 
     def start(self, state: CoupledState | None = None, dt: float | None = None):
         state = self.model.initial_state() if state is None else state
@@ -136,6 +142,7 @@ class Stepper:
                         f"(last dt = {dt:.3g}): {exc}"
                     ) from exc
                 dt *= cut
+        state, its, dt = self._land_on_event(state, its, dt)
         self.dt = control.next_dt(dt, err, retries, its)
         self.ledger.deposit(self.history[-1], state)
         self.X.copy(self.X_prev)
@@ -143,6 +150,54 @@ class Stepper:
         self.history = [self.history[-1], state]
         self.steps += 1
         return state, its
+
+    def _thresholds(self, state: CoupledState) -> dict[str, tuple[float, float]]:
+        return self.events.thresholds(state.R, self.model.gap(state))
+
+    def _land_on_event(self, state: CoupledState, its: int, dt: float):
+        """The step shortened so that a threshold it crosses is crossed by at most EVENT_TOL of
+        itself (the outcome then sits on its criterion, not a step_tol-sized step past it).
+
+        Returns (state, its, dt); X_try holds the returned state's vector. If no shorter step
+        lands within EVENT_TOL, the closest crossing one is kept and a note says by how much.
+        """
+        before = self._thresholds(self.history[-1])
+        over = {
+            name: (crit - g) / crit
+            for name, (g, crit) in self._thresholds(state).items()
+            if g < crit and before[name][0] >= crit
+        }
+        if not over or max(over.values()) <= EVENT_TOL:
+            return state, its, dt
+        name = max(over, key=over.get)
+        crit = before[name][1]
+        best, best_X = (state, its, dt), self.X_try.copy()
+        (lo, g_lo), (hi, g_hi) = (0.0, before[name][0]), (dt, crit * (1 - over[name]))
+        for _ in range(LANDING_TRIES):
+            frac = (g_lo - crit * (1 - EVENT_TOL / 2)) / (g_lo - g_hi)
+            dt_try = lo + min(0.95, max(0.05, frac)) * (hi - lo)
+            try:
+                trial, its_try = self._try_step(dt_try)
+            except RETRIED:
+                break
+            g = self._thresholds(trial)[name][0]
+            if g >= crit:
+                lo, g_lo = dt_try, g
+                continue
+            best = (trial, its_try, dt_try)
+            self.X_try.copy(best_X)
+            hi, g_hi = dt_try, g
+            if (crit - g) / crit <= EVENT_TOL:
+                break
+        best_X.copy(self.X_try)
+        best_X.destroy()
+        miss = (crit - self._thresholds(best[0])[name][0]) / crit
+        if miss > EVENT_TOL:
+            self.notes.append(
+                f"{name}: the criterion is crossed by {miss:.1%} of its threshold {crit!r}"
+                f" (more than {EVENT_TOL:.0%}); no shorter step landed on it"
+            )
+        return best
 
     # -- the run ----------------------------------------------------------------------------
     def record(self, state: CoupledState, dt: float, its: int) -> StepRecord:
@@ -176,7 +231,8 @@ class Stepper:
         b, b_prev = self.model.gap(state), self.model.gap(self.history[0])
         outcome = self.events.detect(state.t, state.R, b, b_prev, dt)
         for observer in self.observers:
-            outcome = outcome or observer.stop_requested()
+            if outcome is None and (outcome := observer.stop_requested()) is not None:
+                self.stop_message = observer.stop_reason
         return outcome
 
     def checkpoint_state(self) -> dict:
@@ -192,6 +248,7 @@ class Stepper:
             w_prev=old.w,
             dt=self.dt,
             steps=self.steps,
+            steady_count=self.events.steady_count,
             **self.ledger.checkpoint(),
         )
 
@@ -212,6 +269,7 @@ class Stepper:
         self.model.problem.vector_from(self.history[-1], self.X)
         self.model.problem.vector_from(self.history[0], self.X_prev)
         self.dt, self.steps = float(ck["dt"]), int(ck["steps"])
+        self.events.steady_count = int(ck.get("steady_count", 0))
         self.ledger.restore(ck)
 
     def run(self) -> RunResult:
@@ -228,9 +286,10 @@ class Stepper:
                 step = AcceptedStep(self.steps, state, rec, outcome)
                 for observer in self.observers:
                     observer.on_step(step)
-        except StepFailure as exc:
+        except (StepFailure, OutputError) as exc:  # OutputError: e.g. a full disk
             outcome, message = "failed", str(exc)
         series = {k: np.array(v) for k, v in self.series.items()}
+        message = "; ".join(filter(None, [message, self.stop_message, *self.notes]))
         result = RunResult(outcome, self.history[-1].t, self.steps, message, series)
         result.summary = self.summary(result)
         for observer in self.observers:
@@ -270,11 +329,19 @@ def run(
         out_dir: result directory (None: nothing written, the series is returned).
         comm: MPI communicator.
         progress: print progress lines on stderr.
-        resume: continue from ``out_dir/checkpoint.npz``.
+        resume: continue from ``out_dir/checkpoint.npz``, checked against ``scene`` before
+            anything is written (:func:`femcell.io.rundir.check_resume`); a finished run is
+            returned as it is, with ``already_finished = True``.
         cache_dir: mesh cache (default: the repository's meshes/).
         observers: further observers of the run (after the writer and the progress lines).
     """
     from ..fem.mesh import DEFAULT_CACHE
+
+    if resume:
+        point = check_resume(out_dir, scene)
+        if point.finished is not None:
+            series = load_run(out_dir).series
+            return {**point.finished, "already_finished": True, "series": series}
 
     t0 = time.perf_counter()
     model = Model.from_scene(
@@ -299,6 +366,6 @@ def run(
     stepper = Stepper(model, [*watchers, *observers])
     stepper.start()
     if resume:
-        stepper.restore(load_checkpoint(out_dir))
+        stepper.restore(point.checkpoint)
     result = stepper.run()
     return {**result.summary, "series": result.series}

@@ -1,0 +1,100 @@
+"""The stability matrix: every bundled regime pushed to its extremes, one run each.
+
+For each case: the outcome, t_final, accepted steps, wall time (time.perf_counter around the
+whole run, set-up included), the smallest accepted step, the largest |volume_error| and whether
+any series value is not finite. The table goes to stdout as Markdown (README section "Stability
+at the extremes"); ``--json FILE`` also writes the rows.
+
+    .venv/bin/python benchmarks/stability_matrix.py                 # every case, h_surface 0.2
+    .venv/bin/python benchmarks/stability_matrix.py --cases c10,g20 --h 0.1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+# name -> (scene, overrides, what it probes)
+CASES = {
+    "threshold": ("choke", ["injection.Q0=29"], "Q0 just above the choking threshold"),
+    "c10": ("two-phase-st", ["bubble.C=10"], "C = 10 with surface tension"),
+    "c100": ("two-phase-st", ["bubble.C=100"], "C = 100 with surface tension"),
+    "g20": ("two-phase-st", ["bubble.Gamma=20"], "Gamma = 20"),
+    "syringe": ("syringe", ["injection.p_a=0.1"], "syringe, p_a = 0.1"),
+    "bottle": ("bottle", ["injection.p_a=1"], "bottle, p_a = 1"),
+    "q-small": ("two-phase", ["injection.Q0=0.01"], "Q0 = 0.01"),
+    "q-large": ("two-phase", ["injection.Q0=200"], "Q0 = 200"),
+    "rinit-small": ("two-phase", ["bubble.Rinit=0.05"], "Rinit = 0.05"),
+    "rinit-rim": ("two-phase", ["bubble.Rinit=19.5"], "Rinit = Rout - 0.5"),
+    "rout-2": ("two-phase", ["cell.Rout=2", "injection.Q0=2"], "Rout = 2 (Q0 = Rout)"),
+    "rout-100": ("two-phase", ["cell.Rout=100", "injection.Q0=100"], "Rout = 100 (Q0 = Rout)"),
+}
+
+
+def run_case(name: str, h: float, out_root: Path) -> dict:
+    from femcell.config.scene import load_scene
+    from femcell.io.results import load_run
+    from femcell.stepping.stepper import run
+
+    scene_name, overrides, what = CASES[name]
+    scene = load_scene(scene_name, [*overrides, f"numerics.h_surface={h}"])
+    out = out_root / name
+    t0 = time.perf_counter()
+    summary = run(scene, out, progress=False)
+    wall = time.perf_counter() - t0
+    data = load_run(out)
+    finite = all(np.all(np.isfinite(v)) for v in data.series.values())
+    return dict(
+        case=name,
+        what=what,
+        outcome=summary["outcome"],
+        t_final=summary["t_final"],
+        steps=summary["steps"],
+        wall_s=wall,
+        dt_min=float(data.diagnostics["dt"].min()) if summary["steps"] else None,
+        volume_error=float(np.abs(data.diagnostics["volume_error"]).max())
+        if summary["steps"]
+        else None,
+        finite=finite,
+        message=summary["message"],
+    )
+
+
+def markdown(rows: list[dict]) -> str:
+    head = "| case | outcome | t_final | steps | wall (s) | smallest dt | max vol. error |\n"
+    head += "|---|---|---|---|---|---|---|\n"
+    body = "".join(
+        f"| {r['what']} | {r['outcome']} | {r['t_final']:.4g} | {r['steps']} |"
+        f" {r['wall_s']:.0f} | {r['dt_min']:.2g} | {r['volume_error']:.1e} |\n"
+        for r in rows
+    )
+    return head + body
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--cases", default=",".join(CASES), help="comma-separated case names")
+    p.add_argument("--h", type=float, default=0.2, help="numerics.h_surface")
+    p.add_argument("--out", type=Path, default=ROOT / "out" / "stability")
+    p.add_argument("--json", type=Path)
+    args = p.parse_args()
+    rows = []
+    for name in args.cases.split(","):
+        rows.append(run_case(name.strip(), args.h, args.out))
+        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
+    print(markdown(rows))
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
