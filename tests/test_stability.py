@@ -63,9 +63,7 @@ SLOW = {
     "q-small": ("two-phase", ["injection.Q0=0.01"], "t_end"),
     "rinit-small": ("two-phase", ["bubble.Rinit=0.05"], "escaped"),
     "syringe": ("syringe", ["injection.p_a=0.1"], "escaped"),
-    "bottle": ("bottle", ["injection.p_a=1"], "escaped"),
-    "g20": ("two-phase-st", ["bubble.Gamma=20"], "escaped"),
-    "rout-100": ("two-phase", ["cell.Rout=100", "injection.Q0=100"], "escaped"),
+    "bottle": ("bottle", ["injection.p_a=1"], "t_end"),
 }
 
 

@@ -286,7 +286,9 @@ class Stepper:
                 step = AcceptedStep(self.steps, state, rec, outcome)
                 for observer in self.observers:
                     observer.on_step(step)
-        except (StepFailure, OutputError) as exc:  # OutputError: e.g. a full disk
+        except StepFailure as exc:
+            outcome, message = "failed", f"{exc}; {self._failure_context()}"
+        except OutputError as exc:  # e.g. a full disk
             outcome, message = "failed", str(exc)
         series = {k: np.array(v) for k, v in self.series.items()}
         message = "; ".join(filter(None, [message, self.stop_message, *self.notes]))
@@ -295,6 +297,25 @@ class Stepper:
         for observer in self.observers:
             observer.on_finish(result.summary)
         return result
+
+    def _failure_context(self) -> str:
+        """Where the last accepted state is about to go wrong, in the user's terms: a gap
+        closing within a few film elements of the front (large C or Gamma narrow it faster than
+        a coarse mesh resolves) points at numerics.h_surface."""
+        state, r = self.history[-1], self.model.film.line.r
+        b = self.model.gap(state)
+        i = int(np.argmin(b))
+        text = f"last accepted state: b_min = {b[i]:.3g} at r = {r[i]:.4g}"
+        if not self.scene.two_phase:
+            return text
+        ahead, spacing = r[i] - state.R, float(np.diff(r)[min(i, r.size - 2)])
+        text += f", {ahead:+.3g} from the front R = {state.R:.4g}"
+        if 0 < ahead < 3 * spacing:
+            text += (
+                f"; the constriction ahead of the front is within 3 film elements (spacing"
+                f" {spacing:.3g}): a finer numerics.h_surface resolves it further"
+            )
+        return text
 
     def summary(self, result: RunResult) -> dict:
         """The run's summary (what ``summary.json`` holds besides the writer's own keys)."""
