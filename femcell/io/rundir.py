@@ -58,6 +58,8 @@ _OUTPUT_GLOBS = (
     "profiles.h5",
     "fields.xdmf",
     "fields.h5",
+    "fields_p1.xdmf",
+    "fields_p1.h5",
     "fields_final*",
     ".*.tmp",
 )
