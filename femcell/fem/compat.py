@@ -10,16 +10,16 @@ picks its branch by whether the newer entry point exists, not by version number:
   ``dolfinx.fem.FunctionSpace(mesh, element)`` in 0.5.2, ``dolfinx.fem.functionspace`` in 0.9.0.
 - ``function_vector``: ``Function.vector`` (0.5.2), ``Function.x.petsc_vec`` (0.9.0).
 - ``vtk_mesh``: ``dolfinx.plot.create_vtk_mesh`` (0.5.2), ``dolfinx.plot.vtk_mesh`` (0.9.0).
-- ``interpolate_expression``: ``element.interpolation_points`` is a method in 0.5.2, a property
-  in 0.9.0.
 - ``geometry_dofmap``: ``Geometry.dofmap`` is an AdjacencyList in 0.5.2 (``.array`` flat), a
   (cells, nodes) array in 0.9.0.
 - ``atan2``: ``ufl.atan_2`` in UFL 2022.2 (Debian 12), ``ufl.atan2`` in UFL 2024.2 (Debian 13).
 
 Everything else femcell calls (forms, PETSc assembly, ``set_bc``, gmshio's ``model_to_mesh``,
-``XDMFFile``, ``VTKFile``, ``tabulate_dof_coordinates``) has the same signature on both and is
-called directly. Two exceptions, kept only until their caller (femcell/io/output.py, owned by the
-output rewrite) calls dolfinx itself: ``xdmf_file`` and ``vtk_file`` are the same on both.
+``XDMFFile``, ``VTKFile``, ``tabulate_dof_coordinates``, ``Expression`` with
+``element.interpolation_points()``) has the same signature on both and is called directly. Three
+exceptions are the same on both releases and stay here only until their callers call dolfinx
+themselves: ``xdmf_file`` and ``vtk_file`` (femcell/io/output.py) and ``interpolate_expression``
+(femcell/coupling/model.py).
 """
 
 from __future__ import annotations
@@ -100,10 +100,8 @@ def vtk_mesh(V_or_mesh):
 
 
 def interpolate_expression(f: dolfinx.fem.Function, expr) -> None:
-    """Interpolate a UFL expression into f at its space's interpolation points."""
-    points = f.function_space.element.interpolation_points
-    points = points() if callable(points) else points
-    f.interpolate(dolfinx.fem.Expression(expr, points))
+    """Interpolate a UFL expression into f (the same on both releases; see the module docstring)."""
+    f.interpolate(dolfinx.fem.Expression(expr, f.function_space.element.interpolation_points()))
 
 
 def geometry_dofmap(mesh) -> np.ndarray:
