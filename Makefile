@@ -68,8 +68,9 @@ $(STAMP): pyproject.toml Makefile | apt
 demo: setup
 	$(PY) -m femcell run single-phase --out out/demo --plots
 
+# PYTEST_ARGS: extra pytest arguments (e.g. -k or --deselect), also passed into the roots below
 test: setup
-	$(PY) -m pytest
+	$(PY) -m pytest $(PYTEST_ARGS)
 
 test-slow: setup
 	$(PY) -m pytest -m slow

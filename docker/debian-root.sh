@@ -4,6 +4,8 @@
 #   docker/debian-root.sh test RELEASE ROOT     fresh clone of HEAD in ROOT/femcell, the
 #                                               Dockerfile's steps, the test suite, make demo
 #   docker/debian-root.sh setup RELEASE ROOT    the same without the test suite and demo
+#   docker/debian-root.sh run ROOT CMD...       run CMD inside ROOT (e.g. bash -c 'cd /femcell
+#                                               && make test-slow')
 # Needs root and the debootstrap package. The root is kept (cached): a second `test` reuses its
 # installed Debian packages; remove ROOT for a root that is new in every respect.
 set -euo pipefail
@@ -59,27 +61,41 @@ test_root() {  # test_root RELEASE ROOT [setup]: with "setup", the Dockerfile's 
   [ "$only" = setup ] || cat >> "$root/femcell-steps.sh" <<'STEPS'
 cd /femcell
 elapsed() { awk -v a="$1" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.1f", b - a }'; }
-echo "== test suite"; start=$EPOCHREALTIME
-make test
+status=0
+echo "== test suite (PYTEST_ARGS: ${PYTEST_ARGS:-none})"; start=$EPOCHREALTIME
+make test || { status=1; echo "== make test FAILED"; }
 echo "== test suite wall time: $(elapsed "$start") s"
 echo "== make demo"; start=$EPOCHREALTIME
-make demo
+make demo || { status=1; echo "== make demo FAILED"; }
 echo "== make demo wall time: $(elapsed "$start") s"
+exit $status
 STEPS
-  trap unmount_all EXIT
-  mount_into "$root"
   echo "== $release root $root, femcell $commit"
-  chroot "$root" /usr/bin/env -i HOME=/root TERM=dumb PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
-    PIP_CERT=/etc/host-ca-bundle.crt REQUESTS_CA_BUNDLE=/etc/host-ca-bundle.crt \
-    SSL_CERT_FILE=/etc/host-ca-bundle.crt GIT_SSL_CAINFO=/etc/host-ca-bundle.crt \
-    PIP_DEFAULT_TIMEOUT=180 \
-    /bin/bash -euo pipefail /femcell-steps.sh
-  unmount_all
+  in_root "$root" /bin/bash -euo pipefail /femcell-steps.sh
 }
 
-case "${1:-}" in
-  build) build_root "$2" "$3" ;;
-  test) test_root "$2" "$3" ;;
-  setup) test_root "$2" "$3" setup ;;
-  *) echo "usage: $0 build|setup|test RELEASE ROOT" >&2; exit 2 ;;
-esac
+in_root() {  # in_root ROOT CMD...: run CMD in ROOT (mounted) with a clean environment
+  local root=$1; shift
+  trap unmount_all EXIT
+  mount_into "$root"
+  local status=0
+  chroot "$root" /usr/bin/env -i HOME=/root TERM=dumb \
+    PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
+    PIP_CERT=/etc/host-ca-bundle.crt REQUESTS_CA_BUNDLE=/etc/host-ca-bundle.crt \
+    SSL_CERT_FILE=/etc/host-ca-bundle.crt GIT_SSL_CAINFO=/etc/host-ca-bundle.crt \
+    PIP_DEFAULT_TIMEOUT=180 PYTEST_ARGS="${PYTEST_ARGS:-}" "$@" || status=$?
+  unmount_all
+  return $status
+}
+
+main() {
+  case "${1:-}" in
+    build) build_root "$2" "$3" ;;
+    test) test_root "$2" "$3" ;;
+    setup) test_root "$2" "$3" setup ;;
+    run) local root=$2; shift 2; in_root "$root" "$@" ;;
+    *) echo "usage: $0 build|setup|test RELEASE ROOT, or $0 run ROOT CMD..." >&2; return 2 ;;
+  esac
+}
+# one line, parsed whole before it runs: editing this file during a run cannot derail it
+main "$@"; exit $?
