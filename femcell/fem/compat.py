@@ -15,11 +15,10 @@ picks its branch by whether the newer entry point exists, not by version number:
 - ``atan2``: ``ufl.atan_2`` in UFL 2022.2 (Debian 12), ``ufl.atan2`` in UFL 2024.2 (Debian 13).
 
 Everything else femcell calls (forms, PETSc assembly, ``set_bc``, gmshio's ``model_to_mesh``,
-``XDMFFile``, ``VTKFile``, ``tabulate_dof_coordinates``, ``Expression`` with
-``element.interpolation_points()``) has the same signature on both and is called directly. Three
-exceptions are the same on both releases and stay here only until their callers call dolfinx
-themselves: ``xdmf_file`` and ``vtk_file`` (femcell/io/output.py) and ``interpolate_expression``
-(femcell/coupling/model.py).
+``tabulate_dof_coordinates``, ``Expression`` with ``element.interpolation_points()``) has the
+same signature on both and is called directly. One exception is the same on both releases and
+stays here only until its caller (femcell/coupling/model.py) calls dolfinx itself:
+``interpolate_expression``.
 """
 
 from __future__ import annotations
@@ -27,14 +26,13 @@ from __future__ import annotations
 import importlib.util
 
 import dolfinx
-import dolfinx.io
 import dolfinx.plot
 import numpy as np
 import ufl
-from mpi4py import MPI
 from petsc4py import PETSc
 
-# basix.ufl (basix >= 0.7) replaced UFL's own element classes; basix 0.5 has no such module.
+# basix 0.9 builds UFL elements in basix.ufl (UFL 2024.2 has no element classes of its own);
+# basix 0.5 has no such module.
 _HAS_BASIX_UFL = importlib.util.find_spec("basix.ufl") is not None
 if _HAS_BASIX_UFL:
     import basix.ufl
@@ -46,9 +44,7 @@ __all__ = [
     "interpolate_expression",
     "lagrange_space",
     "mixed_space",
-    "vtk_file",
     "vtk_mesh",
-    "xdmf_file",
 ]
 
 
@@ -113,15 +109,5 @@ def geometry_dofmap(mesh) -> np.ndarray:
 
 
 def atan2(y, x):
-    """UFL's two-argument arctangent (``atan_2`` in UFL 2022, ``atan2`` from UFL 2023)."""
+    """UFL's two-argument arctangent (``atan_2`` in UFL 2022.2, ``atan2`` in UFL 2024.2)."""
     return ufl.atan2(y, x) if hasattr(ufl, "atan2") else ufl.atan_2(y, x)
-
-
-def xdmf_file(comm: MPI.Comm, path: str, mode: str = "w"):
-    """``dolfinx.io.XDMFFile`` (the same on both releases; see the module docstring)."""
-    return dolfinx.io.XDMFFile(comm, str(path), mode)
-
-
-def vtk_file(comm: MPI.Comm, path: str, mode: str = "w"):
-    """``dolfinx.io.VTKFile`` (the same on both releases; see the module docstring)."""
-    return dolfinx.io.VTKFile(comm, str(path), mode)
