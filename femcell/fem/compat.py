@@ -10,16 +10,15 @@ picks its branch by whether the newer entry point exists, not by version number:
   ``dolfinx.fem.FunctionSpace(mesh, element)`` in 0.5.2, ``dolfinx.fem.functionspace`` in 0.9.0.
 - ``function_vector``: ``Function.vector`` (0.5.2), ``Function.x.petsc_vec`` (0.9.0).
 - ``vtk_mesh``: ``dolfinx.plot.create_vtk_mesh`` (0.5.2), ``dolfinx.plot.vtk_mesh`` (0.9.0).
-- ``interpolate_expression``: ``element.interpolation_points`` is a method in 0.5.2, a property
-  in 0.9.0.
 - ``geometry_dofmap``: ``Geometry.dofmap`` is an AdjacencyList in 0.5.2 (``.array`` flat), a
   (cells, nodes) array in 0.9.0.
 - ``atan2``: ``ufl.atan_2`` in UFL 2022.2 (Debian 12), ``ufl.atan2`` in UFL 2024.2 (Debian 13).
 
 Everything else femcell calls (forms, PETSc assembly, ``set_bc``, gmshio's ``model_to_mesh``,
-``XDMFFile``, ``VTKFile``, ``tabulate_dof_coordinates``) has the same signature on both and is
-called directly. Two exceptions, kept only until their caller (femcell/io/output.py, owned by the
-output rewrite) calls dolfinx itself: ``xdmf_file`` and ``vtk_file`` are the same on both.
+``tabulate_dof_coordinates``, ``Expression`` with ``element.interpolation_points()``) has the
+same signature on both and is called directly. One exception is the same on both releases and
+stays here only until its caller (femcell/coupling/model.py) calls dolfinx itself:
+``interpolate_expression``.
 """
 
 from __future__ import annotations
@@ -27,14 +26,13 @@ from __future__ import annotations
 import importlib.util
 
 import dolfinx
-import dolfinx.io
 import dolfinx.plot
 import numpy as np
 import ufl
-from mpi4py import MPI
 from petsc4py import PETSc
 
-# basix.ufl (basix >= 0.7) replaced UFL's own element classes; basix 0.5 has no such module.
+# basix 0.9 builds UFL elements in basix.ufl (UFL 2024.2 has no element classes of its own);
+# basix 0.5 has no such module.
 _HAS_BASIX_UFL = importlib.util.find_spec("basix.ufl") is not None
 if _HAS_BASIX_UFL:
     import basix.ufl
@@ -46,9 +44,7 @@ __all__ = [
     "interpolate_expression",
     "lagrange_space",
     "mixed_space",
-    "vtk_file",
     "vtk_mesh",
-    "xdmf_file",
 ]
 
 
@@ -100,10 +96,8 @@ def vtk_mesh(V_or_mesh):
 
 
 def interpolate_expression(f: dolfinx.fem.Function, expr) -> None:
-    """Interpolate a UFL expression into f at its space's interpolation points."""
-    points = f.function_space.element.interpolation_points
-    points = points() if callable(points) else points
-    f.interpolate(dolfinx.fem.Expression(expr, points))
+    """Interpolate a UFL expression into f (the same on both releases; see the module docstring)."""
+    f.interpolate(dolfinx.fem.Expression(expr, f.function_space.element.interpolation_points()))
 
 
 def geometry_dofmap(mesh) -> np.ndarray:
@@ -115,15 +109,5 @@ def geometry_dofmap(mesh) -> np.ndarray:
 
 
 def atan2(y, x):
-    """UFL's two-argument arctangent (``atan_2`` in UFL 2022, ``atan2`` from UFL 2023)."""
+    """UFL's two-argument arctangent (``atan_2`` in UFL 2022.2, ``atan2`` in UFL 2024.2)."""
     return ufl.atan2(y, x) if hasattr(ufl, "atan2") else ufl.atan_2(y, x)
-
-
-def xdmf_file(comm: MPI.Comm, path: str, mode: str = "w"):
-    """``dolfinx.io.XDMFFile`` (the same on both releases; see the module docstring)."""
-    return dolfinx.io.XDMFFile(comm, str(path), mode)
-
-
-def vtk_file(comm: MPI.Comm, path: str, mode: str = "w"):
-    """``dolfinx.io.VTKFile`` (the same on both releases; see the module docstring)."""
-    return dolfinx.io.VTKFile(comm, str(path), mode)
