@@ -62,6 +62,7 @@ def main(argv=None) -> None:
                 for root in roots:
                     res = time_run(root, scene, cache)
                     walls[(str(root), scene)].append(res["wall"])
+                    print(f"  {scene} {root}: {res['wall']:.2f} s", file=sys.stderr, flush=True)
                     steps[(str(root), scene)] = (res["steps"], res["outcome"])
     print(f"{'scene':14s} {'root':40s} {'min s':>8s} {'median s':>9s}  steps outcome")
     for (root, scene), w in walls.items():
