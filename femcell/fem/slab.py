@@ -75,18 +75,26 @@ def bilinear_form(W, planar: bool, quadrature_degree: int):
     ) * dx
 
 
-def clamped_bcs(W, facet_tags):
-    """u = 0 on the top and the rim; u_r = 0 on the axis (regularity, or planar symmetry)."""
+def clamped_bcs(W, facet_tags, clamped=(TOP, RIM), roller=(AXIS,), values=None):
+    """u = ``values`` (default 0) on the ``clamped`` facets; u_r = 0 on the ``roller`` facets.
+
+    The default is the cell: clamped top and rim, u_r = 0 on the axis (regularity, or planar
+    symmetry). A travelling-wave strip clamps its top and both ends and has no roller.
+    """
     fdim = W.mesh.topology.dim - 1
     V, _ = W.sub(0).collapse()
-    zero_u = dolfinx.fem.Function(V)
-    clamped = np.concatenate([facet_tags.find(TOP), facet_tags.find(RIM)])
-    dofs_u = dolfinx.fem.locate_dofs_topological((W.sub(0), V), fdim, clamped)
-    bcs = [dolfinx.fem.dirichletbc(zero_u, dofs_u, W.sub(0))]
-    Vr, _ = W.sub(0).sub(0).collapse()
-    zero_r = dolfinx.fem.Function(Vr)
-    dofs_r = dolfinx.fem.locate_dofs_topological((W.sub(0).sub(0), Vr), fdim, facet_tags.find(AXIS))
-    bcs.append(dolfinx.fem.dirichletbc(zero_r, dofs_r, W.sub(0).sub(0)))
+    u_data = dolfinx.fem.Function(V)
+    if values is not None:
+        u_data.interpolate(values)
+    facets = np.concatenate([facet_tags.find(tag) for tag in clamped])
+    dofs_u = dolfinx.fem.locate_dofs_topological((W.sub(0), V), fdim, facets)
+    bcs = [dolfinx.fem.dirichletbc(u_data, dofs_u, W.sub(0))]
+    if roller:
+        Vr, _ = W.sub(0).sub(0).collapse()
+        zero_r = dolfinx.fem.Function(Vr)
+        facets = np.concatenate([facet_tags.find(tag) for tag in roller])
+        dofs_r = dolfinx.fem.locate_dofs_topological((W.sub(0).sub(0), Vr), fdim, facets)
+        bcs.append(dolfinx.fem.dirichletbc(zero_r, dofs_r, W.sub(0).sub(0)))
     return bcs
 
 
@@ -155,6 +163,8 @@ class Slab:
         factorization: "lu" or "cholesky" (MUMPS LDL^T of the symmetric indefinite matrix).
         mesh_params: the parameters the mesh was made from (kept so that callers can tell
             whether this slab can be reused for another scene).
+        clamped: facet tags where u = 0 (default the top and the rim).
+        roller: facet tags where u_r = 0 only (default the axis).
     """
 
     def __init__(
@@ -165,6 +175,8 @@ class Slab:
         quadrature_degree: int = 5,
         factorization: str = "lu",
         mesh_params: MeshParams | None = None,
+        clamped: tuple[int, ...] = (TOP, RIM),
+        roller: tuple[int, ...] = (AXIS,),
     ):
         if factorization not in ("lu", "cholesky"):
             raise ValueError(f"factorization = {factorization!r}: must be 'lu' or 'cholesky'")
@@ -175,7 +187,8 @@ class Slab:
         self.planar = planar
         self.timings = SlabTimings()
         self.W = compat.mixed_space(mesh)
-        self.bcs = clamped_bcs(self.W, facet_tags)
+        self.clamped, self.roller = tuple(clamped), tuple(roller)
+        self.bcs = clamped_bcs(self.W, facet_tags, self.clamped, self.roller)
         t0 = time.perf_counter()
         self.a = dolfinx.fem.form(bilinear_form(self.W, planar, quadrature_degree))
         self.A = dolfinx.fem.petsc.assemble_matrix(self.a, bcs=self.bcs)
@@ -233,6 +246,20 @@ class Slab:
         arr = b.getArray()
         arr[self._bottom.local] = np.asarray(nodal_load)[self._bottom.local_nodes]
         dolfinx.fem.petsc.set_bc(b, self.bcs)
+        return b
+
+    def dirichlet_rhs(self, values: Callable, out: PETSc.Vec | None = None) -> PETSc.Vec:
+        """Right-hand side with no load whose solution takes u = values(x) on the clamped facets.
+
+        ``values`` maps points x (shape (3, n)) to u (shape (2, n)). The lifting uses the
+        unconstrained form and the factored matrix has identity rows on the Dirichlet dofs, so
+        ``solve`` of this vector is the slab's response to the prescribed boundary motion.
+        """
+        b = self.create_vector() if out is None else out
+        b.zeroEntries()
+        bcs = clamped_bcs(self.W, self.facet_tags, self.clamped, self.roller, values=values)
+        compat.apply_lifting(b, self.a, bcs)
+        compat.set_bc(b, bcs)
         return b
 
     def pressure_rhs(self, p_nodes: np.ndarray, out: PETSc.Vec | None = None) -> PETSc.Vec:

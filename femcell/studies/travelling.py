@@ -1,0 +1,222 @@
+"""Travelling-wave studies: strip sizes, single solutions, branches in Rdot, the critical speed.
+
+Truncation. Ahead of the front, linearise the lubrication equation -Rdot w = (1+w)^3 p' + q
+about the far field p = -q x + c, w = 0: p~' = (3q - Rdot) w. With the slab's long-wave response
+w = -p''/3 this is p~'' = -(3 / (3q - Rdot)) p~', so the far field is approached like
+exp(-x / ell), ell = (3q - Rdot) / 3 (= 2 Rdot / 3 without films). ell grows linearly with Rdot,
+so the strip must too: L_plus = L_elastic + decays * ell. Where ell is shorter than the slab
+thickness (small Rdot, retreating fronts, thick films) the slow decay is the elastic one of the
+clamped strip (an e-fold length of about 1.7 ahead and 1.4 behind, measured), which L_elastic
+covers. Doubling both lengths changes q and dp by less than 1e-6 (tests/test_travelling.py and
+the Fig. 10 demo).
+
+Continuation. Solutions are followed from Rdot = 0 (where the static solution is the Newton
+guess) outwards in both directions, halving the step where Newton fails. On the retreating side
+the gap behind the front closes: b_min falls linearly with Rdot and Newton stops converging as
+b_min -> 0. The critical speed is bracketed by bisection between the last converged and the
+first failed Rdot, and also estimated by extrapolating b_min(Rdot) linearly to zero.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..fem.strip import StripParams
+from ..physics.front import film_factor
+from ..physics.travelling import StripOperator, TravellingWave, WaveSolution, WaveSolveError
+
+__all__ = [
+    "Branch",
+    "BRANCH_COLUMNS",
+    "critical_retreat_speed",
+    "decay_length",
+    "strip_for",
+    "wave_branch",
+    "wave_solution",
+    "wave_solver",
+    "write_branch_csv",
+    "write_profiles_csv",
+]
+
+BRANCH_COLUMNS = ("Rdot", "Gamma", "C", "q", "dp", "m", "b_min", "x_bmin", "iterations")
+_SOLVERS: dict[StripParams, TravellingWave] = {}
+
+
+def decay_length(Rdot: float, C: float = 0.0) -> float:
+    """ell = (3q - Rdot)/3 ahead of the front, with q = (1 - f1) Rdot (b(0) ~ 1); 0 if negative."""
+    q = (1.0 - film_factor(C * Rdot)[0]) * Rdot
+    return max((3.0 * q - Rdot) / 3.0, 0.0)
+
+
+def strip_for(
+    Rdot_max: float,
+    C: float = 0.0,
+    *,
+    refine: float = 1.0,
+    L_elastic: float = 24.0,
+    decays: float = 14.0,
+) -> StripParams:
+    """A strip long and fine enough for every Rdot up to ``Rdot_max`` (and any retreat).
+
+    Args:
+        Rdot_max: the fastest advance to be solved on this strip.
+        C: the film parameter (films shorten the decay length).
+        refine: mesh refinement factor (2 halves every size near the front).
+        L_elastic: length for the elastic transients (both ends).
+        decays: decay lengths ell (see :func:`decay_length`) added ahead of the front.
+    """
+    if refine <= 0:
+        raise ValueError(f"refine = {refine!r}: must be > 0")
+    ell = decay_length(max(Rdot_max, 0.0), C)
+    return StripParams(
+        L_minus=L_elastic,
+        L_plus=L_elastic + decays * ell,
+        h_front=0.01 / refine,
+        h_surface=0.025 / refine,
+        h_far=float(np.clip(ell / 8.0, 0.25, 0.5)) / refine,
+        h_max=0.5,
+    )
+
+
+def wave_solver(params: StripParams) -> TravellingWave:
+    """The solver on this strip, built (meshed, factored, compliance) once per process."""
+    if params not in _SOLVERS:
+        _SOLVERS[params] = TravellingWave(StripOperator(params))
+    return _SOLVERS[params]
+
+
+def _advance(solver, start, target, Gamma, C, guess, min_step=1e-3):
+    """Continue from the solution at ``start`` to ``target``, halving failed steps."""
+    Rdot, X, last = start, guess, None
+    step = target - start
+    while Rdot != target:
+        nxt = target if abs(target - Rdot) <= abs(step) else Rdot + step
+        try:
+            last, X = solver.solve(nxt, Gamma, C, guess=X)
+            Rdot = nxt
+            step *= 1.5
+        except WaveSolveError:
+            step *= 0.5
+            if abs(step) < min_step:
+                raise
+    return last, X
+
+
+def wave_solution(
+    Rdot: float,
+    Gamma: float = 0.0,
+    C: float = 0.0,
+    params: StripParams | None = None,
+    max_step: float = 2.0,
+) -> WaveSolution:
+    """The travelling wave at one Rdot, continued from the static front in steps <= max_step.
+
+    Raises:
+        WaveSolveError: no solution (beyond the critical retreat speed, for example).
+    """
+    solver = wave_solver(params or strip_for(Rdot, C))
+    sol, X = solver.solve(0.0, Gamma, C)
+    Rdot0 = 0.0
+    while Rdot0 != Rdot:
+        nxt = Rdot if abs(Rdot - Rdot0) <= max_step else Rdot0 + np.sign(Rdot - Rdot0) * max_step
+        sol, X = _advance(solver, Rdot0, nxt, Gamma, C, X)
+        Rdot0 = nxt
+    return sol
+
+
+@dataclass
+class Branch:
+    """Solutions along Rdot (sorted) and, if it was met, the critical retreat speed."""
+
+    Gamma: float
+    C: float
+    solutions: list[WaveSolution] = field(default_factory=list)
+    critical: dict | None = None
+
+    def column(self, name: str) -> np.ndarray:
+        return np.array([getattr(s, name) for s in self.solutions])
+
+
+def wave_branch(
+    Rdots, Gamma: float = 0.0, C: float = 0.0, params: StripParams | None = None, tol=1e-3
+) -> Branch:
+    """Solutions at every requested Rdot reachable from 0; stops at the critical retreat speed.
+
+    Requested speeds below the critical one are dropped; the critical speed (bracket and
+    extrapolation, see :func:`critical_retreat_speed`) is then recorded in ``Branch.critical``.
+    """
+    Rdots = np.unique(np.asarray(Rdots, dtype=float))
+    solver = wave_solver(params or strip_for(float(Rdots.max(initial=0.0)), C))
+    branch = Branch(Gamma, C)
+    static, X0 = solver.solve(0.0, Gamma, C)
+    found = {0.0: static}
+    for side in (Rdots[Rdots > 0], Rdots[Rdots < 0][::-1]):
+        Rdot, X = 0.0, X0
+        for target in side:
+            try:
+                sol, X = _advance(solver, Rdot, float(target), Gamma, C, X)
+            except WaveSolveError:
+                if target < 0:
+                    branch.critical = critical_retreat_speed(solver, Rdot, X, Gamma, C, tol)
+                break
+            Rdot, found[float(target)] = float(target), sol
+    branch.solutions = [found[r] for r in sorted(found)]  # the static front always included
+    return branch
+
+
+def critical_retreat_speed(solver, Rdot, X, Gamma, C, tol=1e-3) -> dict:
+    """Bracket the fastest retreat with a solution, starting from a converged (Rdot, X).
+
+    Returns a dict with the bracket (``Rdot_ok``, ``Rdot_fail``), the solution's b_min at
+    ``Rdot_ok``, and ``Rdot_extrapolated``, where the line through b_min at the last two
+    converged speeds reaches zero.
+    """
+    history = []
+    ok, step = Rdot, -0.25
+    fail = None
+    while fail is None or ok - fail > tol:
+        trial = ok + step if fail is None else 0.5 * (ok + fail)
+        try:
+            sol, X = solver.solve(trial, Gamma, C, guess=X)
+            ok = trial
+            history.append((trial, sol.b_min))
+        except WaveSolveError:
+            fail = trial
+            step *= 0.5
+    (r1, b1), (r2, b2) = history[-2:] if len(history) > 1 else ((Rdot, 1.0), history[-1])
+    slope = (b2 - b1) / (r2 - r1)
+    return {
+        "Rdot_ok": ok,
+        "Rdot_fail": fail,
+        "b_min_ok": history[-1][1] if history else float("nan"),
+        "Rdot_extrapolated": r2 - b2 / slope,
+    }
+
+
+def write_branch_csv(path: str | Path, branch: Branch) -> Path:
+    """One row per solution: BRANCH_COLUMNS."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(BRANCH_COLUMNS)
+        for s in branch.solutions:
+            writer.writerow([repr(v) for v in s.summary().values()])
+    return path
+
+
+def write_profiles_csv(path: str | Path, solutions) -> Path:
+    """Long format: Rdot, x, b, p at every bottom node of every solution."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(("Rdot", "x", "b", "p"))
+        for s in solutions:
+            for row in zip(np.full(s.x.size, s.Rdot), s.x, s.b, s.p, strict=True):
+                writer.writerow([repr(float(v)) for v in row])
+    return path

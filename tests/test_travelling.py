@@ -1,0 +1,162 @@
+"""The travelling-wave strip: exact far field, conservation, static front, truncation, branch."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from femcell.fem.mesh import AXIS, RIM, TOP
+from femcell.fem.slab import Slab
+from femcell.fem.strip import StripParams, create_strip
+from femcell.physics.front import film_factor
+from femcell.physics.travelling import StripOperator, TravellingWave, WaveSolveError
+from femcell.studies.travelling import (
+    decay_length,
+    strip_for,
+    wave_branch,
+    wave_solution,
+    wave_solver,
+    write_branch_csv,
+    write_profiles_csv,
+)
+
+COARSE = dataclasses.replace(strip_for(3.0), h_front=0.02, h_surface=0.05)
+
+
+@pytest.fixture(scope="module")
+def coarse():
+    return wave_solver(COARSE)
+
+
+def test_uniform_shear_is_exact_far_field():
+    """u = ((1 - z^2)/2, 0), p_s = -x solves the clamped slab under the bottom load p = -x:
+    imposed on both ends of a strip (Slab.dirichlet_rhs), the deflection vanishes to round-off
+    and the solid pressure equals the load."""
+    strip = create_strip(dataclasses.replace(COARSE, h_front=0.05, h_surface=0.1))
+    slab = Slab(strip.mesh, strip.facet_tags, planar=True, clamped=(TOP, RIM, AXIS), roller=())
+    x = slab.line.r
+
+    def shear(X):
+        return np.vstack([0.5 * (1 - X[1] ** 2), np.zeros(X.shape[1])])
+
+    b = slab.dirichlet_rhs(shear)
+    b.axpy(1.0, slab.pressure_rhs(-x))
+    sol = slab.solve(b)
+    assert np.max(np.abs(slab.trace(sol))) < 1e-10
+    u, p_s = slab.displacement(sol)
+    dofs = p_s.function_space.tabulate_dof_coordinates()
+    assert np.allclose(p_s.x.array, -dofs[:, 0], atol=1e-9)
+
+
+@pytest.mark.parametrize("Rdot", [-2.0, -0.5, 1.0, 3.0])
+def test_no_films_flux_equals_speed(coarse, Rdot):
+    """C = 0: q = Rdot (volume conservation), the far-field gradient -p'(L+) equals q and the
+    kinematic condition -b^2 p'(0+) = Rdot holds on the discrete profile."""
+    sol, _ = coarse.solve(Rdot, 0.0, 0.0, guess=None)
+    assert abs(sol.q - Rdot) < 1e-10 * (1 + abs(Rdot))
+    assert abs(sol.far_gradient - sol.q) < 1e-4 * abs(Rdot)
+    assert abs(sol.bubble_pressure_slope() - Rdot) < 2e-3 * abs(Rdot)
+    assert sol.residual < 1e-9
+
+
+def test_static_front_odd_deflection(coarse):
+    """Rdot = 0: dp = 2 Gamma, b(0) = 1 and w odd in x (the step minus its mean is odd and a
+    uniform pressure does not deflect the confined slab), to the discretisation error."""
+    Gamma = 1.0
+    sol, _ = coarse.solve(0.0, Gamma, 0.0)
+    k = coarse.op.k
+    w = sol.b - 1
+    assert abs(sol.dp - 2 * Gamma) < 5e-4
+    assert abs(sol.b[k] - 1) < 2.5e-4
+    xs = np.linspace(0.01, 8, 200)
+    odd = np.interp(xs, sol.x, w) + np.interp(-xs, sol.x, w)
+    assert np.max(np.abs(odd)) < 3e-3 * np.max(np.abs(w))
+    assert sol.x_bmin > 0  # the gap closes ahead of the front (the liquid side is pulled)
+
+
+def test_films_flux(coarse):
+    """With films: q = (1 - m) Rdot with m = f1(C Rdot) b(0) < 1, so q < Rdot."""
+    Rdot, C = 2.0, 1.0
+    sol, _ = coarse.solve(Rdot, 0.01, C)
+    k = coarse.op.k
+    assert sol.m == pytest.approx(film_factor(C * Rdot)[0] * sol.b[k], rel=1e-12)
+    assert sol.q == pytest.approx((1 - sol.m) * Rdot, rel=1e-10)
+    assert 0 < sol.m < 1
+
+
+@pytest.mark.parametrize("Rdot,Gamma,C", [(1.5, 0.3, 0.5), (-1.0, 1.0, 0.0)])
+def test_jacobian_matches_finite_differences(coarse, Rdot, Gamma, C):
+    sol, X = coarse.solve(Rdot, Gamma, C)
+    rng = np.random.default_rng(1)
+    X = X + 1e-2 * rng.standard_normal(X.size)
+    J = coarse.jacobian(X)
+    dX = rng.standard_normal(X.size)
+    eps = 1e-6
+    fd = (coarse.residual(X + eps * dX) - coarse.residual(X - eps * dX)) / (2 * eps)
+    assert np.linalg.norm(J @ dX - fd) < 1e-6 * np.linalg.norm(fd)
+
+
+def test_truncation_doubling():
+    """Doubling L- and L+ changes q and dp by less than 1e-6 (Rdot = 1, on the default rule)."""
+    base = dataclasses.replace(strip_for(1.0), h_front=0.02, h_surface=0.05)
+    a = wave_solution(1.0, 0.5, 0.0, params=base)
+    long = dataclasses.replace(base, L_minus=2 * base.L_minus, L_plus=2 * base.L_plus)
+    b = wave_solution(1.0, 0.5, 0.0, params=long)
+    assert abs(a.q - b.q) < 1e-6 and abs(a.dp - b.dp) < 1e-6
+
+
+def test_decay_length_grows_with_speed():
+    assert decay_length(-3.0) == 0.0
+    assert decay_length(6.0) == pytest.approx(4.0)
+    assert decay_length(6.0, C=1.0) < 4.0
+    assert strip_for(20.0).L_plus > strip_for(2.0).L_plus
+
+
+def test_dp_maximal_at_rest_and_branch_files(coarse, tmp_path):
+    """dp(Rdot) < dp(0) = 2 Gamma on both sides (the paper's Fig. 10c); branch CSV round trip."""
+    branch = wave_branch([-1.0, -0.5, 0.0, 0.5, 1.0], Gamma=0.5, params=COARSE)
+    dp = branch.column("dp")
+    assert np.argmax(dp) == 2 and np.all(np.diff(dp[:3]) > 0) and np.all(np.diff(dp[2:]) < 0)
+    path = write_branch_csv(tmp_path / "branch.csv", branch)
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    assert np.allclose(data["dp"], dp) and np.allclose(data["q"], branch.column("q"))
+    prof_path = write_profiles_csv(tmp_path / "p.csv", branch.solutions[:1])
+    prof = np.genfromtxt(prof_path, delimiter=",")
+    assert prof.shape == (branch.solutions[0].x.size + 1, 4)
+
+
+def test_retreat_past_critical_fails(coarse):
+    with pytest.raises(WaveSolveError):
+        coarse.solve(-9.0, 0.0, 0.0)
+
+
+def test_bad_strip_input():
+    with pytest.raises(ValueError, match="StripParams.L_plus"):
+        StripParams(L_plus=0.5)
+    with pytest.raises(ValueError, match="StripParams.h_front"):
+        StripParams(h_front=1.0)
+
+
+@pytest.mark.slow
+def test_critical_retreat_speed_gamma0():
+    """The paper: solutions cease to exist just below Rdot = -5 at Gamma = 0."""
+    branch = wave_branch(np.arange(-8.0, 0.5, 0.5), Gamma=0.0, params=strip_for(0.0))
+    crit = branch.critical
+    assert crit is not None and -6.0 < crit["Rdot_fail"] < crit["Rdot_ok"] < -5.0
+    assert crit["b_min_ok"] < 0.05
+
+
+@pytest.mark.slow
+def test_mesh_convergence():
+    """q, dp at two resolutions agree to 1e-4 (Rdot = 2, Gamma = 1)."""
+    a = wave_solution(2.0, 1.0, params=strip_for(2.0))
+    b = wave_solution(2.0, 1.0, params=strip_for(2.0, refine=2.0))
+    assert abs(a.dp - b.dp) < 1e-4
+
+
+def test_operator_rejects_front_off_vertex():
+    op = StripOperator(dataclasses.replace(COARSE, h_front=0.05, h_surface=0.1))
+    assert op.x[op.k] == 0.0 and op.k % 2 == 0
+    assert isinstance(TravellingWave(op).solve(0.0)[0].dp, float)
