@@ -1,0 +1,337 @@
+"""The reduced model built on the travelling wave (paper eq. tw_app, §5.4).
+
+Far from the centre and the rim the cell is flat (long-wave, w = 0), the pressure harmonic, and
+all the deformation sits in two local regions: the front, described by the travelling wave, and
+the rim bulge, described by the single-phase rim solution. With the outflow Q:
+
+    q_front(Rdot) = Q / R,     p_b = Q ln(Rout / R) + dp_bulge(Q / Rout) + dp_front(Rdot) + H / R
+
+(the H / R term is the azimuthal curvature of the front condition, which the planar travelling
+wave leaves out). Coupled to an injection law (Q = Q0, or the syringe / bottle laws of
+:mod:`femcell.physics.gas`) this is an ODE for R(t): Q = Q0 gives Rdot = q_front^-1(Q0 / R)
+directly; the compressible laws are stepped with backward Euler on (R, Q), using the laws' own
+residuals.
+
+Tables. ``FrontTable``: q_front, dp_front (and the front's b_min) on a grid of Rdot from the
+travelling-wave branch at (Gamma, C); ``BulgeTable``: dp_bulge and the bulge's b_min against
+the flux per unit width Q / Rout, from quasi-steady solutions of a long planar cell (front far
+from the rim, no surface tension), read off the pressure in the flat middle of the cell where
+p = (Q / Rout)(Rout - r) + dp_bulge. Both are interpolated with monotone cubic (PCHIP)
+splines and cached on disk as .npz under ``cache/`` (git-ignored), keyed by their parameters.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from ..config.scene import Scene, load_scene
+from ..io.output import SERIES_COLUMNS
+from ..physics.gas import Step, injection_law
+from .travelling import strip_for, wave_branch
+
+__all__ = [
+    "BulgeTable",
+    "FrontTable",
+    "CACHE_DIR",
+    "bulge_table",
+    "front_table",
+    "infer_flux",
+    "reduced_series",
+    "run_reduced",
+]
+
+CACHE_DIR = Path(__file__).resolve().parents[2] / "cache"
+
+
+def _cache_file(kind: str, key: dict, cache_dir) -> Path | None:
+    if cache_dir is None:
+        return None
+    digest = hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]
+    return Path(cache_dir) / f"{kind}-{digest}.npz"
+
+
+def _load_or_build(kind: str, key: dict, cache_dir, build) -> dict:
+    path = _cache_file(kind, key, cache_dir)
+    if path is not None and path.is_file():
+        with np.load(path) as data:
+            return {k: data[k] for k in data.files}
+    t0 = time.perf_counter()
+    arrays = build()
+    arrays["build_seconds"] = np.array(time.perf_counter() - t0)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, **arrays, key=np.array(json.dumps(key, sort_keys=True)))
+    return arrays
+
+
+@dataclass
+class FrontTable:
+    """q_front(Rdot), dp_front(Rdot) and the front's b_min, tabulated on increasing Rdot."""
+
+    Gamma: float
+    C: float
+    Rdot: np.ndarray
+    q: np.ndarray
+    dp: np.ndarray
+    b_min: np.ndarray
+    build_seconds: float = 0.0
+
+    def __post_init__(self):
+        if np.any(np.diff(self.q) <= 0):
+            raise ValueError("front table: q_front(Rdot) must increase (use a smaller Rdot_max)")
+        self._q = PchipInterpolator(self.Rdot, self.q)
+        self._dp = PchipInterpolator(self.Rdot, self.dp)
+        self._b = PchipInterpolator(self.Rdot, self.b_min)
+        self._inv = PchipInterpolator(self.q, self.Rdot)
+        self._dq = self._q.derivative()
+
+    def q_front(self, Rdot):
+        return self._q(Rdot)
+
+    def dp_front(self, Rdot):
+        return self._dp(Rdot)
+
+    def front_b_min(self, Rdot):
+        return self._b(Rdot)
+
+    def speed(self, q: float) -> float:
+        """Rdot with q_front(Rdot) = q: the tabulated inverse, polished by Newton steps on the
+        forward interpolant (so that q_front(speed(q)) = q to round-off)."""
+        if not self.q[0] <= q <= self.q[-1]:
+            raise ValueError(
+                f"q = {q:g} is outside the front table [{self.q[0]:g}, {self.q[-1]:g}]"
+            )
+        r = float(self._inv(q))
+        for _ in range(3):
+            r -= (float(self._q(r)) - q) / float(self._dq(r))
+        return r
+
+
+def front_table(
+    Gamma: float,
+    C: float,
+    Rdot_max: float = 60.0,
+    Rdot_min: float = -2.0,
+    step: float = 0.5,
+    refine: float = 1.0,
+    cache_dir=CACHE_DIR,
+) -> FrontTable:
+    """The travelling-wave tables at (Gamma, C), built once (one strip) and cached."""
+    key = dict(Gamma=Gamma, C=C, Rdot_max=Rdot_max, Rdot_min=Rdot_min, step=step, refine=refine)
+
+    def build():
+        speeds = np.arange(Rdot_min, Rdot_max + 0.5 * step, step)
+        br = wave_branch(speeds, Gamma, C, params=strip_for(Rdot_max, C, refine=refine))
+        return {
+            k: br.column(c)
+            for k, c in (("Rdot", "Rdot"), ("q", "q"), ("dp", "dp"), ("b_min", "b_min"))
+        }
+
+    a = _load_or_build("front", key, cache_dir, build)
+    return FrontTable(Gamma, C, a["Rdot"], a["q"], a["dp"], a["b_min"], float(a["build_seconds"]))
+
+
+@dataclass
+class BulgeTable:
+    """dp_bulge and the bulge's b_min against the flux per unit width q = Q / Rout."""
+
+    q: np.ndarray
+    dp: np.ndarray
+    b_min: np.ndarray
+    build_seconds: float = 0.0
+
+    def __post_init__(self):
+        self._dp = PchipInterpolator(self.q, self.dp)
+        self._b = PchipInterpolator(self.q, self.b_min)
+
+    def dp_bulge(self, q):
+        return self._dp(np.clip(q, 0.0, self.q[-1]))
+
+    def bulge_b_min(self, q):
+        return self._b(np.clip(q, 0.0, self.q[-1]))
+
+
+def bulge_table(
+    h_surface: float = 0.1,
+    Rout: float = 30.0,
+    R: float = 5.0,
+    b_stop: float = 0.2,
+    cache_dir=CACHE_DIR,
+) -> BulgeTable:
+    """dp_bulge(Q/Rout) from quasi-steady planar solutions with the front at R (no surface
+    tension), read in the flat middle third of the liquid region."""
+    from .quasisteady import pressure_branch, quasi_steady_model
+
+    key = dict(h_surface=h_surface, Rout=Rout, R=R, b_stop=b_stop)
+
+    def build():
+        scene = load_scene(
+            "two-phase",
+            [f"cell.Rout={Rout}", "cell.geometry='planar'", f"numerics.h_surface={h_surface}"],
+        )
+        model = quasi_steady_model(scene, R)
+        branch = pressure_branch(model, b_stop=b_stop, keep_profiles=True, max_change=0.02)
+        r = branch.r
+        mid = (r > R + (Rout - R) / 3) & (r < Rout - (Rout - R) / 3)
+        q = np.array(branch.Q) / Rout
+        dp = np.array(
+            [
+                np.mean(p[mid] - qi * (Rout - r[mid]))
+                for qi, (_, _, p) in zip(q, branch.profiles, strict=True)
+            ]
+        )
+        return {
+            "q": np.concatenate([[0.0], q]),
+            "dp": np.concatenate([[0.0], dp]),
+            "b_min": np.concatenate([[1.0], branch.b_min]),
+        }
+
+    a = _load_or_build("bulge", key, cache_dir, build)
+    return BulgeTable(a["q"], a["dp"], a["b_min"], float(a["build_seconds"]))
+
+
+@dataclass
+class ReducedParams:
+    Rout: float
+    Rinit: float
+    H: float
+    t_end: float
+
+
+def _pressure(front: FrontTable, bulge: BulgeTable, p: ReducedParams, R, Q, Rdot):
+    return Q * np.log(p.Rout / R) + bulge.dp_bulge(Q / p.Rout) + front.dp_front(Rdot) + p.H / R
+
+
+def _row(front, bulge, p, t, R, Q, Rdot):
+    pb = float(_pressure(front, bulge, p, R, Q, Rdot))
+    bf, bb = float(front.front_b_min(Rdot)), float(bulge.bulge_b_min(Q / p.Rout))
+    return (t, R, Rdot, pb, Q, min(bf, bb), R if bf < bb else p.Rout)
+
+
+def _newton2(F, y: np.ndarray, tol: float = 1e-12, max_it: int = 30) -> tuple[float, float]:
+    """Newton's method for the two step equations, Jacobian by central differences."""
+    for _ in range(max_it):
+        f = np.asarray(F(y))
+        J = np.empty((2, 2))
+        for j in range(2):
+            e = np.zeros(2)
+            e[j] = 1e-7 * (1 + abs(y[j]))
+            J[:, j] = (np.asarray(F(y + e)) - np.asarray(F(y - e))) / (2 * e[j])
+        dy = np.linalg.solve(J, -f)
+        y = y + dy
+        if np.all(np.abs(dy) <= tol * (1 + np.abs(y))):
+            return float(y[0]), float(y[1])
+    raise RuntimeError(f"reduced model: the step equations did not converge at R = {y[0]:g}")
+
+
+def reduced_series(
+    front: FrontTable,
+    bulge: BulgeTable,
+    law,
+    p: ReducedParams,
+    dR: float = 0.02,
+    R_stop: float | None = None,
+    rel: float = 0.01,
+) -> list[tuple]:
+    """Rows (SERIES_COLUMNS) of the reduced model from R = Rinit to R_stop (escape).
+
+    Each step solves R1 - R0 = dt q_front^-1(Q1 / R_mid), R_mid = (R0 + R1)/2, together with
+    the injection law's own residual, whose Q1 is the exact volume change over the step: in
+    the rigid limit (q_front = Rdot) R1^2 - R0^2 = 2 Q1 dt, so the bubble volume follows the
+    gas volume exactly. Steps of min(dR, rel R) in R.
+    """
+    R_stop = p.Rout - 0.1 if R_stop is None else R_stop
+    R, t = p.Rinit, 0.0
+    Q = law.outflow(0.0, Step(0.0, 1.0, 0.0)) if not law.compressible else 0.0
+    if Q > front.q[-1] * R:  # faster than the table: start where Q / R enters it (rigid clock)
+        R = Q / front.q[-1] * (1 + 1e-9)
+        t = (R * R - p.Rinit**2) / (2 * Q)
+    Rdot = front.speed(Q / R) if Q > 0 else 0.0
+    pb = float(_pressure(front, bulge, p, R, Q, Rdot)) if Q > 0 else 0.0
+    rows = (
+        [_row(front, bulge, p, t, R, Q, Rdot)] if Q > 0 else [(0.0, R, 0.0, 0.0, 0.0, 1.0, p.Rout)]
+    )
+    dt = 1e-4
+    while R < R_stop - 1e-9 and t < p.t_end:
+        h = min(dR, rel * R, R_stop - R)
+        dt = min(h / max(Rdot, 1e-12), 1.25 * dt)  # the cap lets a compressed start build up
+        R0, pb0 = R, pb
+
+        def equations(y):
+            R1, Q1 = y
+            R_mid = 0.5 * (R0 + R1)
+            pb1 = float(_pressure(front, bulge, p, R1, Q1, front.speed(Q1 / R1)))
+            G = law.residual(Q1, pb1, Step(t, dt, pb0))[0]
+            return [R1 - R0 - dt * front.speed(Q1 / R_mid), G]
+
+        R, Q = _newton2(equations, np.array([R0 + dt * Rdot, max(Q, 1e-9)]))
+        t += dt
+        Rdot = front.speed(Q / R)
+        pb = float(_pressure(front, bulge, p, R, Q, Rdot))
+        rows.append(_row(front, bulge, p, t, R, Q, Rdot))
+    return rows
+
+
+def run_reduced(
+    scene: Scene,
+    out_dir,
+    front: FrontTable | None = None,
+    bulge: BulgeTable | None = None,
+    dR: float = 0.02,
+) -> dict:
+    """``femcell run SCENE --model reduced``: series.csv and summary.json into ``out_dir``."""
+    b = scene.bubble
+    front = front or front_table(b.Gamma, b.C)
+    bulge = bulge or bulge_table()
+    p = ReducedParams(scene.cell.Rout, b.Rinit, b.H, scene.stopping.t_end)
+    t0 = time.perf_counter()
+    rows = reduced_series(front, bulge, injection_law(scene), p, dR=dR)
+    wall = time.perf_counter() - t0
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "series.csv").open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(SERIES_COLUMNS)
+        writer.writerows([[repr(float(v)) for v in row] for row in rows])
+    escaped = rows[-1][1] >= scene.cell.Rout - 0.1 - 1e-9
+    summary = {
+        "model": "reduced",
+        "outcome": "escaped" if escaped else "t_end",
+        "t_final": rows[-1][0],
+        "steps": len(rows) - 1,
+        "wall_s": wall,
+        "table_build_s": {"front": front.build_seconds, "bulge": bulge.build_seconds},
+        "scene": scene.name,
+        "parameters": asdict(p),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def infer_flux(series_csv, front: FrontTable, out_csv=None) -> dict:
+    """Q(t) = q_front(Rdot) R from a measured R(t) (series.csv, or a two-column t, R file).
+
+    Rdot is the series' own column when present, else the derivative of R(t) (central
+    differences). Writes t, R, Rdot, Q_inferred and, when the series has it, Q_true.
+    """
+    data = np.genfromtxt(series_csv, delimiter=",", names=True)
+    names = data.dtype.names
+    t, R = data[names[0]], data[names[1]]
+    Rdot = data["Rdot"] if "Rdot" in names else np.gradient(R, t)
+    Q_inf = front.q_front(np.clip(Rdot, front.Rdot[0], front.Rdot[-1])) * R
+    Q_true = data["Q"] if "Q" in names else np.full_like(t, np.nan)
+    out_csv = Path(out_csv or Path(series_csv).with_name("inferred_flux.csv"))
+    with out_csv.open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(("t", "R", "Rdot", "Q_inferred", "Q_true"))
+        for row in zip(t, R, Rdot, Q_inf, Q_true, strict=True):
+            writer.writerow([repr(float(v)) for v in row])
+    return {"path": str(out_csv), "t": t, "R": R, "Q_inferred": Q_inf, "Q_true": Q_true}

@@ -1,0 +1,102 @@
+"""The reduced model (paper eq. tw_app): rigid limits, gas-volume identities, inverse use."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from femcell.config.scene import load_scene
+from femcell.io.output import SERIES_COLUMNS
+from femcell.physics.gas import Bottle, ImposedFlux, Syringe
+from femcell.studies.reduced import (
+    BulgeTable,
+    FrontTable,
+    ReducedParams,
+    front_table,
+    infer_flux,
+    reduced_series,
+    run_reduced,
+)
+
+
+def rigid_front(Gamma=0.0):
+    """No deformation, no films: q_front = Rdot and dp_front = 2 Gamma (the static jump)."""
+    Rdot = np.linspace(-5.0, 200.0, 400)
+    return FrontTable(
+        Gamma, 0.0, Rdot, Rdot.copy(), np.full_like(Rdot, 2 * Gamma), np.ones_like(Rdot)
+    )
+
+
+def flat_bulge():
+    q = np.linspace(0.0, 3.0, 31)
+    return BulgeTable(q, np.zeros_like(q), np.ones_like(q))
+
+
+PARAMS = ReducedParams(Rout=20.0, Rinit=0.5, H=0.0, t_end=1e9)
+
+
+def test_incompressible_rigid_limit():
+    """q_front = Rdot, no bulge: R^2 = Rinit^2 + 2 Q0 t and p_b = Q0 ln(Rout/R) + 2 Gamma."""
+    rows = np.array(reduced_series(rigid_front(0.5), flat_bulge(), ImposedFlux(20.0), PARAMS))
+    t, R, Rdot, pb, Q = rows[:, :5].T
+    assert R[-1] == pytest.approx(19.9, abs=1e-8)
+    assert np.allclose(Q, 20.0)
+    assert np.allclose(pb, 20.0 * np.log(20.0 / R) + 1.0, rtol=1e-10)
+    assert np.allclose(Rdot, 20.0 / R, rtol=1e-10)
+    exact = np.sqrt(0.25 + 40.0 * t)
+    assert np.max(np.abs(R - exact) / exact) < 1e-9  # R1^2 - R0^2 = 2 Q0 dt: exact
+
+
+@pytest.mark.parametrize("law", ["syringe", "bottle"])
+def test_compressible_gas_volume(law):
+    """Rigid front: the bubble volume R^2/2 follows the law's gas volume (exactly, the scheme
+    is conservative)."""
+    p_a = 50.0
+    if law == "syringe":
+        injection = Syringe(Q0=20.0, p_a=p_a, V0=200.0)
+    else:
+        injection = Bottle(Q0=20.0, p_a=p_a, V0=0.125)
+    rows = np.array(reduced_series(rigid_front(), flat_bulge(), injection, PARAMS))
+    t, R, _, pb, Q = rows[:, :5].T
+    s = 1 + pb / p_a
+    if law == "syringe":  # V0 (1 - 1/s) of the pumped gas is stored compressed
+        volume = 0.125 + 20.0 * t - 200.0 * (1 - 1 / s)
+    else:  # all gas sits in the bubble
+        volume = (0.125 + 20.0 * t) / s
+    assert np.max(np.abs(R**2 / 2 - volume) / volume) < 1e-9
+    assert Q[1:].max() > 0 and np.all(Q[-20:] > 0)
+    assert np.max(pb) < 20.0 * np.log(40.0)  # never above the rigid incompressible start
+
+
+def test_infer_flux_round_trip(tmp_path):
+    """Q inferred from the reduced model's own R(t) is its Q (incompressible: Q0)."""
+    scene = load_scene("two-phase", ["cell.Rout=10", "injection.Q0=10"])
+    run_reduced(scene, tmp_path, front=rigid_front(), bulge=flat_bulge())
+    header = (tmp_path / "series.csv").read_text().splitlines()[0].split(",")
+    assert tuple(header) == SERIES_COLUMNS
+    out = infer_flux(tmp_path / "series.csv", rigid_front())
+    assert np.allclose(out["Q_inferred"], 10.0, rtol=1e-9)
+    # a two-column (t, R) experiment: Rdot from differences, Q ~ Q0 away from the ends
+    data = np.genfromtxt(tmp_path / "series.csv", delimiter=",", names=True)
+    two = tmp_path / "exp.csv"
+    np.savetxt(two, np.c_[data["t"], data["R"]], delimiter=",", header="t,R", comments="")
+    Q = infer_flux(two, rigid_front())["Q_inferred"]
+    assert np.allclose(Q[5:-5], 10.0, rtol=2e-2)
+
+
+def test_front_table_cached_and_inverse(tmp_path):
+    """The travelling-wave table (coarse): built once, then read from the cache; the speed
+    inverse recovers Rdot; q_front = (1 - m) Rdot < Rdot with films."""
+    kw = dict(Rdot_max=3.0, Rdot_min=-1.0, step=1.0, refine=0.5, cache_dir=tmp_path)
+    a = front_table(0.1, 1 / 12, **kw)
+    b = front_table(0.1, 1 / 12, **kw)
+    assert len(list(tmp_path.glob("front-*.npz"))) == 1
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.dp, b.dp)
+    assert a.speed(float(a.q_front(2.5))) == pytest.approx(2.5, abs=1e-10)
+    pos = a.Rdot > 0
+    assert np.all(a.q[pos] < a.Rdot[pos])
+
+
+def test_table_range_checked():
+    with pytest.raises(ValueError, match="outside the front table"):
+        rigid_front().speed(1e6)
