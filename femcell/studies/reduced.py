@@ -26,7 +26,9 @@ import csv
 import hashlib
 import json
 import time
+from bisect import bisect_right
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +74,32 @@ def _load_or_build(kind: str, key: dict, cache_dir, build) -> dict:
     return arrays
 
 
+class _Spline:
+    """A PCHIP interpolant evaluated at scalars in plain Python (scipy's per-call overhead is
+    ~50 times the arithmetic, and the reduced model evaluates its tables ~10^5 times)."""
+
+    def __init__(self, x: np.ndarray, y: np.ndarray):
+        pchip = PchipInterpolator(x, y)
+        self.vector = pchip
+        self.knots = [float(v) for v in pchip.x]
+        self.coef = [tuple(float(c) for c in col) for col in pchip.c.T]
+        self.last = len(self.coef) - 1
+
+    def _piece(self, x: float):
+        i = min(max(bisect_right(self.knots, x) - 1, 0), self.last)
+        return self.coef[i], x - self.knots[i]
+
+    def __call__(self, x):
+        if not np.isscalar(x):
+            return self.vector(x)
+        (a, b, c, d), h = self._piece(float(x))
+        return ((a * h + b) * h + c) * h + d
+
+    def derivative(self, x: float) -> float:
+        (a, b, c, _), h = self._piece(float(x))
+        return (3 * a * h + 2 * b) * h + c
+
+
 @dataclass
 class FrontTable:
     """q_front(Rdot), dp_front(Rdot) and the front's b_min, tabulated on increasing Rdot."""
@@ -87,11 +115,10 @@ class FrontTable:
     def __post_init__(self):
         if np.any(np.diff(self.q) <= 0):
             raise ValueError("front table: q_front(Rdot) must increase (use a smaller Rdot_max)")
-        self._q = PchipInterpolator(self.Rdot, self.q)
-        self._dp = PchipInterpolator(self.Rdot, self.dp)
-        self._b = PchipInterpolator(self.Rdot, self.b_min)
-        self._inv = PchipInterpolator(self.q, self.Rdot)
-        self._dq = self._q.derivative()
+        self._q = _Spline(self.Rdot, self.q)
+        self._dp = _Spline(self.Rdot, self.dp)
+        self._b = _Spline(self.Rdot, self.b_min)
+        self._inv = _Spline(self.q, self.Rdot)
 
     def q_front(self, Rdot):
         return self._q(Rdot)
@@ -111,7 +138,7 @@ class FrontTable:
             )
         r = float(self._inv(q))
         for _ in range(3):
-            r -= (float(self._q(r)) - q) / float(self._dq(r))
+            r -= (self._q(r) - q) / self._q.derivative(r)
         return r
 
 
@@ -149,14 +176,15 @@ class BulgeTable:
     build_seconds: float = 0.0
 
     def __post_init__(self):
-        self._dp = PchipInterpolator(self.q, self.dp)
-        self._b = PchipInterpolator(self.q, self.b_min)
+        self._dp = _Spline(self.q, self.dp)
+        self._b = _Spline(self.q, self.b_min)
+        self._q_max = float(self.q[-1])
 
     def dp_bulge(self, q):
-        return self._dp(np.clip(q, 0.0, self.q[-1]))
+        return self._dp(min(max(q, 0.0), self._q_max) if np.isscalar(q) else np.clip(q, 0, None))
 
     def bulge_b_min(self, q):
-        return self._b(np.clip(q, 0.0, self.q[-1]))
+        return self._b(min(max(q, 0.0), self._q_max) if np.isscalar(q) else np.clip(q, 0, None))
 
 
 def bulge_table(
@@ -216,6 +244,14 @@ def _row(front, bulge, p, t, R, Q, Rdot):
     return (t, R, Rdot, pb, Q, min(bf, bb), R if bf < bb else p.Rout)
 
 
+def _step_equations(front, bulge, p, law, step: Step, R0: float, y) -> list[float]:
+    """R1 - R0 = dt q_front^-1(Q1 / R_mid) and the injection law's residual at (R1, Q1)."""
+    R1, Q1 = y
+    R_mid = 0.5 * (R0 + R1)
+    pb1 = float(_pressure(front, bulge, p, R1, Q1, front.speed(Q1 / R1)))
+    return [R1 - R0 - step.dt * front.speed(Q1 / R_mid), law.residual(Q1, pb1, step)[0]]
+
+
 def _newton2(F, y: np.ndarray, tol: float = 1e-12, max_it: int = 30) -> tuple[float, float]:
     """Newton's method for the two step equations, Jacobian by central differences."""
     for _ in range(max_it):
@@ -237,9 +273,9 @@ def reduced_series(
     bulge: BulgeTable,
     law,
     p: ReducedParams,
-    dR: float = 0.02,
+    dR: float = 0.05,
     R_stop: float | None = None,
-    rel: float = 0.01,
+    rel: float = 0.02,
 ) -> list[tuple]:
     """Rows (SERIES_COLUMNS) of the reduced model from R = Rinit to R_stop (escape).
 
@@ -263,16 +299,8 @@ def reduced_series(
     while R < R_stop - 1e-9 and t < p.t_end:
         h = min(dR, rel * R, R_stop - R)
         dt = min(h / max(Rdot, 1e-12), 1.25 * dt)  # the cap lets a compressed start build up
-        R0, pb0 = R, pb
-
-        def equations(y):
-            R1, Q1 = y
-            R_mid = 0.5 * (R0 + R1)
-            pb1 = float(_pressure(front, bulge, p, R1, Q1, front.speed(Q1 / R1)))
-            G = law.residual(Q1, pb1, Step(t, dt, pb0))[0]
-            return [R1 - R0 - dt * front.speed(Q1 / R_mid), G]
-
-        R, Q = _newton2(equations, np.array([R0 + dt * Rdot, max(Q, 1e-9)]))
+        equations = partial(_step_equations, front, bulge, p, law, Step(t, dt, pb), R)
+        R, Q = _newton2(equations, np.array([R + dt * Rdot, max(Q, 1e-9)]))
         t += dt
         Rdot = front.speed(Q / R)
         pb = float(_pressure(front, bulge, p, R, Q, Rdot))
@@ -285,7 +313,7 @@ def run_reduced(
     out_dir,
     front: FrontTable | None = None,
     bulge: BulgeTable | None = None,
-    dR: float = 0.02,
+    dR: float = 0.05,
 ) -> dict:
     """``femcell run SCENE --model reduced``: series.csv and summary.json into ``out_dir``."""
     b = scene.bubble

@@ -1,0 +1,186 @@
+"""Paper Fig. 12 (fig:twapp): the reduced travelling-wave model against full simulations.
+
+Three cells Rout = 5, 10, 20 with Q0 = Rout, incompressible gas, Gamma = 0.1, H = 0.01 pi/4,
+C = 1/12 (b0/d = 0.1). The full model is the time-dependent femcell run (read from
+``--full DIR/Rout<R>/series.csv`` when present, run here otherwise); the reduced model is
+paper eq. (tw_app) (:mod:`femcell.studies.reduced`) with the travelling-wave tables at
+(Gamma, C) and the planar rim-bulge table, both cached under ``cache/``. Draws (a) Rdot and
+(b) p_b against R, full (solid) and reduced (dashed), with the rigid no-film prediction
+Rdot = Q0/R, p_b = Q0 ln(Rout/R) dotted, and (c) the outflow inferred from the full runs' R(t)
+with the travelling-wave q_front (Q = q_front(Rdot) R) against the true Q = Q0.
+
+Reports, per cell, the relative differences (mean and max over the middle half of the R range
+of the run) of Rdot and p_b (reduced against full) and of the inferred Q (against Q0), the wall
+time of the full run (from its summary.json) and of the reduced model, and the table-building
+times. Writes ``comparison.json``, ``fig12.png`` and the reduced runs under --out.
+
+    python demos/fig12_reduced.py [--fast] [--h 0.1] [--full out/fig12_full]
+                                  [--out out/fig12_reduced]
+
+--fast: Rout = 5 only, h_surface = 0.2, the run stopped at t = 1, coarse tables.
+
+Ends with asserts on what the figure shows: the reduced model follows the full one, films make
+Rdot exceed the no-film prediction Q0/R, the inferred flux is close to Q0, and (full mode) the
+agreement is best at Rout = 20.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from femcell.config.scene import load_scene  # noqa: E402
+from femcell.studies.reduced import bulge_table, front_table, infer_flux, run_reduced  # noqa: E402
+
+GAMMA, H, C = 0.1, 0.01 * np.pi / 4, 1 / 12
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--fast", action="store_true")
+    parser.add_argument("--h", type=float, default=0.1, help="h_surface of the full runs")
+    parser.add_argument("--full", type=Path, default=Path("out/fig12_full"))
+    parser.add_argument("--out", type=Path, default=Path("out/fig12_reduced"))
+    return parser.parse_args(argv)
+
+
+def scene_for(Rout: float, h: float, t_end: float | None = None):
+    sets = [
+        f"cell.Rout={Rout}",
+        f"injection.Q0={Rout}",
+        f"bubble.Gamma={GAMMA}",
+        f"bubble.H={H}",
+        f"bubble.C={C}",
+        f"numerics.h_surface={h}",
+    ]
+    if t_end is not None:
+        sets.append(f"stopping.t_end={t_end}")
+    return load_scene("two-phase-st", sets)
+
+
+def full_run(scene, run_dir: Path) -> dict:
+    """The full model's series (run now unless run_dir already holds a finished run)."""
+    if not (run_dir / "summary.json").is_file():
+        from femcell.stepping.stepper import run
+
+        run(scene, run_dir, progress=False)
+    series = np.genfromtxt(run_dir / "series.csv", delimiter=",", names=True)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    return {"series": series, "wall_s": summary.get("wall_s", summary.get("wall_time"))}
+
+
+def middle_half(R: np.ndarray) -> np.ndarray:
+    lo, hi = R.min(), R.max()
+    return (R >= lo + 0.25 * (hi - lo)) & (R <= lo + 0.75 * (hi - lo))
+
+
+def relative(a, b):
+    d = np.abs(a - b) / np.abs(b)
+    return {"mean": float(np.mean(d)), "max": float(np.max(d))}
+
+
+def compare(Rout, full, reduced_dir, front):
+    s = full["series"]
+    red = np.genfromtxt(reduced_dir / "series.csv", delimiter=",", names=True)
+    mid = middle_half(s["R"]) & (s["R"] >= red["R"][0])
+    inferred = infer_flux(reduced_dir.parent / f"full_Rout{Rout:g}.csv", front)
+    return {
+        "Rdot": relative(np.interp(s["R"][mid], red["R"], red["Rdot"]), s["Rdot"][mid]),
+        "p_b": relative(np.interp(s["R"][mid], red["R"], red["p_b"]), s["p_b"][mid]),
+        "Q_inferred": relative(inferred["Q_inferred"][mid], s["Q"][mid]),
+        "R_range": [float(s["R"][mid].min()), float(s["R"][mid].max())],
+        "inferred": inferred,
+    }
+
+
+def draw(results, path: Path):
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    for Rout, res in results.items():
+        s, red = res["full"]["series"], res["reduced"]
+        (line,) = axes[0].plot(s["R"], s["Rdot"], label=f"Rout = {Rout:g}")
+        c = line.get_color()
+        axes[0].plot(red["R"], red["Rdot"], "--", c=c)
+        axes[0].plot(s["R"], Rout / s["R"], ":", c=c)
+        axes[1].plot(s["R"], s["p_b"], c=c)
+        axes[1].plot(red["R"], red["p_b"], "--", c=c)
+        axes[1].plot(s["R"], Rout * np.log(Rout / s["R"]), ":", c=c)
+        axes[2].plot(s["R"], s["Q"], c=c)
+        axes[2].plot(s["R"], res["cmp"]["inferred"]["Q_inferred"], "--", c=c)
+    axes[0].set(xlabel="R", ylabel="Rdot", yscale="log")
+    axes[1].set(xlabel="R", ylabel="p_b")
+    axes[2].set(xlabel="R", ylabel="Q")
+    axes[0].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    cells = (5.0,) if args.fast else (5.0, 10.0, 20.0)
+    h = 0.2 if args.fast else args.h
+    table_kw = dict(Rdot_max=20.0, step=1.0, refine=0.5) if args.fast else {}
+    t0 = time.perf_counter()
+    front = front_table(GAMMA, C, **table_kw)
+    bulge = bulge_table(h_surface=0.2) if args.fast else bulge_table()
+    tables_s = time.perf_counter() - t0
+    results, report = {}, {}
+    for Rout in cells:
+        scene = scene_for(Rout, h, 1.0 if args.fast else None)
+        full = full_run(scene, (out / "fast" if args.fast else args.full) / f"Rout{Rout:g}")
+        csv_copy = out / f"full_Rout{Rout:g}.csv"
+        np.savetxt(
+            csv_copy,
+            full["series"],
+            delimiter=",",
+            header=",".join(full["series"].dtype.names),
+            comments="",
+        )
+        t1 = time.perf_counter()
+        summary = run_reduced(scene, out / f"reduced_Rout{Rout:g}", front, bulge)
+        reduced_s = time.perf_counter() - t1
+        red = np.genfromtxt(out / f"reduced_Rout{Rout:g}" / "series.csv", delimiter=",", names=True)
+        cmp = compare(Rout, full, out / f"reduced_Rout{Rout:g}", front)
+        results[Rout] = {"full": full, "reduced": red, "cmp": cmp}
+        report[f"Rout={Rout:g}"] = {
+            **{k: v for k, v in cmp.items() if k != "inferred"},
+            "full_wall_s": full["wall_s"],
+            "reduced_wall_s": reduced_s,
+            "reduced_steps": summary["steps"],
+        }
+    report["tables_s"] = {
+        "front_build": front.build_seconds,
+        "bulge_build": bulge.build_seconds,
+        "load_or_build_now": tables_s,
+    }
+    (out / "comparison.json").write_text(json.dumps(report, indent=2))
+    print(json.dumps(report, indent=2))
+    draw(results, out / "fig12.png")
+    check(results, report, args.fast)
+
+
+def check(results, report, fast: bool):
+    for Rout, res in results.items():
+        r = report[f"Rout={Rout:g}"]
+        assert r["Rdot"]["mean"] < (0.15 if fast else 0.1), ("reduced Rdot follows the run", r)
+        assert r["Q_inferred"]["mean"] < 0.15, ("inferred Q close to the true Q", r)
+        s = res["full"]["series"]
+        mid = middle_half(s["R"])
+        assert np.all(s["Rdot"][mid] > Rout / s["R"][mid]), "films: the front outruns Q0/R"
+    if not fast:
+        errs = [report[f"Rout={R:g}"]["Rdot"]["mean"] for R in (5.0, 10.0, 20.0)]
+        assert errs[2] < errs[0], ("agreement is best at Rout = 20", errs)
+
+
+if __name__ == "__main__":
+    main()
