@@ -258,8 +258,9 @@ class Slab:
         b = self.create_vector() if out is None else out
         b.zeroEntries()
         bcs = clamped_bcs(self.W, self.facet_tags, self.clamped, self.roller, values=values)
-        compat.apply_lifting(b, self.a, bcs)
-        compat.set_bc(b, bcs)
+        dolfinx.fem.petsc.apply_lifting(b, [self.a], bcs=[bcs])
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        dolfinx.fem.petsc.set_bc(b, bcs)
         return b
 
     def pressure_rhs(self, p_nodes: np.ndarray, out: PETSc.Vec | None = None) -> PETSc.Vec:

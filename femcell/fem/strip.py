@@ -19,10 +19,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import dolfinx.io
 import gmsh
 from mpi4py import MPI
 
-from . import compat
 from .mesh import AXIS, BOTTOM, RIM, SLAB, TOP
 
 __all__ = ["StripParams", "StripMesh", "create_strip"]
@@ -185,7 +185,7 @@ def create_strip(params: StripParams, comm: MPI.Comm = MPI.COMM_WORLD) -> StripM
             gmsh.finalize()
             raise
     try:
-        mesh, _, facet_tags = compat.model_to_mesh(gmsh.model, comm, rank=0)
+        mesh, _, facet_tags = dolfinx.io.gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2)
     finally:
         if comm.rank == 0:
             gmsh.finalize()
