@@ -100,3 +100,40 @@ def test_front_table_cached_and_inverse(tmp_path):
 def test_table_range_checked():
     with pytest.raises(ValueError, match="outside the front table"):
         rigid_front().speed(1e6)
+
+
+def test_cli_reduced_run_and_infer_flux(tmp_path, monkeypatch):
+    """`femcell run SCENE --model reduced` writes the series; `femcell infer-flux` reads it."""
+    from femcell.cli import main
+    from femcell.studies import reduced
+
+    monkeypatch.setattr(reduced, "front_table", lambda Gamma, C, **kw: rigid_front(Gamma))
+    monkeypatch.setattr(reduced, "bulge_table", lambda **kw: flat_bulge())
+    out = tmp_path / "run"
+    status = main(
+        [
+            "run",
+            "two-phase",
+            "--set",
+            "cell.Rout=10",
+            "--set",
+            "injection.Q0=10",
+            "--model",
+            "reduced",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
+    assert status == 0 and (out / "series.csv").is_file() and (out / "summary.json").is_file()
+    assert main(["infer-flux", str(out)]) == 0
+    data = np.genfromtxt(out / "inferred_flux.csv", delimiter=",", names=True)
+    assert np.allclose(data["Q_inferred"], data["Q_true"], rtol=1e-9)
+
+
+def test_cli_bad_input():
+    from femcell.cli import main
+
+    assert main(["wave", "--sweep", "1:2"]) == 2
+    assert main(["wave"]) == 2
+    assert main(["infer-flux", "/nonexistent/run"]) == 2

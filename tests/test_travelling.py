@@ -160,3 +160,19 @@ def test_operator_rejects_front_off_vertex():
     op = StripOperator(dataclasses.replace(COARSE, h_front=0.05, h_surface=0.1))
     assert op.x[op.k] == 0.0 and op.k % 2 == 0
     assert isinstance(TravellingWave(op).solve(0.0)[0].dp, float)
+
+
+def test_cli_wave(tmp_path, capsys):
+    """`femcell wave --Rdot` prints the JSON summary; `--sweep` writes the branch CSV."""
+    import json
+
+    from femcell.cli import main
+
+    assert main(["wave", "--Rdot", "1", "--Gamma", "0.5", "--refine", "0.5"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"Rdot", "q", "dp", "m", "b_min", "x_bmin"} <= set(out) and out["q"] == 1.0
+    csv_path, prof = tmp_path / "b.csv", tmp_path / "p.csv"
+    args = ["wave", "--sweep", "-1:1:3", "--refine", "0.5", "--out", str(csv_path)]
+    assert main([*args, "--profiles", str(prof)]) == 0
+    data = np.genfromtxt(csv_path, delimiter=",", names=True)
+    assert np.allclose(data["Rdot"], [-1, 0, 1]) and prof.is_file()

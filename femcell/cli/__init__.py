@@ -21,7 +21,17 @@ import sys
 __all__ = ["main", "build_parser", "COMMANDS", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
-COMMANDS = ("run", "threshold", "sweep", "quasisteady", "scenes", "plot", "export")
+COMMANDS = (
+    "run",
+    "threshold",
+    "sweep",
+    "quasisteady",
+    "scenes",
+    "plot",
+    "export",
+    "wave",
+    "infer_flux",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -38,6 +38,12 @@ def register(sub) -> None:
         "--quiet", action="store_true", help="nothing on stderr unless something is wrong"
     )
     q.add_argument("--verbose", action="store_true", help="also the form compiler's JIT log")
+    q.add_argument(
+        "--model",
+        choices=("full", "reduced"),
+        default="full",
+        help="reduced: the travelling-wave model of paper eq. tw_app (same series.csv)",
+    )
     q.set_defaults(func=cmd_run)
 
 
@@ -83,6 +89,17 @@ def _report(name: str, scene, summary: dict, out: Path, stop) -> int:
     return EXIT_OK
 
 
+def _run_reduced(scene, out) -> int:
+    from ..studies.reduced import run_reduced
+
+    summary = run_reduced(scene, out)
+    print(
+        f"{scene.name}: reduced model, {summary['outcome']} at t = {summary['t_final']:.6g}"
+        f" after {summary['steps']} steps; results in {out}"
+    )
+    return EXIT_OK
+
+
 def cmd_run(args) -> int:
     from mpi4py import MPI
 
@@ -92,6 +109,8 @@ def cmd_run(args) -> int:
     check_out_dir(args.out, args.resume, args.overwrite)
     scene = _scene(args)
     rank0 = MPI.COMM_WORLD.rank == 0
+    if args.model == "reduced":
+        return _run_reduced(scene, args.out) if rank0 else 0
     if args.resume:
         done = check_resume(args.out, scene).finished  # a refusal here writes nothing
         if done is not None:

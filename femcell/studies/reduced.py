@@ -337,7 +337,7 @@ def run_reduced(
         "steps": len(rows) - 1,
         "wall_s": wall,
         "table_build_s": {"front": front.build_seconds, "bulge": bulge.build_seconds},
-        "scene": scene.name,
+        "scene": scene.to_dict(),
         "parameters": asdict(p),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

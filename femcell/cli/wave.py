@@ -1,0 +1,75 @@
+"""``femcell wave``: the travelling-wave front at one speed, or its branch over a range."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+def register(sub) -> None:
+    q = sub.add_parser("wave", help="travelling-wave front: q, dp, m, b_min at an imposed Rdot")
+    q.add_argument("--Rdot", type=float, help="front speed")
+    q.add_argument("--sweep", metavar="A:B:N", help="instead: N speeds from A to B (a branch)")
+    q.add_argument("--Gamma", type=float, default=0.0, help="static capillary parameter")
+    q.add_argument("--C", type=float, default=0.0, help="film parameter (Ca = C Rdot)")
+    q.add_argument("--refine", type=float, default=1.0, help="mesh refinement factor")
+    q.add_argument("--out", type=Path, help="branch CSV (with --sweep; default wave-branch.csv)")
+    q.add_argument("--profiles", type=Path, help="write the b(x), p(x) profiles to this CSV")
+    q.set_defaults(func=cmd_wave)
+
+
+def parse_sweep(text: str) -> tuple[float, float, int]:
+    from ..config.scene import SceneError
+
+    try:
+        a, b, n = text.split(":")
+        a, b, n = float(a), float(b), int(n)
+    except ValueError:
+        raise SceneError(f"--sweep = {text!r}: must be A:B:N (two numbers and a count)") from None
+    if n < 1:
+        raise SceneError(f"--sweep = {text!r}: N must be >= 1")
+    return a, b, n
+
+
+def _check(args):
+    from ..config.scene import SceneError
+
+    if (args.Rdot is None) == (args.sweep is None):
+        raise SceneError("wave: give either --Rdot V or --sweep A:B:N")
+    if args.Gamma < 0 or args.C < 0 or args.refine <= 0:
+        raise SceneError(
+            f"wave: --Gamma = {args.Gamma}, --C = {args.C} must be >= 0 and --refine > 0"
+        )
+
+
+def cmd_wave(args) -> int:
+    _check(args)
+    sweep = parse_sweep(args.sweep) if args.sweep else None
+    import numpy as np
+
+    from ..studies import travelling as tw
+
+    if sweep is None:
+        params = tw.strip_for(args.Rdot, args.C, refine=args.refine)
+        sol = tw.wave_solution(args.Rdot, args.Gamma, args.C, params)
+        print(json.dumps(sol.summary(), indent=2))
+        solutions = [sol]
+    else:
+        speeds = np.linspace(*sweep)
+        params = tw.strip_for(float(max(speeds.max(), 0.0)), args.C, refine=args.refine)
+        branch = tw.wave_branch(speeds, args.Gamma, args.C, params=params)
+        path = tw.write_branch_csv(args.out or Path("wave-branch.csv"), branch)
+        print(
+            json.dumps(
+                {
+                    "branch": str(path),
+                    "solutions": len(branch.solutions),
+                    "critical": branch.critical,
+                },
+                indent=2,
+            )
+        )
+        solutions = branch.solutions
+    if args.profiles is not None:
+        tw.write_profiles_csv(args.profiles, solutions)
+    return 0
