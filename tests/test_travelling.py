@@ -172,7 +172,7 @@ def test_cli_wave(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert {"Rdot", "q", "dp", "m", "b_min", "x_bmin"} <= set(out) and out["q"] == 1.0
     csv_path, prof = tmp_path / "b.csv", tmp_path / "p.csv"
-    args = ["wave", "--sweep", "-1:1:3", "--refine", "0.5", "--out", str(csv_path)]
+    args = ["wave", "--sweep=-1:1:3", "--refine", "0.5", "--out", str(csv_path)]
     assert main([*args, "--profiles", str(prof)]) == 0
     data = np.genfromtxt(csv_path, delimiter=",", names=True)
     assert np.allclose(data["Rdot"], [-1, 0, 1]) and prof.is_file()

@@ -9,7 +9,9 @@ from pathlib import Path
 def register(sub) -> None:
     q = sub.add_parser("wave", help="travelling-wave front: q, dp, m, b_min at an imposed Rdot")
     q.add_argument("--Rdot", type=float, help="front speed")
-    q.add_argument("--sweep", metavar="A:B:N", help="instead: N speeds from A to B (a branch)")
+    q.add_argument(
+        "--sweep", metavar="A:B:N", help="instead: N speeds from A to B (--sweep=-5:20:51)"
+    )
     q.add_argument("--Gamma", type=float, default=0.0, help="static capillary parameter")
     q.add_argument("--C", type=float, default=0.0, help="film parameter (Ca = C Rdot)")
     q.add_argument("--refine", type=float, default=1.0, help="mesh refinement factor")
