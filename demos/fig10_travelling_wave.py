@@ -46,13 +46,14 @@ def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fast", action="store_true", help="coarse mesh, Rdot <= 5")
     parser.add_argument("--out", default="out/fig10_travelling_wave")
+    parser.add_argument("--refine", type=float, default=1.0, help="mesh refinement factor")
     return parser.parse_args(argv)
 
 
-def compute(fast: bool):
+def compute(fast: bool, refine: float = 1.0):
     """The three branches (Gamma = 0 down to the critical speed) on one strip."""
     Rdot_max = 5.0 if fast else 20.0
-    params = strip_for(Rdot_max, refine=0.5 if fast else 1.0)
+    params = strip_for(Rdot_max, refine=0.5 if fast else refine)
     speeds = np.unique(
         np.concatenate([np.arange(-5.0, Rdot_max + 0.01, 1.0 if fast else 0.5), PROFILE_SPEEDS])
     )
@@ -61,7 +62,8 @@ def compute(fast: bool):
     for Gamma in (0.0, 0.5, 1.0):
         # at Gamma = 0 continue past -5 so that the critical speed is met and bracketed
         extra = np.arange(-7.0, -5.0, 0.5) if Gamma == 0.0 else []
-        branches[Gamma] = wave_branch(np.concatenate([speeds, extra]), Gamma, params=params)
+        targets = np.concatenate([speeds, extra])
+        branches[Gamma] = wave_branch(targets, Gamma, params=params, tol=1e-2 if fast else 1e-3)
     return params, branches
 
 
@@ -104,7 +106,7 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    params, branches = compute(args.fast)
+    params, branches = compute(args.fast, args.refine)
     for Gamma, br in branches.items():
         write_branch_csv(out / f"branch_G{Gamma:g}.csv", br)
     profiles = [

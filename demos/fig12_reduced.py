@@ -49,6 +49,8 @@ def parse_args(argv=None):
     parser.add_argument("--h", type=float, default=0.1, help="h_surface of the full runs")
     parser.add_argument("--full", type=Path, default=Path("out/fig12_full"))
     parser.add_argument("--out", type=Path, default=Path("out/fig12_reduced"))
+    parser.add_argument("--table-refine", type=float, default=1.0, help="travelling-wave mesh")
+    parser.add_argument("--bulge-h", type=float, default=0.1, help="h_surface of the bulge table")
     return parser.parse_args(argv)
 
 
@@ -129,10 +131,13 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     cells = (5.0,) if args.fast else (5.0, 10.0, 20.0)
     h = 0.2 if args.fast else args.h
-    table_kw = dict(Rdot_max=20.0, step=1.0, refine=0.5) if args.fast else {}
+    if args.fast:
+        table_kw = dict(Rdot_max=20.0, step=1.0, refine=0.5)
+    else:
+        table_kw = dict(Rdot_max=40.0, step=1.0, refine=args.table_refine)
     t0 = time.perf_counter()
     front = front_table(GAMMA, C, **table_kw)
-    bulge = bulge_table(h_surface=0.2) if args.fast else bulge_table()
+    bulge = bulge_table(h_surface=0.2 if args.fast else args.bulge_h)
     tables_s = time.perf_counter() - t0
     results, report = {}, {}
     for Rout in cells:
