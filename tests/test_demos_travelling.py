@@ -25,9 +25,7 @@ def test_travelling_wave_demo_fast(name, tmp_path):
 
 
 def test_fig12_demo_fast(tmp_path, monkeypatch):
-    from femcell.studies import reduced
 
-    monkeypatch.setattr(reduced, "CACHE_DIR", tmp_path / "cache")
     demo = load("fig12_reduced")
     front_table, bulge_table = demo.front_table, demo.bulge_table
     monkeypatch.setattr(
