@@ -33,16 +33,17 @@ def main(argv=None):
     for case in args.cases:
         C, Gamma = (float(v) for v in case.split(","))
         for Rdot in args.Rdot:
-            prev = None
             runs = [(r, strip_for(Rmax, C, refine=r)) for r in args.refine]
             coarse = runs[0][1]
             doubled = dataclasses.replace(
                 coarse, L_minus=2 * coarse.L_minus, L_plus=2 * coarse.L_plus
             )
+            solved = []
             for label, params in [*runs, ("2L", doubled)]:
                 t0 = time.perf_counter()
                 s = wave_solution(Rdot, Gamma, C, params=params)
-                ref = prev if label != "2L" else first
+                # refinements against the previous resolution, the doubling against the coarsest
+                ref = solved[0] if label == "2L" else (solved[-1] if solved else None)
                 dq = abs(s.q - ref.q) if ref else float("nan")
                 ddp = abs(s.dp - ref.dp) if ref else float("nan")
                 print(
@@ -51,10 +52,7 @@ def main(argv=None):
                     f" {time.perf_counter() - t0:6.1f}",
                     flush=True,
                 )
-                if prev is None:
-                    first = s
-                if label != "2L":
-                    prev = s
+                solved.append(s)
 
 
 if __name__ == "__main__":
