@@ -176,3 +176,19 @@ def test_cli_wave(tmp_path, capsys):
     assert main([*args, "--profiles", str(prof)]) == 0
     data = np.genfromtxt(csv_path, delimiter=",", names=True)
     assert np.allclose(data["Rdot"], [-1, 0, 1]) and prof.is_file()
+
+
+@pytest.mark.slow
+def test_long_wave_limit_ahead_of_the_front():
+    """Far ahead, where the solution varies on ell = 2 Rdot / 3, the deflection tends to the
+    slab's long-wave response w = -p''/3 as ell grows (relative deviation ~ 1/ell^2)."""
+    params = strip_for(10.0, refine=0.5)
+    deviation = []
+    for Rdot in (5.0, 10.0):
+        s = wave_solution(Rdot, 0.0, params=params)
+        w = s.b - 1
+        long_wave = np.gradient((s.q + Rdot * w) / s.b**3, s.x) / 3  # -p''/3, p' = -phi
+        ell = 2 * Rdot / 3
+        sel = (s.x > 2 * ell) & (s.x < 4 * ell)
+        deviation.append(np.max(np.abs(w[sel] - long_wave[sel])) / np.max(np.abs(w[sel])))
+    assert deviation[1] < 0.1 and deviation[1] < deviation[0] / 2.5, deviation
