@@ -163,7 +163,11 @@ def front_table(
         }
 
     a = _load_or_build("front", key, cache_dir, build)
-    return FrontTable(Gamma, C, a["Rdot"], a["q"], a["dp"], a["b_min"], float(a["build_seconds"]))
+    # with films q_front has a maximum (the front peels the walls apart, m -> 1, paper §5.3):
+    # faster fronts carry less flux, so Rdot(q) is taken on the rising part only
+    end = int(np.argmax(a["q"])) + 1
+    cols = [a[k][:end] for k in ("Rdot", "q", "dp", "b_min")]
+    return FrontTable(Gamma, C, *cols, build_seconds=float(a["build_seconds"]))
 
 
 @dataclass
