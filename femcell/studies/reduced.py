@@ -227,7 +227,9 @@ def bulge_table(
         }
 
     a = _load_or_build("bulge", key, cache_dir, build)
-    return BulgeTable(a["q"], a["dp"], a["b_min"], float(a["build_seconds"]))
+    end = int(np.argmax(a["q"])) + 1  # past the largest flux (choking) the branch turns back
+    cols = [a[k][:end] for k in ("q", "dp", "b_min")]
+    return BulgeTable(*cols, build_seconds=float(a["build_seconds"]))
 
 
 @dataclass
