@@ -93,7 +93,8 @@ def compare(Rout, full, reduced_dir, front):
     s = full["series"]
     red = np.genfromtxt(reduced_dir / "series.csv", delimiter=",", names=True)
     mid = middle_half(s["R"]) & (s["R"] >= red["R"][0])
-    inferred = infer_flux(reduced_dir.parent / f"full_Rout{Rout:g}.csv", front)
+    full_csv = reduced_dir.parent / f"full_Rout{Rout:g}.csv"
+    inferred = infer_flux(full_csv, front, reduced_dir / "inferred_flux_from_full.csv")
     return {
         "Rdot": relative(np.interp(s["R"][mid], red["R"], red["Rdot"]), s["Rdot"][mid]),
         "p_b": relative(np.interp(s["R"][mid], red["R"], red["p_b"]), s["p_b"][mid]),
