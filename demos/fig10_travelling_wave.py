@@ -10,7 +10,7 @@ from the last converged speed and estimated by extrapolating b_min(Rdot) linearl
 One strip serves every speed: it is sized for the fastest advance (L_plus grows with the decay
 length ell = 2 Rdot / 3 of the far field, see :mod:`femcell.studies.travelling`) and factored
 once. Writes ``branch_G*.csv`` (Rdot, q, dp, m, b_min, x_bmin), ``profiles.csv`` and
-``fig10.png`` under --out.
+``fig10_travelling_wave.png`` under --out.
 
     python demos/fig10_travelling_wave.py [--fast] [--out out/fig10_travelling_wave]
 
@@ -113,7 +113,7 @@ def main(argv=None):
         s for s in branches[0.0].solutions + branches[1.0].solutions if s.Rdot in PROFILE_SPEEDS
     ]
     write_profiles_csv(out / "profiles.csv", profiles)
-    draw(branches, out / "fig10.png")
+    draw(branches, out / "fig10_travelling_wave.png")
     report = {
         "strip": {"L_minus": params.L_minus, "L_plus": params.L_plus, "h_front": params.h_front},
         "critical": {str(G): br.critical for G, br in branches.items()},

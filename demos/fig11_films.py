@@ -10,7 +10,7 @@ and the fluid (gamma / G) moves along Gamma = 0.01 / C; C = 0.1, 1, 10 (Gamma = 
 
 Checks (paper §5.3): q = (1 - m) Rdot with m = f1(C Rdot) b(0); m grows with Rdot, so
 q / Rdot falls, q < Rdot for every C > 0; dp with films is smaller in magnitude than without
-(compare with C = 0 at Rdot = 10). Writes ``branches.csv``, ``profiles.csv``, ``fig11.png``
+(compare with C = 0 at Rdot = 10). Writes ``branches.csv``, ``profiles.csv``, ``fig11_films.png``
 under --out.
 
     python demos/fig11_films.py [--fast] [--out out/fig11_films]
@@ -127,7 +127,7 @@ def main(argv=None):
     write_profiles_csv(
         args.out / "profiles.csv", [s for s in ref.solutions if s.Rdot in (1, 10, 100)]
     )
-    draw(branches, args.out / "fig11.png")
+    draw(branches, args.out / "fig11_films.png")
     report = {
         f"C={C:g},Gamma={G:g}": {
             "q/Rdot at max": br.solutions[-1].q / br.solutions[-1].Rdot,

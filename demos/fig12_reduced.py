@@ -12,7 +12,7 @@ with the travelling-wave q_front (Q = q_front(Rdot) R) against the true Q = Q0.
 Reports, per cell, the relative differences (mean and max over the middle half of the R range
 of the run) of Rdot and p_b (reduced against full) and of the inferred Q (against Q0), the wall
 time of the full run (from its summary.json) and of the reduced model, and the table-building
-times. Writes ``comparison.json``, ``fig12.png`` and the reduced runs under --out.
+times. Writes ``comparison.json``, ``fig12_reduced.png`` and the reduced runs under --out.
 
     python demos/fig12_reduced.py [--fast] [--h 0.1] [--full out/fig12_full]
                                   [--out out/fig12_reduced]
@@ -171,7 +171,7 @@ def main(argv=None):
     }
     (out / "comparison.json").write_text(json.dumps(report, indent=2))
     print(json.dumps(report, indent=2))
-    draw(results, out / "fig12.png")
+    draw(results, out / "fig12_reduced.png")
     check(results, report, args.fast)
 
 

@@ -12,7 +12,15 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 # The demos with a --fast mode (every paper-figure demo should join this list).
-DEMOS = ("fig5_single_phase.py", "fig5_two_phase.py", "fig7_rinit_sweep.py", "fig8_quasisteady.py")
+DEMOS = (
+    "fig5_single_phase.py",
+    "fig5_two_phase.py",
+    "fig7_rinit_sweep.py",
+    "fig8_quasisteady.py",
+    "fig10_travelling_wave.py",
+    "fig11_films.py",
+    "fig12_reduced.py",
+)
 
 
 @pytest.mark.parametrize("demo", DEMOS)
