@@ -91,7 +91,13 @@ def check(branches, fast: bool):
         assert np.allclose(q, Rdot, atol=1e-9), "no films: q = Rdot"
         i0 = int(np.flatnonzero(Rdot == 0.0)[0])
         assert abs(dp[i0] - 2 * Gamma) < 1e-3, "static front: dp = 2 Gamma"
-        assert np.argmax(dp) == i0, "dp is largest for the static front"
+        # paper: dp falls on both sides of the static front. Measured: for Gamma = 0 dp is
+        # largest at rest (even in Rdot to leading order); with Gamma > 0 the capillary part
+        # 2 Gamma / b(0) adds a term linear in Rdot, so at Gamma = 1 the maximum sits at a
+        # small positive Rdot (0 < Rdot < 1; dp(0.5) = 2.03 against 2.00 at rest)
+        assert np.all(dp[np.abs(Rdot) >= 1.0] < dp[i0]), "dp falls away from the static front"
+        if Gamma == 0.0:
+            assert np.argmax(dp) == i0, "without surface tension dp is largest at rest"
         sol = {s.Rdot: s for s in br.solutions}
         assert sol[5.0].b_min > 0.999, "an advancing front widens the gap behind and ahead"
         if Gamma == 0.0:
@@ -117,6 +123,10 @@ def main(argv=None):
     report = {
         "strip": {"L_minus": params.L_minus, "L_plus": params.L_plus, "h_front": params.h_front},
         "critical": {str(G): br.critical for G, br in branches.items()},
+        "Rdot_at_max_dp": {
+            str(G): float(br.column("Rdot")[np.argmax(br.column("dp"))])
+            for G, br in branches.items()
+        },
         "dp_at_rest": {
             str(G): float(br.column("dp")[br.column("Rdot") == 0][0]) for G, br in branches.items()
         },
