@@ -46,14 +46,7 @@ def mesh_params(scene: Scene) -> MeshParams:
         )
     if has_jump(scene) and num.singular_subtraction:
         extra.update(surface_layer=RHO_MAX)  # resolve the cut-off zone of the subtraction
-    return MeshParams(
-        Rout=scene.cell.Rout,
-        h_surface=num.h_surface,
-        growth=num.growth,
-        h_max=num.h_max,
-        h_rim=num.h_rim,
-        **extra,
-    )
+    return MeshParams.from_numerics(num, scene.cell.Rout, **extra)
 
 
 @dataclass
