@@ -90,8 +90,8 @@ def _table(scene, gaps) -> tuple[dict, FluxStudy]:
     """max_flux at every gap, one mesh for all; returns ({gap: result}, the study)."""
     out, study = {}, FluxStudy(scene)
     for g in gaps:
-        res = study.max_flux(g).to_dict()
-        out[g] = res
+        result = study.max_flux(g)
+        res = out[g] = {**result.to_dict(), "branch": result.branch}  # the branch: (a, b)
         print(
             f"  gap {g:5g}: Q_max/Rout = {res['Q_max_over_Rout']:.5f} at p_b = "
             f"{res['p_b_at_max']:8.3f}, b_min = {res['b_min_at_max']:.4f} "
