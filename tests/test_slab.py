@@ -212,6 +212,8 @@ def test_surface_deflection_api():
     r, w = surface_deflection(
         lambda r: np.exp(-(r**2)), Rout=4.0, h_surface=0.2, h_max=0.4, cache_dir=None
     )
-    assert np.all(np.diff(r) > 0) and r[0] == 0.0 and r[-1] == pytest.approx(4.0)
+    # the axis node: exactly 0 from dolfinx 0.5.2, ~3e-18 from 0.9.0's dof-coordinate tabulation
+    assert np.all(np.diff(r) > 0) and r[0] == pytest.approx(0.0, abs=1e-14)
+    assert r[-1] == pytest.approx(4.0)
     assert w[0] > 0  # a central pressure peak widens the gap at the centre
     assert np.isfinite(w).all()
