@@ -44,9 +44,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="single-phase")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    ap.add_argument(
+        "--solvers", default="schur,schur-kept,lu", help="comma-separated, compared with the first"
+    )
     args = ap.parse_args(argv)
     rows = {}
-    for solver in ("schur", "lu"):
+    for solver in args.solvers.split(","):
         scene = load_scene(args.scene, [*args.set, f"numerics.solver='{solver}'"])
         rows[solver] = timed_run(scene)
     print(f"{args.scene} {' '.join(args.set)}")
@@ -59,15 +62,18 @@ def main(argv=None):
             f"{solver:8s} {r['setup']:8.2f} {r['stepping']:11.2f} {r['steps']:6d} {r['its']:7d}"
             f" {1e3 * r['stepping'] / max(r['its'], 1):10.1f}  {r['outcome']}"
         )
-    a, b = rows["schur"]["series"], rows["lu"]["series"]
-    if a["t"].size == b["t"].size:
-        diff = max(
-            np.abs(a[k] - b[k]).max() / max(np.abs(b[k]).max(), 1e-300)
-            for k in ("p_b", "b_min", "R", "Q")
-        )
-        print(f"largest relative difference of the series: {diff:.1e}")
-    else:
-        print("the two runs took different steps (they should not)")
+    names = list(rows)
+    b = rows[names[0]]["series"]
+    for other in names[1:]:
+        a = rows[other]["series"]
+        if a["t"].size == b["t"].size:
+            diff = max(
+                np.abs(a[k] - b[k]).max() / max(np.abs(b[k]).max(), 1e-300)
+                for k in ("t", "p_b", "b_min", "R", "Q")
+            )
+            print(f"{other} vs {names[0]}: largest relative difference of the series {diff:.1e}")
+        else:
+            print(f"{other} vs {names[0]}: different steps (they should not)")
     return rows
 
 

@@ -49,7 +49,7 @@ def test_defaults_are_valid_and_as_documented():
     assert (s.injection.law, s.injection.Q0, s.injection.p_a) == ("single-phase", 20.0, math.inf)
     assert s.injection.V0 is None and s.V0 is None
     assert (s.bubble.Rinit, s.bubble.Gamma, s.bubble.C, s.bubble.H) == (0.5, 0.0, 0.0, 0.0)
-    assert s.numerics.h_rim == 0.025 and s.numerics.solver == "schur"
+    assert s.numerics.h_rim == 0.025 and s.numerics.solver == "schur-kept"
     assert s.numerics.singular_subtraction is True and s.numerics.snes_max_it == 12
     assert (s.stopping.t_end, s.stopping.b_choke, s.stopping.escape_gap) == (20.0, 0.05, 0.1)
     assert s.stopping.steady_tol == 1e-4
@@ -404,3 +404,24 @@ def test_every_validation_error_is_a_scene_error():
     ):
         with pytest.raises(SceneError):
             make()
+
+
+def test_presets_set_mesh_and_tolerances_and_explicit_keys_win():
+    from femcell.config.scene import PRESETS
+
+    fast = load_scene("two-phase", ["numerics.preset='fast'"]).numerics
+    assert (fast.h_surface, fast.step_tol, fast.dt_max) == tuple(
+        PRESETS["fast"][k] for k in ("h_surface", "step_tol", "dt_max")
+    )
+    assert fast.h_rim == 0.25 * fast.h_surface  # h_rim still follows h_surface
+    mixed = load_scene("two-phase", ["numerics.preset='fast'", "numerics.h_surface=0.15"])
+    assert mixed.numerics.h_surface == 0.15 and mixed.numerics.step_tol == fast.step_tol
+    again = mixed.replace({"numerics.preset": "accurate"}).numerics
+    assert again.h_surface == 0.15 and again.step_tol == PRESETS["accurate"]["step_tol"]
+    default = load_scene("two-phase").numerics
+    assert default.preset == "default" and default.h_surface == 0.1
+    for scene in (load_scene("two-phase", ["numerics.preset='fast'"]), mixed):
+        assert Scene.from_dict(scene.to_dict(False)) == scene
+        assert Scene.from_dict(scene.to_dict()) == scene
+    with pytest.raises(SceneError, match="numerics.preset = 'quick'"):
+        load_scene("two-phase", ["numerics.preset='quick'"])

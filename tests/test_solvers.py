@@ -9,7 +9,15 @@ from petsc4py import PETSc
 from femcell.config.scene import load_scene
 from femcell.coupling.model import Model
 from femcell.coupling.problem import ConvergenceFailure, CoupledProblem
-from femcell.coupling.solvers import SOLVERS, LinearSolve, MonolithicLU, SchurSolve, make_solver
+from femcell.coupling.solvers import (
+    SOLVERS,
+    KeptSchurSolve,
+    LinearSolve,
+    MonolithicLU,
+    SchurSolve,
+    gmres,
+    make_solver,
+)
 
 SMALL = ["numerics.h_surface=0.2", "cell.Rout=6", "bubble.Rinit=2"]
 DT = 0.01
@@ -30,7 +38,7 @@ def iterate(problem: CoupledProblem, state):
 
 
 def test_strategies_are_registered_by_name(model):
-    assert SOLVERS == {"schur": SchurSolve, "lu": MonolithicLU}
+    assert SOLVERS == {"schur": SchurSolve, "schur-kept": KeptSchurSolve, "lu": MonolithicLU}
     assert all(issubclass(cls, LinearSolve) for cls in SOLVERS.values())
     with pytest.raises(ValueError, match="numerics.solver = 'cg'"):
         make_solver("cg", model.problem)
@@ -58,6 +66,48 @@ def test_schur_and_lu_solve_the_same_newton_system(model):
         steps[name] = dX.getArray().copy()
     scale = np.abs(steps["lu"]).max()
     assert np.abs(steps["schur"] - steps["lu"]).max() < 1e-9 * scale
+
+
+def test_gmres_solves_a_nonsymmetric_system_with_a_stale_preconditioner():
+    rng = np.random.default_rng(1)
+    A0 = np.eye(40) + 0.1 * rng.standard_normal((40, 40))
+    A = A0 + 0.05 * rng.standard_normal((40, 40))  # the matrix moved since A0 was "factored"
+    b = rng.standard_normal(40)
+    x, its, ok = gmres(lambda v: A @ v, lambda v: np.linalg.solve(A0, v), b, 1e-12, 40)
+    assert ok and its < 40
+    assert np.linalg.norm(A @ x - b) <= 1e-12 * np.linalg.norm(b) * 10
+    _, its_short, ok_short = gmres(lambda v: A @ v, lambda v: v, b, 1e-12, 3)
+    assert not ok_short and its_short == 3
+
+
+def test_kept_schur_solves_the_current_jacobian_with_an_old_factorisation(model):
+    """The LU factored at one iterate and step is kept at another (different dt and state),
+    and the Newton step is still the exact one: J dX = r to 1e-10 and equal to plain Schur's."""
+    state = model.initial_state()
+    kept = CoupledProblem(model.slab, model.film, solver="schur-kept")
+    kept.begin_step(state, DT)
+    kept.linearise(iterate(kept, state))
+    kept.begin_step(state, 3 * DT)
+    X = iterate(kept, state)
+    X.getArray()[:] *= 1.01
+    kept.linearise(X)
+    r = kept.create_vector()
+    r.setArray(np.linspace(1.0, 2.0, r.getLocalSize()))
+    dX = kept.create_vector()
+    kept.linear_solve.solve(r, dX)
+    solve = kept.linear_solve
+    assert solve.refreshes == 1 and 0 < solve.inner_its <= KeptSchurSolve.MAX_ITS
+    check = kept.create_vector()
+    kept.jacobian.mult(dX, check)
+    check.axpy(-1.0, r)
+    assert check.norm() < 1e-10 * r.norm()
+    plain = CoupledProblem(model.slab, model.film, solver="schur")
+    plain.begin_step(state, 3 * DT)
+    plain.linearise(X)
+    dX_plain = plain.create_vector()
+    plain.linear_solve.solve(r, dX_plain)
+    scale = np.abs(dX_plain.getArray()).max()
+    assert np.abs(dX.getArray() - dX_plain.getArray()).max() < 1e-10 * scale
 
 
 def test_petsc_options_reach_the_snes(model, capfd):

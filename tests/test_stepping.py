@@ -78,13 +78,14 @@ def test_single_phase_volume_balance_converges(tmp_path):
 
 def test_schur_and_monolithic_lu_give_the_same_series():
     series = {}
-    for solver in ("schur", "lu"):
+    for solver in ("schur", "schur-kept", "lu"):
         scene = load_scene(
             "two-phase-st", [*COARSE, "stopping.t_end=0.004", f"numerics.solver='{solver}'"]
         )
         series[solver] = advance_to_end(scene)[2].series
     for key in ("t", "R", "p_b", "Q", "b_min"):
         assert np.allclose(series["schur"][key], series["lu"][key], rtol=1e-9, atol=1e-12)
+        assert np.allclose(series["schur-kept"][key], series["lu"][key], rtol=1e-9, atol=1e-12)
 
 
 def test_planar_cell_has_a_linear_rigid_profile():

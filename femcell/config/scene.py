@@ -26,6 +26,7 @@ __all__ = [
     "GEOMETRIES",
     "LAWS",
     "SOLVERS",
+    "PRESETS",
     "H_RIM_FRACTION",
     "SECTIONS",
     "Bubble",
@@ -55,7 +56,16 @@ __all__ = [
 
 GEOMETRIES = ("axisymmetric", "planar")
 LAWS = ("single-phase", "incompressible", "syringe", "bottle")
-SOLVERS = ("schur", "lu")
+SOLVERS = ("schur", "schur-kept", "lu")
+#: Accuracy presets (``numerics.preset``): the numerics keys each sets; keys given explicitly
+#: in the scene or on the command line override them. "default" is the plain defaults. The
+#: measured error and time of each are in the README ("Speed and accuracy") and
+#: benchmarks/speed_accuracy.py.
+PRESETS: dict[str, dict[str, Any]] = {
+    "fast": dict(h_surface=0.2, step_tol=2e-2, dt_max=0.5),
+    "default": {},
+    "accurate": dict(step_tol=1e-3),  # the time step dominates the error (README)
+}
 _NONE_WORDS = ("", "none", "null")
 
 
@@ -354,12 +364,17 @@ class Numerics(Section):
         growth: Size ratio of neighbouring elements in the graded mesh.
         dt_initial, dt_min, dt_max: Time-step bounds of the adaptive stepper.
         step_tol: Target relative change / error per step.
-        solver: ``"schur"`` (block elimination reusing the slab factors) or ``"lu"``.
+        solver: ``"schur-kept"`` (block elimination reusing the slab factors, the dense Schur
+            LU kept across iterations and steps), ``"schur"`` (the Schur LU refactored every
+            iteration) or ``"lu"`` (monolithic MUMPS); all give the same series.
         singular_subtraction: Subtract the local singular solution at the pressure jump.
         snes_rtol, snes_atol, snes_max_it: Newton tolerances and iteration limit.
         max_retries: Step cuts before giving up.
         petsc: Further PETSc options (the ``[numerics.petsc]`` table: name without the leading
             ``-`` -> value), passed to the coupled problem's SNES/KSP under its prefix.
+        preset: ``"fast"``, ``"default"`` or ``"accurate"`` (:data:`PRESETS`): mesh and
+            tolerances in one word. Applied when the section is read from a mapping (scene
+            files, overrides); keys given explicitly win over the preset.
     """
 
     _section: ClassVar[str] = "numerics"
@@ -371,15 +386,34 @@ class Numerics(Section):
     dt_min: float = setting(1e-7, gt=0)
     dt_max: float = setting(0.1, gt=0)
     step_tol: float = setting(5e-3, gt=0)
-    solver: str = setting("schur", str, choices=SOLVERS)
+    solver: str = setting("schur-kept", str, choices=SOLVERS)
     singular_subtraction: bool = setting(True, bool)
     snes_rtol: float = setting(1e-9, gt=0, lt=1)
     snes_atol: float = setting(1e-10, ge=0)
     snes_max_it: int = setting(12, int, ge=1)
     max_retries: int = setting(8, int, ge=0)
     petsc: dict[str, PetscValue] = field(default_factory=dict)
+    preset: str = setting("default", str, choices=tuple(PRESETS))
     # Remembers that h_rim followed h_surface, so that overriding h_surface keeps it following.
     _h_rim_auto: bool = field(default=False, init=False, repr=False, compare=False)
+    # The keys a preset may set that were not given (they came from the preset or the
+    # defaults), so that raw() leaves them out and a changed preset (an override of
+    # numerics.preset) sets them anew.
+    _not_given: frozenset = field(default=frozenset(), init=False, repr=False, compare=False)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> Numerics:
+        """The section from a mapping, with the keys of its ``preset`` filled in first."""
+        if not isinstance(values, Mapping):
+            return super().from_mapping(values)  # the generic error
+        preset = values.get("preset", "default")
+        if preset not in PRESETS:
+            raise SceneError(f"numerics.preset = {preset!r}: must be one of {tuple(PRESETS)}")
+        filled = {k: v for k, v in PRESETS[preset].items() if k not in values}
+        section = super().from_mapping({**filled, **values})
+        preset_keys = {k for keys in PRESETS.values() for k in keys}
+        object.__setattr__(section, "_not_given", frozenset(preset_keys - set(values)))
+        return section
 
     def _check(self) -> None:
         object.__setattr__(self, "petsc", check_petsc_options("numerics.petsc", self.petsc))
@@ -388,10 +422,17 @@ class Numerics(Section):
             object.__setattr__(self, "_h_rim_auto", True)
 
     def raw(self) -> dict[str, Any]:
-        raw = super().raw()
-        raw["petsc"] = dict(self.petsc)
+        raw = self.resolved_raw()
         if self._h_rim_auto:
             raw["h_rim"] = None
+        for key in self._not_given:
+            del raw[key]
+        return raw
+
+    def resolved_raw(self) -> dict[str, Any]:
+        """Every key with its value in use (the preset's included)."""
+        raw = super().raw()
+        raw["petsc"] = dict(self.petsc)
         return raw
 
 
@@ -505,7 +546,7 @@ class Scene:
         for key in SECTIONS:
             d[key] = getattr(self, key).raw()
         if resolved:
-            d["numerics"]["h_rim"] = self.numerics.h_rim
+            d["numerics"] = self.numerics.resolved_raw()
             d["injection"]["V0"] = self.V0
         return d
 

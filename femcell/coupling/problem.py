@@ -60,7 +60,7 @@ class CoupledProblem:
     Args:
         slab: the factored slab.
         film: the film equations (with their closure).
-        solver: a name in :data:`femcell.coupling.solvers.SOLVERS` ("schur" or "lu").
+        solver: a name in :data:`femcell.coupling.solvers.SOLVERS` ("schur-kept", "schur", "lu").
         rtol, atol, max_it: Newton tolerances (PETSc options may override them).
         options_prefix: PETSc options prefix (``-femcell_snes_monitor`` etc. work).
         petsc_options: PETSc options (without the prefix: ``{"snes_monitor": ""}``) set
@@ -71,7 +71,7 @@ class CoupledProblem:
         self,
         slab: Slab,
         film: Film,
-        solver: str = "schur",
+        solver: str = "schur-kept",
         rtol: float = 1e-9,
         atol: float = 1e-10,
         max_it: int = 12,

@@ -12,7 +12,15 @@ chosen by ``numerics.solver``:
 * ``"lu"`` (:class:`MonolithicLU`): the whole Jacobian assembled as a sparse matrix and
   factored by MUMPS every iteration (the plain monolithic reference).
 
-Both are exact Newton; they agree to round-off and the tests check that.
+* ``"schur-kept"`` (:class:`KeptSchurSolve`): the same elimination, but the dense LU of S is
+  kept across Newton iterations and time steps. Each solve applies the current S exactly
+  (D v + J_w (C dload v + singular columns v): O(N^2), no new factorisation) and solves with it
+  by GMRES preconditioned by the kept LU, to a relative residual of :attr:`KeptSchurSolve.TOL`;
+  the LU is refreshed when GMRES needs more than :attr:`KeptSchurSolve.REFRESH_ITS` iterations
+  (convergence slowed: S has drifted from the kept one) or fails to converge.
+
+All are exact Newton (the kept one to ~1e-12 relative); they agree to solver tolerance and the
+tests check that.
 """
 
 from __future__ import annotations
@@ -31,7 +39,16 @@ from ..physics.film import FilmEvaluation
 if TYPE_CHECKING:
     from .problem import CoupledProblem
 
-__all__ = ["Linearisation", "LinearSolve", "SchurSolve", "MonolithicLU", "SOLVERS", "make_solver"]
+__all__ = [
+    "Linearisation",
+    "LinearSolve",
+    "SchurSolve",
+    "KeptSchurSolve",
+    "MonolithicLU",
+    "SOLVERS",
+    "make_solver",
+    "gmres",
+]
 
 
 @dataclass(frozen=True)
@@ -99,21 +116,28 @@ class SchurSolve(LinearSolve):
         zb, zdb = self._columns
         return {layout.index("dp"): zb, layout.index("R"): lin.dp * zdb}
 
-    def factor(self, lin: Linearisation) -> None:
+    def schur_matrix(self, lin: Linearisation) -> np.ndarray:
+        """The dense film Schur complement S of the Jacobian ``lin``."""
         ev = lin.film
         CL = (ev.dload.T @ self.C).T  # C dload, with C symmetric: N x nf
         for j, z in self._singular_columns(lin).items():
             CL[:, j] += z
-        S = ev.D + self.problem.jw_apply(ev, CL)
-        self._lu = scipy.linalg.lu_factor(S, check_finite=False)
+        return ev.D + self.problem.jw_apply(ev, CL)
+
+    def factor(self, lin: Linearisation) -> None:
+        self._lu = scipy.linalg.lu_factor(self.schur_matrix(lin), check_finite=False)
         self._lin = lin
+
+    def schur_solve(self, g: np.ndarray) -> np.ndarray:
+        """S^-1 g for the last factored Jacobian."""
+        return scipy.linalg.lu_solve(self._lu, g, check_finite=False)
 
     def solve(self, r: PETSc.Vec, out: PETSc.Vec) -> None:
         pr, lin = self.problem, self._lin
         slab, layout, ev = pr.slab, pr.film.layout, lin.film
         r_f = pr.split(r, self._r_slab)
         t = slab.trace(slab.solve(self._r_slab, self._tmp))
-        dy = scipy.linalg.lu_solve(self._lu, r_f - pr.jw_apply(ev, t), check_finite=False)
+        dy = self.schur_solve(r_f - pr.jw_apply(ev, t))
         rhs = slab.rhs(ev.dload @ dy, self._rhs)
         if lin.bs is not None:
             rhs.axpy(dy[layout.index("dp")], lin.bs)
@@ -121,6 +145,88 @@ class SchurSolve(LinearSolve):
         rhs.axpy(1.0, self._r_slab)
         dx = slab.solve(rhs, self._tmp)
         pr.join(dx, dy, out)
+
+
+class KeptSchurSolve(SchurSolve):
+    """:class:`SchurSolve` with the LU of S kept while GMRES on the exact S converges fast."""
+
+    name = "schur-kept"
+    #: Relative residual of the Schur solve: far below Newton's rtol, so each Newton step is
+    #: the exact one to round-off and the converged series does not change.
+    TOL = 1e-12
+    #: GMRES iterations after which the kept LU is refreshed at the next Jacobian.
+    REFRESH_ITS = 10
+    #: GMRES iterations after which the kept LU is refreshed at once and S solved directly.
+    MAX_ITS = 25
+
+    def __init__(self, problem: CoupledProblem):
+        super().__init__(problem)
+        self._stale = True
+        self.refreshes = 0  # dense LU factorisations so far (for the benchmarks)
+        self.inner_its = 0  # GMRES iterations so far
+
+    def factor(self, lin: Linearisation) -> None:
+        self._lin = lin
+        self._columns_now = self._singular_columns(lin)
+        if self._stale or self._lu is None:
+            self._refresh()
+
+    def _refresh(self) -> None:
+        self._lu = scipy.linalg.lu_factor(self.schur_matrix(self._lin), check_finite=False)
+        self._stale = False
+        self.refreshes += 1
+
+    def schur_apply(self, v: np.ndarray) -> np.ndarray:
+        """S v for the current Jacobian, without forming S (O(N^2))."""
+        ev = self._lin.film
+        z = self.C @ (ev.dload @ v)
+        for j, col in self._columns_now.items():
+            z += col * v[j]
+        return ev.D @ v + self.problem.jw_apply(ev, z)
+
+    def schur_solve(self, g: np.ndarray) -> np.ndarray:
+        def kept(v):
+            return scipy.linalg.lu_solve(self._lu, v, check_finite=False)
+
+        x, its, converged = gmres(self.schur_apply, kept, g, self.TOL, self.MAX_ITS)
+        self.inner_its += its
+        if not converged:  # S moved too far from the kept one: factor it now
+            self._refresh()
+            return kept(g)
+        if its > self.REFRESH_ITS:
+            self._stale = True
+        return x
+
+
+def gmres(apply, precondition, b: np.ndarray, rtol: float, max_it: int):
+    """Right-preconditioned GMRES for ``apply(x) = b`` from x = 0 (no restart).
+
+    Returns (x, iterations, converged); converged means ||b - apply(x)|| <= rtol ||b||.
+    """
+    beta = float(np.linalg.norm(b))
+    if beta == 0.0:
+        return np.zeros_like(b), 0, True
+    V = np.zeros((max_it + 1, b.size))
+    Z = np.zeros((max_it, b.size))
+    H = np.zeros((max_it + 1, max_it))
+    V[0] = b / beta
+    e1 = np.zeros(max_it + 1)
+    e1[0] = beta
+    y = np.zeros(0)
+    for k in range(max_it):
+        Z[k] = precondition(V[k])
+        w = apply(Z[k])
+        for _ in range(2):  # classical Gram-Schmidt, twice: orthogonal to round-off
+            h = V[: k + 1] @ w
+            w = w - h @ V[: k + 1]
+            H[: k + 1, k] += h
+        H[k + 1, k] = np.linalg.norm(w)
+        y, *_ = np.linalg.lstsq(H[: k + 2, : k + 1], e1[: k + 2], rcond=None)
+        res = float(np.linalg.norm(e1[: k + 2] - H[: k + 2, : k + 1] @ y))
+        if res <= rtol * beta or H[k + 1, k] == 0.0:
+            return y @ Z[: k + 1], k + 1, True
+        V[k + 1] = w / H[k + 1, k]
+    return y @ Z[:max_it], max_it, False
 
 
 class MonolithicLU(LinearSolve):
@@ -195,7 +301,9 @@ class MonolithicLU(LinearSolve):
         self._ksp.solve(r, out)
 
 
-SOLVERS: dict[str, type[LinearSolve]] = {cls.name: cls for cls in (SchurSolve, MonolithicLU)}
+SOLVERS: dict[str, type[LinearSolve]] = {
+    cls.name: cls for cls in (SchurSolve, KeptSchurSolve, MonolithicLU)
+}
 
 
 def make_solver(name: str, problem: CoupledProblem) -> LinearSolve:

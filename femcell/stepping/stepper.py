@@ -28,6 +28,7 @@ from ..config.scene import Scene
 from ..coupling.model import Model
 from ..coupling.predictor import extrapolate, extrapolate_vector
 from ..coupling.problem import ConvergenceFailure
+from ..io.environment import blas_info
 from ..io.output import OutputError, RunWriter, StepRecord
 from ..io.progress import ProgressBar
 from ..io.results import load_run
@@ -330,6 +331,7 @@ class Stepper:
             setup_s=model.setup_s,
             solver=self.scene.numerics.solver,
             nprocs=self.comm.size,
+            blas=blas_info(),
             b_min_final=float(result.series["b_min"][-1]) if result.steps else None,
         )
 

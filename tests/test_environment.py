@@ -1,0 +1,15 @@
+"""The BLAS a run records in its summary."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from femcell.io.environment import blas_info
+
+
+def test_blas_info_names_the_loaded_library():
+    info = blas_info()
+    assert set(info) == {"library", "version", "threads", "path"}
+    assert info["path"] is not None and Path(info["path"]).exists()
+    assert info["library"] in ("openblas", "reference", "mkl", "blis")
+    assert (info["library"] == "openblas") == ("openblas" in info["path"])
