@@ -13,10 +13,11 @@ STAMP := $(VENV)/.femcell-installed
 # `make test-debian13`. libgl1, libegl1 and libxrender1 are what the VTK wheel (pyvista) loads
 # for off-screen rendering; a minimal root lacks them and Plotter.screenshot crashes there.
 # libopenblas0-pthread replaces the reference BLAS/LAPACK (numpy, scipy and PETSc load it through
-# the libblas.so.3/liblapack.so.3 alternatives; see the blas target).
+# the libblas.so.3/liblapack.so.3 alternatives; see the blas target); python3-threadpoolctl lets a
+# run record which BLAS it used (summary.json) and keep one BLAS thread per MPI rank.
 APT_PACKAGES := python3-dolfinx python3-gmsh python3-meshio python3-petsc4py python3-mpi4py \
 	python3-numpy python3-scipy python3-h5py python3-matplotlib python3-venv python3-pip python3-tqdm \
-	openmpi-bin libopenblas0-pthread libgl1 libegl1 libxrender1
+	openmpi-bin libopenblas0-pthread python3-threadpoolctl libgl1 libegl1 libxrender1
 # MPI as root (containers, CI) needs this; harmless otherwise.
 export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1

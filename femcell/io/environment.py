@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["blas_info"]
+__all__ = ["blas_info", "limit_blas_threads"]
 
 
 def _mapped_blas() -> str | None:
@@ -53,3 +53,15 @@ def blas_info() -> dict:
     return dict(
         library=library, version=None, threads=1 if library == "reference" else None, path=path
     )
+
+
+def limit_blas_threads(n: int) -> bool:
+    """Limit the BLAS to n threads (under MPI one per rank: 2 ranks x 2 threads on 2 cores
+    oversubscribe). Returns False when threadpoolctl is missing (the limit is then the
+    environment's, OPENBLAS_NUM_THREADS)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return False
+    threadpool_limits(limits=n, user_api="blas")
+    return True

@@ -28,7 +28,7 @@ from ..config.scene import Scene
 from ..coupling.model import Model
 from ..coupling.predictor import extrapolate, extrapolate_vector
 from ..coupling.problem import ConvergenceFailure
-from ..io.environment import blas_info
+from ..io.environment import blas_info, limit_blas_threads
 from ..io.output import OutputError, RunWriter, StepRecord
 from ..io.progress import ProgressBar
 from ..io.results import load_run
@@ -366,6 +366,8 @@ def run(
             series = load_run(out_dir).series
             return {**point.finished, "already_finished": True, "series": series}
 
+    if comm.size > 1:  # the solver parallelises with MPI: one BLAS thread per rank
+        limit_blas_threads(1)
     t0 = time.perf_counter()
     model = Model.from_scene(
         scene, comm, cache_dir=DEFAULT_CACHE if cache_dir is None else cache_dir
