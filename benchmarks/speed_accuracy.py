@@ -52,15 +52,14 @@ print(json.dumps(dict(outcome=result.outcome, steps=result.steps, its=int(s["its
 #: (label, overrides) per configuration: the presets, further resolutions, and last the
 #: reference. The mesh error is far below the time-step error here (h_surface 0.1 -> 0.05
 #: moves p_b by 1e-4 of its range, benchmarks/convergence_two_phase.py), so the reference
-#: keeps h_surface = 0.1 and tightens the time step; "near-ref" (half as tight) shows how far
-#: it is converged.
+#: keeps h_surface = 0.1 and tightens the time step; "accurate" (step_tol twice the
+#: reference's) shows how far it is converged.
 CONFIGS = [
     ("fast", ["numerics.preset='fast'"]),
     ("default", []),
     ("accurate", ["numerics.preset='accurate'"]),
     ("h0.15/tol1e-2", ["numerics.h_surface=0.15", "numerics.step_tol=1e-2", "numerics.dt_max=0.5"]),
     ("h0.1/tol2e-3", ["numerics.step_tol=2e-3", "numerics.dt_max=0.2"]),
-    ("near-ref", ["numerics.step_tol=1e-3", "numerics.dt_max=0.1"]),
     ("reference", ["numerics.step_tol=5e-4", "numerics.dt_max=0.05"]),
 ]
 
@@ -122,7 +121,11 @@ def main(argv=None):
     ap.add_argument("--cache", default=str(ROOT / "meshes"))
     ap.add_argument("--json")
     ap.add_argument("--png")
+    ap.add_argument("--replot", metavar="JSON", help="only redraw --png from a --json file")
     args = ap.parse_args(argv)
+    if args.replot:
+        plot(args.scene, json.loads(Path(args.replot).read_text()), Path(args.png))
+        return []
     configs = [c for c in CONFIGS if not args.only or c[0] in args.only.split(",")]
     if configs[-1][0] != "reference":
         configs.append(CONFIGS[-1])
@@ -151,11 +154,13 @@ def main(argv=None):
             f" {r['its']:7d} {e['R']:8.1e} {e['p_b']:8.1e} {e['b_min']:8.1e}"
             f" {e['t_end']:9.1e} {r['peak_mb']:5.0f}  {r['outcome']}"
         )
+    if args.png:
+        Path(args.png).parent.mkdir(parents=True, exist_ok=True)
+        plot(args.scene, rows, Path(args.png))
     if args.json:
         slim = [{k: v for k, v in r.items() if k not in ("t", "R", "p_b", "b_min")} for r in rows]
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(slim, indent=1))
-    if args.png:
-        plot(args.scene, rows, Path(args.png))
     return rows
 
 
