@@ -28,6 +28,7 @@ from ..config.scene import Scene
 from ..coupling.model import Model
 from ..coupling.predictor import extrapolate, extrapolate_vector
 from ..coupling.problem import ConvergenceFailure
+from ..io.environment import blas_info, limit_blas_threads
 from ..io.output import OutputError, RunWriter, StepRecord
 from ..io.progress import ProgressBar
 from ..io.results import load_run
@@ -330,6 +331,7 @@ class Stepper:
             setup_s=model.setup_s,
             solver=self.scene.numerics.solver,
             nprocs=self.comm.size,
+            blas=blas_info(),
             b_min_final=float(result.series["b_min"][-1]) if result.steps else None,
         )
 
@@ -364,6 +366,8 @@ def run(
             series = load_run(out_dir).series
             return {**point.finished, "already_finished": True, "series": series}
 
+    if comm.size > 1:  # the solver parallelises with MPI: one BLAS thread per rank
+        limit_blas_threads(1)
     t0 = time.perf_counter()
     model = Model.from_scene(
         scene, comm, cache_dir=DEFAULT_CACHE if cache_dir is None else cache_dir
