@@ -1,9 +1,15 @@
 """Golden series: every bundled scene at h_surface = 0.2 reproduces its stored series.
 
 The files in ``tests/golden/`` were written by ``tests/golden/make_golden.py`` before the
-core-structure refactor; a refactor must change no number, so every accepted step (its time,
-step size, Newton count and the recorded scalars) must match to 1e-10 relative. A column is
-compared relative to its largest magnitude (R, p_b, ... change sign or pass through zero).
+core-structure refactor (and rewritten only where a change was meant to move a number: the
+last step of the escaping scenes now lands on the escape criterion). A refactor must change no
+number. On one machine and BLAS the refactor reproduced every series to 1e-10 relative; the
+stored test allows 1e-9, because round-off of another BLAS or Debian release, amplified over a
+few hundred adaptive steps, was measured at 1.5e-10 to 2.6e-10 (two-phase-st: reference BLAS
+against OpenBLAS, a fresh Debian 12 root, Debian 13's dolfinx 0.9). For the same reason a Newton
+count may differ by one at a few steps (the SNES stops one iteration earlier or later when the
+residual sits at its tolerance) while every value still agrees. A column is compared relative to
+its largest magnitude (R, p_b, ... change sign or pass through zero).
 """
 
 from __future__ import annotations
@@ -20,7 +26,8 @@ sys.path.insert(0, str(GOLDEN))
 from make_golden import COLUMNS, golden_series  # noqa: E402
 
 SCENES = sorted(p.stem for p in GOLDEN.glob("*.csv"))
-RTOL = 1e-10
+RTOL = 1e-9
+ITS_SHARE = 0.05  # steps whose Newton count may differ, by one at most
 
 
 def test_every_bundled_scene_has_a_golden_file():
@@ -36,6 +43,12 @@ def test_series_reproduces_golden(name):
     new = np.column_stack([series[k] for k in COLUMNS])
     assert new.shape == stored.shape, f"{name}: {len(new)} steps, golden {len(stored)}"
     for j, key in enumerate(COLUMNS):
+        if key == "its":
+            diff = np.abs(new[:, j] - stored[:, j])
+            assert diff.max() <= 1 and np.mean(diff > 0) <= ITS_SHARE, (
+                f"{name}.its: {int(np.sum(diff > 0))} of {len(diff)} Newton counts differ"
+            )
+            continue
         scale = max(np.max(np.abs(stored[:, j])), 1e-300)
         err = np.max(np.abs(new[:, j] - stored[:, j])) / scale
         assert err <= RTOL, f"{name}.{key}: relative difference {err:.3g}"
