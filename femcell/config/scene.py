@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 __all__ = [
+    "check_table",
     "GEOMETRIES",
     "LAWS",
     "SOLVERS",
@@ -112,6 +113,18 @@ class Spec:
             if bs is not None
             for b in (bs if isinstance(bs, tuple) else (bs,))
         ]
+
+
+def check_table(section: str, values: Any, allowed: Sequence[str]) -> None:
+    """Refuse a TOML table that is not a mapping or has keys outside ``allowed``."""
+    if not isinstance(values, Mapping):
+        raise SceneError(f"[{section}] must be a table of keys, got {values!r}")
+    unknown = sorted(set(values) - set(allowed))
+    if unknown:
+        raise SceneError(
+            f"unknown key(s) {', '.join(f'{section}.{k}' for k in unknown)}; "
+            f"allowed in [{section}]: {', '.join(allowed)}"
+        )
 
 
 def setting(default: Any, kind: type = float, **spec: Any) -> Any:
@@ -215,14 +228,7 @@ class Section:
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> Any:
         """Build the section from a mapping, rejecting unknown keys."""
-        if not isinstance(values, Mapping):
-            raise SceneError(f"[{cls._section}] must be a table of keys, got {values!r}")
-        unknown = sorted(set(values) - set(cls.keys()))
-        if unknown:
-            raise SceneError(
-                f"unknown key(s) {', '.join(f'{cls._section}.{k}' for k in unknown)}; "
-                f"allowed in [{cls._section}]: {', '.join(cls.keys())}"
-            )
+        check_table(cls._section, values, cls.keys())
         return cls(**values)
 
     def raw(self) -> dict[str, Any]:

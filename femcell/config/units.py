@@ -27,7 +27,7 @@ from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field
 from typing import Any
 
-from .scene import Scene, SceneError
+from .scene import Scene, SceneError, check_table
 
 __all__ = [
     "CHOKING_Q_OVER_ROUT",
@@ -147,14 +147,7 @@ class PhysicalParameters:
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> PhysicalParameters:
         """Build from a ``[physical]`` table, rejecting unknown and missing keys."""
-        if not isinstance(values, Mapping):
-            raise SceneError(f"[physical] must be a table of keys, got {values!r}")
-        unknown = sorted(set(values) - set(cls.keys()))
-        if unknown:
-            raise SceneError(
-                f"unknown key(s) {', '.join(f'physical.{k}' for k in unknown)}; "
-                f"allowed in [physical]: {', '.join(cls.keys())}"
-            )
+        check_table("physical", values, cls.keys())
         required = [f.name for f in dataclasses.fields(cls) if f.default is MISSING and f.init]
         required = [k for k in required if k in cls.keys()]
         missing = [k for k in required if k not in values]
