@@ -76,6 +76,10 @@ test: setup
 test-slow: setup
 	$(PY) -m pytest -m slow
 
+# The parallel suite alone (the default suite also runs it, through tests/test_mpi.py)
+test-mpi: setup
+	mpirun -n 2 $(PY) -m pytest tests/mpi -q -p no:cacheprovider
+
 bench: setup
 	$(PY) benchmarks/bench_slab.py
 
