@@ -37,6 +37,17 @@ def demo_parser(doc: str, out: str) -> argparse.ArgumentParser:
     return ap
 
 
+def add_set_option(ap: argparse.ArgumentParser, applies_to: str = "") -> None:
+    """--set SECTION.KEY=VALUE, repeatable: scene overrides (TOML values) for the demo's runs."""
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help=f"another scene override{applies_to} (TOML value), repeatable",
+    )
+
+
 def finish_args(ap: argparse.ArgumentParser, argv) -> argparse.Namespace:
     """Parse, fill --h from --fast, create --out, and keep compiler logs quiet."""
     args = ap.parse_args(argv)

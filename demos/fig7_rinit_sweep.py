@@ -25,7 +25,7 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
-from common import demo_parser, finish_args, run_scene, same_scene
+from common import add_set_option, demo_parser, finish_args, run_scene, same_scene
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 
@@ -313,13 +313,7 @@ def main(argv=None) -> Path:
     ap.add_argument(
         "--boundary", type=float, metavar="X", help="quasi-steady choking boundary R = X, in (e)"
     )
-    ap.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="SECTION.KEY=VALUE",
-        help="another scene override for every run (TOML value), repeatable",
-    )
+    add_set_option(ap, " for every run")
     args = finish_args(ap, argv)
     t_start = time.perf_counter()
     small, nost, st, single = simulate(args)

@@ -48,7 +48,7 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
-from common import demo_parser, finish_args
+from common import add_set_option, demo_parser, finish_args
 from matplotlib.lines import Line2D
 
 from femcell.config.scene import load_scene
@@ -432,13 +432,7 @@ def main(argv=None) -> Path:
         metavar="DIR",
         help="finished time-dependent choke run with bubble.Rinit=11: crosses in (a)",
     )
-    ap.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="SECTION.KEY=VALUE",
-        help="another scene override (TOML value), repeatable",
-    )
+    add_set_option(ap)
     args = finish_args(ap, argv)
     plan = FAST if args.fast else Plan()
     t_start = time.perf_counter()
