@@ -7,7 +7,8 @@ on first use):
   :class:`PhysicalParameters`, :class:`SceneError` (bad input, raised before any solver starts)
 * running: :func:`run` (time-dependent run writing a result directory; pass
   :class:`RunObserver` subclasses to watch or stop it), :func:`choking_threshold`
-  (single-phase critical flux)
+  (single-phase critical flux), :func:`compressibility_number` (C = 4 Q0 V0 / (Rout^2 p_a)
+  of a compressible scene)
 * results: :func:`load_run`, :func:`save_run_plots`
 * the slab alone: :func:`surface_deflection`, :class:`Slab`, :class:`MeshParams`,
   :func:`create_mesh`
@@ -29,6 +30,7 @@ _EXPORTS = {
     "run": "stepping.stepper",
     "RunObserver": "stepping.observers",
     "choking_threshold": "studies.threshold",
+    "compressibility_number": "physics.compressibility",
     "load_run": "io.results",
     "save_run_plots": "io.plotting",
     "surface_deflection": "fem.slab",

@@ -39,9 +39,11 @@ def test_every_bundled_scene_has_a_golden_file():
 @pytest.mark.parametrize("name", SCENES)
 def test_series_reproduces_golden(name):
     stored = np.loadtxt(GOLDEN / f"{name}.csv", delimiter=",", ndmin=2)
-    series, _ = golden_series(name)
+    series, summary = golden_series(name)
     new = np.column_stack([series[k] for k in COLUMNS])
     assert new.shape == stored.shape, f"{name}: {len(new)} steps, golden {len(stored)}"
+    header = (GOLDEN / f"{name}.csv").read_text().splitlines()[0]
+    assert header.endswith(f"outcome={summary['outcome']}"), (header, summary["outcome"])
     for j, key in enumerate(COLUMNS):
         if key == "its":
             diff = np.abs(new[:, j] - stored[:, j])

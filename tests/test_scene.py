@@ -100,6 +100,16 @@ def test_defaults_are_valid_and_as_documented():
         (lambda: Stopping(b_choke=1.0), "stopping.b_choke = 1.0: must be > 0 and < 1"),
         (lambda: Stopping(escape_gap=0), "stopping.escape_gap = 0.0: must be > 0"),
         (lambda: Stopping(steady_tol=-1), "stopping.steady_tol = -1.0: must be >= 0"),
+        (
+            lambda: Stopping(b_choke=0.01, b_floor=0.02),
+            "stopping.b_floor = 0.02: must be <= stopping.b_choke = 0.01",
+        ),
+        (lambda: Stopping(collapse_ratio=1), "stopping.collapse_ratio = 1.0: must be > 1"),
+        (lambda: Stopping(diverge_factor=0.5), "stopping.diverge_factor = 0.5: must be > 1"),
+        (
+            lambda: Numerics(h_rim=0.01, h_corner=0.02),
+            "numerics.h_corner = 0.02: must be <= numerics.h_rim = 0.01",
+        ),
         (lambda: Output(profiles_every=0), "output.profiles_every = 0: must be >= 1"),
         (lambda: Output(fields_every=-1), "output.fields_every = -1: must be >= 0"),
         (lambda: Scene(name=3), "name = 3: must be a string"),
@@ -231,6 +241,8 @@ EXPECTED = {
     "choke": {"law": "incompressible", "Q0": 29.0, "Rinit": 0.5, "t_end": 5.0},
     "syringe": {"law": "syringe", "Q0": 20.0, "p_a": 10.0, "V0": 200.0},
     "bottle": {"law": "bottle", "Q0": 20.0, "p_a": 10.0, "V0": 0.125},
+    "near-choke": {"law": "syringe", "Q0": 40.0, "p_a": 1000.0, "V0": 200.0, "Gamma": 0.0},
+    "near-choke-bottle": {"law": "bottle", "Q0": 40.0, "p_a": 1000.0, "V0": 0.125, "H": 0.0},
 }
 
 

@@ -366,6 +366,10 @@ class Numerics(Section):
         h_rim: Element size at the rim; None means h_surface / 4 (:func:`default_h_rim`,
             resolved on construction): the bulge next to the clamped rim narrows as the cell
             approaches choking.
+        h_corner: Element size at the clamped rim corner (Rout, 0), graded geometrically away
+            from it; None means the mesh's default, h_rim / 10. With a compressible gas in the
+            near-choking regime the constriction sits at a distance ~2.5/p_b from the corner
+            with b_min ~ 9/p_b, so large bubble pressures need it smaller.
         h_max: Largest element size (slab interior).
         growth: Size ratio of neighbouring elements in the graded mesh.
         dt_initial, dt_min, dt_max: Time-step bounds of the adaptive stepper.
@@ -386,6 +390,7 @@ class Numerics(Section):
     _section: ClassVar[str] = "numerics"
     h_surface: float = setting(0.1, gt=0, le=(0.5, "h_max"))
     h_rim: float | None = setting(None, gt=0, le="h_surface", optional=True)
+    h_corner: float | None = setting(None, gt=0, optional=True)
     h_max: float = setting(0.25, gt=0, le=1)
     growth: float = setting(1.25, gt=1, le=3)
     dt_initial: float = setting(1e-3, ge="dt_min", le="dt_max")
@@ -426,6 +431,8 @@ class Numerics(Section):
         if self.h_rim is None:
             object.__setattr__(self, "h_rim", default_h_rim(self.h_surface))
             object.__setattr__(self, "_h_rim_auto", True)
+        if self.h_corner is not None and self.h_corner > self.h_rim:
+            self._fail("h_corner", f"must be <= numerics.h_rim = {self.h_rim!r}")
 
     def raw(self) -> dict[str, Any]:
         raw = self.resolved_raw()
@@ -448,10 +455,20 @@ class Stopping(Section):
 
     Attributes:
         t_end: Final time.
-        b_choke: The cell chokes when min b drops below this.
+        b_choke: With an imposed flux (single phase, incompressible gas) the cell chokes when
+            min b drops below this. With compressible gas, min b below this only starts the
+            collapse watch (:mod:`femcell.stepping.choke`).
         escape_gap: The bubble escapes when Rout - R drops below this.
         steady_tol: Outcome "steady" once max |db/dt| stays below this (single-phase runs
             only: a moving front is never steady); 0 disables.
+        b_floor: Compressible gas: the cell chokes when min b drops below this, collapsing or
+            not (the smallest gap the model and the rim mesh are trusted to resolve).
+        collapse_ratio: Compressible gas, min b below b_choke: the cell chokes when ln(min b)
+            falls by at least ln 2, and by more than ``collapse_ratio`` times as much as in the
+            equally long interval before (b_min accelerating towards zero in finite time).
+        diverge_factor, diverge_gap: Compressible gas: the run ends "diverged" when Q exceeds
+            ``diverge_factor * Q0`` with p_b > 0 and Rout - R < ``diverge_gap`` (the flux
+            diverging as the bubble reaches the rim with remaining overpressure).
     """
 
     _section: ClassVar[str] = "stopping"
@@ -459,6 +476,10 @@ class Stopping(Section):
     b_choke: float = setting(0.05, gt=0, lt=1)
     escape_gap: float = setting(0.1, gt=0)
     steady_tol: float = setting(1e-4, ge=0)
+    b_floor: float = setting(1e-3, gt=0, lt=1, le="b_choke")
+    collapse_ratio: float = setting(2.0, gt=1)
+    diverge_factor: float = setting(2.0, gt=1)
+    diverge_gap: float = setting(1.0, gt=0)
 
 
 @dataclass(frozen=True)

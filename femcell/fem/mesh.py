@@ -140,6 +140,7 @@ class MeshParams:
             growth=numerics.growth,
             h_max=numerics.h_max,
             h_rim=numerics.h_rim,
+            h_corner=numerics.h_corner,
             **extra,
         )
 

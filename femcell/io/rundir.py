@@ -63,7 +63,7 @@ _OUTPUT_GLOBS = (
     "fields_final*",
     ".*.tmp",
 )
-FINISHED = ("escaped", "choked", "steady", "t_end")
+FINISHED = ("escaped", "diverged", "choked", "steady", "t_end")
 _FREE_KEYS = ("name", "description", "output", "stopping.t_end")  # may change on resume
 
 

@@ -1,15 +1,26 @@
 """Events that end a run, checked after every accepted step.
 
-* ``"choked"``: the gap closes, min b < ``stopping.b_choke``;
+* ``"choked"``: the gap closes. With an imposed flux (single phase, incompressible gas): min b <
+  ``stopping.b_choke``. With compressible gas: min b collapses below b_choke, or drops below
+  ``stopping.b_floor`` (:class:`femcell.stepping.choke.CollapseWatch`);
+* ``"diverged"`` (compressible gas): the flux diverges as the bubble reaches the rim with
+  overpressure left (:func:`femcell.stepping.choke.flux_diverging`);
 * ``"escaped"``: the bubble reaches the rim, Rout - R < ``stopping.escape_gap`` (two-phase);
 * ``"steady"``: the film stops changing, max |db/dt| < ``stopping.steady_tol`` over
   :attr:`EventDetector.STEADY_STEPS` consecutive steps (single-phase only: a moving front with
   a tiny deformation is not steady);
 * ``"t_end"``: the final time is reached.
 
-The two events with a threshold (choke and escape) should end a run on their criterion, not a
-whole step past it: :meth:`EventDetector.thresholds` gives their values, and the stepper
-shortens a step that crosses one by more than :data:`EVENT_TOL` of its threshold.
+The events with a threshold should end a run on their criterion, not a whole step past it:
+:meth:`EventDetector.thresholds` gives their values, and the stepper shortens a step that
+crosses one by more than :data:`EVENT_TOL` of its threshold. They are the choke (min b below
+``b_choke``; for compressible gas below ``b_floor``, as crossing b_choke does not end such a
+run), the escape and, for compressible gas, the flux divergence (Q above ``diverge_factor`` Q0).
+The collapse of a compressible-gas run is a trend over many steps, not a threshold: it ends
+the run at the step that shows it.
+
+:attr:`EventDetector.note` says why a run ended where the outcome alone does not (which choke
+criterion, the flux that diverged).
 """
 
 from __future__ import annotations
@@ -17,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..config.scene import Scene
+from .choke import CollapseWatch, flux_diverging
 
 __all__ = ["EVENT_TOL", "EventDetector"]
 
@@ -25,7 +37,8 @@ EVENT_TOL = 0.01
 
 
 class EventDetector:
-    """Which event, if any, the latest accepted step triggers (keeps the steady-step count)."""
+    """Which event, if any, the latest accepted step triggers (keeps the steady-step count and,
+    for compressible gas, the collapse watch)."""
 
     #: Consecutive steps below ``stopping.steady_tol`` that make a run "steady".
     STEADY_STEPS = 5
@@ -33,25 +46,78 @@ class EventDetector:
     T_END_RTOL = 1e-12
 
     def __init__(self, scene: Scene):
+        self.scene = scene
         self.stopping = scene.stopping
         self.two_phase = scene.two_phase
         self.Rout = scene.cell.Rout
         self.steady_count = 0
+        self.collapse = CollapseWatch.from_scene(scene) if scene.compressible else None
+        self.note = ""
 
-    def thresholds(self, R: float, b: np.ndarray) -> dict[str, tuple[float, float]]:
+    def thresholds(
+        self, R: float, b: np.ndarray, Q: float = 0.0, p_b: float = 0.0
+    ) -> dict[str, tuple[float, float]]:
         """Event -> (value, threshold) of the events that happen when value < threshold."""
-        out = {"choked": (float(b.min()), self.stopping.b_choke)}
+        st = self.stopping
+        b_stop = st.b_choke if self.collapse is None else st.b_floor
+        out = {"choked": (float(b.min()), b_stop)}
         if self.two_phase:
-            out["escaped"] = (self.Rout - float(R), self.stopping.escape_gap)
+            out["escaped"] = (self.Rout - float(R), st.escape_gap)
+        if self.collapse is not None:
+            out["diverged"] = self.divergence_value(R, Q, p_b)
         return out
 
-    def detect(
-        self, t: float, R: float, b: np.ndarray, b_prev: np.ndarray, dt: float
-    ) -> str | None:
-        """The event at time t (front R, gap b; b_prev the gap one step of size dt before)."""
+    def divergence_value(self, R: float, Q: float, p_b: float) -> tuple[float, float]:
+        """(value, 1) of the flux divergence as a "value < threshold" event. It needs both
+        Rout - R < diverge_gap and Q > Q_d = diverge_factor Q0 (and p_b > 0), so the value is
+        the larger of (Rout - R) / diverge_gap and Q_d / Q: below 1 exactly when
+        :func:`~femcell.stepping.choke.flux_diverging` holds, and continuous, so a step is
+        shortened onto whichever condition is met last (often the rim zone: Q has passed Q_d
+        before the front is within a slab thickness of the rim)."""
         st = self.stopping
-        if b.min() < st.b_choke:
-            return "choked"
+        rim = (self.Rout - float(R)) / st.diverge_gap
+        if Q <= 0 or p_b <= 0:
+            return max(rim, 1.0), 1.0
+        return max(rim, st.diverge_factor * self.scene.injection.Q0 / Q), 1.0
+
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """The collapse watch's record (a resumed run goes on watching the same trend)."""
+        watch = self.collapse
+        return dict(
+            collapse_t=np.array(watch.t if watch else [], dtype=float),
+            collapse_log_b=np.array(watch.log_b if watch else [], dtype=float),
+        )
+
+    def restore(self, ck: dict) -> None:
+        if self.collapse is not None and "collapse_t" in ck:
+            self.collapse.t = [float(v) for v in np.atleast_1d(ck["collapse_t"])]
+            self.collapse.log_b = [float(v) for v in np.atleast_1d(ck["collapse_log_b"])]
+
+    def detect(
+        self,
+        t: float,
+        R: float,
+        b: np.ndarray,
+        b_prev: np.ndarray,
+        dt: float,
+        Q: float = 0.0,
+        p_b: float = 0.0,
+    ) -> str | None:
+        """The event at time t (front R, gap b; b_prev the gap one step of size dt before;
+        Q and p_b the flux and bubble pressure, looked at for compressible gas only)."""
+        st = self.stopping
+        if self.collapse is None:
+            if b.min() < st.b_choke:
+                return "choked"
+        else:
+            why = self.collapse.update(t, float(b.min()))
+            if why is not None:
+                limit = f"below stopping.b_floor = {st.b_floor:g}" if why == "floor" else None
+                self.note = f"b_min = {b.min():.4g}: {limit or 'collapsing'}"
+                return "choked"
+            if flux_diverging(self.scene, R, Q, p_b):
+                self.note = f"Q = {Q:.4g} > {st.diverge_factor:g} Q0 at R = {R:.4g}"
+                return "diverged"
         if self.two_phase and self.Rout - R < st.escape_gap:
             return "escaped"
         if st.steady_tol > 0 and not self.two_phase:

@@ -6,7 +6,8 @@ linear prediction of the last two steps (:mod:`femcell.coupling.predictor`). The
 * :mod:`~femcell.stepping.error`: the local error estimate of a step;
 * :mod:`~femcell.stepping.control`: accept or retry, and the next step size;
 * :mod:`~femcell.stepping.ledger`: deposited films, gas volume and the volume balance;
-* :mod:`~femcell.stepping.events`: the events that end a run (choked, escaped, steady, t_end);
+* :mod:`~femcell.stepping.events`: the events that end a run (choked, diverged, escaped,
+  steady, t_end; :mod:`~femcell.stepping.choke` for the compressible-gas criteria);
 * :mod:`~femcell.stepping.observers`: who is told about each accepted step (the result
   writer on the schedule of :mod:`~femcell.stepping.schedule`, the progress lines), and who
   may ask the run to stop between steps.
@@ -33,6 +34,7 @@ from ..io.output import OutputError, RunWriter, StepRecord
 from ..io.progress import ProgressBar
 from ..io.results import load_run
 from ..io.rundir import check_resume
+from ..physics.compressibility import compressibility_number
 from ..physics.state import CoupledState, Scalars
 from .control import StepControl, StepFailure, StepRejected
 from .error import local_error
@@ -153,7 +155,7 @@ class Stepper:
         return state, its
 
     def _thresholds(self, state: CoupledState) -> dict[str, tuple[float, float]]:
-        return self.events.thresholds(state.R, self.model.gap(state))
+        return self.events.thresholds(state.R, self.model.gap(state), state.Q, state.p_b)
 
     def _land_on_event(self, state: CoupledState, its: int, dt: float):
         """The step shortened so that a threshold it crosses is crossed by at most EVENT_TOL of
@@ -230,7 +232,7 @@ class Stepper:
     def event(self, state: CoupledState, dt: float) -> str | None:
         """The event of the latest step, or an outcome an observer asks to stop with."""
         b, b_prev = self.model.gap(state), self.model.gap(self.history[0])
-        outcome = self.events.detect(state.t, state.R, b, b_prev, dt)
+        outcome = self.events.detect(state.t, state.R, b, b_prev, dt, state.Q, state.p_b)
         for observer in self.observers:
             if outcome is None and (outcome := observer.stop_requested()) is not None:
                 self.stop_message = observer.stop_reason
@@ -250,6 +252,7 @@ class Stepper:
             dt=self.dt,
             steps=self.steps,
             steady_count=self.events.steady_count,
+            **self.events.checkpoint(),
             **self.ledger.checkpoint(),
         )
 
@@ -271,6 +274,7 @@ class Stepper:
         self.model.problem.vector_from(self.history[0], self.X_prev)
         self.dt, self.steps = float(ck["dt"]), int(ck["steps"])
         self.events.steady_count = int(ck.get("steady_count", 0))
+        self.events.restore(ck)
         self.ledger.restore(ck)
 
     def run(self) -> RunResult:
@@ -287,6 +291,7 @@ class Stepper:
                 step = AcceptedStep(self.steps, state, rec, outcome)
                 for observer in self.observers:
                     observer.on_step(step)
+            message = self.events.note
         except StepFailure as exc:
             outcome, message = "failed", f"{exc}; {self._failure_context()}"
         except OutputError as exc:  # e.g. a full disk
@@ -333,6 +338,22 @@ class Stepper:
             nprocs=self.comm.size,
             blas=blas_info(),
             b_min_final=float(result.series["b_min"][-1]) if result.steps else None,
+            compressibility_number=compressibility_number(self.scene),
+            **self.final_state(result),
+        )
+
+    @staticmethod
+    def final_state(result: RunResult) -> dict:
+        """R, Q, p_b of the last step (for "diverged": the flux at that moment) and the
+        smallest b_min of the run."""
+        if not result.steps:
+            return {}
+        s = result.series
+        return dict(
+            R_final=float(s["R"][-1]),
+            Q_final=float(s["Q"][-1]),
+            p_b_final=float(s["p_b"][-1]),
+            b_min_smallest=float(np.min(s["b_min"])),
         )
 
 

@@ -1,0 +1,95 @@
+"""When a compressible-gas run chokes, and when its flux diverges at the rim.
+
+Choking means the gap closes in finite time at a sustained flux. With the flux imposed (single
+phase, incompressible gas) the bubble pressure must grow without bound for that flux to pass a
+closing gap, and min b falling below ``stopping.b_choke`` (0.05, the paper's threshold) already
+is that collapse: the paper checked by refinement that b_min then reaches zero in finite time,
+and femcell's Fig. 7 boundary agrees. Those laws keep that rule unchanged.
+
+With compressible gas the pressure cannot run away: the gas compresses, the flux settles at the
+largest one the constricted cell sustains, and b_min keeps falling slowly while p_b rises
+(about linearly in time, b_min ~ 1/p_b): the near-choking regime of paper section 4.2. A fixed
+floor at 0.05 would call that a choke although the gap never closes. So below b_choke a
+:class:`CollapseWatch` follows ln b_min from the step it fell below b_choke (time t*) and
+compares the fall over the latest half of the interval [t*, t] with the fall over the first half:
+
+* creeping, b ~ 1/t or slower: the latest half falls *less* than the first;
+* exponential decay, b ~ exp(-t/T): both halves fall equally (it never closes);
+* finite-time collapse, b ~ (t_c - t)^a: the latest half's fall grows without bound.
+
+The cell chokes when the latest half falls by at least ln 2 (b_min halved: nodal jumps of the
+minimum as it moves between mesh vertices are ~10-20%, so they cannot fake it) and by more than
+``stopping.collapse_ratio`` (default 2) times the first half; or, collapsing or not, when b_min
+drops below ``stopping.b_floor`` (the smallest gap the model and the rim mesh are trusted with).
+
+The flux diverges (paper section 3.3) when the bubble reaches the rim with overpressure left:
+Q ~ p_b Rout / (Rout - R) grows without bound as R -> Rout. :func:`flux_diverging` calls it once
+Q > ``diverge_factor`` Q0 (default 2) with p_b > 0 within ``diverge_gap`` (default 1, one slab
+thickness) of the rim; only a compressible law can have Q differ from Q0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config.scene import Scene
+
+__all__ = ["CollapseWatch", "flux_diverging"]
+
+_MIN_POINTS = 4  # records below b_choke before the two halves are compared
+
+
+@dataclass
+class CollapseWatch:
+    """Follows b_min below ``b_choke`` and says when it collapses (see the module docstring).
+
+    Attributes:
+        b_choke: Where the watch starts (and resets when b_min rises above it again).
+        b_floor: Below this the cell chokes whatever the trend.
+        ratio: How much faster the latest half must fall than the first.
+    """
+
+    b_choke: float
+    b_floor: float
+    ratio: float
+    t: list[float] = field(default_factory=list)
+    log_b: list[float] = field(default_factory=list)
+
+    @classmethod
+    def from_scene(cls, scene: Scene) -> CollapseWatch:
+        st = scene.stopping
+        return cls(st.b_choke, st.b_floor, st.collapse_ratio)
+
+    def falls(self) -> tuple[float, float]:
+        """The fall of ln b_min over the first and the latest half of the watched interval."""
+        t, lb = np.array(self.t), np.array(self.log_b)
+        mid = float(np.interp(0.5 * (t[0] + t[-1]), t, lb))
+        return lb[0] - mid, mid - lb[-1]
+
+    def update(self, t: float, b_min: float) -> str | None:
+        """Record one accepted step; returns why the cell chokes ("floor", "collapse") or None."""
+        if b_min >= self.b_choke:
+            self.t, self.log_b = [], []
+            return None
+        self.t.append(t)
+        self.log_b.append(math.log(b_min))
+        if b_min < self.b_floor:
+            return "floor"
+        if len(self.t) < _MIN_POINTS:
+            return None
+        first, latest = self.falls()
+        if latest >= math.log(2.0) and latest > self.ratio * max(first, 0.0):
+            return "collapse"
+        return None
+
+
+def flux_diverging(scene: Scene, R: float, Q: float, p_b: float) -> bool:
+    """Whether the flux diverges at the rim: Q > diverge_factor Q0, p_b > 0, near the rim."""
+    st = scene.stopping
+    near_rim = scene.cell.Rout - R < st.diverge_gap
+    return (
+        scene.compressible and near_rim and p_b > 0 and Q > st.diverge_factor * scene.injection.Q0
+    )
