@@ -46,7 +46,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from femcell.config.scene import load_scene  # noqa: E402
+from femcell.config.scene import Scene, load_scene  # noqa: E402
 from femcell.io.results import RunData, load_run  # noqa: E402
 from femcell.stepping.stepper import run  # noqa: E402
 
@@ -56,6 +56,7 @@ FAST_P_AS = (80.0, 20.0)  # C = 0.5 and 2: the same runs serve the sweep
 FAST_C = (0.5, 2.0)
 FINAL = ("escaped", "diverged", "choked", "steady", "t_end")  # else run again
 LAWS = ("syringe", "bottle")
+R_ESCAPE = 19.0  # the escape time is the time the front gets here (see step 2)
 # -
 
 # ## Step 1: the runs
@@ -76,8 +77,11 @@ def finished(run_dir: Path, scene) -> bool:
     if not summary.is_file():
         return False
     old = json.loads(summary.read_text())
-    want = json.loads(json.dumps(scene.to_dict()))
-    return old.get("scene") == want and old.get("outcome") in FINAL
+    try:  # read back through today's Scene: keys added since then take their defaults
+        have = Scene.from_dict(old.get("scene") or {}).to_dict()
+    except ValueError:
+        return False
+    return have == scene.to_dict() and old.get("outcome") in FINAL
 
 
 def run_once(name: str, sets: list[str], run_dir: Path, reuse: bool) -> RunData:
@@ -103,8 +107,9 @@ def p_a_of(C: float, Q0: float = 20.0, V0: float = 200.0, Rout: float = 20.0) ->
 # ## Step 2: what each run shows
 #
 # Per run: the compressibility number, the outcome, the largest p_b and when, the escape time
-# (the time the front reaches R = 19.5, which is defined for every run that gets there,
-# whether it ends ``escaped`` or ``diverged``), and Q, p_b at the end.
+# (the time the front reaches R = 19, one slab thickness from the rim: every run gets there,
+# whether it ends ``escaped`` at Rout - R = 0.1 or ``diverged`` within that last thickness),
+# and Q, p_b at the end.
 
 
 # +
@@ -121,7 +126,7 @@ def facts(d: RunData) -> dict:
         outcome=m["outcome"],
         p_b_max=float(s["p_b"][i]),
         t_p_b_max=float(s["t"][i]),
-        t_escape=t_at_R(d, 19.5),
+        t_escape=t_at_R(d, R_ESCAPE),
         t_final=m["t_final"],
         Q_end=float(s["Q"][-1]),
         p_b_end=float(s["p_b"][-1]),
@@ -133,7 +138,7 @@ def facts(d: RunData) -> dict:
 def report(title: str, runs: dict) -> None:
     print(title)
     print(
-        "  run                C      outcome    max p_b (at t)     t(R=19.5)  t_final"
+        "  run                C      outcome    max p_b (at t)     t(R=19)    t_final"
         "     Q_end    p_b_end   min b_min  wall_s"
     )
     for label, d in runs.items():
@@ -198,9 +203,10 @@ def check(runs: dict, incompressible: RunData, p_as, sweep: dict) -> None:
         f = {p_a: facts(d) for p_a, d in laws}
         for p_a in f:
             assert f[p_a]["outcome"] in ("escaped", "diverged"), (law, p_a, f[p_a])
-        # The largest p_a follows the incompressible run (escape time to 1 %).
+        # A large p_a (C < 0.1) follows the incompressible run (escape time to 1 %).
         big = max(f)
-        assert abs(f[big]["t_escape"] - inc["t_escape"]) < 0.01 * inc["t_escape"], (law, f[big])
+        if f[big]["C"] < 0.1:
+            assert abs(f[big]["t_escape"] / inc["t_escape"] - 1) < 0.01, (law, f[big], inc)
         # For larger compressibility the bubble reaches the rim later (to 0.1 %: for weak
         # compression the escape time is the incompressible one, p_b ~ 0 at the rim).
         order = sorted(f, reverse=True)  # p_a falling

@@ -46,14 +46,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from femcell.config.scene import load_scene  # noqa: E402
+from femcell.config.scene import Scene, load_scene  # noqa: E402
 from femcell.io.results import RunData, load_run  # noqa: E402
 from femcell.stepping.stepper import run  # noqa: E402
 from femcell.studies.quasisteady import max_flux  # noqa: E402
 
 RATIOS = (1.5, 2.0, 3.0)  # Q0 / Rout
 SCENES = {"syringe": "near-choke", "bottle": "near-choke-bottle"}
-GAPS = (2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0)  # Rout - R where Q_max is computed
+GAPS = (4.0, 6.0, 8.0, 10.0, 12.0)  # Rout - R where Q_max is computed: R = 8 ... 16
 FAST_RATIOS, FAST_GAPS = (2.0,), (4.0, 8.0, 12.0)
 R_RANGE = (8.0, 16.0)  # where Q(R) is compared with Q_max(R)
 TIMES = (2.0, 4.0, 6.0)  # where the spread of R(t) is measured
@@ -74,9 +74,11 @@ def finished(run_dir: Path, scene) -> bool:
     if not summary.is_file():
         return False
     old = json.loads(summary.read_text())
-    return (
-        old.get("scene") == json.loads(json.dumps(scene.to_dict())) and old.get("outcome") in FINAL
-    )
+    try:  # read back through today's Scene: keys added since then take their defaults
+        have = Scene.from_dict(old.get("scene") or {}).to_dict()
+    except ValueError:
+        return False
+    return have == scene.to_dict() and old.get("outcome") in FINAL
 
 
 def run_once(name: str, sets: list[str], run_dir: Path, reuse: bool) -> RunData:
@@ -98,27 +100,41 @@ def run_once(name: str, sets: list[str], run_dir: Path, reuse: bool) -> RunData:
 #
 # Q_max(R) is the largest flux of a quasi-steady solution with the front fixed at R (paper
 # Fig. 8c); the single-phase threshold is the same computation with the liquid injected
-# through the needle (front at r_inlet). Both on the runs' mesh size.
+# through the needle (front at r_inlet). Both on the runs' mesh size; with ``--reuse`` they
+# are kept in ``quasi_steady/`` (one file per value).
 
 
 # +
-def quasi_steady(sets: list[str], gaps) -> tuple[np.ndarray, np.ndarray, float]:
-    """(R, Q_max(R)) at the given gaps, sorted by R, and the single-phase threshold."""
-    scene = load_scene("two-phase", sets)
-    slab, rows = None, []
+def max_flux_cached(scene, gap: float, name: str, sets, cache: Path | None, slab=None):
+    """max_flux's Q_max (and the slab it built), read from / kept in ``cache/name.json``."""
+    path = None if cache is None else cache / f"{name}.json"
+    if path is not None and path.is_file():
+        data = json.loads(path.read_text())
+        if data["sets"] == list(sets):
+            return data["Q_max"], slab
+    res = max_flux(scene, gap, slab=slab)
+    print(f"  {name}: Q_max = {res['Q_max']:.4f} ({res['wall_s']:.0f} s)", flush=True)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(dict(sets=list(sets), Q_max=res["Q_max"])))
+    return res["Q_max"], res["slab"]
+
+
+def quasi_steady(sets: list[str], gaps, cache: Path | None = None):
+    """(R, Q_max(R)) at the given gaps, sorted by R, and the single-phase threshold (each
+    value kept in the ``cache`` folder, if given, and read back from it)."""
+    scene, slab, Q = load_scene("two-phase", sets), None, []
     for g in gaps:
-        res = max_flux(scene, g, slab=slab)
-        slab = res.pop("slab")
-        rows.append((res["R"], res["Q_max"]))
-        print(f"  Q_max(R = {res['R']:g}) = {res['Q_max']:.4f} ({res['wall_s']:.0f} s)")
+        q, slab = max_flux_cached(scene, g, f"gap={g:g}", sets, cache, slab)
+        Q.append(q)
     single = load_scene("single-phase", sets)
-    threshold = max_flux(single, single.cell.Rout - single.cell.r_inlet)["Q_max"]
+    gap = single.cell.Rout - single.cell.r_inlet
+    threshold, _ = max_flux_cached(single, gap, "single-phase", sets, cache)
     print(f"  single-phase threshold Q = {threshold:.4f} = {threshold / 20:.4f} Rout")
-    R, Q = np.array(sorted(rows)).T
-    return R, Q, threshold
+    R = scene.cell.Rout - np.array(gaps, dtype=float)
+    order = np.argsort(R)
+    return R[order], np.array(Q)[order], threshold
 
-
-# -
 
 # ## Step 3: what each run shows
 #
@@ -284,7 +300,8 @@ def main(argv=None) -> Path:
                 name, [*sets, f"injection.Q0={ratio * 20}"], d, args.reuse
             )
     print("quasi-steady maximum flux:")
-    R_qs, Q_qs, threshold = quasi_steady(sets, gaps)
+    cache = args.out / "quasi_steady" if args.reuse else None
+    R_qs, Q_qs, threshold = quasi_steady(sets, gaps, cache)
     print("Fig. 9 runs:")
     labelled = {f"{law} Q0={ratio * 20:g}": d for (law, ratio), d in runs.items()}
     table = report(labelled, R_qs, Q_qs)
