@@ -15,9 +15,11 @@ STAMP := $(VENV)/.femcell-installed
 # libopenblas0-pthread replaces the reference BLAS/LAPACK (numpy, scipy and PETSc load it through
 # the libblas.so.3/liblapack.so.3 alternatives; see the blas target); python3-threadpoolctl lets a
 # run record which BLAS it used (summary.json) and keep one BLAS thread per MPI rank.
+# python3-hypothesis is for the property-based tests (tests/test_properties.py).
 APT_PACKAGES := python3-dolfinx python3-gmsh python3-meshio python3-petsc4py python3-mpi4py \
 	python3-numpy python3-scipy python3-h5py python3-matplotlib python3-venv python3-pip python3-tqdm \
-	openmpi-bin libopenblas0-pthread python3-threadpoolctl libgl1 libegl1 libxrender1
+	openmpi-bin libopenblas0-pthread python3-threadpoolctl python3-hypothesis libgl1 libegl1 \
+	libxrender1
 # MPI as root (containers, CI) needs this; harmless otherwise.
 export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
