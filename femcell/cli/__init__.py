@@ -31,6 +31,7 @@ COMMANDS = (
     "export",
     "wave",
     "infer_flux",
+    "phase_diagram",
 )
 
 

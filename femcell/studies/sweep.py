@@ -17,7 +17,13 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["run_variant", "sweep", "relaunch_under_mpirun", "SWEEP_COLUMNS"]
+__all__ = [
+    "run_variant",
+    "run_on_pool",
+    "sweep",
+    "relaunch_under_mpirun",
+    "SWEEP_COLUMNS",
+]
 
 SWEEP_COLUMNS = (
     "value",
@@ -33,8 +39,12 @@ SWEEP_COLUMNS = (
 _POOL_ENV = "FEMCELL_IN_MPI_POOL"
 
 
-def run_variant(scene_dict: dict, out_dir: str) -> dict:
-    """Run one variant serially (on a pool worker); returns its sweep row."""
+def run_variant(scene_dict: dict, out_dir: str, resume: bool = False) -> dict:
+    """Run one variant serially (on a pool worker); returns its sweep row.
+
+    ``resume``: continue the run in ``out_dir`` from its checkpoint (see
+    :func:`femcell.stepping.stepper.run`).
+    """
     import petsc4py
     from mpi4py import MPI
 
@@ -50,7 +60,7 @@ def run_variant(scene_dict: dict, out_dir: str) -> dict:
     quiet_compilers()  # a worker never runs the command line's main(): keep its JIT log quiet
     t0 = time.perf_counter()
     scene = Scene.from_dict(scene_dict)
-    summary = run(scene, out_dir, comm=MPI.COMM_SELF, progress=False)
+    summary = run(scene, out_dir, comm=MPI.COMM_SELF, progress=False, resume=resume)
     s = summary["series"]
     return dict(
         outcome=summary["outcome"],
@@ -62,6 +72,16 @@ def run_variant(scene_dict: dict, out_dir: str) -> dict:
         wall_s=time.perf_counter() - t0,
         message=summary.get("message", ""),
     )
+
+
+def run_on_pool(pool, jobs, worker=run_variant):
+    """Submit ``worker(*job)`` for each job to an open MPIPoolExecutor; yields (job index,
+    result) as the jobs finish (the order in which they finish)."""
+    from concurrent.futures import as_completed
+
+    futures = {pool.submit(worker, *job): i for i, job in enumerate(jobs)}
+    for fut in as_completed(futures):
+        yield futures[fut], fut.result()
 
 
 def _label(key: str, value) -> str:
@@ -86,12 +106,10 @@ def sweep(scene, key: str, values, out_dir, workers: int | None = None, log=sys.
     with open(table, "w", newline="") as fh, MPIPoolExecutor(max_workers=workers) as pool:
         writer = csv.DictWriter(fh, fieldnames=("param", *SWEEP_COLUMNS), extrasaction="ignore")
         writer.writeheader()
-        futures = {pool.submit(run_variant, sc.to_dict(), str(d)): (v, d) for v, sc, d in variants}
-        from concurrent.futures import as_completed
-
-        for fut in as_completed(futures):
-            v, d = futures[fut]
-            row = dict(fut.result(), param=key, value=v, dir=str(d))
+        jobs = [(sc.to_dict(), str(d)) for _, sc, d in variants]
+        for i, result in run_on_pool(pool, jobs):
+            v, _, d = variants[i]
+            row = dict(result, param=key, value=v, dir=str(d))
             rows[v] = row
             writer.writerow(row)
             fh.flush()
@@ -111,7 +129,8 @@ def in_pool() -> bool:
 
 
 def relaunch_under_mpirun(argv: list[str], workers: int) -> int:
-    """Run ``femcell sweep`` again as the master of an mpi4py.futures pool of ``workers``."""
+    """Run the command (``femcell sweep``, ``femcell phase-diagram``) again as the master of an
+    mpi4py.futures pool of ``workers``."""
     env = dict(os.environ)
     env.update(
         {

@@ -1,0 +1,203 @@
+"""``femcell phase-diagram SCENE --x KEY=a:b:n --y KEY=a:b:n``: outcomes over a grid of two
+parameters on the sweep engine's mpi4py.futures pool, the boundary refined by bisection."""
+
+from __future__ import annotations
+
+import csv
+import sys
+import time
+from pathlib import Path
+
+from ..io.progress import ProgressBar
+from . import EXIT_FAILED, EXIT_OK
+from .common import add_scene, scene_from_args
+
+
+def register(sub) -> None:
+    q = sub.add_parser(
+        "phase-diagram", help="outcome (choked, escaped, ...) over a grid of two parameters"
+    )
+    add_scene(q)
+    q.add_argument("--x", required=True, metavar="KEY=a:b:n", help="x axis: n values a ... b")
+    q.add_argument("--y", required=True, metavar="KEY=a:b:n", help="y axis: n values a ... b")
+    q.add_argument("--out", type=Path, default=Path("out/phase"), help="diagram directory")
+    q.add_argument("--workers", type=int, default=2, help="pool workers (default 2)")
+    q.add_argument("--refine", type=int, default=2, help="bisection levels per boundary edge")
+    q.add_argument(
+        "--no-quasisteady",
+        action="store_true",
+        help="do not compute the quasi-steady choking boundary even where it applies",
+    )
+    q.set_defaults(func=cmd_phase_diagram)
+
+
+class PointProgress(ProgressBar):
+    """The progress bar counting the runs of one batch (a bar on a terminal, else a line per
+    finished run)."""
+
+    def __init__(self, total: int, **kw):
+        super().__init__(float(total), two_phase=False, every_s=0.0, **kw)
+        self.last = ""
+
+    def values(self, t, R, b_min, dt):
+        return {"runs": f"{int(t)}/{int(self.t_end)}", "last": self.last}
+
+
+class _Progress:
+    """Calls of :func:`femcell.studies.phase.phase_diagram`'s ``progress`` onto one bar per
+    batch."""
+
+    def __init__(self, x, y):
+        self.x, self.y, self.bar = x, y, None
+
+    def __call__(self, point, row, done, total):
+        if self.bar is None:
+            self.bar = PointProgress(total)
+        self.bar.last = (
+            f"{self.x.short}={point[0]:.6g} {self.y.short}={point[1]:.6g}: {row['outcome']}"
+            f" t={row['t_final']:.4g} min b_min={row['b_min_min']:.3g} ({row['wall_s']:.0f} s)"
+        )
+        self.bar.update(done, 0.0, 0.0, 0.0)
+        if done == total:
+            self.bar.close()
+            self.bar = None
+
+
+def check_args(args):
+    """Everything checkable before a worker starts: the axes, every grid point's scene, the
+    option values, finished runs of another scene in --out."""
+    from ..config.scene import SceneError
+    from ..studies.phase import parse_axis, read_point
+
+    if args.workers < 1:
+        raise SceneError(f"--workers = {args.workers}: must be >= 1")
+    if not 0 <= args.refine <= 20:
+        raise SceneError(f"--refine = {args.refine}: must be >= 0 and <= 20")
+    scene = scene_from_args(args)
+    x, y = parse_axis(args.x, "--x"), parse_axis(args.y, "--y")
+    if x.key == y.key:
+        raise SceneError(f"--x and --y both vary {x.key}: give two different keys")
+    out = args.out
+    for parent in (out, *out.parents):
+        if parent.exists() and not parent.is_dir():
+            raise SceneError(f"--out {out}: {parent} is a file; give a directory")
+    from ..studies.phase import point_dir
+
+    for yv in y.values:
+        for xv in x.values:
+            variant = scene.replace({x.key: xv, y.key: yv})
+            read_point(point_dir(out, x, y, xv, yv), variant)  # raises for another scene's run
+    return scene, x, y
+
+
+def _quasisteady(pool, scene, x, y, wanted: bool, log):
+    """Submit the quasi-steady flux maxima (when they apply); returns (futures, why not)."""
+    from ..studies.phase import max_flux_point, quasisteady_applies, quasisteady_gaps
+
+    why = "--no-quasisteady" if not wanted else quasisteady_applies(scene, x, y)
+    if why is not None:
+        print(f"quasi-steady boundary not drawn: {why}", file=log, flush=True)
+        return [], why
+    rinit = x if x.key == "bubble.Rinit" else y
+    gaps = quasisteady_gaps(scene, rinit)
+    print(f"quasi-steady boundary: Q_max at {len(gaps)} gaps on the pool", file=log, flush=True)
+    return [pool.submit(max_flux_point, scene.to_dict(), g) for g in gaps], None
+
+
+def _draw(result, scene, qs_points, out: Path) -> Path:
+    from ..io.phase_plot import plot_phase
+
+    x, y = result.x, result.y
+    rows = [dict(r, x=p[0], y=p[1]) for p, r in result.rows.items()]
+    boundary = []
+    for e in result.boundaries:
+        px, py = e.point(e.mid)
+        boundary.append(dict(x=px, y=py, along=e.along, fixed=e.fixed, lo=e.lo, hi=e.hi))
+    return plot_phase(
+        rows,
+        boundary,
+        x.values,
+        y.values,
+        (x.key, y.key),
+        out / "phase.png",
+        quasisteady=qs_points,
+        title=f"{scene.name}: {len(rows)} runs, h_surface = {scene.numerics.h_surface:g}",
+    )
+
+
+def _qs_points(futures, x, log) -> list[tuple[float, float]] | None:
+    """(x, y) of the quasi-steady boundary: Rinit = R, Q0 = Q_max(R); None if none."""
+    points, rows = [], []
+    for fut in futures:
+        res = fut.result()
+        rows.append(res)
+        if "error" in res:
+            print(f"  quasi-steady at gap {res['gap']:.4g}: {res['error']}", file=log)
+            continue
+        points.append(
+            (res["R"], res["Q_max"]) if x.key == "bubble.Rinit" else (res["Q_max"], res["R"])
+        )
+    return points or None, rows
+
+
+def in_pool_main(args, scene, x, y) -> int:
+    """The pool master: the quasi-steady solves, the grid and refinement, the tables and the
+    picture."""
+    from mpi4py.futures import MPIPoolExecutor
+
+    from ..studies.phase import PoolRunner, phase_diagram, write_tables
+
+    log, t0 = sys.stderr, time.perf_counter()
+    args.out.mkdir(parents=True, exist_ok=True)
+    with MPIPoolExecutor(max_workers=args.workers) as pool:
+        qs_futures, _ = _quasisteady(pool, scene, x, y, not args.no_quasisteady, log)
+        result = phase_diagram(
+            scene,
+            x,
+            y,
+            args.out,
+            PoolRunner(pool),
+            refine=args.refine,
+            log=log,
+            progress=_Progress(x, y),
+        )
+        phase, boundary = write_tables(result, args.out)
+        qs_points, qs_rows = _qs_points(qs_futures, x, log)
+    if qs_rows:
+        _write_qs(qs_rows, args.out / "quasisteady.csv")
+    png = _draw(result, scene, qs_points, args.out)
+    print(
+        f"{len(result.rows)} points ({result.ran} run now), {len(result.boundaries)} boundary"
+        f" points; {time.perf_counter() - t0:.0f} s; {phase}, {boundary}, {png}",
+        file=log,
+        flush=True,
+    )
+    return 0  # a non-zero exit here would make mpi4py.futures abort the whole job
+
+
+def _write_qs(rows, path: Path) -> None:
+    cols = ("gap", "R", "Q_max", "stop", "wall_s", "error")
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols, restval="")
+        w.writeheader()
+        w.writerows(rows)
+
+
+def cmd_phase_diagram(args) -> int:
+    from ..io.rundir import FINISHED
+    from ..studies.sweep import in_pool, relaunch_under_mpirun
+
+    scene, x, y = check_args(args)
+    if in_pool():
+        return in_pool_main(args, scene, x, y)
+    code = relaunch_under_mpirun(args.argv, args.workers)
+    if code != 0:
+        return code
+    with open(args.out / "phase.csv", newline="") as fh:
+        failed = [r for r in csv.DictReader(fh) if r["outcome"] not in FINISHED]
+    if failed:
+        print(
+            f"femcell phase-diagram: {len(failed)} point(s) did not finish (see phase.csv)",
+            file=sys.stderr,
+        )
+    return EXIT_FAILED if failed else EXIT_OK

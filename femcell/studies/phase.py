@@ -1,0 +1,401 @@
+"""Phase diagrams: the outcome of a scene over a grid of two parameters, and its boundary.
+
+``femcell phase-diagram SCENE --x KEY=a:b:n --y KEY=a:b:n --out DIR`` runs the scene at every
+point of the n_x x n_y grid (``np.linspace(a, b, n)`` on each axis), each point a run directory
+``DIR/<x>=<value>_<y>=<value>/``, and then refines the boundary between outcomes: every grid
+edge whose two ends finished with different outcomes (choked and escaped, say) is bisected
+``refine`` times, one run at its midpoint per level, keeping the half whose ends still
+disagree. A refined edge gives one boundary point (the midpoint of its last bracket, within
+half the bracket's width), so the extra runs are at most ``refine`` times the number of
+disagreeing edges.
+
+Resumable: a point whose directory holds a finished run of the same scene (its summary.json has
+a final outcome, :data:`femcell.io.rundir.FINISHED`) is read, not run again; an interrupted,
+running or failed one is run again (resumed from its checkpoint where the worker can,
+:func:`run_point`). A directory holding a run of another scene is refused before anything runs.
+
+This module is the bookkeeping only: the runs are done by a *runner*, a callable taking a list
+of (scene, run directory) jobs and yielding each job's index as it finishes, having written the
+run directory. :class:`PoolRunner` runs them on the sweep engine's mpi4py.futures pool
+(:mod:`femcell.studies.sweep`); tests inject a fake runner that writes the files directly.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..config.scene import Scene, SceneError, parse_override
+from ..io.results import load_summary, read_csv
+from ..io.rundir import (
+    FINISHED,
+    RunDirError,
+    check_resume,
+    clear_run_dir,
+    first_difference,
+    stored_scene,
+)
+
+__all__ = [
+    "Axis",
+    "Boundary",
+    "PhaseResult",
+    "PHASE_COLUMNS",
+    "BOUNDARY_COLUMNS",
+    "parse_axis",
+    "phase_diagram",
+    "read_point",
+    "run_point",
+    "PoolRunner",
+    "write_tables",
+    "quasisteady_applies",
+    "quasisteady_gaps",
+    "max_flux_point",
+]
+
+#: Columns of phase.csv after the two keys (one row per run, grid and refinement).
+PHASE_COLUMNS = ("outcome", "t_final", "b_min_min", "kind", "level", "wall_s", "dir")
+#: Columns of boundary.csv after the two keys.
+BOUNDARY_COLUMNS = ("along", "lo", "hi", "outcome_lo", "outcome_hi", "runs")
+
+Runner = Callable[[Sequence[tuple[Scene, Path]]], Iterable[int]]
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One parameter of the grid: ``key`` from ``lo`` to ``hi`` in ``n`` equal steps."""
+
+    key: str
+    lo: float
+    hi: float
+    n: int
+
+    @property
+    def values(self) -> list[float]:
+        # 12 digits: 6 + 2 k, not 7.999999999999999 (the value names a directory)
+        return [float(f"{v:.12g}") for v in np.linspace(self.lo, self.hi, self.n)]
+
+    @property
+    def short(self) -> str:
+        return self.key.split(".")[-1]
+
+
+def parse_axis(text: str, option: str = "--x") -> Axis:
+    """``KEY=a:b:n`` -> :class:`Axis`; a one-line SceneError naming the option otherwise."""
+    key, sep, spec = text.partition("=")
+    parts = spec.split(":")
+    if not sep or not key.strip() or len(parts) != 3:
+        raise SceneError(f"{option} {text!r}: expected SECTION.KEY=a:b:n, e.g. bubble.Rinit=6:18:7")
+    try:
+        lo, hi = (float(parse_override(f"{key}={p}")[1]) for p in parts[:2])
+        n = int(parts[2])
+    except (TypeError, ValueError):
+        raise SceneError(
+            f"{option} {text!r}: a and b must be numbers and n an integer (a:b:n)"
+        ) from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise SceneError(
+            f"{option} {key.strip()}={spec}: need finite a < b (got a = {lo}, b = {hi})"
+        )
+    if not 2 <= n <= 200:
+        raise SceneError(f"{option} {key.strip()}={spec}: n = {n} must be >= 2 and <= 200")
+    return Axis(key.strip(), lo, hi, n)
+
+
+@dataclass
+class Boundary:
+    """A grid edge with different outcomes at its ends, bisected along one key."""
+
+    along: str  # "x" or "y": the key that varies along the edge
+    fixed: float  # the other key's value
+    lo: float
+    hi: float
+    outcome_lo: str
+    outcome_hi: str
+    runs: int = 0
+    active: bool = True
+
+    @property
+    def mid(self) -> float:
+        return 0.5 * (self.lo + self.hi)
+
+    def point(self, v: float) -> tuple[float, float]:
+        """(x, y) of the value v along the edge."""
+        return (v, self.fixed) if self.along == "x" else (self.fixed, v)
+
+    def narrow(self, outcome: str) -> None:
+        """Keep the half whose ends still disagree (stop at a third outcome)."""
+        if outcome == self.outcome_lo:
+            self.lo = self.mid
+        elif outcome == self.outcome_hi:
+            self.hi = self.mid
+        else:
+            self.active = False
+
+
+@dataclass
+class PhaseResult:
+    """Every run (``rows``: (x, y) -> row) and the refined boundary points."""
+
+    x: Axis
+    y: Axis
+    rows: dict = field(default_factory=dict)
+    boundaries: list = field(default_factory=list)
+    ran: int = 0  # runs done by this call (the rest were read from finished directories)
+
+    def outcome(self, x: float, y: float) -> str:
+        return self.rows[(x, y)]["outcome"]
+
+
+def point_dir(out: Path, x: Axis, y: Axis, xv: float, yv: float) -> Path:
+    xs, ys = (x.short, y.short) if x.short != y.short else (x.key, y.key)
+    return Path(out) / f"{xs}={xv:.12g}_{ys}={yv:.12g}"
+
+
+def read_point(run_dir: Path, scene: Scene) -> dict | None:
+    """The row of a finished run of ``scene`` in ``run_dir``; None if it has not finished.
+
+    Raises:
+        RunDirError: the directory holds a run of another scene.
+    """
+    if not (Path(run_dir) / "summary.json").is_file():
+        return None
+    diff = first_difference(scene, stored_scene(run_dir))
+    if diff is not None:
+        raise RunDirError(f"{run_dir} holds a run of another scene ({diff}); use another --out")
+    summary = load_summary(run_dir)
+    if summary.get("outcome") not in FINISHED:
+        return None
+    series = Path(run_dir) / "series.csv"
+    b_min = read_csv(series)["b_min"] if series.is_file() else np.array([])
+    return dict(
+        outcome=summary["outcome"],
+        t_final=float(summary["t_final"]),
+        b_min_min=float(b_min.min()) if b_min.size else float("nan"),
+        wall_s=float(summary.get("wall_s", float("nan"))),
+        dir=str(run_dir),
+    )
+
+
+class _Study:
+    """Runs the points not yet finished, a batch at a time, and keeps every row."""
+
+    def __init__(self, scene, x, y, out, runner, log, progress):
+        self.scene, self.out, self.runner, self.log = scene, Path(out), runner, log
+        self.progress = progress or (lambda point, row, done, total: None)
+        self.result = PhaseResult(x, y)
+
+    def variant(self, xv: float, yv: float) -> Scene:
+        x, y = self.result.x, self.result.y
+        name = f"{self.scene.name}:{x.short}={xv:.12g},{y.short}={yv:.12g}"
+        return self.scene.replace({x.key: xv, y.key: yv, "name": name})
+
+    def ensure(self, points: Sequence[tuple[float, float]], kind: str, level: int) -> None:
+        """Rows for ``points`` (in the result): read where finished, else run."""
+        res, jobs, todo = self.result, [], []
+        for xv, yv in points:
+            if (xv, yv) in res.rows:
+                continue
+            d = point_dir(self.out, res.x, res.y, xv, yv)
+            row = read_point(d, self.variant(xv, yv))
+            if row is None:
+                jobs.append((self.variant(xv, yv), d))
+                todo.append((xv, yv))
+            else:
+                res.rows[(xv, yv)] = dict(row, kind=kind, level=level)
+        if todo:
+            print(
+                f"{kind} level {level}: {len(todo)} run(s), {len(points) - len(todo)} reused",
+                file=self.log,
+                flush=True,
+            )
+        for done, i in enumerate(self.runner(jobs), start=1):
+            xv, yv = todo[i]
+            row = read_point(jobs[i][1], jobs[i][0])
+            if row is None:  # it did not finish: failed (its summary says why)
+                summary = load_summary(jobs[i][1])
+                row = dict(
+                    outcome=summary.get("outcome", "failed"),
+                    t_final=float("nan"),
+                    b_min_min=float("nan"),
+                    wall_s=float("nan"),
+                    dir=str(jobs[i][1]),
+                )
+                row["outcome"] = "failed" if row["outcome"] in ("running", "") else row["outcome"]
+            res.rows[(xv, yv)] = dict(row, kind=kind, level=level)
+            res.ran += 1
+            self.progress((xv, yv), res.rows[(xv, yv)], done, len(jobs))
+
+
+def disagreeing_edges(result: PhaseResult) -> list[Boundary]:
+    """The grid edges whose ends both finished, with different outcomes."""
+    xs, ys, edges = result.x.values, result.y.values, []
+    for j, yv in enumerate(ys):
+        for i, xv in enumerate(xs):
+            here = result.outcome(xv, yv)
+            for along, nxt in (("x", (i + 1, j)), ("y", (i, j + 1))):
+                if nxt[0] >= len(xs) or nxt[1] >= len(ys):
+                    continue
+                there = result.outcome(xs[nxt[0]], ys[nxt[1]])
+                if here == there or here not in FINISHED or there not in FINISHED:
+                    continue
+                lo, hi, fixed = (xv, xs[nxt[0]], yv) if along == "x" else (yv, ys[nxt[1]], xv)
+                edges.append(Boundary(along, fixed, lo, hi, here, there))
+    return edges
+
+
+def phase_diagram(
+    scene: Scene,
+    x: Axis,
+    y: Axis,
+    out: Path,
+    runner: Runner,
+    refine: int = 2,
+    log=sys.stderr,
+    progress: Callable | None = None,
+) -> PhaseResult:
+    """Run the grid, then bisect each disagreeing edge ``refine`` times (see the module
+    docstring); returns every row and the boundary points. ``progress((x, y), row, done,
+    total)`` is called as each run of a batch finishes."""
+    if x.key == y.key:
+        raise SceneError(f"--x and --y both vary {x.key}: give two different keys")
+    if not 0 <= refine <= 20:
+        raise SceneError(f"--refine = {refine}: must be >= 0 and <= 20")
+    study = _Study(scene, x, y, out, runner, log, progress)
+    grid = [(xv, yv) for yv in y.values for xv in x.values]
+    for xv, yv in grid:  # every point must be a valid scene before anything runs
+        study.variant(xv, yv)
+    study.ensure(grid, "grid", 0)
+    edges = disagreeing_edges(study.result)
+    for level in range(1, refine + 1):
+        active = [e for e in edges if e.active]
+        study.ensure([e.point(e.mid) for e in active], "refine", level)
+        for e in active:
+            e.runs += 1
+            e.narrow(study.result.outcome(*e.point(e.mid)))
+    study.result.boundaries = edges
+    return study.result
+
+
+def boundary_rows(result: PhaseResult) -> list[dict]:
+    """One row per boundary point: (x, y) at the bracket's midpoint, the bracket, outcomes."""
+    rows = []
+    for e in result.boundaries:
+        xv, yv = e.point(e.mid)
+        rows.append(
+            {
+                result.x.key: xv,
+                result.y.key: yv,
+                "along": e.along,
+                "lo": e.lo,
+                "hi": e.hi,
+                "outcome_lo": e.outcome_lo,
+                "outcome_hi": e.outcome_hi,
+                "runs": e.runs,
+            }
+        )
+    return rows
+
+
+def write_tables(result: PhaseResult, out: Path) -> tuple[Path, Path]:
+    """``phase.csv`` (every run, sorted by y then x) and ``boundary.csv``; returns both."""
+    keys = (result.x.key, result.y.key)
+    phase, boundary = Path(out) / "phase.csv", Path(out) / "boundary.csv"
+    with open(phase, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=(*keys, *PHASE_COLUMNS), extrasaction="ignore")
+        w.writeheader()
+        for (xv, yv), row in sorted(result.rows.items(), key=lambda kv: kv[0][::-1]):
+            w.writerow({keys[0]: xv, keys[1]: yv, **row})
+    with open(boundary, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=(*keys, *BOUNDARY_COLUMNS))
+        w.writeheader()
+        w.writerows(boundary_rows(result))
+    return phase, boundary
+
+
+def run_point(scene_dict: dict, out_dir: str) -> dict:
+    """Run one point on a pool worker: resume its interrupted run where the checkpoint allows,
+    else start afresh (what a run writes is removed first, nothing else)."""
+    from .sweep import run_variant
+
+    scene = Scene.from_dict(scene_dict)
+    resume = False
+    if (Path(out_dir) / "checkpoint.npz").is_file():
+        try:
+            check_resume(Path(out_dir), scene)
+            resume = True
+        except RunDirError:
+            pass
+    if not resume:
+        clear_run_dir(Path(out_dir))
+    try:
+        return run_variant(scene_dict, out_dir, resume=resume)
+    except Exception as exc:  # one bad point must not end the diagram: it shows as failed
+        return dict(outcome="failed", message=f"{type(exc).__name__}: {exc}")
+
+
+class PoolRunner:
+    """A runner on an open mpi4py.futures pool (the sweep engine's), one job per worker."""
+
+    def __init__(self, pool):
+        self.pool = pool
+
+    def __call__(self, jobs: Sequence[tuple[Scene, Path]]) -> Iterable[int]:
+        from .sweep import run_on_pool
+
+        work = [(scene.to_dict(), str(d)) for scene, d in jobs]
+        for i, _ in run_on_pool(self.pool, work, worker=run_point):
+            yield i
+
+
+QS_KEYS = ("injection.Q0", "bubble.Rinit")
+
+
+def quasisteady_applies(scene: Scene, x: Axis, y: Axis) -> str | None:
+    """Why the quasi-steady choking boundary does not apply to this diagram (None: it does).
+
+    It is the curve Q0 = Q_max(R) of :mod:`femcell.studies.quasisteady` (the largest flux the
+    cell sustains with the front held at R = Rinit, paper Fig. 8) in the (Rinit, Q0) plane of
+    an incompressible gas without surface tension, the case that study computes.
+    """
+    if sorted((x.key, y.key)) != sorted(QS_KEYS):
+        return f"the keys are not {QS_KEYS[0]} and {QS_KEYS[1]}"
+    if scene.injection.law != "incompressible":
+        return f"injection.law = {scene.injection.law!r}, not 'incompressible'"
+    b = scene.bubble
+    if b.Gamma != 0 or b.H != 0 or b.C != 0:
+        return "the bubble has surface tension (bubble.Gamma, H or C not 0)"
+    return None
+
+
+def quasisteady_gaps(scene: Scene, axis: Axis, n: int = 8) -> list[float]:
+    """Gaps Rout - R for the front positions R across the Rinit axis (inside the cell)."""
+    Rout = scene.cell.Rout
+    R = np.linspace(axis.lo, axis.hi, n)
+    return [float(Rout - r) for r in R if 0.02 * Rout < Rout - r < Rout]
+
+
+def max_flux_point(scene_dict: dict, gap: float) -> dict:
+    """On a pool worker: Q_max at the gap (:func:`femcell.studies.quasisteady.max_flux`, as
+    ``femcell quasisteady --gap`` computes it), or the error that stopped it."""
+    import petsc4py
+    from mpi4py import MPI
+
+    if "petsc4py.PETSc" not in sys.modules:  # as in sweep.run_variant: PETSc on this worker
+        petsc4py.init(comm=MPI.COMM_SELF)
+    from ..io.progress import quiet_compilers
+    from .quasisteady import max_flux
+
+    quiet_compilers()
+    scene = Scene.from_dict(scene_dict)
+    try:
+        res = max_flux(scene, gap, comm=MPI.COMM_SELF)
+    except Exception as exc:  # the diagram is drawn without this point
+        return dict(gap=gap, R=scene.cell.Rout - gap, error=f"{type(exc).__name__}: {exc}")
+    return dict(gap=gap, R=res.R, Q_max=res.Q_max, stop=res.stop, wall_s=res.wall_s)

@@ -1,0 +1,230 @@
+"""femcell phase-diagram: grid, bisection of the boundary, resumable bookkeeping, CSV, CLI.
+
+The logic runs on a fake runner that writes a run directory's files (scene.toml, summary.json,
+series.csv) for a known outcome rule, so the bisection can be checked against the exact
+boundary; one real tiny run of the command checks the pool, the tables and the picture.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from femcell.config.scene import SceneError, load_scene
+from femcell.io.results import load_run
+from femcell.io.rundir import RunDirError, canonical_toml
+from femcell.studies.phase import (
+    BOUNDARY_COLUMNS,
+    PHASE_COLUMNS,
+    parse_axis,
+    phase_diagram,
+    quasisteady_applies,
+    write_tables,
+)
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCENE = load_scene("choke")
+# x = bubble.Rinit, y = injection.Q0; the rule below only uses them as numbers.
+X = parse_axis("bubble.Rinit=1:5:5")  # 1, 2, 3, 4, 5
+Y = parse_axis("injection.Q0=0.3:10.3:6", "--y")  # 0.3, 2.3, ..., 10.3
+
+
+def choked(x, y):
+    """The known boundary: choked iff y > 2 (x - 1) + 1, i.e. y > 2x - 1."""
+    return y > 2 * x - 1
+
+
+class FakeRunner:
+    """Writes what a finished run leaves in its directory; counts the runs."""
+
+    def __init__(self, rule=choked):
+        self.rule, self.calls, self.runs = rule, 0, []
+
+    def __call__(self, jobs):
+        self.calls += 1
+        for i, (scene, d) in enumerate(jobs):
+            x, y = scene.bubble.Rinit, scene.injection.Q0
+            outcome = "choked" if self.rule(x, y) else "escaped"
+            d.mkdir(parents=True, exist_ok=True)
+            (d / "scene.toml").write_text(canonical_toml(scene))
+            t_final = 1.0 + 0.01 * y
+            summary = dict(outcome=outcome, t_final=t_final, wall_s=2.0, steps=3)
+            (d / "summary.json").write_text(json.dumps(summary))
+            b = [1.0, 0.5, 0.05 if outcome == "choked" else 0.3 + 0.01 * x]
+            rows = "\n".join(f"{t},{v}" for t, v in zip((0.0, 0.5, t_final), b))
+            (d / "series.csv").write_text(f"t,b_min\n{rows}\n")
+            self.runs.append((x, y))
+            yield i
+
+
+def true_boundary(e):
+    """The exact crossing on the boundary's edge (x = (y + 1)/2 or y = 2x - 1)."""
+    return (e.fixed + 1) / 2 if e.along == "x" else 2 * e.fixed - 1
+
+
+def test_bisection_finds_the_known_boundary_with_the_expected_runs(tmp_path):
+    refine = 3
+    runner = FakeRunner()
+    res = phase_diagram(SCENE, X, Y, tmp_path, runner, refine=refine, log=open(os.devnull, "w"))
+    # Disagreeing edges: rows y = 2.3, 4.3, 6.3, 8.3 cross between two x values (at x = 1.65,
+    # 2.65, 3.65, 4.65); columns x = 1 ... 5 cross between two y values (at y = 1, 3, ..., 9).
+    assert len(res.boundaries) == 4 + 5
+    assert len(runner.runs) == 5 * 6 + refine * 9 == res.ran
+    assert len(set(runner.runs)) == len(runner.runs)  # no point runs twice
+    for e in res.boundaries:
+        h = 1.0 if e.along == "x" else 2.0  # the grid step along the edge
+        assert e.hi - e.lo == pytest.approx(h / 2**refine)
+        assert e.lo <= true_boundary(e) <= e.hi
+        assert abs(e.mid - true_boundary(e)) <= h / 2 ** (refine + 1) + 1e-12
+        assert {e.outcome_lo, e.outcome_hi} == {"choked", "escaped"}
+        assert e.runs == refine
+    # Every run's outcome follows the rule.
+    for (x, y), row in res.rows.items():
+        assert row["outcome"] == ("choked" if choked(x, y) else "escaped")
+
+
+def test_no_refinement_without_disagreement_and_refine_zero(tmp_path):
+    runner = FakeRunner(rule=lambda x, y: True)
+    res = phase_diagram(SCENE, X, Y, tmp_path / "a", runner, log=open(os.devnull, "w"))
+    assert res.boundaries == [] and len(runner.runs) == 30
+    runner = FakeRunner()
+    res = phase_diagram(SCENE, X, Y, tmp_path / "b", runner, refine=0, log=open(os.devnull, "w"))
+    assert len(res.boundaries) == 9 and len(runner.runs) == 30
+    assert sorted(e.hi - e.lo for e in res.boundaries) == pytest.approx([1.0] * 4 + [2.0] * 5)
+
+
+def test_a_rerun_runs_nothing_and_an_interrupted_point_runs_again(tmp_path):
+    quiet = open(os.devnull, "w")
+    first = phase_diagram(SCENE, X, Y, tmp_path, FakeRunner(), refine=2, log=quiet)
+    again = FakeRunner()
+    second = phase_diagram(SCENE, X, Y, tmp_path, again, refine=2, log=quiet)
+    assert again.runs == [] and second.ran == 0
+    assert second.rows.keys() == first.rows.keys()
+    for key, row in first.rows.items():
+        assert second.rows[key] == row
+    # A point whose run was interrupted (summary says "running") is run again, alone.
+    victim = first.rows[(3.0, 4.3)]["dir"]
+    path = os.path.join(victim, "summary.json")
+    summary = json.load(open(path))
+    json.dump(dict(summary, outcome="running"), open(path, "w"))
+    third = FakeRunner()
+    phase_diagram(SCENE, X, Y, tmp_path, third, refine=2, log=quiet)
+    assert third.runs == [(3.0, 4.3)]
+    # More levels reuse everything and run only the new midpoints.
+    more = FakeRunner()
+    phase_diagram(SCENE, X, Y, tmp_path, more, refine=3, log=quiet)
+    assert len(more.runs) == 9
+
+
+def test_a_run_of_another_scene_is_refused(tmp_path):
+    quiet = open(os.devnull, "w")
+    phase_diagram(SCENE, X, Y, tmp_path, FakeRunner(), refine=0, log=quiet)
+    other = SCENE.replace({"stopping.escape_gap": 0.2})
+    with pytest.raises(RunDirError, match="another scene"):
+        phase_diagram(other, X, Y, tmp_path, FakeRunner(), refine=0, log=quiet)
+
+
+def test_tables_have_the_documented_columns(tmp_path):
+    res = phase_diagram(SCENE, X, Y, tmp_path, FakeRunner(), refine=1, log=open(os.devnull, "w"))
+    phase, boundary = write_tables(res, tmp_path)
+    with open(phase, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == ["bubble.Rinit", "injection.Q0", *PHASE_COLUMNS]
+    assert len(rows) == 30 + 9
+    row = next(r for r in rows if (r["bubble.Rinit"], r["injection.Q0"]) == ("1.0", "10.3"))
+    assert row["outcome"] == "choked" and row["kind"] == "grid" and row["level"] == "0"
+    assert float(row["t_final"]) == pytest.approx(1.103)
+    assert float(row["b_min_min"]) == pytest.approx(0.05)
+    assert os.path.isdir(row["dir"])
+    with open(boundary, newline="") as fh:
+        brows = list(csv.DictReader(fh))
+    assert list(brows[0]) == ["bubble.Rinit", "injection.Q0", *BOUNDARY_COLUMNS]
+    assert len(brows) == 9
+
+
+@pytest.mark.parametrize(
+    "spec, words",
+    [
+        ("bubble.Rinit", "expected SECTION.KEY=a:b:n"),
+        ("bubble.Rinit=1:2", "expected SECTION.KEY=a:b:n"),
+        ("bubble.Rinit=a:2:3", "must be numbers"),
+        ("bubble.Rinit=1:2:x", "must be numbers"),
+        ("bubble.Rinit=3:2:3", "need finite a < b"),
+        ("bubble.Rinit=1:2:1", "n = 1"),
+    ],
+)
+def test_parse_axis_rejects_bad_ranges(spec, words):
+    with pytest.raises(SceneError, match=words):
+        parse_axis(spec)
+
+
+def test_the_quasisteady_boundary_applies_only_to_its_case():
+    y = parse_axis("injection.Q0=26:30:3")
+    assert quasisteady_applies(SCENE, X, y) is None
+    assert quasisteady_applies(SCENE, y, X) is None
+    assert "surface tension" in quasisteady_applies(SCENE.replace({"bubble.Gamma": 1.0}), X, y)
+    bottle = load_scene("choke", ["injection.law=bottle", "injection.p_a=1.0"])
+    assert "incompressible" in quasisteady_applies(bottle, X, y)
+    assert "keys" in quasisteady_applies(SCENE, X, parse_axis("cell.Rout=20:30:2"))
+
+
+@pytest.mark.parametrize(
+    "x, y, words",
+    [
+        ("bubble.Rinit=6:20:8", "injection.Q0=26:40:8", "bubble.Rinit = 20"),
+        ("bubble.nope=1:2:2", "injection.Q0=26:40:8", "bubble.nope"),
+        ("bubble.Rinit=6:18", "injection.Q0=26:40:8", "--x"),
+        ("bubble.Rinit=6:18:7", "injection.Q0=40:26:8", "--y"),
+        ("bubble.Rinit=6:18:7", "bubble.Rinit=6:18:7", "both vary"),
+        ("bubble.Rinit=6:18:7", "injection.Q0=-5:40:8", "injection.Q0"),
+    ],
+)
+def test_bad_input_exits_2_before_anything_runs(tmp_path, capsys, x, y, words):
+    from femcell.cli import main
+
+    out = tmp_path / "d"
+    code = main(["phase-diagram", "choke", "--x", x, "--y", y, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and words in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
+
+
+def _cli(tmp_path, *extra):
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PRTE_"))}
+    cmd = [sys.executable, "-m", "femcell", "phase-diagram", "choke"]
+    cmd += ["--x", "bubble.Rinit=4:12:2", "--y", "injection.Q0=26:29:2"]
+    cmd += ["--set", "numerics.h_surface=0.2", "--set", "stopping.t_end=0.3"]
+    cmd += ["--out", str(tmp_path), "--workers", "2", *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env, timeout=900)
+
+
+@pytest.mark.mpi
+def test_the_command_runs_a_tiny_grid_on_the_pool_and_resumes(tmp_path):
+    proc = _cli(tmp_path, "--no-quasisteady")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "quasi-steady boundary not drawn: --no-quasisteady" in proc.stderr
+    with open(tmp_path / "phase.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {(float(r["bubble.Rinit"]), float(r["injection.Q0"])) for r in rows} == {
+        (4.0, 26.0),
+        (12.0, 26.0),
+        (4.0, 29.0),
+        (12.0, 29.0),
+    }
+    for r in rows:  # t_end = 0.3: every point ends there; the table holds its run's numbers
+        data = load_run(r["dir"])
+        assert r["outcome"] == data.summary["outcome"] == "t_end"
+        assert float(r["t_final"]) == pytest.approx(0.3)
+        assert float(r["b_min_min"]) == data.series["b_min"].min() < 1
+        assert data.series["Q"][-1] == pytest.approx(float(r["injection.Q0"]))
+    assert (tmp_path / "phase.png").stat().st_size > 10_000
+    again = _cli(tmp_path, "--no-quasisteady")
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert "4 points (0 run now)" in again.stderr
+    with open(tmp_path / "phase.csv", newline="") as fh:
+        assert list(csv.DictReader(fh)) == rows
