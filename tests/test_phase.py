@@ -228,3 +228,48 @@ def test_the_command_runs_a_tiny_grid_on_the_pool_and_resumes(tmp_path):
     assert "4 points (0 run now)" in again.stderr
     with open(tmp_path / "phase.csv", newline="") as fh:
         assert list(csv.DictReader(fh)) == rows
+
+
+def test_quasisteady_rows_are_reused_only_for_the_same_scene(tmp_path):
+    from femcell.studies.phase import read_quasisteady, write_quasisteady
+
+    rows = [
+        dict(gap=6.0, R=14.0, Q_max=29.1, stop="b_min < 0.03", wall_s=3.0),
+        dict(gap=8.0, R=12.0, error="RuntimeError: no solution"),
+    ]
+    path = tmp_path / "quasisteady.csv"
+    write_quasisteady(path, SCENE, rows)
+    assert read_quasisteady(path, SCENE) == {6.0: rows[0]}  # the failed one is tried again
+    assert read_quasisteady(path, SCENE.replace({"cell.Rout": 25.0})) == {}
+    assert read_quasisteady(tmp_path / "none.csv", SCENE) == {}
+
+
+def test_the_picture_joins_the_boundary_points_cell_by_cell(tmp_path):
+    from femcell.io.phase_plot import boundary_segments, plot_phase
+
+    res = phase_diagram(SCENE, X, Y, tmp_path, FakeRunner(), refine=2, log=open(os.devnull, "w"))
+    points = [
+        dict(
+            x=e.point(e.mid)[0], y=e.point(e.mid)[1], along=e.along, fixed=e.fixed, lo=e.lo, hi=e.hi
+        )
+        for e in res.boundaries
+    ]
+    segments = boundary_segments(X.values, Y.values, points)
+    # The line y = 2x - 1 crosses 8 grid cells (two edges each): one segment per cell, each
+    # joining two boundary points close to the line.
+    assert len(segments) == 8
+    for (xa, ya), (xb, yb) in segments:
+        assert abs(ya - (2 * xa - 1)) < 0.5 and abs(yb - (2 * xb - 1)) < 0.5
+        assert (xa, ya) != (xb, yb)
+    rows = [dict(r, x=p[0], y=p[1]) for p, r in res.rows.items()]
+    png = plot_phase(
+        rows,
+        points,
+        X.values,
+        Y.values,
+        ("Rinit", "Q0"),
+        tmp_path / "p.png",
+        quasisteady=[(1.0, 2.0), (5.0, 8.0)],
+        title="fake",
+    )
+    assert png.stat().st_size > 10_000

@@ -90,18 +90,29 @@ def check_args(args):
     return scene, x, y
 
 
-def _quasisteady(pool, scene, x, y, wanted: bool, log):
-    """Submit the quasi-steady flux maxima (when they apply); returns (futures, why not)."""
-    from ..studies.phase import max_flux_point, quasisteady_applies, quasisteady_gaps
+def _quasisteady(pool, scene, x, y, args, log) -> list:
+    """The quasi-steady flux maxima where they apply: rows of an earlier call for the same
+    scene, futures on the pool for the rest (the first jobs the workers take)."""
+    from ..studies.phase import (
+        max_flux_point,
+        quasisteady_applies,
+        quasisteady_gaps,
+        read_quasisteady,
+    )
 
-    why = "--no-quasisteady" if not wanted else quasisteady_applies(scene, x, y)
+    why = "--no-quasisteady" if args.no_quasisteady else quasisteady_applies(scene, x, y)
     if why is not None:
         print(f"quasi-steady boundary not drawn: {why}", file=log, flush=True)
-        return [], why
-    rinit = x if x.key == "bubble.Rinit" else y
-    gaps = quasisteady_gaps(scene, rinit)
-    print(f"quasi-steady boundary: Q_max at {len(gaps)} gaps on the pool", file=log, flush=True)
-    return [pool.submit(max_flux_point, scene.to_dict(), g) for g in gaps], None
+        return []
+    gaps = quasisteady_gaps(scene, x if x.key == "bubble.Rinit" else y)
+    done = read_quasisteady(args.out / "quasisteady.csv", scene)
+    todo = [g for g in gaps if g not in done]
+    print(
+        f"quasi-steady boundary: Q_max at {len(gaps)} gaps, {len(todo)} on the pool",
+        file=log,
+        flush=True,
+    )
+    return [done[g] if g in done else pool.submit(max_flux_point, scene.to_dict(), g) for g in gaps]
 
 
 def _draw(result, scene, qs_points, out: Path) -> Path:
@@ -125,18 +136,18 @@ def _draw(result, scene, qs_points, out: Path) -> Path:
     )
 
 
-def _qs_points(futures, x, log) -> list[tuple[float, float]] | None:
-    """(x, y) of the quasi-steady boundary: Rinit = R, Q0 = Q_max(R); None if none."""
+def _qs_points(items, x, log) -> tuple[list | None, list]:
+    """(x, y) of the quasi-steady boundary (Rinit = R, Q0 = Q_max(R); None if none) and the
+    rows of quasisteady.csv."""
     points, rows = [], []
-    for fut in futures:
-        res = fut.result()
+    for item in items:
+        res = item if isinstance(item, dict) else item.result()
         rows.append(res)
         if "error" in res:
             print(f"  quasi-steady at gap {res['gap']:.4g}: {res['error']}", file=log)
             continue
-        points.append(
-            (res["R"], res["Q_max"]) if x.key == "bubble.Rinit" else (res["Q_max"], res["R"])
-        )
+        xy = (res["R"], res["Q_max"])
+        points.append(xy if x.key == "bubble.Rinit" else xy[::-1])
     return points or None, rows
 
 
@@ -145,12 +156,12 @@ def in_pool_main(args, scene, x, y) -> int:
     picture."""
     from mpi4py.futures import MPIPoolExecutor
 
-    from ..studies.phase import PoolRunner, phase_diagram, write_tables
+    from ..studies.phase import PoolRunner, phase_diagram, write_quasisteady, write_tables
 
     log, t0 = sys.stderr, time.perf_counter()
     args.out.mkdir(parents=True, exist_ok=True)
     with MPIPoolExecutor(max_workers=args.workers) as pool:
-        qs_futures, _ = _quasisteady(pool, scene, x, y, not args.no_quasisteady, log)
+        qs_items = _quasisteady(pool, scene, x, y, args, log)
         result = phase_diagram(
             scene,
             x,
@@ -162,9 +173,9 @@ def in_pool_main(args, scene, x, y) -> int:
             progress=_Progress(x, y),
         )
         phase, boundary = write_tables(result, args.out)
-        qs_points, qs_rows = _qs_points(qs_futures, x, log)
+        qs_points, qs_rows = _qs_points(qs_items, x, log)
     if qs_rows:
-        _write_qs(qs_rows, args.out / "quasisteady.csv")
+        write_quasisteady(args.out / "quasisteady.csv", scene, qs_rows)
     png = _draw(result, scene, qs_points, args.out)
     print(
         f"{len(result.rows)} points ({result.ran} run now), {len(result.boundaries)} boundary"
@@ -173,14 +184,6 @@ def in_pool_main(args, scene, x, y) -> int:
         flush=True,
     )
     return 0  # a non-zero exit here would make mpi4py.futures abort the whole job
-
-
-def _write_qs(rows, path: Path) -> None:
-    cols = ("gap", "R", "Q_max", "stop", "wall_s", "error")
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols, restval="")
-        w.writeheader()
-        w.writerows(rows)
 
 
 def cmd_phase_diagram(args) -> int:

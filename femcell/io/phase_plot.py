@@ -1,11 +1,10 @@
 """The picture of a phase diagram (``phase.png`` of ``femcell phase-diagram``).
 
-Outcome regions coloured (each pixel takes the outcome of the nearest run, distances measured
-in grid steps, so the refinement runs sharpen the regions near the boundary), every run marked
-(circles: the grid, small dots: the bisection runs), the refined boundary drawn as a black line
-(in each grid cell, a segment between the boundary points found on its edges, each with the
-bracket that bisection left), and, when given, the quasi-steady choking boundary as a
-dash-dotted line.
+Outcome regions coloured (each grid cell in its corners' outcome; a cell the boundary crosses
+split along the refined boundary), every run marked (circles: the grid, small dots: the
+bisection runs), the refined boundary drawn as a black line (in each grid cell, a segment
+between the boundary points found on its edges, each with the bracket that bisection left),
+and, when given, the quasi-steady choking boundary as a dash-dotted line.
 
 Reads only the plain rows and boundary points (no MPI, no dolfinx).
 """
@@ -28,67 +27,114 @@ OUTCOME_COLOURS = {
 }
 
 
+def _crossings(points: Sequence[dict], x0, x1, y0, y1) -> list[tuple[int, dict]]:
+    """The boundary points on the edges of one grid cell, as (edge, point) in the order
+    round the cell (edges 0 bottom, 1 right, 2 top, 3 left; counter-clockwise along each)."""
+    on = []
+    for p in points:
+        if p["along"] == "x" and p["fixed"] in (y0, y1) and x0 < p["x"] < x1:
+            edge = 0 if p["fixed"] == y0 else 2
+        elif p["along"] == "y" and p["fixed"] in (x0, x1) and y0 < p["y"] < y1:
+            edge = 1 if p["fixed"] == x1 else 3
+        else:
+            continue
+        # position along the edge, counter-clockwise
+        t = {0: p["x"], 1: p["y"], 2: -p["x"], 3: -p["y"]}[edge]
+        on.append((edge, t, p))
+    on.sort(key=lambda e: e[:2])
+    return [(edge, p) for edge, _, p in on]
+
+
+def _cells(xs, ys):
+    xs, ys = np.asarray(xs, float), np.asarray(ys, float)
+    for i in range(xs.size - 1):
+        for j in range(ys.size - 1):
+            yield i, j, xs[i], xs[i + 1], ys[j], ys[j + 1]
+
+
 def boundary_segments(xs: Sequence[float], ys: Sequence[float], points: Sequence[dict]):
     """Line segments joining the boundary points on the edges of each grid cell.
 
-    ``points``: dicts with ``x``, ``y`` (the boundary point), ``along`` ("x": on a horizontal
-    edge at y = ``fixed``; "y": on a vertical one), the edge's grid ends ``lo``/``hi`` are not
-    needed: each point is assigned to its edge by position. A cell with two crossed edges gets
-    one segment; with four (a saddle), two, pairing each point with its neighbour in turn.
+    ``points``: dicts with ``x``, ``y`` (the boundary point) and ``along`` ("x": on a
+    horizontal edge at y = ``fixed``; "y": on a vertical one at x = ``fixed``). A cell with two
+    crossed edges gets one segment; with four (a saddle), two, pairing neighbours round the
+    cell.
     """
-    xs, ys = np.asarray(xs), np.asarray(ys)
     segments = []
-    for i in range(xs.size - 1):
-        for j in range(ys.size - 1):
-            x0, x1, y0, y1 = xs[i], xs[i + 1], ys[j], ys[j + 1]
-            on = []
-            for p in points:
-                if p["along"] == "x" and p["fixed"] in (y0, y1) and x0 < p["x"] < x1:
-                    on.append(p)
-                elif p["along"] == "y" and p["fixed"] in (x0, x1) and y0 < p["y"] < y1:
-                    on.append(p)
-            if len(on) in (2, 4):
-                # round the cell: bottom, right, top, left, so saddle pairs are neighbours
-                def turn(p, x0=x0, x1=x1, y0=y0):
-                    if p["along"] == "x":
-                        return 0 if p["fixed"] == y0 else 2
-                    return 1 if p["fixed"] == x1 else 3
-
-                on.sort(key=turn)
-                for a, b in zip(on[::2], on[1::2], strict=True):
-                    segments.append(((a["x"], a["y"]), (b["x"], b["y"])))
+    for *_, x0, x1, y0, y1 in _cells(xs, ys):
+        on = _crossings(points, x0, x1, y0, y1)
+        if len(on) in (2, 4):
+            for (_, a), (_, b) in zip(on[::2], on[1::2], strict=True):
+                segments.append(((a["x"], a["y"]), (b["x"], b["y"])))
     return segments
 
 
-def _regions(ax, rows: Sequence[dict], xs, ys, outcomes: list[str]) -> None:
-    """Each pixel coloured by the outcome of the nearest run (distance in grid steps)."""
-    from matplotlib.colors import ListedColormap
+def _cell_pieces(corners, on):
+    """Split a cell (corners counter-clockwise from bottom left, each (x, y, outcome)) at its
+    two boundary points: two polygons, each with the outcome of its corners."""
+    ring = []  # corner k, then the crossings on edge k (from corner k to corner k + 1)
+    for k, c in enumerate(corners):
+        ring.append((c[0], c[1], c[2]))
+        ring += [(p["x"], p["y"], None) for edge, p in on if edge == k]
+    cut = [i for i, v in enumerate(ring) if v[2] is None]
+    a, b = cut
+    pieces = (ring[a : b + 1], ring[b:] + ring[: a + 1])
+    out = []
+    for piece in pieces:
+        outcome = next(v[2] for v in piece if v[2] is not None)
+        out.append(([(v[0], v[1]) for v in piece], outcome))
+    return out
 
-    dx, dy = np.ptp(xs) / max(len(xs) - 1, 1), np.ptp(ys) / max(len(ys) - 1, 1)
-    px = np.linspace(xs[0] - dx / 2, xs[-1] + dx / 2, 300)
-    py = np.linspace(ys[0] - dy / 2, ys[-1] + dy / 2, 300)
-    PX, PY = np.meshgrid(px, py)
-    rx = np.array([r["x"] for r in rows]) / dx
-    ry = np.array([r["y"] for r in rows]) / dy
-    code = np.array([outcomes.index(r["outcome"]) for r in rows])
-    nearest = np.full(PX.shape, np.inf)
-    field = np.zeros(PX.shape, dtype=int)
-    for k in range(rx.size):
-        d = (PX / dx - rx[k]) ** 2 + (PY / dy - ry[k]) ** 2
-        closer = d < nearest
-        nearest[closer], field[closer] = d[closer], code[k]
-    cmap = ListedColormap([OUTCOME_COLOURS.get(o, "#9467bd") for o in outcomes])
-    ax.pcolormesh(
-        px,
-        py,
-        field,
-        cmap=cmap,
-        vmin=-0.5,
-        vmax=len(outcomes) - 0.5,
-        alpha=0.35,
-        shading="nearest",
-        rasterized=True,
-    )
+
+def _regions(ax, rows: Sequence[dict], boundary, xs, ys) -> None:
+    """Colour each grid cell by its corners' outcome; a cell the boundary crosses once is split
+    along the refined boundary segment, any other mixed cell into quarters by nearest corner."""
+    from matplotlib.patches import Polygon
+
+    outcome = {(r["x"], r["y"]): r["outcome"] for r in rows}
+    for _, _, x0, x1, y0, y1 in _cells(xs, ys):
+        corners = [(x, y, outcome[(x, y)]) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))]
+        on = _crossings(boundary, x0, x1, y0, y1)
+        xm, ym = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+        if len({c[2] for c in corners}) == 1:
+            pieces = [([(x0, y0), (x1, y0), (x1, y1), (x0, y1)], corners[0][2])]
+        elif len(on) == 2 and len({c[2] for c in corners}) == 2:
+            pieces = _cell_pieces(corners, on)
+        else:
+            pieces = [([(cx, cy), (xm, cy), (xm, ym), (cx, ym)], o) for cx, cy, o in corners]
+        for poly, o in pieces:
+            colour = OUTCOME_COLOURS.get(o, "#9467bd")
+            ax.add_patch(Polygon(poly, closed=True, fc=colour, ec="none", alpha=0.3, zorder=1))
+
+
+def _runs(ax, rows: Sequence[dict], outcomes: list[str]) -> None:
+    """Every run: circles for the grid, dots for the bisection runs, coloured by outcome."""
+    for o in outcomes:
+        colour = OUTCOME_COLOURS.get(o, "#9467bd")
+        for kind, marker, size in (("grid", "o", 45), ("refine", ".", 40)):
+            pts = [(r["x"], r["y"]) for r in rows if r["outcome"] == o and r["kind"] == kind]
+            if pts:
+                ax.scatter(
+                    *zip(*pts, strict=True),
+                    s=size,
+                    marker=marker,
+                    color=colour,
+                    edgecolors="k" if kind == "grid" else "none",
+                    linewidths=0.5,
+                    label=f"{o} ({'grid' if kind == 'grid' else 'bisection'})",
+                    zorder=3,
+                )
+
+
+def _boundary(ax, boundary: Sequence[dict], xs, ys) -> None:
+    """The refined boundary: segments cell by cell, each point with its bisection bracket."""
+    for k, (a, b) in enumerate(boundary_segments(xs, ys, boundary)):
+        label = "refined boundary" if k == 0 else None
+        ax.plot([a[0], b[0]], [a[1], b[1]], "k-", lw=1.8, zorder=4, label=label)
+    for p in boundary:
+        half = 0.5 * (p["hi"] - p["lo"])
+        err = {"xerr": half} if p["along"] == "x" else {"yerr": half}
+        ax.errorbar(p["x"], p["y"], **err, fmt="none", ecolor="k", lw=0.8, zorder=4)
 
 
 def plot_phase(
@@ -119,39 +165,10 @@ def plot_phase(
         {r["outcome"] for r in rows},
         key=lambda o: list(OUTCOME_COLOURS).index(o) if o in OUTCOME_COLOURS else 99,
     )
-    fig, ax = plt.subplots(figsize=(7.5, 6), layout="constrained")
-    _regions(ax, rows, np.asarray(xs, float), np.asarray(ys, float), outcomes)
-    for o in outcomes:
-        colour = OUTCOME_COLOURS.get(o, "#9467bd")
-        for kind, marker, size in (("grid", "o", 45), ("refine", ".", 40)):
-            pts = [(r["x"], r["y"]) for r in rows if r["outcome"] == o and r["kind"] == kind]
-            if pts:
-                label = f"{o} ({'grid' if kind == 'grid' else 'bisection'})"
-                ax.scatter(
-                    *zip(*pts, strict=True),
-                    s=size,
-                    marker=marker,
-                    color=colour,
-                    edgecolors="k" if kind == "grid" else "none",
-                    linewidths=0.5,
-                    label=label,
-                    zorder=3,
-                )
-    for k, (a, b) in enumerate(boundary_segments(xs, ys, boundary)):
-        ax.plot(
-            [a[0], b[0]],
-            [a[1], b[1]],
-            "k-",
-            lw=1.8,
-            zorder=4,
-            label="refined boundary" if k == 0 else None,
-        )
-    for p in boundary:  # the bracket bisection left around each boundary point
-        half = 0.5 * (p["hi"] - p["lo"])
-        if p["along"] == "x":
-            ax.errorbar(p["x"], p["y"], xerr=half, fmt="none", ecolor="k", lw=0.8, zorder=4)
-        else:
-            ax.errorbar(p["x"], p["y"], yerr=half, fmt="none", ecolor="k", lw=0.8, zorder=4)
+    fig, ax = plt.subplots(figsize=(9.5, 6), layout="constrained")
+    _regions(ax, rows, boundary, xs, ys)
+    _runs(ax, rows, outcomes)
+    _boundary(ax, boundary, xs, ys)
     if quasisteady:
         qx, qy = zip(*sorted(quasisteady), strict=True)
         ax.plot(
@@ -166,12 +183,12 @@ def plot_phase(
             label="quasi-steady choking boundary",
         )
     dx, dy = np.ptp(xs) / (len(xs) - 1), np.ptp(ys) / (len(ys) - 1)
-    ax.set_xlim(xs[0] - dx / 2, xs[-1] + dx / 2)
-    ax.set_ylim(ys[0] - dy / 2, ys[-1] + dy / 2)
+    ax.set_xlim(xs[0] - dx / 4, xs[-1] + dx / 4)
+    ax.set_ylim(ys[0] - dy / 4, ys[-1] + dy / 4)
     ax.set_xlabel(labels[0])
     ax.set_ylabel(labels[1])
     ax.set_title(title, fontsize="medium")
-    ax.legend(fontsize="small", loc="best", framealpha=0.85)
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)

@@ -39,6 +39,7 @@ from ..io.rundir import (
     check_resume,
     clear_run_dir,
     first_difference,
+    scene_hash,
     stored_scene,
 )
 
@@ -57,6 +58,9 @@ __all__ = [
     "quasisteady_applies",
     "quasisteady_gaps",
     "max_flux_point",
+    "QS_COLUMNS",
+    "read_quasisteady",
+    "write_quasisteady",
 ]
 
 #: Columns of phase.csv after the two keys (one row per run, grid and refinement).
@@ -399,3 +403,33 @@ def max_flux_point(scene_dict: dict, gap: float) -> dict:
     except Exception as exc:  # the diagram is drawn without this point
         return dict(gap=gap, R=scene.cell.Rout - gap, error=f"{type(exc).__name__}: {exc}")
     return dict(gap=gap, R=res.R, Q_max=res.Q_max, stop=res.stop, wall_s=res.wall_s)
+
+
+#: Columns of quasisteady.csv (one row per gap; ``error`` set when the solve failed).
+QS_COLUMNS = ("gap", "R", "Q_max", "stop", "wall_s", "error", "scene_hash")
+
+
+def read_quasisteady(path: Path, scene: Scene) -> dict[float, dict]:
+    """The flux maxima of an earlier call for this scene (gap -> row; failed ones left out, so
+    that they are tried again): a rerun of the diagram computes none of them again."""
+    if not Path(path).is_file():
+        return {}
+    want, rows = scene_hash(scene), {}
+    with open(path, newline="") as fh:
+        for row in csv.DictReader(fh):
+            if row.get("scene_hash") == want and not row.get("error"):
+                rows[float(row["gap"])] = dict(
+                    gap=float(row["gap"]),
+                    R=float(row["R"]),
+                    Q_max=float(row["Q_max"]),
+                    stop=row["stop"],
+                    wall_s=float(row["wall_s"]),
+                )
+    return rows
+
+
+def write_quasisteady(path: Path, scene: Scene, rows: Sequence[dict]) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=QS_COLUMNS, restval="")
+        w.writeheader()
+        w.writerows(dict(r, scene_hash=scene_hash(scene)) for r in rows)
