@@ -22,7 +22,9 @@ def register(sub) -> None:
     q.add_argument("--y", required=True, metavar="KEY=a:b:n", help="y axis: n values a ... b")
     q.add_argument("--out", type=Path, default=Path("out/phase"), help="diagram directory")
     q.add_argument("--workers", type=int, default=2, help="pool workers (default 2)")
-    q.add_argument("--refine", type=int, default=2, help="bisection levels per boundary edge")
+    q.add_argument(
+        "--refine", type=int, default=2, help="bisection levels per boundary edge (default 2)"
+    )
     q.add_argument(
         "--no-quasisteady",
         action="store_true",
@@ -171,6 +173,7 @@ def in_pool_main(args, scene, x, y) -> int:
             refine=args.refine,
             log=log,
             progress=_Progress(x, y),
+            after_batch=lambda res: write_tables(res, args.out),
         )
         phase, boundary = write_tables(result, args.out)
         qs_points, qs_rows = _qs_points(qs_items, x, log)

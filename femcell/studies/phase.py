@@ -38,6 +38,7 @@ from ..io.rundir import (
     RunDirError,
     check_resume,
     clear_run_dir,
+    finished_summary,
     first_difference,
     scene_hash,
     stored_scene,
@@ -168,13 +169,13 @@ def read_point(run_dir: Path, scene: Scene) -> dict | None:
     Raises:
         RunDirError: the directory holds a run of another scene.
     """
-    if not (Path(run_dir) / "summary.json").is_file():
-        return None
+    if not all((Path(run_dir) / f).is_file() for f in ("summary.json", "scene.toml")):
+        return None  # not started, or killed before it wrote both: run it (again)
     diff = first_difference(scene, stored_scene(run_dir))
     if diff is not None:
         raise RunDirError(f"{run_dir} holds a run of another scene ({diff}); use another --out")
-    summary = load_summary(run_dir)
-    if summary.get("outcome") not in FINISHED:
+    summary = finished_summary(run_dir, scene)  # a run to t_end is unfinished if t_end grew
+    if summary is None:
         return None
     series = Path(run_dir) / "series.csv"
     b_min = read_csv(series)["b_min"] if series.is_file() else np.array([])
@@ -263,27 +264,31 @@ def phase_diagram(
     refine: int = 2,
     log=sys.stderr,
     progress: Callable | None = None,
+    after_batch: Callable | None = None,
 ) -> PhaseResult:
     """Run the grid, then bisect each disagreeing edge ``refine`` times (see the module
     docstring); returns every row and the boundary points. ``progress((x, y), row, done,
-    total)`` is called as each run of a batch finishes."""
+    total)`` is called as each run of a batch finishes, ``after_batch(result)`` after the grid
+    and after each level (the tables of an interrupted diagram hold what had finished)."""
     if x.key == y.key:
         raise SceneError(f"--x and --y both vary {x.key}: give two different keys")
     if not 0 <= refine <= 20:
         raise SceneError(f"--refine = {refine}: must be >= 0 and <= 20")
+    after_batch = after_batch or (lambda result: None)
     study = _Study(scene, x, y, out, runner, log, progress)
     grid = [(xv, yv) for yv in y.values for xv in x.values]
     for xv, yv in grid:  # every point must be a valid scene before anything runs
         study.variant(xv, yv)
     study.ensure(grid, "grid", 0)
-    edges = disagreeing_edges(study.result)
+    edges = study.result.boundaries = disagreeing_edges(study.result)
+    after_batch(study.result)
     for level in range(1, refine + 1):
         active = [e for e in edges if e.active]
         study.ensure([e.point(e.mid) for e in active], "refine", level)
         for e in active:
             e.runs += 1
             e.narrow(study.result.outcome(*e.point(e.mid)))
-    study.result.boundaries = edges
+        after_batch(study.result)
     return study.result
 
 
