@@ -59,6 +59,8 @@ class _Progress:
             f"{self.x.short}={point[0]:.6g} {self.y.short}={point[1]:.6g}: {row['outcome']}"
             f" t={row['t_final']:.4g} min b_min={row['b_min_min']:.3g} ({row['wall_s']:.0f} s)"
         )
+        if row.get("message"):
+            self.bar.last += f" [{row['message']}]"
         self.bar.update(done, 0.0, 0.0, 0.0)
         if done == total:
             self.bar.close()

@@ -231,6 +231,7 @@ class _Study:
                     b_min_min=float("nan"),
                     wall_s=float("nan"),
                     dir=str(jobs[i][1]),
+                    message=summary.get("message", ""),
                 )
                 row["outcome"] = "failed" if row["outcome"] in ("running", "") else row["outcome"]
             res.rows[(xv, yv)] = dict(row, kind=kind, level=level)
