@@ -13,6 +13,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from femcell.config.scene import SceneError, load_scene
@@ -299,3 +300,24 @@ def test_a_point_with_a_checkpoint_is_resumed_not_restarted(tmp_path):
     series = read_csv(d / "series.csv")
     assert series["b_min"][0] == 0.123456 and series["t"][-1] == pytest.approx(0.1)
     assert read_point(d, longer)["t_final"] == pytest.approx(0.1)
+
+
+def test_three_outcomes_in_one_cell_meet_at_one_point(tmp_path):
+    from femcell.io.phase_plot import boundary_segments, plot_phase
+
+    # The cell of the choke diagram where t_end (10, 28), escaped (12, 28) and choked (10, 30),
+    # (12, 30) meet: boundary points on its left, bottom and right edges.
+    points = [
+        dict(x=10.0, y=28.75, along="y", fixed=10.0, lo=28.5, hi=29.0),
+        dict(x=10.75, y=28.0, along="x", fixed=28.0, lo=10.5, hi=11.0),
+        dict(x=12.0, y=29.75, along="y", fixed=12.0, lo=29.5, hi=30.0),
+    ]
+    segments = boundary_segments([10.0, 12.0], [28.0, 30.0], points)
+    centre = (np.mean([10.0, 10.75, 12.0]), np.mean([28.75, 28.0, 29.75]))
+    assert len(segments) == 3 and all(b == pytest.approx(centre) for _, b in segments)
+    assert {a for a, _ in segments} == {(p["x"], p["y"]) for p in points}
+    corners = {(10.0, 28.0): "t_end", (12.0, 28.0): "escaped", (10.0, 30.0): "choked"}
+    corners[(12.0, 30.0)] = "choked"
+    rows = [dict(x=x, y=y, outcome=o, kind="grid") for (x, y), o in corners.items()]
+    png = plot_phase(rows, points, [10.0, 12.0], [28.0, 30.0], ("Rinit", "Q0"), tmp_path / "c.png")
+    assert png.stat().st_size > 5_000

@@ -52,43 +52,54 @@ def _cells(xs, ys):
             yield i, j, xs[i], xs[i + 1], ys[j], ys[j + 1]
 
 
+def _junction(on) -> tuple[float, float]:
+    """Where a cell's boundary lines meet: the mean of its boundary points."""
+    return (float(np.mean([p["x"] for _, p in on])), float(np.mean([p["y"] for _, p in on])))
+
+
 def boundary_segments(xs: Sequence[float], ys: Sequence[float], points: Sequence[dict]):
     """Line segments joining the boundary points on the edges of each grid cell.
 
     ``points``: dicts with ``x``, ``y`` (the boundary point) and ``along`` ("x": on a
     horizontal edge at y = ``fixed``; "y": on a vertical one at x = ``fixed``). A cell with two
-    crossed edges gets one segment; with four (a saddle), two, pairing neighbours round the
-    cell.
+    crossed edges gets the segment between them; with three (three outcomes meet) or four (a
+    saddle), a segment from each to their mean, where the regions meet.
     """
     segments = []
     for *_, x0, x1, y0, y1 in _cells(xs, ys):
         on = _crossings(points, x0, x1, y0, y1)
-        if len(on) in (2, 4):
-            for (_, a), (_, b) in zip(on[::2], on[1::2], strict=True):
-                segments.append(((a["x"], a["y"]), (b["x"], b["y"])))
+        if len(on) == 2:
+            (_, a), (_, b) = on
+            segments.append(((a["x"], a["y"]), (b["x"], b["y"])))
+        elif len(on) > 2:
+            centre = _junction(on)
+            segments += [((p["x"], p["y"]), centre) for _, p in on]
     return segments
 
 
 def _cell_pieces(corners, on):
-    """Split a cell (corners counter-clockwise from bottom left, each (x, y, outcome)) at its
-    two boundary points: two polygons, each with the outcome of its corners."""
-    ring = []  # corner k, then the crossings on edge k (from corner k to corner k + 1)
+    """Split a cell (corners counter-clockwise from bottom left, each (x, y, outcome)) along
+    its boundary lines (:func:`boundary_segments`): one polygon between each two neighbouring
+    boundary points round the cell, with the outcome of the corners it holds."""
+    ring = []  # corner k, then the crossing on edge k (from corner k to corner k + 1)
     for k, c in enumerate(corners):
         ring.append((c[0], c[1], c[2]))
         ring += [(p["x"], p["y"], None) for edge, p in on if edge == k]
     cut = [i for i, v in enumerate(ring) if v[2] is None]
-    a, b = cut
-    pieces = (ring[a : b + 1], ring[b:] + ring[: a + 1])
+    centre = _junction(on)
     out = []
-    for piece in pieces:
+    for a, b in zip(cut, [*cut[1:], cut[0] + len(ring)], strict=True):
+        piece = [ring[i % len(ring)] for i in range(a, b + 1)]
         outcome = next(v[2] for v in piece if v[2] is not None)
-        out.append(([(v[0], v[1]) for v in piece], outcome))
+        polygon = [(v[0], v[1]) for v in piece]
+        out.append(([*polygon, centre] if len(on) > 2 else polygon, outcome))
     return out
 
 
 def _regions(ax, rows: Sequence[dict], boundary, xs, ys) -> None:
-    """Colour each grid cell by its corners' outcome; a cell the boundary crosses once is split
-    along the refined boundary segment, any other mixed cell into quarters by nearest corner."""
+    """Colour each grid cell by its corners' outcome; a cell the boundary crosses is split
+    along the refined boundary lines, one without boundary points on its edges (a failed
+    corner) into quarters by nearest corner."""
     from matplotlib.patches import Polygon
 
     outcome = {(r["x"], r["y"]): r["outcome"] for r in rows}
@@ -98,7 +109,7 @@ def _regions(ax, rows: Sequence[dict], boundary, xs, ys) -> None:
         xm, ym = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
         if len({c[2] for c in corners}) == 1:
             pieces = [([(x0, y0), (x1, y0), (x1, y1), (x0, y1)], corners[0][2])]
-        elif len(on) == 2 and len({c[2] for c in corners}) == 2:
+        elif len(on) >= 2:
             pieces = _cell_pieces(corners, on)
         else:
             pieces = [([(cx, cy), (xm, cy), (xm, ym), (cx, ym)], o) for cx, cy, o in corners]
