@@ -21,6 +21,7 @@ __all__ = ["plot_phase", "boundary_segments", "OUTCOME_COLOURS"]
 OUTCOME_COLOURS = {
     "choked": "#d62728",
     "escaped": "#2ca02c",
+    "diverged": "#ff7f0e",
     "steady": "#1f77b4",
     "t_end": "#bcbd22",
     "failed": "#7f7f7f",
