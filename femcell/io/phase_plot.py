@@ -1,0 +1,206 @@
+"""The picture of a phase diagram (``phase.png`` of ``femcell phase-diagram``).
+
+Outcome regions coloured (each grid cell in its corners' outcome; a cell the boundary crosses
+split along the refined boundary), every run marked (circles: the grid, small dots: the
+bisection runs), the refined boundary drawn as a black line (in each grid cell, a segment
+between the boundary points found on its edges, each with the bracket that bisection left),
+and, when given, the quasi-steady choking boundary as a dash-dotted line.
+
+Reads only the plain rows and boundary points (no MPI, no dolfinx).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["plot_phase", "boundary_segments", "OUTCOME_COLOURS"]
+
+OUTCOME_COLOURS = {
+    "choked": "#d62728",
+    "escaped": "#2ca02c",
+    "diverged": "#ff7f0e",
+    "steady": "#1f77b4",
+    "t_end": "#bcbd22",
+    "failed": "#7f7f7f",
+}
+
+
+def _crossings(points: Sequence[dict], x0, x1, y0, y1) -> list[tuple[int, dict]]:
+    """The boundary points on the edges of one grid cell, as (edge, point) in the order
+    round the cell (edges 0 bottom, 1 right, 2 top, 3 left; counter-clockwise along each)."""
+    on = []
+    for p in points:
+        if p["along"] == "x" and p["fixed"] in (y0, y1) and x0 < p["x"] < x1:
+            edge = 0 if p["fixed"] == y0 else 2
+        elif p["along"] == "y" and p["fixed"] in (x0, x1) and y0 < p["y"] < y1:
+            edge = 1 if p["fixed"] == x1 else 3
+        else:
+            continue
+        # position along the edge, counter-clockwise
+        t = {0: p["x"], 1: p["y"], 2: -p["x"], 3: -p["y"]}[edge]
+        on.append((edge, t, p))
+    on.sort(key=lambda e: e[:2])
+    return [(edge, p) for edge, _, p in on]
+
+
+def _cells(xs, ys):
+    xs, ys = np.asarray(xs, float), np.asarray(ys, float)
+    for i in range(xs.size - 1):
+        for j in range(ys.size - 1):
+            yield i, j, xs[i], xs[i + 1], ys[j], ys[j + 1]
+
+
+def _junction(on) -> tuple[float, float]:
+    """Where a cell's boundary lines meet: the mean of its boundary points."""
+    return (float(np.mean([p["x"] for _, p in on])), float(np.mean([p["y"] for _, p in on])))
+
+
+def boundary_segments(xs: Sequence[float], ys: Sequence[float], points: Sequence[dict]):
+    """Line segments joining the boundary points on the edges of each grid cell.
+
+    ``points``: dicts with ``x``, ``y`` (the boundary point) and ``along`` ("x": on a
+    horizontal edge at y = ``fixed``; "y": on a vertical one at x = ``fixed``). A cell with two
+    crossed edges gets the segment between them; with three (three outcomes meet) or four (a
+    saddle), a segment from each to their mean, where the regions meet.
+    """
+    segments = []
+    for *_, x0, x1, y0, y1 in _cells(xs, ys):
+        on = _crossings(points, x0, x1, y0, y1)
+        if len(on) == 2:
+            (_, a), (_, b) = on
+            segments.append(((a["x"], a["y"]), (b["x"], b["y"])))
+        elif len(on) > 2:
+            centre = _junction(on)
+            segments += [((p["x"], p["y"]), centre) for _, p in on]
+    return segments
+
+
+def _cell_pieces(corners, on):
+    """Split a cell (corners counter-clockwise from bottom left, each (x, y, outcome)) along
+    its boundary lines (:func:`boundary_segments`): one polygon between each two neighbouring
+    boundary points round the cell, with the outcome of the corners it holds."""
+    ring = []  # corner k, then the crossing on edge k (from corner k to corner k + 1)
+    for k, c in enumerate(corners):
+        ring.append((c[0], c[1], c[2]))
+        ring += [(p["x"], p["y"], None) for edge, p in on if edge == k]
+    cut = [i for i, v in enumerate(ring) if v[2] is None]
+    centre = _junction(on)
+    out = []
+    for a, b in zip(cut, [*cut[1:], cut[0] + len(ring)], strict=True):
+        piece = [ring[i % len(ring)] for i in range(a, b + 1)]
+        outcome = next(v[2] for v in piece if v[2] is not None)
+        polygon = [(v[0], v[1]) for v in piece]
+        out.append(([*polygon, centre] if len(on) > 2 else polygon, outcome))
+    return out
+
+
+def _regions(ax, rows: Sequence[dict], boundary, xs, ys) -> None:
+    """Colour each grid cell by its corners' outcome; a cell the boundary crosses is split
+    along the refined boundary lines, one without boundary points on its edges (a failed
+    corner) into quarters by nearest corner."""
+    from matplotlib.patches import Polygon
+
+    outcome = {(r["x"], r["y"]): r["outcome"] for r in rows}
+    for _, _, x0, x1, y0, y1 in _cells(xs, ys):
+        corners = [(x, y, outcome[(x, y)]) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))]
+        on = _crossings(boundary, x0, x1, y0, y1)
+        xm, ym = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+        if len({c[2] for c in corners}) == 1:
+            pieces = [([(x0, y0), (x1, y0), (x1, y1), (x0, y1)], corners[0][2])]
+        elif len(on) >= 2:
+            pieces = _cell_pieces(corners, on)
+        else:
+            pieces = [([(cx, cy), (xm, cy), (xm, ym), (cx, ym)], o) for cx, cy, o in corners]
+        for poly, o in pieces:
+            colour = OUTCOME_COLOURS.get(o, "#9467bd")
+            ax.add_patch(Polygon(poly, closed=True, fc=colour, ec="none", alpha=0.3, zorder=1))
+
+
+def _runs(ax, rows: Sequence[dict], outcomes: list[str]) -> None:
+    """Every run: circles for the grid, dots for the bisection runs, coloured by outcome."""
+    for o in outcomes:
+        colour = OUTCOME_COLOURS.get(o, "#9467bd")
+        for kind, marker, size in (("grid", "o", 45), ("refine", ".", 40)):
+            pts = [(r["x"], r["y"]) for r in rows if r["outcome"] == o and r["kind"] == kind]
+            if pts:
+                ax.scatter(
+                    *zip(*pts, strict=True),
+                    s=size,
+                    marker=marker,
+                    color=colour,
+                    edgecolors="k" if kind == "grid" else "none",
+                    linewidths=0.5,
+                    label=f"{o} ({'grid' if kind == 'grid' else 'bisection'})",
+                    zorder=3,
+                )
+
+
+def _boundary(ax, boundary: Sequence[dict], xs, ys) -> None:
+    """The refined boundary: segments cell by cell, each point with its bisection bracket."""
+    for k, (a, b) in enumerate(boundary_segments(xs, ys, boundary)):
+        label = "refined boundary" if k == 0 else None
+        ax.plot([a[0], b[0]], [a[1], b[1]], "k-", lw=1.8, zorder=4, label=label)
+    for p in boundary:
+        half = 0.5 * (p["hi"] - p["lo"])
+        err = {"xerr": half} if p["along"] == "x" else {"yerr": half}
+        ax.errorbar(p["x"], p["y"], **err, fmt="none", ecolor="k", lw=0.8, zorder=4)
+
+
+def plot_phase(
+    rows: Sequence[dict],
+    boundary: Sequence[dict],
+    xs: Sequence[float],
+    ys: Sequence[float],
+    labels: tuple[str, str],
+    path: str | Path,
+    quasisteady: Sequence[tuple[float, float]] | None = None,
+    title: str = "",
+):
+    """Draw the diagram into ``path`` (PNG); returns the path.
+
+    Args:
+        rows: one dict per run: ``x``, ``y``, ``outcome``, ``kind`` ("grid" or "refine").
+        boundary: the boundary points: ``x``, ``y``, ``along``, ``fixed``, ``lo``, ``hi``.
+        xs, ys: the grid values of the two keys.
+        labels: the two keys (axis labels).
+        quasisteady: (x, y) points of the quasi-steady choking boundary, or None.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    outcomes = sorted(
+        {r["outcome"] for r in rows},
+        key=lambda o: list(OUTCOME_COLOURS).index(o) if o in OUTCOME_COLOURS else 99,
+    )
+    fig, ax = plt.subplots(figsize=(9.5, 6), layout="constrained")
+    _regions(ax, rows, boundary, xs, ys)
+    _runs(ax, rows, outcomes)
+    _boundary(ax, boundary, xs, ys)
+    if quasisteady:
+        qx, qy = zip(*sorted(quasisteady), strict=True)
+        ax.plot(
+            qx,
+            qy,
+            "-.",
+            color="#1f3b99",
+            lw=1.8,
+            marker="s",
+            ms=4,
+            zorder=4,
+            label="quasi-steady choking boundary",
+        )
+    dx, dy = np.ptp(xs) / (len(xs) - 1), np.ptp(ys) / (len(ys) - 1)
+    ax.set_xlim(xs[0] - dx / 4, xs[-1] + dx / 4)
+    ax.set_ylim(ys[0] - dy / 4, ys[-1] + dy / 4)
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    ax.set_title(title, fontsize="medium")
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
