@@ -7,6 +7,7 @@ at the extremes"); ``--json FILE`` also writes the rows.
 
     .venv/bin/python benchmarks/stability_matrix.py                 # every case, h_surface 0.2
     .venv/bin/python benchmarks/stability_matrix.py --cases c10,g20 --h 0.1
+    .venv/bin/python benchmarks/stability_matrix.py --cases tw-retreat   # the wave's limit
 """
 
 from __future__ import annotations
@@ -38,6 +39,40 @@ CASES = {
     "rout-100": ("two-phase", ["cell.Rout=100", "injection.Q0=100"], "Rout = 100 (Q0 = Rout)"),
 }
 
+# name -> (Gamma, what it probes): the travelling wave continued from rest towards its retreat
+# limit (paper: no solution just below Rdot = -5 at Gamma = 0); "t_final" is then the last
+# converged Rdot, "steps" the solves, "smallest dt" the smallest Rdot step (the bracket width)
+WAVE_CASES = {
+    "tw-retreat": (0.0, "travelling wave towards its retreat limit, Γ = 0"),
+}
+WAVE_SPEEDS = np.arange(-8.0, 0.5, 0.5)
+
+
+def run_wave_case(name: str) -> dict:
+    from femcell.studies.travelling import strip_for, wave_branch
+
+    Gamma, what = WAVE_CASES[name]
+    t0 = time.perf_counter()
+    branch = wave_branch(WAVE_SPEEDS, Gamma=Gamma, params=strip_for(0.0))
+    wall = time.perf_counter() - t0
+    crit = branch.critical or {}
+    columns = [branch.column(k) for k in ("q", "dp", "m", "b_min")]
+    finite = all(np.all(np.isfinite(c)) for c in columns) and all(
+        np.isfinite(v) for v in crit.values() if isinstance(v, float)
+    )
+    return dict(
+        case=name,
+        what=what,
+        outcome=crit.get("result", "no limit met"),
+        t_final=crit.get("Rdot_ok", float(branch.column("Rdot").min())),
+        steps=len(branch.solutions),
+        wall_s=wall,
+        dt_min=crit.get("smallest_step"),
+        volume_error=None,
+        finite=finite,
+        message=json.dumps(crit),
+    )
+
 
 def run_case(name: str, h: float, out_root: Path) -> dict:
     from femcell.config.scene import load_scene
@@ -68,12 +103,17 @@ def run_case(name: str, h: float, out_root: Path) -> dict:
     )
 
 
+def _number(value, fmt: str) -> str:
+    return "–" if value is None else format(value, fmt)
+
+
 def markdown(rows: list[dict]) -> str:
     head = "| case | outcome | t_final | steps | wall (s) | smallest dt | max vol. error |\n"
     head += "|---|---|---|---|---|---|---|\n"
     body = "".join(
         f"| {r['what']} | {r['outcome']} | {r['t_final']:.4g} | {r['steps']} |"
-        f" {r['wall_s']:.0f} | {r['dt_min']:.2g} | {r['volume_error']:.1e} |\n"
+        f" {r['wall_s']:.0f} | {_number(r['dt_min'], '.2g')} |"
+        f" {_number(r['volume_error'], '.1e')} |\n"
         for r in rows
     )
     return head + body
@@ -81,14 +121,17 @@ def markdown(rows: list[dict]) -> str:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--cases", default=",".join(CASES), help="comma-separated case names")
+    every = ",".join([*CASES, *WAVE_CASES])
+    p.add_argument("--cases", default=every, help="comma-separated case names")
     p.add_argument("--h", type=float, default=0.2, help="numerics.h_surface")
     p.add_argument("--out", type=Path, default=ROOT / "out" / "stability")
     p.add_argument("--json", type=Path)
     args = p.parse_args()
     rows = []
     for name in args.cases.split(","):
-        rows.append(run_case(name.strip(), args.h, args.out))
+        name = name.strip()
+        row = run_wave_case(name) if name in WAVE_CASES else run_case(name, args.h, args.out)
+        rows.append(row)
         print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
     print(markdown(rows))
     if args.json:

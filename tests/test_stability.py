@@ -6,15 +6,22 @@ NaN, and events land on their criterion. Fast cases run in the default suite, th
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from femcell.config.scene import load_scene
 from femcell.io.results import load_run
+from femcell.stepping.pinch import PINCH_GAP, PINCH_REACH, PinchWatch
 from femcell.stepping.stepper import EVENT_TOL, run
+from femcell.studies.travelling import strip_for, wave_branch
 
 COARSE = ["numerics.h_surface=0.2"]
 VOLUME_TOL = 1e-8  # |volume_error|: the gas volume is conserved exactly over each step
+# With a large capillary jump the gas-volume error is the slab's discretisation error of the
+# singular forcing at the front (README "Stability at the extremes"): measured up to 3e-3
+JUMP_VOLUME_TOL = 5e-3
 
 
 def run_case(out, scene: str, *overrides: str) -> dict:
@@ -23,12 +30,12 @@ def run_case(out, scene: str, *overrides: str) -> dict:
     return summary
 
 
-def check_run(summary: dict, outcome: str) -> None:
+def check_run(summary: dict, outcome: str, volume_tol: float = VOLUME_TOL) -> None:
     s = summary["series"]
     assert summary["outcome"] == outcome, summary["message"]
     assert all(np.all(np.isfinite(v)) for v in s.values())
     assert np.all(s["b_min"] > 0) and np.all(np.diff(s["t"]) > 0)
-    assert np.max(np.abs(summary["diagnostics"]["volume_error"])) < VOLUME_TOL
+    assert np.max(np.abs(summary["diagnostics"]["volume_error"])) < volume_tol
 
 
 def test_choke_lands_on_the_floor_with_a_loose_tolerance(tmp_path):
@@ -39,6 +46,19 @@ def test_choke_lands_on_the_floor_with_a_loose_tolerance(tmp_path):
     b_min = summary["series"]["b_min"][-1]
     assert 0.05 * (1 - EVENT_TOL) <= b_min < 0.05
     assert np.all(summary["series"]["b_min"][:-1] >= 0.05)
+
+
+def test_an_event_crossed_too_far_is_reported(tmp_path, monkeypatch):
+    """The warning when no shorter step lands on the criterion (here: landing switched off)
+    names the event and by how much its threshold was crossed; it used to be silent."""
+    import femcell.stepping.stepper as stepper
+
+    monkeypatch.setattr(stepper, "LANDING_TRIES", 0)
+    summary = run_case(tmp_path, "choke", "numerics.step_tol=0.1")
+    check_run(summary, "choked")
+    miss = (0.05 - summary["series"]["b_min"][-1]) / 0.05
+    assert miss > EVENT_TOL
+    assert f"choked: the criterion is crossed by {miss:.1%} of its threshold" in summary["message"]
 
 
 def test_escape_lands_on_the_gap(tmp_path):
@@ -64,6 +84,8 @@ SLOW = {
     "rinit-small": ("two-phase", ["bubble.Rinit=0.05"], "escaped"),
     "syringe": ("syringe", ["injection.p_a=0.1"], "escaped"),
     "bottle": ("bottle", ["injection.p_a=1"], "t_end"),
+    "rout-100": ("two-phase", ["cell.Rout=100", "injection.Q0=100"], "t_end"),
+    "g20": ("two-phase-st", ["bubble.Gamma=20"], "escaped", JUMP_VOLUME_TOL),
 }
 
 
@@ -76,5 +98,89 @@ def test_matrix_fast(tmp_path, case):
 @pytest.mark.slow
 @pytest.mark.parametrize("case", SLOW)
 def test_matrix_slow(tmp_path, case):
-    scene, overrides, outcome = SLOW[case]
-    check_run(run_case(tmp_path, scene, *overrides), outcome)
+    scene, overrides, outcome, *volume_tol = SLOW[case]
+    check_run(run_case(tmp_path, scene, *overrides), outcome, *volume_tol)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("C", [10, 100])
+def test_large_capillary_number_pinches(tmp_path, C):
+    """Used to end "failed" (C = 100: step cut to 1.7e-7, SNES DIVERGED_MAX_IT): the slab
+    bulges inside the bubble and is pulled shut just ahead of the front, where the travelling
+    wave has no resolved solution. Now "pinched", its message naming where and why."""
+    summary = run_case(tmp_path, "two-phase-st", f"bubble.C={C}")
+    check_run(summary, "pinched", JUMP_VOLUME_TOL)
+    msg = summary["message"]
+    assert "the gap closes ahead of the front" in msg and "capillary jump" in msg
+    assert "DIVERGED" in msg  # the solver's own reason is kept
+    assert summary["series"]["b_min"][-1] < PINCH_GAP
+
+
+def test_travelling_wave_retreat_limit_is_a_named_result():
+    """The continuation from rest towards the retreat limit (paper: no solution just below
+    Rdot = -5 at Gamma = 0) ends with result "retreat_limit", a bracket no wider than its
+    tolerance, the gap nearly closed at the last solution and no NaN. It used to return
+    b_min_ok = nan (and an IndexError for the extrapolation) when no retreat faster than the
+    last continued speed converged. On a coarse strip (the README row uses the default one)."""
+    strip = dataclasses.replace(strip_for(0.0), h_front=0.02, h_surface=0.05)
+    branch = wave_branch(np.arange(-7.0, 0.5, 1.0), Gamma=0.0, params=strip, tol=1e-2)
+    crit = branch.critical
+    assert crit is not None and crit["result"] == "retreat_limit"
+    assert -6.0 < crit["Rdot_fail"] < crit["Rdot_ok"] < -5.0
+    assert 0 < crit["smallest_step"] <= 1e-2
+    assert crit["smallest_step"] == pytest.approx(crit["Rdot_ok"] - crit["Rdot_fail"])
+    assert crit["b_min_ok"] < 0.1 and abs(crit["Rdot_extrapolated"] - crit["Rdot_ok"]) < 0.1
+    assert all(np.isfinite(v) for v in crit.values() if isinstance(v, float))
+    b_min = branch.column("b_min")
+    assert np.all(np.isfinite(b_min)) and np.all(np.diff(b_min[branch.column("Rdot") <= 0]) > 0)
+
+
+def pinch_rows(watch, b_ahead, R=(1.0, 1.02, 1.04, 1.06, 1.08, 1.10), r_min=1.3, rim=None):
+    """Feed a watch gaps with a constriction at r_min (gap b_ahead[k] at step k), the front at
+    R[k], optionally an even narrower gap at the rim."""
+    r = watch.r
+    for k, (t, b_k) in enumerate(zip(np.linspace(0.1, 0.15, len(b_ahead)), b_ahead)):
+        b = 1.0 - (1.0 - b_k) * np.exp(-(((r - r_min) / 0.1) ** 2))
+        if rim is not None:
+            b[-1] = rim
+        watch.note(t, R[k], 4.5, b)
+
+
+@pytest.mark.parametrize(
+    "scene, overrides, b_ahead, pinched",
+    [
+        ("two-phase-st", ["bubble.C=10"], [0.30, 0.28, 0.26, 0.24, 0.22, 0.20], True),
+        ("two-phase-st", ["bubble.C=10"], [0.30, 0.28, 0.26, 0.27, 0.22, 0.20], False),
+        ("two-phase-st", ["bubble.C=10"], [0.80, 0.78, 0.76, 0.74, 0.72, 0.70], False),
+        ("two-phase-st", ["bubble.C=10"], [0.30, 0.28, 0.26, 0.24, 0.22], False),
+        ("two-phase", [], [0.30, 0.28, 0.26, 0.24, 0.22, 0.20], False),
+    ],
+    ids=["closing", "not-monotone", "wide", "too-few-steps", "no-surface-tension"],
+)
+def test_pinch_signature(scene, overrides, b_ahead, pinched):
+    """A step failure is called "pinched" only with the signature of a gap closing ahead of
+    the front over the last PINCH_STEPS steps (falling at every step, below PINCH_GAP, within
+    PINCH_REACH of the front, with surface tension); anything else stays "failed"."""
+    watch = PinchWatch(load_scene(scene, overrides), np.linspace(0.0, 20.0, 401))
+    pinch_rows(watch, b_ahead)
+    reason = watch.reason()
+    assert (reason is not None) == pinched
+    if pinched:
+        assert "the gap closes ahead of the front: b = 0.2 at r = 1.3" in reason
+        assert "+0.2 ahead of the front R = 1.1" in reason
+
+
+def test_pinch_ignores_the_rim_and_constrictions_out_of_reach():
+    """The gap at the rim (where a choke closes it) and constrictions farther than PINCH_REACH
+    ahead of the front are not a pinch."""
+    scene = load_scene("two-phase-st", ["bubble.C=10"])
+    closing = [0.30, 0.28, 0.26, 0.24, 0.22, 0.20]
+    watch = PinchWatch(scene, np.linspace(0.0, 20.0, 401))
+    pinch_rows(watch, [0.9] * 6, rim=0.1)  # no constriction ahead, the rim nearly shut
+    assert watch.reason() is None
+    watch = PinchWatch(scene, np.linspace(0.0, 20.0, 401))
+    pinch_rows(watch, closing, r_min=1.1 + PINCH_REACH + 0.3)
+    assert watch.reason() is None
+    watch = PinchWatch(scene, np.linspace(0.0, 20.0, 401))
+    pinch_rows(watch, closing, R=(1.0, 1.0, 0.99, 0.98, 0.97, 0.96))  # the front moves away
+    assert watch.reason() is None

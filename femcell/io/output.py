@@ -68,7 +68,7 @@ __all__ = [
 
 SERIES_COLUMNS = ("t", "R", "Rdot", "p_b", "Q", "b_min", "r_bmin")
 DIAGNOSTICS_COLUMNS = ("t", "dt", "newton_its", "volume_error", "Q_out")
-OUTCOMES = ("escaped", "diverged", "choked", "steady", "t_end", "interrupted", "failed")
+OUTCOMES = ("escaped", "diverged", "choked", "pinched", "steady", "t_end", "interrupted", "failed")
 
 
 @dataclass(frozen=True)

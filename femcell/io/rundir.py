@@ -13,8 +13,8 @@ different problem:
 
 A resume is refused, before any file is touched, when the directory holds no run, the
 checkpoint is missing or unreadable, or the given scene differs from the run's in any other key
-(the message names the first differing key). A finished run (escaped, choked, steady, or t_end
-not extended) resumes to itself: nothing is computed or rewritten.
+(the message names the first differing key). A finished run (escaped, choked, pinched, steady,
+or t_end not extended) resumes to itself: nothing is computed or rewritten.
 
 Pure Python and numpy (no MPI, no dolfinx): the CLI checks a directory before any solver starts.
 """
@@ -63,7 +63,7 @@ _OUTPUT_GLOBS = (
     "fields_final*",
     ".*.tmp",
 )
-FINISHED = ("escaped", "diverged", "choked", "steady", "t_end")
+FINISHED = ("escaped", "diverged", "choked", "pinched", "steady", "t_end")
 _FREE_KEYS = ("name", "description", "output", "stopping.t_end")  # may change on resume
 
 

@@ -8,6 +8,7 @@ linear prediction of the last two steps (:mod:`femcell.coupling.predictor`). The
 * :mod:`~femcell.stepping.ledger`: deposited films, gas volume and the volume balance;
 * :mod:`~femcell.stepping.events`: the events that end a run (choked, diverged, escaped,
   steady, t_end; :mod:`~femcell.stepping.choke` for the compressible-gas criteria);
+* :mod:`~femcell.stepping.pinch`: whether a step failure is the gap closing ahead of the front;
 * :mod:`~femcell.stepping.observers`: who is told about each accepted step (the result
   writer on the schedule of :mod:`~femcell.stepping.schedule`, the progress lines), and who
   may ask the run to stop between steps.
@@ -41,6 +42,7 @@ from .error import local_error
 from .events import EVENT_TOL, EventDetector
 from .ledger import VolumeLedger
 from .observers import AcceptedStep, ProgressPrinter, ResultsRecorder, RunObserver
+from .pinch import PinchWatch
 
 __all__ = ["run", "Stepper", "RunResult", "StepFailure"]
 
@@ -83,6 +85,7 @@ class Stepper:
         self.control = StepControl.from_numerics(self.scene.numerics)
         self.ledger = VolumeLedger(model)
         self.events = EventDetector(self.scene)
+        self.pinch = PinchWatch(self.scene, model.film.line.r)  # tells a pinch from a failure
         self.steps = 0
         self.notes: list[str] = []  # warnings for the summary's message
         self.stop_message = ""  # why an observer stopped the run
@@ -210,6 +213,7 @@ class Stepper:
         i = int(np.argmin(b))
         Q_out = model.outflow(state)
         vol_err = self.ledger.balance(self.history[0], state, dt, Q_out)
+        self.pinch.note(state.t, s.R, s.Rdot, b)
         rec = StepRecord(
             t=state.t,
             R=s.R if two else 0.0,
@@ -293,7 +297,9 @@ class Stepper:
                     observer.on_step(step)
             message = self.events.note
         except StepFailure as exc:
-            outcome, message = "failed", f"{exc}; {self._failure_context()}"
+            pinch = self.pinch.reason()  # the gap closing ahead of the front (pinch.py)
+            outcome = "pinched" if pinch else "failed"
+            message = f"{exc}; {pinch or self._failure_context()}"
         except OutputError as exc:  # e.g. a full disk
             outcome, message = "failed", str(exc)
         series = {k: np.array(v) for k, v in self.series.items()}

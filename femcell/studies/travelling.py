@@ -161,21 +161,24 @@ def wave_branch(
                 sol, X = _advance(solver, Rdot, float(target), Gamma, C, X)
             except WaveSolveError:
                 if target < 0:
-                    branch.critical = critical_retreat_speed(solver, Rdot, X, Gamma, C, tol)
+                    b_min = found[Rdot].b_min
+                    branch.critical = critical_retreat_speed(solver, Rdot, X, Gamma, C, tol, b_min)
                 break
             Rdot, found[float(target)] = float(target), sol
     branch.solutions = [found[r] for r in sorted(found)]  # the static front always included
     return branch
 
 
-def critical_retreat_speed(solver, Rdot, X, Gamma, C, tol=1e-3) -> dict:
+def critical_retreat_speed(solver, Rdot, X, Gamma, C, tol=1e-3, b_min=1.0) -> dict:
     """Bracket the fastest retreat with a solution, starting from a converged (Rdot, X).
 
-    Returns a dict with the bracket (``Rdot_ok``, ``Rdot_fail``), the solution's b_min at
-    ``Rdot_ok``, and ``Rdot_extrapolated``, where the line through b_min at the last two
-    converged speeds reaches zero.
+    ``b_min`` is the smallest gap of that starting solution (the line to zero starts there when
+    no faster retreat converges). Returns a dict with ``result`` = "retreat_limit", the bracket
+    (``Rdot_ok``, ``Rdot_fail``), ``smallest_step`` (its width, the finest Rdot step tried),
+    the solution's b_min at ``Rdot_ok``, and ``Rdot_extrapolated``, where the line through
+    b_min at the last two converged speeds reaches zero.
     """
-    history = []
+    history = [(Rdot, b_min)]
     ok, step = Rdot, -0.25
     fail = None
     while fail is None or ok - fail > tol:
@@ -187,13 +190,15 @@ def critical_retreat_speed(solver, Rdot, X, Gamma, C, tol=1e-3) -> dict:
         except WaveSolveError:
             fail = trial
             step *= 0.5
-    (r1, b1), (r2, b2) = history[-2:] if len(history) > 1 else ((Rdot, 1.0), history[-1])
-    slope = (b2 - b1) / (r2 - r1)
+    (r1, b1), (r2, b2) = history[-2:] if len(history) > 1 else (history[0], history[0])
+    extrapolated = r2 - b2 * (r2 - r1) / (b2 - b1) if b2 != b1 else ok
     return {
+        "result": "retreat_limit",
         "Rdot_ok": ok,
         "Rdot_fail": fail,
-        "b_min_ok": history[-1][1] if history else float("nan"),
-        "Rdot_extrapolated": r2 - b2 / slope,
+        "smallest_step": ok - fail,
+        "b_min_ok": history[-1][1],
+        "Rdot_extrapolated": extrapolated,
     }
 
 
