@@ -106,8 +106,9 @@ def test_matrix_slow(tmp_path, case):
 @pytest.mark.parametrize("C", [10, 100])
 def test_large_capillary_number_pinches(tmp_path, C):
     """Used to end "failed" (C = 100: step cut to 1.7e-7, SNES DIVERGED_MAX_IT): the slab
-    bulges inside the bubble and is pulled shut just ahead of the front, where the travelling
-    wave has no resolved solution. Now "pinched", its message naming where and why."""
+    bulges inside the bubble and is pulled shut just ahead of the front, on a scale (the
+    travelling wave's, below) far finer than the film mesh. Now "pinched", its message naming
+    where and why."""
     summary = run_case(tmp_path, "two-phase-st", f"bubble.C={C}")
     check_run(summary, "pinched", JUMP_VOLUME_TOL)
     msg = summary["message"]

@@ -1,13 +1,14 @@
-"""Outcome "pinched": the gap closes just ahead of the bubble front (large capillary jumps).
+"""Outcome "pinched": the gap closes just ahead of the bubble front, finer than the mesh.
 
-With a large dynamic capillary jump 2 Gamma (1 + f2(C Rdot)) / b (large C, f2 ~ 1.59 C Rdot)
+With a large dynamic capillary jump 2 Gamma (1 + f2(C Rdot)) / b (large C: f2 ~ 1.59 C Rdot)
 the liquid just ahead of the front is sucked far below the bubble pressure: the confined slab
-bulges inside the bubble and is pulled shut just ahead of the front. The travelling-wave
-solution at the same Gamma, C and Rdot then has its smallest gap at the first node ahead of
-the front, falling with every refinement of the strip and with C (README, "Stability at the
-extremes"): there is no resolved solution, and the full model's Newton iteration stops
-converging once the constriction is within a few film elements of the front. That failure is
-this loss of existence, not solver trouble, when the last accepted steps show the pinch itself:
+bulges inside the bubble and is pulled shut just ahead of the front. The travelling wave at the
+same Gamma, C and Rdot exists but keeps its gap below b_choke within ~0.02 of the front, a
+structure two orders of magnitude narrower than the film mesh of a full run (README, "Stability
+at the extremes"). The full run follows the constriction as it deepens and nears the front until
+Newton stops converging, with b_min still far above b_choke (0.2 at h_surface = 0.2, 0.09 at
+0.1). That failure is this unresolved closing of the gap, not solver trouble, when the last
+accepted steps show it:
 
 * the scene has surface tension (Gamma > 0: no suction ahead of the front otherwise);
 * over the last :data:`PINCH_STEPS` accepted steps the smallest gap within :data:`PINCH_REACH`
@@ -73,10 +74,13 @@ class PinchWatch:
             return None
         jump = 2 * self.Gamma * (1 + pressure_factor(self.C * Rdot[-1])[0])
         rate = (b[0] - b[-1]) / (t[-1] - t[0])
+        k = int(np.searchsorted(self.r, r[-1]))
+        spacing = float(np.diff(self.r)[min(k, self.r.size - 2)])
         return (
             f"the gap closes ahead of the front: b = {b[-1]:.3g} at r = {r[-1]:.4g},"
             f" {gap[-1]:+.3g} ahead of the front R = {R[-1]:.4g} (Rdot = {Rdot[-1]:.3g}),"
             f" falling at {rate:.3g} per unit time over the last {PINCH_STEPS} steps: the"
             f" capillary jump 2 Gamma (1 + f2(C Rdot)) / b = {jump:.3g} / b sucks the slab"
-            f" shut there, where the travelling wave has no resolved solution"
+            f" shut there, on a scale finer than the film nodes (spacing {spacing:.3g});"
+            f" a finer numerics.h_surface follows it further"
         )
