@@ -15,7 +15,7 @@ from femcell.config.scene import load_scene
 from femcell.io.results import load_run
 from femcell.stepping.pinch import PINCH_GAP, PINCH_REACH, PinchWatch
 from femcell.stepping.stepper import EVENT_TOL, run
-from femcell.studies.travelling import strip_for, wave_branch
+from femcell.studies.travelling import strip_for, wave_branch, wave_solution
 
 COARSE = ["numerics.h_surface=0.2"]
 VOLUME_TOL = 1e-8  # |volume_error|: the gas volume is conserved exactly over each step
@@ -185,3 +185,16 @@ def test_pinch_ignores_the_rim_and_constrictions_out_of_reach():
     watch = PinchWatch(scene, np.linspace(0.0, 20.0, 401))
     pinch_rows(watch, closing, R=(1.0, 1.0, 0.99, 0.98, 0.97, 0.96))  # the front moves away
     assert watch.reason() is None
+
+
+@pytest.mark.slow
+def test_travelling_wave_at_large_capillary_number_exists_nearly_shut():
+    """Why C = 10 pinches: the travelling wave at the failed run's Gamma = 1, C = 10 and
+    Rdot = 4.5 exists, but its gap is below b_choke within 0.02 of the front and stays narrow
+    (< 0.3) over the next 0.3, a structure far finer than a full run's film mesh (README)."""
+    sol = wave_solution(4.5, 1.0, 10.0, params=strip_for(5.0, 10.0))
+    assert np.all(np.isfinite(sol.b)) and sol.residual < 1e-8
+    assert sol.b_min < 0.05 and 0 < sol.x_bmin < 0.02
+    near = (sol.x > 0.05) & (sol.x < 0.3)
+    assert np.all(sol.b[near] < 0.3) and np.all(sol.b[near] > sol.b_min)
+    assert sol.b[np.argmin(np.abs(sol.x + 0.3))] > 3  # the bulge behind the front
