@@ -8,6 +8,7 @@ at the extremes"); ``--json FILE`` also writes the rows.
     .venv/bin/python benchmarks/stability_matrix.py                 # every case, h_surface 0.2
     .venv/bin/python benchmarks/stability_matrix.py --cases c10,g20 --h 0.1
     .venv/bin/python benchmarks/stability_matrix.py --cases tw-retreat   # the wave's limit
+    .venv/bin/python benchmarks/stability_matrix.py --why out/stability/g20  # what limits dt
 """
 
 from __future__ import annotations
@@ -103,6 +104,52 @@ def run_case(name: str, h: float, out_root: Path) -> dict:
     )
 
 
+def step_limits(run_dir: Path) -> dict:
+    """Why a run took its steps, from its files (profiles stored every step): the share of steps
+    whose error estimate (femcell.stepping.error) was limited by each part, and the steps per
+    film element the front crossed. The w part is recomputed from the full deflection b - 1
+    (the estimate itself uses the finite-element part, without the analytic singular part)."""
+    from femcell.coupling.predictor import deviation
+    from femcell.io.results import load_run
+
+    data = load_run(run_dir)
+    P, s = data.profiles, data.series
+    r = P["r"]
+    weight = np.gradient(r) / r[-1]
+    row = {t: i for i, t in enumerate(s["t"])}
+    names = ("w", "b_min", "p", "R", "p_b", "Q")
+    limits = []
+    for k in range(2, P["t"].size):
+        ks, ratio = (k, k - 1, k - 2), (P["t"][k] - P["t"][k - 1]) / (P["t"][k - 1] - P["t"][k - 2])
+        w = deviation(*(P["w"][j] for j in ks), ratio)
+        b_min = [P["b"][j].min() for j in ks]
+        p = [P["p"][j] for j in ks]
+        liquid = r >= P["R"][k]
+        parts = [
+            np.sqrt(np.sum(weight * w * w)),
+            abs(deviation(*b_min, ratio)) / b_min[0],
+            np.sqrt(np.sum((weight * deviation(*p, ratio) ** 2)[liquid])) / max(abs(p[0]).max(), 1),
+        ]
+        for name in names[3:]:
+            x = [s[name][row[P["t"][j]]] for j in ks]
+            parts.append(abs(deviation(*x, ratio)) / max(abs(x[0]), 1))
+        limits.append(int(np.argmax(parts)))
+    limits = np.array(limits)
+    spacing = float(np.median(np.diff(r[r < P["R"][-1]])))
+    steps_per_element = {}
+    for lo, hi in ((0.5, 1.0), (1.0, 2.0), (2.0, 5.0), (5.0, 10.0), (10.0, 20.0)):
+        inside = (s["R"][1:] > lo) & (s["R"][1:] <= hi)
+        if inside.sum() > 2:
+            steps_per_element[f"{lo}-{hi}"] = spacing / float(np.diff(s["R"])[inside].mean())
+    return dict(
+        steps=int(s["t"].size),
+        R=float(s["R"][-1]),
+        limited_by={n: float(np.mean(limits == i)) for i, n in enumerate(names)},
+        film_spacing=spacing,
+        steps_per_element=steps_per_element,
+    )
+
+
 def _number(value, fmt: str) -> str:
     return "–" if value is None else format(value, fmt)
 
@@ -126,7 +173,11 @@ def main() -> int:
     p.add_argument("--h", type=float, default=0.2, help="numerics.h_surface")
     p.add_argument("--out", type=Path, default=ROOT / "out" / "stability")
     p.add_argument("--json", type=Path)
+    p.add_argument("--why", type=Path, metavar="RUN_DIR", help="only: why RUN_DIR took its steps")
     args = p.parse_args()
+    if args.why:
+        print(json.dumps(step_limits(args.why), indent=2))
+        return 0
     rows = []
     for name in args.cases.split(","):
         name = name.strip()

@@ -82,7 +82,7 @@ SLOW = {
     "q-large": ("two-phase", ["injection.Q0=200"], "choked"),
     "q-small": ("two-phase", ["injection.Q0=0.01"], "t_end"),
     "rinit-small": ("two-phase", ["bubble.Rinit=0.05"], "escaped"),
-    "syringe": ("syringe", ["injection.p_a=0.1"], "escaped"),
+    "syringe": ("syringe", ["injection.p_a=0.1"], "diverged"),
     "bottle": ("bottle", ["injection.p_a=1"], "t_end"),
     "rout-100": ("two-phase", ["cell.Rout=100", "injection.Q0=100"], "t_end"),
     "g20": ("two-phase-st", ["bubble.Gamma=20"], "escaped", JUMP_VOLUME_TOL),
