@@ -20,6 +20,7 @@ __all__ = ["plot_phase", "boundary_segments", "OUTCOME_COLOURS"]
 
 OUTCOME_COLOURS = {
     "choked": "#d62728",
+    "pinched": "#8c564b",
     "escaped": "#2ca02c",
     "diverged": "#ff7f0e",
     "steady": "#1f77b4",
