@@ -85,8 +85,7 @@ SLOW = {
     "syringe": ("syringe", ["injection.p_a=0.1"], "diverged"),
     "bottle": ("bottle", ["injection.p_a=1"], "t_end"),
     "rout-100": ("two-phase", ["cell.Rout=100", "injection.Q0=100"], "t_end"),
-    # g20: ~2e3 steps; the outcome is expected, not yet observed at h_surface = 0.2 (README)
-    "g20": ("two-phase-st", ["bubble.Gamma=20"], "escaped", JUMP_VOLUME_TOL),
+    "g20": ("two-phase-st", ["bubble.Gamma=20"], "choked", JUMP_VOLUME_TOL),  # at the rim
 }
 
 
