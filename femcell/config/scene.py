@@ -271,12 +271,15 @@ class Cell(Section):
         Rout: Slab radius over slab thickness.
         geometry: ``"axisymmetric"`` or ``"planar"`` (2-D Cartesian strip).
         r_inlet: Needle radius for single-phase injection; the pressure is uniform inside it.
+        nu: Poisson's ratio of the slab; 0.5 (the paper's incompressible elastomer) or less
+            (a compressible one, 0 <= nu <= 0.5).
     """
 
     _section: ClassVar[str] = "cell"
     Rout: float = setting(20.0, gt=1, le=500)
     geometry: str = setting("axisymmetric", str, choices=GEOMETRIES)
     r_inlet: float = setting(0.05, gt=0)
+    nu: float = setting(0.5, ge=0, le=0.5)
 
     def _check(self) -> None:
         if self.r_inlet >= 0.5 * self.Rout:

@@ -3,7 +3,9 @@
 Only what the scene needs is built: a single-phase scene gets the inlet closure (no front
 conditions, no singular subtraction, no gas law beyond Q = Q0); a two-phase scene without
 surface tension gets no singular subtraction (its pressure has no jump); only compressible
-injection laws look at p_a.
+injection laws look at p_a. A compressible slab (``cell.nu`` < 1/2) books the change of the
+whole gap's volume in the injection law and carries the pressure step at the front without the
+singular subtraction (the subtracted local solution is the incompressible one).
 """
 
 from __future__ import annotations
@@ -77,18 +79,22 @@ class Model:
         timings = {}
         t0 = time.perf_counter()
         params, planar = mesh_params(scene), scene.cell.geometry == "planar"
-        if slab is None or slab.mesh_params != params or slab.planar != planar:
+        nu = scene.cell.nu
+        if slab is None or slab.mesh_params != params or slab.planar != planar or slab.nu != nu:
             slab_mesh = create_mesh(params, comm=comm, cache_dir=cache_dir)
-            slab = Slab(slab_mesh.mesh, slab_mesh.facet_tags, planar=planar, mesh_params=params)
+            slab = Slab(
+                slab_mesh.mesh, slab_mesh.facet_tags, planar=planar, mesh_params=params, nu=nu
+            )
         timings["mesh"] = time.perf_counter() - t0
         timings["assemble"], timings["factor"] = slab.timings.assemble, slab.timings.factor
         closure = closure or default_closure(scene)
         film = Film(
             slab.line,
             closure,
-            subtract_singular=scene.numerics.singular_subtraction,
+            subtract_singular=scene.numerics.singular_subtraction and nu == 0.5,
             rho_max=RHO_MAX,
             quasi_steady=quasi_steady,
+            book_gap_volume=nu < 0.5,
         )
         num = scene.numerics
         t0 = time.perf_counter()

@@ -21,6 +21,27 @@ i.e. W''(0) + k^2 W(0) = 0, and sigma_zz = -P + 2 W' = -1 at z = 0 (traction p =
 i.e. W'''(0) - 3 k^2 W'(0) = k^2. The surface deflection per unit load is W(0) = A, the
 *transfer function* of the layer; for small k it tends to k^2/3, the long-wave law
 w = -(1/3) lap p.
+
+Compressible layer (Poisson ratio nu < 1/2)
+-------------------------------------------
+With -grad p_s + lap u + grad div u = 0 and p_s = -lambda div u, lambda = 2 nu / (1 - 2 nu), the
+same separation holds with theta = k U + W' (div u = theta cos kx, or theta J0(kr)):
+
+    x/r-momentum:      U'' - k^2 U - (1 + lambda) k theta = 0
+    z-momentum:        W'' - k^2 W + (1 + lambda) theta' = 0
+
+whose solutions are again W = (A + B z) cosh kz + (C + D z) sinh kz, now with
+U = -[(B (lambda + 3) + C k (lambda + 1)) cosh kz + (A k (lambda + 1) + D (lambda + 3)) sinh kz]
+/ (k (lambda + 1)) - z (D cosh kz + B sinh kz). The conditions are W(1) = U(1) = 0,
+sigma_xz = U'(0) - k W(0) = 0 and sigma_zz = lambda theta(0) + 2 W'(0) = -1. Solved for A (by
+computer algebra, then simplified by hand with the Kolosov constant kappa = 3 - 4 nu, so that
+(lambda + 3)/(lambda + 1) = kappa, (lambda + 2)/(lambda + 1) = 2 (1 - nu)):
+
+    W(0) = (1 - nu) (kappa sinh 2k - 2k) / (2k [k^2 + kappa cosh^2 k + (1 - 2 nu)^2]).
+
+At nu = 1/2 (kappa = 1) this is (sinh 2k - 2k) / (4k (k^2 + cosh^2 k)), the incompressible
+transfer function above; as k -> 0 it tends to (1 - 2 nu) / (2 (1 - nu)), the uniaxial-strain
+compliance 1 / (lambda + 2) of the confined layer (a uniform load compresses it).
 """
 
 from __future__ import annotations
@@ -29,6 +50,8 @@ import numpy as np
 import scipy.special
 
 __all__ = [
+    "compressible_layer_transfer",
+    "confined_compression",
     "layer_transfer",
     "layer_deflection",
     "long_wave_deflection",
@@ -56,18 +79,43 @@ def _layer_coefficients(k: float) -> np.ndarray:
     return np.linalg.solve(M, np.array([0.0, 0.0, 0.0, k**2]))
 
 
-def layer_transfer(k: float | np.ndarray) -> np.ndarray:
-    """Surface deflection W(0) of the clamped layer per unit harmonic load of wavenumber k."""
+def compressible_layer_transfer(k: float | np.ndarray, nu: float) -> np.ndarray:
+    """W(0) of the clamped compressible layer (module docstring), for any 0 <= nu <= 1/2.
+
+    Written with tanh k and sech^2 k (numerator and denominator divided by cosh^2 k) so that
+    large k does not overflow; k = 0 gives the uniform-load limit (1 - 2 nu) / (2 (1 - nu)).
+    """
+    k = np.asarray(k, dtype=float)
+    kappa, c = 3.0 - 4.0 * nu, (1.0 - 2.0 * nu) ** 2
+    ks = np.where(k > 0, k, 1.0)
+    sech2 = 1.0 / np.cosh(np.minimum(ks, 350.0)) ** 2
+    value = (1.0 - nu) * (2 * kappa * np.tanh(ks) - 2 * ks * sech2)
+    value = value / (2 * ks * (ks * ks * sech2 + kappa + c * sech2))
+    return np.where(k > 0, value, (1.0 - 2.0 * nu) / (2.0 * (1.0 - nu)))
+
+
+def layer_transfer(k: float | np.ndarray, nu: float = 0.5) -> np.ndarray:
+    """Surface deflection W(0) of the clamped layer per unit harmonic load of wavenumber k
+    (Poisson ratio ``nu``; the default 1/2 solves the incompressible 4 x 4 system)."""
     k = np.atleast_1d(np.asarray(k, dtype=float))
-    out = np.array([_layer_coefficients(kk)[0] if kk > 0 else 0.0 for kk in k])
+    if nu == 0.5:
+        out = np.array([_layer_coefficients(kk)[0] if kk > 0 else 0.0 for kk in k])
+    else:
+        out = np.atleast_1d(compressible_layer_transfer(k, nu))
     return out if out.size > 1 else out[0]
 
 
-def layer_deflection(r: np.ndarray, k: float, planar: bool = False) -> np.ndarray:
+def layer_deflection(r: np.ndarray, k: float, planar: bool = False, nu: float = 0.5) -> np.ndarray:
     """Exact deflection of an infinite layer under p = J0(kr) (or cos(kr) if planar)."""
     r = np.asarray(r, dtype=float)
     shape = np.cos(k * r) if planar else scipy.special.j0(k * r)
-    return layer_transfer(k) * shape
+    return layer_transfer(k, nu) * shape
+
+
+def confined_compression(p: float, nu: float) -> float:
+    """w = p (1 - 2 nu) / (2 (1 - nu)): a uniform load on the clamped layer, far from the rim
+    (uniaxial strain, sigma_zz = -p = (lambda + 2) d_z u_z, u_z(1) = 0)."""
+    return p * (1.0 - 2.0 * nu) / (2.0 * (1.0 - nu))
 
 
 def long_wave_deflection(r: np.ndarray, dp: np.ndarray, d2p: np.ndarray, planar: bool = False):

@@ -1,9 +1,13 @@
-"""The confined incompressible elastic slab: Taylor–Hood P2/P1, axisymmetric or planar.
+"""The confined elastic slab: Taylor–Hood P2/P1, axisymmetric or planar, any Poisson ratio.
 
-Non-dimensional (G = 1, slab thickness 1): -grad p_s + lap u = 0, div u = 0 in
-[0, Rout] x [0, 1]; u = 0 on the top z = 1 and the rim r = Rout; u_r = 0 on the axis r = 0;
+Non-dimensional (G = 1, slab thickness 1), in displacement–pressure form:
+-grad p_s + div(grad u + grad u^T) = 0, div u + p_s / lambda = 0 in [0, Rout] x [0, 1], with
+lambda = 2 nu / (1 - 2 nu) (1/lambda = 0 at nu = 1/2: the paper's incompressible slab, div u = 0); u = 0 on the top z = 1 and the rim r = Rout; u_r = 0 on the axis r = 0;
 on the bottom z = 0 the fluid pressure p acts as a normal traction (sigma_zz = -p,
-sigma_rz = 0). The operator is linear and independent of time, so it is assembled and factored
+sigma_rz = 0). The pressure unknown is scaled, p_s = sqrt(2 nu) pi, so that the constraint row
+-sqrt(2 nu) (q, div u) - (1 - 2 nu) (pi, q) stays symmetric and bounded for every 0 <= nu <= 1/2
+(nu = 0 decouples pi = 0; nu = 1/2 is exactly the incompressible form, and as nu -> 1/2 the
+mixed form does not lock). The operator is linear and independent of time, so it is assembled and factored
 once per mesh; the coupled solver only ever changes the right-hand side.
 
 Three maps connect the slab to the 1-D film on its bottom line (see :mod:`femcell.fem.line`):
@@ -34,7 +38,15 @@ from . import compat
 from .line import BottomLine
 from .mesh import AXIS, BOTTOM, DEFAULT_CACHE, RIM, TOP, MeshParams, create_mesh
 
-__all__ = ["Slab", "SlabTimings", "surface_deflection", "strain", "weighted_divergence"]
+__all__ = [
+    "Slab",
+    "SlabTimings",
+    "check_poisson_ratio",
+    "pressure_scale",
+    "surface_deflection",
+    "strain",
+    "weighted_divergence",
+]
 
 
 # -- UFL pieces, shared by the operator, the manufactured-solution tests and the singular
@@ -63,15 +75,39 @@ def elastic_energy_density(u, v, x, planar: bool):
     return 2 * x[0] * ufl.inner(strain(u), strain(v)) + 2 * u[0] * v[0] / x[0]
 
 
-def bilinear_form(W, planar: bool, quadrature_degree: int):
-    """The symmetric saddle-point form a(u, v) - (p, div v) - (q, div u), weighted."""
+def check_poisson_ratio(nu: float) -> float:
+    """nu as a float, refused outside [0, 1/2] (the scene checks ``cell.nu`` the same way)."""
+    nu = float(nu)
+    if not 0.0 <= nu <= 0.5:
+        raise ValueError(f"cell.nu = {nu!r}: must be >= 0 and <= 0.5")
+    return nu
+
+
+def pressure_scale(nu: float) -> float:
+    """sqrt(2 nu): the solid pressure is p_s = pressure_scale(nu) * (the pressure unknown)."""
+    return 1.0 if nu == 0.5 else float(np.sqrt(2.0 * nu))
+
+
+def bilinear_form(W, planar: bool, quadrature_degree: int, nu: float = 0.5):
+    """The symmetric saddle-point form, weighted: a(u, v) - (p, div v) - (q, div u) at nu = 1/2;
+    for nu < 1/2, with p_s = s pi and s = sqrt(2 nu),
+    a(u, v) - s (pi, div v) - s (q, div u) - (1 - 2 nu) (pi, q)
+    (the constraint div u + p_s / lambda = 0 times -s q, since s^2 / lambda = 1 - 2 nu)."""
     (u, p), (v, q) = ufl.TrialFunctions(W), ufl.TestFunctions(W)
     x = ufl.SpatialCoordinate(W.mesh)
     dx = ufl.dx(metadata={"quadrature_degree": quadrature_degree})
+    if nu == 0.5:  # the incompressible form, unchanged to the bit
+        return (
+            elastic_energy_density(u, v, x, planar)
+            - p * weighted_divergence(v, x, planar)
+            - q * weighted_divergence(u, x, planar)
+        ) * dx
+    s = pressure_scale(nu)
     return (
         elastic_energy_density(u, v, x, planar)
-        - p * weighted_divergence(v, x, planar)
-        - q * weighted_divergence(u, x, planar)
+        - s * p * weighted_divergence(v, x, planar)
+        - s * q * weighted_divergence(u, x, planar)
+        - (1.0 - 2.0 * nu) * p * q * weight(x, planar)
     ) * dx
 
 
@@ -165,6 +201,7 @@ class Slab:
             whether this slab can be reused for another scene).
         clamped: facet tags where u = 0 (default the top and the rim).
         roller: facet tags where u_r = 0 only (default the axis).
+        nu: Poisson's ratio, 0 <= nu <= 1/2 (default 1/2, incompressible).
     """
 
     def __init__(
@@ -177,7 +214,9 @@ class Slab:
         mesh_params: MeshParams | None = None,
         clamped: tuple[int, ...] = (TOP, RIM),
         roller: tuple[int, ...] = (AXIS,),
+        nu: float = 0.5,
     ):
+        self.nu = check_poisson_ratio(nu)
         if factorization not in ("lu", "cholesky"):
             raise ValueError(f"factorization = {factorization!r}: must be 'lu' or 'cholesky'")
         self.mesh = mesh
@@ -190,7 +229,7 @@ class Slab:
         self.clamped, self.roller = tuple(clamped), tuple(roller)
         self.bcs = clamped_bcs(self.W, facet_tags, self.clamped, self.roller)
         t0 = time.perf_counter()
-        self.a = dolfinx.fem.form(bilinear_form(self.W, planar, quadrature_degree))
+        self.a = dolfinx.fem.form(bilinear_form(self.W, planar, quadrature_degree, self.nu))
         self.A = dolfinx.fem.petsc.assemble_matrix(self.a, bcs=self.bcs)
         self.A.assemble()
         self.timings.assemble = time.perf_counter() - t0
@@ -338,6 +377,8 @@ class Slab:
         w.x.scatter_forward()
         u = w.sub(0).collapse()
         p = w.sub(1).collapse()
+        if self.nu != 0.5:
+            p.x.array[:] *= pressure_scale(self.nu)  # the unknown is p_s / sqrt(2 nu)
         u.name, p.name = "displacement", "solid_pressure"
         return u, p
 
@@ -347,6 +388,7 @@ def surface_deflection(
     Rout: float,
     *,
     planar: bool = False,
+    nu: float = 0.5,
     comm: MPI.Comm = MPI.COMM_WORLD,
     cache_dir=DEFAULT_CACHE,
     **mesh_options,
@@ -357,6 +399,7 @@ def surface_deflection(
         pressure: vectorised callable p(r) (non-dimensional, scale G b0/d).
         Rout: slab radius in slab thicknesses.
         planar: solve the 2-D Cartesian slab instead of the axisymmetric one.
+        nu: Poisson's ratio, 0 <= nu <= 1/2 (default 1/2, the incompressible slab).
         comm: MPI communicator (the answer is the same on every rank).
         cache_dir: where meshes are cached (None: no cache).
         **mesh_options: :class:`femcell.fem.mesh.MeshParams` fields (``h_surface``, ``growth``,
@@ -366,8 +409,11 @@ def surface_deflection(
         (r, w): the bottom P2 node radii, sorted, and the deflection u_z(r, 0) there (scale b0;
         positive w widens the gap).
     """
+    nu = check_poisson_ratio(nu)
     slab_mesh = create_mesh(MeshParams(Rout=Rout, **mesh_options), comm=comm, cache_dir=cache_dir)
-    slab = Slab(slab_mesh.mesh, slab_mesh.facet_tags, planar=planar, mesh_params=slab_mesh.params)
+    slab = Slab(
+        slab_mesh.mesh, slab_mesh.facet_tags, planar=planar, mesh_params=slab_mesh.params, nu=nu
+    )
     load = slab.line.load_from_function(pressure)
     w = slab.trace(slab.solve(slab.rhs(load)))
     return slab.line.r.copy(), w

@@ -9,7 +9,7 @@ film applies the chain rule. A closure is anything with the :class:`Closure` pro
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -27,7 +27,10 @@ class FrontValues:
     flux weight (r, or Rout planar). ``swept_gap`` is the gap volume the front swept this step
     under the previous step's gap, int_{R_n}^R b_prev omega dr, and ``swept_area`` the same
     without the deflection, int_{R_n}^R omega dr (both zero in a quasi-steady problem). Every
-    ``d*_dR`` is a total derivative along R with the nodal unknowns fixed.
+    ``d*_dR`` is a total derivative along R with the nodal unknowns fixed. ``gap_rate`` is the
+    rate of change of the whole gap's volume, d/dt int_0^Rout w omega dr: zero for the
+    incompressible slab (nu = 1/2), so that the injected flux Q + gap_rate is the outflow Q;
+    the film books it for a compressible slab (nu < 1/2) only.
     """
 
     R: float
@@ -44,18 +47,21 @@ class FrontValues:
     dswept_gap_dR: float = 0.0
     swept_area: float = 0.0
     dswept_area_dR: float = 0.0
+    gap_rate: float = 0.0
 
 
 @dataclass
 class ClosureRows:
     """Residuals of the closure equations (one per scalar) and their partial derivatives;
-    ``d_scalars[i, scalar_index(name)]`` is d(row i)/d(scalar ``name``)."""
+    ``d_scalars[i, scalar_index(name)]`` is d(row i)/d(scalar ``name``); ``d_gap_rate`` is
+    d(row i)/d(``FrontValues.gap_rate``)."""
 
     residual: np.ndarray
     d_pR: np.ndarray
     d_bR: np.ndarray
     d_sigmaR: np.ndarray
     d_scalars: np.ndarray
+    d_gap_rate: np.ndarray = field(default_factory=lambda: np.zeros(len(SCALAR_NAMES)))
 
     @classmethod
     def empty(cls) -> ClosureRows:

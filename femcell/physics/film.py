@@ -15,7 +15,12 @@ sigma(r) = Q + d psi/dt, and Darcy's law in the gap is
 with p(Rout) = 0. omega is r (axisymmetric) or Rout (planar: sigma is then Rout times the flux
 per unit width). psi is computed *exactly* from the P2 trace (plus the subtracted singular part,
 see :mod:`femcell.physics.singular`), so volume is conserved by construction:
-sigma(Rout) = Q exactly.
+sigma(Rout) = Q exactly. Q is thus the liquid outflow at the rim. The fluid injected (the gas
+volume's growth, or the needle's flux) is Q + d Psi/dt with Psi = psi(0) the change of the
+whole gap's volume: Psi = 0 for the confined incompressible slab (its discrete value is slab
+discretisation error, left out so that nu = 1/2 is the paper's scheme), Psi != 0 for a
+compressible one (nu < 1/2), where ``book_gap_volume`` hands d Psi/dt to the injection law
+(``FrontValues.gap_rate``, backward Euler, exact in the nodal trace).
 
 The pressure is continuous P2; on every element the ODE is imposed by Petrov–Galerkin with the
 two Legendre test functions 1 and 2 xi - 1 (cG(2)-dG(1): with the constant test function the
@@ -153,6 +158,8 @@ class Film:
             directly (False).
         rho_max: largest cut-off radius of the singular subtraction.
         quasi_steady: drop d psi / dt (sigma = Q): the quasi-steady problem.
+        book_gap_volume: the slab is compressible (nu < 1/2): the injection law holds for
+            Q + d psi(0)/dt (needs ``subtract_singular`` off: psi(0) is the FE trace's alone).
     """
 
     def __init__(
@@ -162,10 +169,14 @@ class Film:
         subtract_singular: bool = True,
         rho_max: float = RHO_MAX,
         quasi_steady: bool = False,
+        book_gap_volume: bool = False,
     ):
         self.line = line
         self.closure = closure
         self.subtract = subtract_singular and closure.has_jump
+        if book_gap_volume and self.subtract:
+            raise ValueError("book_gap_volume needs subtract_singular = False")
+        self.book_gap_volume = book_gap_volume
         self.rho_max = rho_max
         self.quasi_steady = quasi_steady
         self.N = line.num_nodes
@@ -363,6 +374,8 @@ class Film:
         if not self.quasi_steady:
             sigma = self._swept(R, s.Q, psiR, dpsiR_dR, omR)
             sigma["dsigma_ddp"] = dpsiR_ddp * dsigma_dpsi
+            if self.book_gap_volume:
+                sigma["gap_rate"] = (V[0] - self._prev["V"][0]) / self.dt
         values = FrontValues(
             R=R,
             p=phiR @ p[nodes],
@@ -445,6 +458,13 @@ class Film:
                 suffix_rows.append(np.array([N + row]))
                 suffix_start.append(np.array([point.ec + 1]))
                 suffix_coef.append(np.array([dsig * scale]))
+        if self.book_gap_volume and scale:  # the law row through gap_rate = d psi(0)/dt
+            (law_rows,) = np.nonzero(rows.d_gap_rate)
+            if np.any(rows.d_sigmaR[law_rows] != 0.0):  # one suffix term per row (jw_apply)
+                raise ValueError("a closure row depends on both sigma(R) and the gap rate")
+            suffix_rows.append(N + law_rows)
+            suffix_start.append(np.zeros(law_rows.size, dtype=int))
+            suffix_coef.append(rows.d_gap_rate[law_rows] * scale)
         Jw = sp.csr_matrix(
             (np.concatenate(vals), (np.concatenate(r_idx), np.concatenate(c_idx))),
             shape=(self.size, N),

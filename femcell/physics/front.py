@@ -9,7 +9,8 @@ models decides which equations hold them:
 * :class:`BubbleClosure` (two-phase): the paper's front conditions at r = R+,
   (1 - f1) Rdot = -b^2 dp/dr (written as the flux sigma(R) = omega b (1 - f1) Rdot) and
   p - p_b = -(2 Gamma / b)(1 + f2) - H / R, with f1, f2 of Ca = C Rdot; backward Euler for R;
-  the injection law for Q.
+  the injection law for Q (for the injected flux Q + d/dt int_0^Rout w omega dr, which is Q
+  itself for the incompressible slab: see :class:`femcell.physics.closure.FrontValues`).
 * :class:`QuasiSteadyClosure`: the front fixed at R, the static capillary jump, and either the
   bubble pressure or the flux imposed.
 
@@ -84,11 +85,16 @@ class _Closure:
         self.prev = prev
         self.step = Step(t_prev=prev.t, dt=dt, p_b_prev=prev.p_b) if dt is not None else None
 
-    def _law_row(self, rows: ClosureRows, i: int, law: InjectionLaw, s: Scalars) -> None:
-        G, dQ, dpb = law.residual(s.Q, s.p_b, self.step)
+    def _law_row(
+        self, rows: ClosureRows, i: int, law: InjectionLaw, s: Scalars, front: FrontValues
+    ) -> None:
+        # the law holds for the injected flux: the outflow Q plus the growth of the whole gap
+        # (front.gap_rate, zero for the incompressible slab)
+        G, dQ, dpb = law.residual(s.Q + front.gap_rate, s.p_b, self.step)
         rows.residual[i] = G
         rows.set_partial(i, "Q", dQ)
         rows.set_partial(i, "p_b", dpb)
+        rows.d_gap_rate[i] = dQ
 
     @staticmethod
     def _fix(rows: ClosureRows, i: int, name: str, value: float, s: Scalars) -> None:
@@ -110,7 +116,7 @@ class InletClosure(_Closure):
         self._fix(rows, 1, "dp", 0.0, s)
         self._fix(rows, 2, "R", self.r_inlet, s)
         self._fix(rows, 3, "Rdot", 0.0, s)
-        self._law_row(rows, 4, self.law, s)
+        self._law_row(rows, 4, self.law, s, front)
         return rows
 
 
@@ -156,7 +162,7 @@ class BubbleClosure(_Closure):
         rows.residual[3] = Rdot - (s.R - self.prev.R) / self.step.dt
         rows.set_partial(3, "Rdot", 1.0)
         rows.set_partial(3, "R", -1.0 / self.step.dt)
-        self._law_row(rows, 4, self.law, s)
+        self._law_row(rows, 4, self.law, s, front)
         return rows
 
 

@@ -2,7 +2,9 @@
 
 Two-phase: the front leaves films of thickness m = f1(C Rdot) b(R) on the walls it sweeps; the
 gas volume is the gap volume inside R less those films, and it must grow by what was injected,
-int Q dt. Single-phase: the liquid injected, Q0, leaves at the rim (Q_out) or stays in the gap
+int (Q + d Psi/dt) dt, where Psi = int_0^Rout w omega dr is the change of the whole gap's
+volume (booked by the injection law for a compressible slab, nu < 1/2; zero for the
+incompressible one, where its discrete value is the ``volume_defect``). Single-phase: the liquid injected, Q0, leaves at the rim (Q_out) or stays in the gap
 (its volume grows by dV/dt). The relative imbalance is each step's ``volume_error``; the
 films' thickness profile (``m_nodes``) is written with the film profiles.
 """
@@ -58,6 +60,8 @@ class VolumeLedger:
         model = self.model
         if self.scene.two_phase:
             self.injected += state.Q * dt
+            if model.film.book_gap_volume:  # the injection law's flux is Q + d Psi/dt
+                self.injected += self.volume_defect(state) - self.volume_defect(prev)
             gas = self.gas_volume(state)
             return (gas - self.gas_volume0 - self.injected) / max(gas, _TINY)
         Rout = model.film.line.Rout
@@ -66,9 +70,10 @@ class VolumeLedger:
         return (Q0 - Q_out - dV) / max(Q0, _TINY)
 
     def volume_defect(self, state: CoupledState) -> float:
-        """The change of the whole gap's volume, int_0^Rout w omega dr: zero for the confined
-        incompressible slab, so its discrete value is slab discretisation error (the quadrature
-        of the singular forcing); the gas-volume error of a two-phase run equals it."""
+        """The change of the whole gap's volume, Psi = int_0^Rout w omega dr: zero for the
+        confined incompressible slab, so its discrete value is slab discretisation error (the
+        quadrature of the singular forcing); the gas-volume error of a two-phase run equals it.
+        For a compressible slab (nu < 1/2) it is physical, and booked in the injected volume."""
         Rout = self.model.film.line.Rout
         return float(
             self.model.enclosed_gap_volume(state, Rout) - self.model.film.enclosed_area(Rout)
