@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from ..config.scene import Scene, load_scene
+from ..config.scene import Scene, SceneError, load_scene
 from ..io.output import SERIES_COLUMNS
 from ..physics.gas import Step, injection_law
 from .travelling import strip_for, wave_branch
@@ -322,6 +322,13 @@ def run_reduced(
     dR: float = 0.05,
 ) -> dict:
     """``femcell run SCENE --model reduced``: series.csv and summary.json into ``out_dir``."""
+    if scene.cell.nu != 0.5:
+        # a compressible slab deflects under the far-field pressure ramp itself (w = p / (lambda
+        # + 2)), so there is no translation-invariant front for the travelling-wave tables
+        raise SceneError(
+            f"cell.nu = {scene.cell.nu!r}: the reduced (travelling-wave) model needs the"
+            " incompressible slab, cell.nu = 0.5"
+        )
     b = scene.bubble
     front = front or front_table(b.Gamma, b.C)
     bulge = bulge or bulge_table()

@@ -1,0 +1,92 @@
+"""How the slab's Poisson ratio moves the single-phase choking threshold and the choke time.
+
+For each nu: the critical flux Q0_crit/Rout of the single-phase scene (bisection on full
+time-dependent runs, :func:`femcell.choking_threshold`) and the outcome and time of the
+``choke`` scene (incompressible gas, Q0 = 29, Rout = 20), both with ``cell.nu = nu``. Wall
+times by time.perf_counter; the load average is recorded before and after (the machine is
+shared). Writes a JSON file and prints the README table.
+
+    nice .venv/bin/python benchmarks/nu_threshold.py --h-surface 0.2 --out out/nu_threshold.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import femcell
+
+NUS = (0.5, 0.49, 0.45, 0.4)
+
+
+def threshold(nu: float, h_surface: float, rtol: float) -> dict:
+    scene = femcell.load_scene("single-phase").replace(
+        {"cell.nu": nu, "numerics.h_surface": h_surface}
+    )
+    Rout = scene.cell.Rout
+    t0 = time.perf_counter()
+    res = femcell.choking_threshold(scene, lo=1.25 * Rout, hi=1.6 * Rout, rtol=rtol, verbose=True)
+    return dict(
+        Q0_crit_over_Rout=res.Q0_crit / Rout,
+        bracket=[b / Rout for b in res.bracket],
+        runs=len(res.trials),
+        wall_s=time.perf_counter() - t0,
+    )
+
+
+def choke_time(nu: float, h_surface: float) -> dict:
+    scene = femcell.load_scene("choke").replace({"cell.nu": nu, "numerics.h_surface": h_surface})
+    t0 = time.perf_counter()
+    summary = femcell.run(scene, None, progress=False)
+    series = summary["series"]
+    return dict(
+        outcome=summary["outcome"],
+        t_final=float(summary["t_final"]),
+        b_min=float(series["b_min"][-1]),
+        R_final=float(series["R"][-1]),
+        steps=int(summary["steps"]),
+        wall_s=time.perf_counter() - t0,
+    )
+
+
+def table(rows: list[dict]) -> str:
+    lines = [
+        "| ν | Q0_crit/Rout | runs | `choke` (Q0 = 29) | t | R at the end |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        th, ch = r["threshold"], r["choke"]
+        lines.append(
+            f"| {r['nu']:g} | {th['Q0_crit_over_Rout']:.4f} | {th['runs']} | {ch['outcome']} |"
+            f" {ch['t_final']:.3f} | {ch['R_final']:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--h-surface", type=float, default=0.2)
+    ap.add_argument("--rtol", type=float, default=2e-3, help="relative bracket of the threshold")
+    ap.add_argument("--nu", type=float, action="append", default=None)
+    ap.add_argument("--out", type=Path, default=Path("out/nu_threshold.json"))
+    args = ap.parse_args(argv)
+    rows = []
+    for nu in args.nu or NUS:
+        load = os.getloadavg()[0]
+        row = dict(nu=nu, choke=choke_time(nu, args.h_surface))
+        row["threshold"] = threshold(nu, args.h_surface, args.rtol)
+        row["load_before_after"] = [load, os.getloadavg()[0]]
+        rows.append(row)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(
+            json.dumps(dict(h_surface=args.h_surface, rtol=args.rtol, rows=rows), indent=1)
+        )
+        print(json.dumps(row), flush=True)
+    print(table(rows))
+
+
+if __name__ == "__main__":
+    main()
