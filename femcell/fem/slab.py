@@ -1,14 +1,18 @@
 """The confined elastic slab: Taylor–Hood P2/P1, axisymmetric or planar, any Poisson ratio.
 
 Non-dimensional (G = 1, slab thickness 1), in displacement–pressure form:
--grad p_s + div(grad u + grad u^T) = 0, div u + p_s / lambda = 0 in [0, Rout] x [0, 1], with
-lambda = 2 nu / (1 - 2 nu) (1/lambda = 0 at nu = 1/2: the paper's incompressible slab, div u = 0); u = 0 on the top z = 1 and the rim r = Rout; u_r = 0 on the axis r = 0;
-on the bottom z = 0 the fluid pressure p acts as a normal traction (sigma_zz = -p,
-sigma_rz = 0). The pressure unknown is scaled, p_s = sqrt(2 nu) pi, so that the constraint row
--sqrt(2 nu) (q, div u) - (1 - 2 nu) (pi, q) stays symmetric and bounded for every 0 <= nu <= 1/2
-(nu = 0 decouples pi = 0; nu = 1/2 is exactly the incompressible form, and as nu -> 1/2 the
-mixed form does not lock). The operator is linear and independent of time, so it is assembled and factored
-once per mesh; the coupled solver only ever changes the right-hand side.
+
+    -grad p_s + div(grad u + grad u^T) = 0,   div u + p_s / lambda = 0   in [0, Rout] x [0, 1],
+
+lambda = 2 nu / (1 - 2 nu) (1/lambda = 0 at nu = 1/2: the paper's incompressible slab,
+div u = 0); u = 0 on the top z = 1 and the rim r = Rout; u_r = 0 on the axis r = 0; on the
+bottom z = 0 the fluid pressure p acts as a normal traction (sigma_zz = -p, sigma_rz = 0).
+The pressure unknown is scaled, p_s = sqrt(2 nu) pi, so that the constraint row
+-sqrt(2 nu) (q, div u) - (1 - 2 nu) (pi, q) stays symmetric and bounded for every
+0 <= nu <= 1/2 (nu = 0 decouples pi = 0; nu = 1/2 is exactly the incompressible form, and as
+nu -> 1/2 the mixed form does not lock). The operator is linear and independent of time, so it
+is assembled and factored once per mesh; the coupled solver only ever changes the right-hand
+side.
 
 Three maps connect the slab to the 1-D film on its bottom line (see :mod:`femcell.fem.line`):
 

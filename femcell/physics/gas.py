@@ -1,11 +1,11 @@
 """Injection laws: the one scalar equation G(Q, p_b) = 0 that closes the coupled system per step.
 
-Q is the rate of change of gas volume in the cell (the injected flux) and p_b the bubble's
-gauge pressure. Both phases being incompressible, Q is the liquid outflow at the rim plus the
-growth rate of the whole gap's volume; that growth is zero for the incompressible slab, and the
-film (:mod:`femcell.physics.film`) adds it for a compressible one (``cell.nu`` < 1/2). The laws are paper eqs.
-(flowrate_incomp) and (flowrate_comp), non-dimensional, discretised by backward Euler over one
-step from ``t_prev`` to ``t = t_prev + dt``:
+Q is the rate of change of gas volume in the cell (the injected flux) and p_b the bubble's gauge
+pressure. Both phases being incompressible, Q is the liquid outflow at the rim plus the growth
+rate of the whole gap's volume; that growth is zero for the incompressible slab, and the film
+(:mod:`femcell.physics.film`) adds it for a compressible one (``cell.nu`` < 1/2). The laws are
+paper eqs. (flowrate_incomp) and (flowrate_comp), non-dimensional, discretised by backward Euler
+over one step from ``t_prev`` to ``t = t_prev + dt``:
 
 =============  ==============================================================================
 law            G(Q, p_b)

@@ -2,11 +2,12 @@
 
 Two-phase: the front leaves films of thickness m = f1(C Rdot) b(R) on the walls it sweeps; the
 gas volume is the gap volume inside R less those films, and it must grow by what was injected,
-int (Q + d Psi/dt) dt, where Psi = int_0^Rout w omega dr is the change of the whole gap's
-volume (booked by the injection law for a compressible slab, nu < 1/2; zero for the
-incompressible one, where its discrete value is the ``volume_defect``). Single-phase: the liquid injected, Q0, leaves at the rim (Q_out) or stays in the gap
-(its volume grows by dV/dt). The relative imbalance is each step's ``volume_error``; the
-films' thickness profile (``m_nodes``) is written with the film profiles.
+int (Q + d Psi/dt) dt, where Psi = int_0^Rout w omega dr is the change of the whole gap's volume
+(booked by the injection law for a compressible slab, nu < 1/2; zero for the incompressible one,
+where its discrete value is the ``volume_defect``). Single-phase: the liquid injected, Q0,
+leaves at the rim (Q_out) or stays in the gap (its volume grows by dV/dt). The relative
+imbalance is each step's ``volume_error``; the films' thickness profile (``m_nodes``) is written
+with the film profiles.
 """
 
 from __future__ import annotations
