@@ -18,23 +18,43 @@ import time
 from pathlib import Path
 
 import femcell
+from femcell.studies.threshold import single_phase_outcome
 
 NUS = (0.5, 0.49, 0.45, 0.4)
 
 
-def threshold(nu: float, h_surface: float, rtol: float) -> dict:
+def threshold(nu: float, h_surface: float, rtol: float, lo: float, hi: float, cap: float) -> dict:
+    """Q0_crit/Rout by bisection on single-phase runs between a steady ``lo`` and a choking
+    ``hi`` (in units of Rout, widened by 1.5 as needed), giving up above ``cap``: a compressible
+    slab may not choke at any flux worth running."""
     scene = femcell.load_scene("single-phase").replace(
         {"cell.nu": nu, "numerics.h_surface": h_surface}
     )
     Rout = scene.cell.Rout
     t0 = time.perf_counter()
-    res = femcell.choking_threshold(scene, lo=1.25 * Rout, hi=1.6 * Rout, rtol=rtol, verbose=True)
-    return dict(
-        Q0_crit_over_Rout=res.Q0_crit / Rout,
-        bracket=[b / Rout for b in res.bracket],
-        runs=len(res.trials),
-        wall_s=time.perf_counter() - t0,
-    )
+    trials, slab = [], None
+
+    def choked(q: float) -> bool:
+        nonlocal slab
+        trial, slab = single_phase_outcome(scene, q * Rout, slab)
+        trials.append(dict(Q0_over_Rout=q, outcome=trial.outcome, t=trial.t, b_min=trial.b_min))
+        print(f"  nu = {nu:g}: Q0 = {q:.4g} Rout {trial.outcome} at t = {trial.t:.3g}", flush=True)
+        return trial.outcome == "choked"
+
+    while choked(lo):
+        lo, hi = lo / 1.5, lo
+    while hi <= cap and not choked(hi):
+        lo, hi = hi, min(1.5 * hi, cap) if hi < cap else 1.5 * hi
+    out = dict(trials=trials, runs=len(trials))
+    if hi > cap:
+        out.update(Q0_crit_over_Rout=None, above=lo)
+    else:
+        while (hi - lo) / hi > rtol:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if choked(mid) else (mid, hi)
+        out.update(Q0_crit_over_Rout=0.5 * (lo + hi), bracket=[lo, hi], runs=len(trials))
+    out["wall_s"] = time.perf_counter() - t0
+    return out
 
 
 def choke_time(nu: float, h_surface: float) -> dict:
@@ -59,8 +79,10 @@ def table(rows: list[dict]) -> str:
     ]
     for r in rows:
         th, ch = r["threshold"], r["choke"]
+        crit = th["Q0_crit_over_Rout"]
+        crit = f"{crit:.3f}" if crit is not None else f"> {th['above']:.3g} (steady there)"
         lines.append(
-            f"| {r['nu']:g} | {th['Q0_crit_over_Rout']:.4f} | {th['runs']} | {ch['outcome']} |"
+            f"| {r['nu']:g} | {crit} | {th['runs']} | {ch['outcome']} |"
             f" {ch['t_final']:.3f} | {ch['R_final']:.2f} |"
         )
     return "\n".join(lines)
@@ -71,13 +93,16 @@ def main(argv=None) -> None:
     ap.add_argument("--h-surface", type=float, default=0.2)
     ap.add_argument("--rtol", type=float, default=2e-3, help="relative bracket of the threshold")
     ap.add_argument("--nu", type=float, action="append", default=None)
+    ap.add_argument("--lo", type=float, default=1.25, help="first steady guess, Q0/Rout")
+    ap.add_argument("--hi", type=float, default=1.6, help="first choking guess, Q0/Rout")
+    ap.add_argument("--cap", type=float, default=8.0, help="largest Q0/Rout tried")
     ap.add_argument("--out", type=Path, default=Path("out/nu_threshold.json"))
     args = ap.parse_args(argv)
     rows = []
     for nu in args.nu or NUS:
         load = os.getloadavg()[0]
         row = dict(nu=nu, choke=choke_time(nu, args.h_surface))
-        row["threshold"] = threshold(nu, args.h_surface, args.rtol)
+        row["threshold"] = threshold(nu, args.h_surface, args.rtol, args.lo, args.hi, args.cap)
         row["load_before_after"] = [load, os.getloadavg()[0]]
         rows.append(row)
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -22,11 +22,15 @@ from femcell.fem.analytic import (
 from femcell.fem.mesh import MeshParams, create_mesh
 from femcell.fem.slab import Slab, surface_deflection
 from femcell.io.results import load_run
+from femcell.physics.film import Film
+from femcell.physics.front import BubbleClosure, InletClosure
+from femcell.physics.gas import ImposedFlux, Syringe
 from femcell.stepping.stepper import run
 from femcell.studies.reduced import run_reduced
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "golden"))
 from make_golden import COLUMNS, OVERRIDES  # noqa: E402
+from test_film import dense_jw, iterate, uniform_line  # noqa: E402
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 COARSE = ["numerics.h_surface=0.2"]
@@ -244,3 +248,40 @@ def test_reduced_model_refuses_a_compressible_slab(tmp_path):
     scene = load_scene("two-phase", ["cell.nu=0.45"])
     with pytest.raises(SceneError, match=r"^cell\.nu = 0\.45: the reduced"):
         run_reduced(scene, tmp_path)
+
+
+@pytest.mark.parametrize(
+    "closure",
+    [
+        InletClosure(0.43, ImposedFlux(5.0)),
+        BubbleClosure(1.0, 0.1, 0.1, ImposedFlux(5.0)),
+        BubbleClosure(1.0, 0.1, 0.1, Syringe(5.0, 10.0, 30.0)),
+    ],
+    ids=["inlet", "bubble-st", "syringe"],
+)
+def test_gap_volume_booking_has_an_exact_jacobian(closure):
+    """The injection law's row through gap_rate = d psi(0)/dt (a suffix row from vertex 0)
+    against central differences, and the booking actually changes that row."""
+    R = 0.43 if isinstance(closure, InletClosure) else 3.37
+    line = uniform_line()
+    film = Film(line, closure, subtract_singular=False, book_gap_volume=True)
+    dp = 0.0 if isinstance(closure, InletClosure) else 0.8
+    w, y = iterate(film, R, dp)
+    ev = film.evaluate(w, y)
+    eps = 1e-6
+
+    def res(ww):
+        return film.evaluate(ww, y, jacobian=False).residual
+
+    fd = np.column_stack(
+        [(res(w + eps * e) - res(w - eps * e)) / (2 * eps) for e in np.eye(film.N)]
+    )
+    J = dense_jw(film, ev)
+    assert np.abs(J - fd).max() / np.abs(fd).max() < 1e-7
+    law_row = film.N + 4
+    plain = Film(line, closure, subtract_singular=False)
+    iterate(plain, R, dp)
+    w_prev = 0.05 * np.sin(line.r)  # the previous step's trace that iterate() sets
+    gap_rate = (film.vertex_psi(w)[0] - film.vertex_psi(w_prev)[0]) / film.dt
+    shift = ev.residual[law_row] - plain.evaluate(w, y, jacobian=False).residual[law_row]
+    assert abs(gap_rate) > 1e-3 and shift == pytest.approx(gap_rate, rel=1e-10)
