@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from femcell.fem.analytic import layer_ramp_response, layer_step_response
 from femcell.fem.mesh import AXIS, RIM, TOP
 from femcell.fem.slab import Slab
 from femcell.fem.strip import StripParams, create_strip
@@ -74,6 +75,39 @@ def test_static_front_odd_deflection(coarse):
     odd = np.interp(xs, sol.x, w) + np.interp(-xs, sol.x, w)
     assert np.max(np.abs(odd)) < 3e-3 * np.max(np.abs(w))
     assert sol.x_bmin > 0  # the gap closes ahead of the front (the liquid side is pulled)
+
+
+def test_static_front_is_the_exact_step_response(coarse):
+    """Rdot = 0, Gamma = 1: p = -2 Gamma H(x) exactly (p' = 0, b(0) = 1), so w is the infinite
+    layer's response to that step (the transfer function of femcell.fem.analytic, a quadrature
+    independent of the finite elements): to 3e-3 of its peak, 5e-4 a thickness away."""
+    Gamma = 1.0
+    sol, _ = coarse.solve(0.0, Gamma, 0.0)
+    xs = np.linspace(-8, 8, 161)
+    exact = -2 * Gamma * layer_step_response(xs, dk=0.01)
+    err = np.abs(np.interp(xs, sol.x, sol.b - 1) - exact) / np.max(np.abs(exact))
+    assert err.max() < 3e-3 and err[np.abs(xs) >= 1].max() < 5e-4
+
+
+def test_long_wave_limit_as_speed_vanishes(coarse):
+    """Rdot -> 0 (C = Gamma = 0): p = -Rdot x H(x) + O(Rdot^2), so w / Rdot tends to the
+    layer's exact response to that ramp, whose long-wave content is w = -p''/3 = delta(x)/3
+    (integral 1/3) spread over the thickness. The deviation falls like |Rdot| for both signs
+    (measured 0.115 |Rdot| of the peak, to 6e-3 at Rdot = +-0.05), and the integral of w is q/3
+    for every Rdot (the slab's incompressibility with the far-field flux through the end)."""
+    xs = np.linspace(-8, 8, 161)
+    exact = layer_ramp_response(xs, dk=0.01)
+    for sign in (1.0, -1.0):
+        errs = []
+        for speed in (0.5, 0.2, 0.1, 0.05):
+            sol, _ = coarse.solve(sign * speed, 0.0, 0.0)
+            w = sol.b - 1
+            errs.append(np.max(np.abs(np.interp(xs, sol.x, w) / sol.Rdot - exact)) / exact.max())
+            volume = np.sum(np.diff(sol.x) * 0.5 * (w[1:] + w[:-1]))
+            assert abs(volume - sol.q / 3) < 1e-4 * abs(sol.q), (sol.Rdot, volume)
+        errs = np.array(errs)
+        assert errs[-1] < 8e-3, errs
+        assert np.all(errs[:-1] / errs[1:] > 0.8 * np.array([2.5, 2.0, 2.0])), errs
 
 
 def test_films_flux(coarse):

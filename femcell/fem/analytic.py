@@ -54,6 +54,8 @@ __all__ = [
     "confined_compression",
     "layer_transfer",
     "layer_deflection",
+    "layer_ramp_response",
+    "layer_step_response",
     "long_wave_deflection",
     "rigid_pressure",
     "rigid_bubble_radius",
@@ -133,3 +135,44 @@ def rigid_pressure(r: np.ndarray, Q: float, Rout: float) -> np.ndarray:
 def rigid_bubble_radius(t: np.ndarray, Q0: float, Rinit: float) -> np.ndarray:
     """Bubble radius in a rigid cell with incompressible injection: R^2 = Rinit^2 + 2 Q0 t."""
     return np.sqrt(Rinit**2 + 2.0 * Q0 * np.asarray(t, dtype=float))
+
+
+def _transfer_over_k2(k: np.ndarray) -> np.ndarray:
+    """T(k) / k^2 on a grid: the exact solve below k = 20, the half-space value 1/(2k^3) above
+    (there T(k) = 1/(2k) to round-off: the clamp at z = 1 is felt like exp(-2k))."""
+    low = k < 20.0
+    out = np.empty_like(k)
+    out[low] = [(_layer_coefficients(kk)[0] / kk**2 if kk > 0 else 1.0 / 3.0) for kk in k[low]]
+    out[~low] = 0.5 / k[~low] ** 3
+    return out
+
+
+def layer_ramp_response(x: np.ndarray, k_max: float = 400.0, dk: float = 2e-3) -> np.ndarray:
+    """Deflection of the infinite clamped layer under the planar load p = -x H(x) (a pressure
+    that is 0 for x < 0 and falls with unit slope for x > 0).
+
+    -x H(x) = -x/2 - |x|/2; the linear part is carried by the uniform shear flow with no
+    deflection, and |x| has the transform -2/k^2, so w(x) = (1/pi) int_0^inf T(k)/k^2 cos(kx) dk
+    (trapezoidal rule; the tail beyond k_max is below 1/(4 k_max^2)). Its integral over x is
+    T(k)/k^2 at k = 0, i.e. 1/3: the long-wave law w = -p''/3 = delta(x)/3, spread over the
+    layer's thickness.
+    """
+    k = np.arange(0.0, k_max + 0.5 * dk, dk)
+    g = _transfer_over_k2(k)
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    weights = np.full(k.size, dk)
+    weights[[0, -1]] *= 0.5
+    return np.array([np.sum(weights * g * np.cos(k * xi)) for xi in x]) / np.pi
+
+
+def layer_step_response(x: np.ndarray, k_max: float = 400.0, dk: float = 2e-3) -> np.ndarray:
+    """Deflection of the infinite clamped layer under the planar step load p = H(x): the mean
+    1/2 does not deflect the confined layer, and sign(x)/2 has the transform 1/(ik), so
+    w(x) = (1/pi) int_0^inf T(k)/k sin(kx) dk, odd in x."""
+    k = np.arange(dk, k_max + 0.5 * dk, dk)
+    g = _transfer_over_k2(k) * k
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    weights = np.full(k.size, dk)
+    weights[-1] *= 0.5
+    # T(k)/k ~ k/3 near 0: the omitted [0, dk] contributes O(dk^3)
+    return np.array([np.sum(weights * g * np.sin(k * xi)) for xi in x]) / np.pi
