@@ -7,7 +7,7 @@ import pytest
 
 from femcell.config.scene import load_scene
 from femcell.io.output import SERIES_COLUMNS
-from femcell.physics.gas import Bottle, ImposedFlux, Syringe
+from femcell.physics.gas import Bottle, ImposedFlux, Step, Syringe
 from femcell.studies.reduced import (
     BulgeTable,
     FrontTable,
@@ -16,6 +16,7 @@ from femcell.studies.reduced import (
     infer_flux,
     reduced_series,
     run_reduced,
+    step_equations,
 )
 
 
@@ -82,6 +83,46 @@ def test_infer_flux_round_trip(tmp_path):
     np.savetxt(two, np.c_[data["t"], data["R"]], delimiter=",", header="t,R", comments="")
     Q = infer_flux(two, rigid_front())["Q_inferred"]
     assert np.allclose(Q[5:-5], 10.0, rtol=2e-2)
+
+
+def films_front():
+    """A smooth made-up table with films and a front pressure drop: q = Rdot (1 - m(Rdot))."""
+    Rdot = np.linspace(0.0, 30.0, 61)
+    q = Rdot * (1 - 0.3 * Rdot / (5 + Rdot))
+    return FrontTable(0.1, 1.0, Rdot, q, 0.2 - 0.05 * Rdot + 1e-3 * Rdot**2, 1 + 0.01 * Rdot)
+
+
+def test_speed_inverts_the_spline_exactly():
+    """speed(q) solves q_front(Rdot) = q to round-off on every piece and at the knots."""
+    front = films_front()
+    for Rdot in [0.0, 0.3, 4.99, 5.0, 17.25, 29.9, 30.0]:
+        q = float(front.q_front(Rdot))
+        assert front.speed(q) == pytest.approx(Rdot, abs=1e-12)
+    r, slope = front.speed_and_slope(float(front.q_front(7.3)))
+    eps = 1e-6
+    fd = 2 * eps / (front.q_front(r + eps) - front.q_front(r - eps))
+    assert slope == pytest.approx(fd, rel=1e-7)
+
+
+@pytest.mark.parametrize(
+    "law",
+    [ImposedFlux(8.0), Syringe(Q0=8.0, p_a=30.0, V0=50.0), Bottle(Q0=8.0, p_a=30.0, V0=2.0)],
+    ids=lambda law: law.name,
+)
+def test_step_equations_jacobian(law):
+    """The exact Jacobian of the step equations against central differences (every law)."""
+    q = np.linspace(0.0, 2.0, 21)
+    bulge = BulgeTable(q, 0.3 * q**2, 1 - 0.1 * q)
+    params = ReducedParams(Rout=10.0, Rinit=1.0, H=0.02, t_end=1e9)
+    step = Step(0.3, 0.01, 1.5)
+    front = films_front()
+    F, J, _ = step_equations(front, bulge, params, law, step, 3.0, 3.1, 7.0)
+    for j, e in enumerate(([1e-6, 0.0], [0.0, 1e-6])):
+        Fp = step_equations(front, bulge, params, law, step, 3.0, 3.1 + e[0], 7.0 + e[1])[0]
+        Fm = step_equations(front, bulge, params, law, step, 3.0, 3.1 - e[0], 7.0 - e[1])[0]
+        for i in range(2):
+            fd = (Fp[i] - Fm[i]) / 2e-6
+            assert J[i][j] == pytest.approx(fd, rel=1e-6, abs=1e-9), (i, j)
 
 
 def test_front_table_cached_and_inverse(tmp_path):

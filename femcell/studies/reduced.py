@@ -25,6 +25,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
+import math
 import time
 from bisect import bisect_right
 from dataclasses import asdict, dataclass
@@ -37,7 +38,6 @@ from scipy.interpolate import PchipInterpolator
 from ..config.scene import Scene, SceneError, load_scene
 from ..io.output import SERIES_COLUMNS
 from ..physics.gas import Step, injection_law
-from .travelling import strip_for, wave_branch
 
 __all__ = [
     "BulgeTable",
@@ -48,6 +48,7 @@ __all__ = [
     "infer_flux",
     "reduced_series",
     "run_reduced",
+    "step_equations",
 ]
 
 CACHE_DIR = Path(__file__).resolve().parents[2] / "cache"
@@ -76,13 +77,14 @@ def _load_or_build(kind: str, key: dict, cache_dir, build) -> dict:
 
 class _Spline:
     """A PCHIP interpolant evaluated at scalars in plain Python (scipy's per-call overhead is
-    ~50 times the arithmetic, and the reduced model evaluates its tables ~10^5 times)."""
+    ~50 times the arithmetic, and the reduced model evaluates its tables ~10^4 times)."""
 
     def __init__(self, x: np.ndarray, y: np.ndarray):
         pchip = PchipInterpolator(x, y)
         self.vector = pchip
         self.knots = [float(v) for v in pchip.x]
         self.coef = [tuple(float(c) for c in col) for col in pchip.c.T]
+        self.values = [float(v) for v in y]  # at the knots
         self.last = len(self.coef) - 1
 
     def _piece(self, x: float):
@@ -90,7 +92,7 @@ class _Spline:
         return self.coef[i], x - self.knots[i]
 
     def __call__(self, x):
-        if not np.isscalar(x):
+        if not isinstance(x, float) and not np.isscalar(x):
             return self.vector(x)
         (a, b, c, d), h = self._piece(float(x))
         return ((a * h + b) * h + c) * h + d
@@ -98,6 +100,34 @@ class _Spline:
     def derivative(self, x: float) -> float:
         (a, b, c, _), h = self._piece(float(x))
         return (3 * a * h + 2 * b) * h + c
+
+    def value_and_slope(self, x: float) -> tuple[float, float]:
+        (a, b, c, d), h = self._piece(x)
+        return ((a * h + b) * h + c) * h + d, (3 * a * h + 2 * b) * h + c
+
+    def solve(self, y: float) -> float:
+        """The x with spline(x) = y, for increasing knot values (a PCHIP interpolant is then
+        monotone on every piece): the piece from the knot values, then Newton on its cubic,
+        kept inside the piece by bisection. Exact to round-off, with no inverse table."""
+        i = min(max(bisect_right(self.values, y) - 1, 0), self.last)
+        a, b, c, d = self.coef[i]
+        lo, hi = 0.0, self.knots[i + 1] - self.knots[i]
+        target = y - d
+        h = hi * target / (self.values[i + 1] - self.values[i])  # the chord
+        for _ in range(60):
+            f = ((a * h + b) * h + c) * h - target
+            slope = (3 * a * h + 2 * b) * h + c
+            if f > 0:
+                hi = h
+            else:
+                lo = h
+            nxt = h - f / slope if slope > 0 else 0.5 * (lo + hi)
+            if not lo <= nxt <= hi:
+                nxt = 0.5 * (lo + hi)
+            if abs(nxt - h) <= 4e-16 * (abs(self.knots[i]) + abs(nxt)) or f == 0.0:
+                return self.knots[i] + nxt
+            h = nxt
+        return self.knots[i] + h
 
 
 @dataclass
@@ -118,7 +148,6 @@ class FrontTable:
         self._q = _Spline(self.Rdot, self.q)
         self._dp = _Spline(self.Rdot, self.dp)
         self._b = _Spline(self.Rdot, self.b_min)
-        self._inv = _Spline(self.q, self.Rdot)
 
     def q_front(self, Rdot):
         return self._q(Rdot)
@@ -130,16 +159,20 @@ class FrontTable:
         return self._b(Rdot)
 
     def speed(self, q: float) -> float:
-        """Rdot with q_front(Rdot) = q: the tabulated inverse, polished by Newton steps on the
-        forward interpolant (so that q_front(speed(q)) = q to round-off)."""
+        """Rdot with q_front(Rdot) = q (to round-off, on the forward interpolant)."""
         if not self.q[0] <= q <= self.q[-1]:
             raise ValueError(
                 f"q = {q:g} is outside the front table [{self.q[0]:g}, {self.q[-1]:g}]"
             )
-        r = float(self._inv(q))
-        for _ in range(3):
-            r -= (self._q(r) - q) / self._q.derivative(r)
-        return r
+        return self._q.solve(q)
+
+    def speed_and_slope(self, q: float) -> tuple[float, float]:
+        """Rdot = q_front^-1(q) and its derivative 1 / q_front'(Rdot)."""
+        r = self.speed(q)
+        return r, 1.0 / self._q.derivative(r)
+
+    def dp_front_and_slope(self, Rdot: float) -> tuple[float, float]:
+        return self._dp.value_and_slope(Rdot)
 
 
 def front_table(
@@ -155,6 +188,8 @@ def front_table(
     key = dict(Gamma=Gamma, C=C, Rdot_max=Rdot_max, Rdot_min=Rdot_min, step=step, refine=refine)
 
     def build():
+        from .travelling import strip_for, wave_branch  # the FEM stack, only to build
+
         speeds = np.arange(Rdot_min, Rdot_max + 0.5 * step, step)
         br = wave_branch(speeds, Gamma, C, params=strip_for(Rdot_max, C, refine=refine))
         return {
@@ -187,6 +222,12 @@ class BulgeTable:
     def dp_bulge(self, q):
         return self._dp(min(max(q, 0.0), self._q_max) if np.isscalar(q) else np.clip(q, 0, None))
 
+    def dp_bulge_and_slope(self, q: float) -> tuple[float, float]:
+        """dp_bulge and its derivative (zero where q is clipped to the table)."""
+        if q <= 0.0 or q >= self._q_max:
+            return self.dp_bulge(q), 0.0
+        return self._dp.value_and_slope(q)
+
     def bulge_b_min(self, q):
         return self._b(min(max(q, 0.0), self._q_max) if np.isscalar(q) else np.clip(q, 0, None))
 
@@ -200,11 +241,11 @@ def bulge_table(
 ) -> BulgeTable:
     """dp_bulge(Q/Rout) from quasi-steady planar solutions with the front at R (no surface
     tension), read in the flat middle third of the liquid region."""
-    from .quasisteady import pressure_branch, quasi_steady_model
-
     key = dict(h_surface=h_surface, Rout=Rout, R=R, b_stop=b_stop)
 
     def build():
+        from .quasisteady import pressure_branch, quasi_steady_model  # the FEM stack
+
         scene = load_scene(
             "two-phase",
             [f"cell.Rout={Rout}", "cell.geometry='planar'", f"numerics.h_surface={h_surface}"],
@@ -244,34 +285,46 @@ def _pressure(front: FrontTable, bulge: BulgeTable, p: ReducedParams, R, Q, Rdot
     return Q * np.log(p.Rout / R) + bulge.dp_bulge(Q / p.Rout) + front.dp_front(Rdot) + p.H / R
 
 
-def _row(front, bulge, p, t, R, Q, Rdot):
-    pb = float(_pressure(front, bulge, p, R, Q, Rdot))
+def _row(front, bulge, p, t, R, Q, Rdot, pb):
     bf, bb = float(front.front_b_min(Rdot)), float(bulge.bulge_b_min(Q / p.Rout))
     return (t, R, Rdot, pb, Q, min(bf, bb), R if bf < bb else p.Rout)
 
 
-def _step_equations(front, bulge, p, law, step: Step, R0: float, y) -> list[float]:
-    """R1 - R0 = dt q_front^-1(Q1 / R_mid) and the injection law's residual at (R1, Q1)."""
-    R1, Q1 = y
+def step_equations(front, bulge, p, law, step: Step, R0: float, R1: float, Q1: float):
+    """The step equations, R1 - R0 = dt q_front^-1(Q1 / R_mid) and the injection law's
+    residual at (R1, Q1), with their exact Jacobian; also Rdot and p_b at the step's end.
+
+    Returns:
+        ``(F, J, (Rdot1, p_b1))`` with F a pair, J its 2 x 2 Jacobian with respect to (R1, Q1).
+    """
     R_mid = 0.5 * (R0 + R1)
-    pb1 = float(_pressure(front, bulge, p, R1, Q1, front.speed(Q1 / R1)))
-    return [R1 - R0 - step.dt * front.speed(Q1 / R_mid), law.residual(Q1, pb1, step)[0]]
+    V_mid, dV_mid = front.speed_and_slope(Q1 / R_mid)
+    V1, dV1 = front.speed_and_slope(Q1 / R1)
+    dpf, dpf_dV = front.dp_front_and_slope(V1)
+    dpb, dpb_dq = bulge.dp_bulge_and_slope(Q1 / p.Rout)
+    log = math.log(p.Rout / R1)
+    pb = Q1 * log + dpb + dpf + p.H / R1
+    pb_R = -Q1 / R1 - p.H / R1**2 - dpf_dV * dV1 * Q1 / R1**2
+    pb_Q = log + dpb_dq / p.Rout + dpf_dV * dV1 / R1
+    G, G_Q, G_pb = law.residual(Q1, pb, step)
+    F = (R1 - R0 - step.dt * V_mid, G)
+    J = (
+        (1.0 + 0.5 * step.dt * dV_mid * Q1 / R_mid**2, -step.dt * dV_mid / R_mid),
+        (G_pb * pb_R, G_Q + G_pb * pb_Q),
+    )
+    return F, J, (V1, pb)
 
 
-def _newton2(F, y: np.ndarray, tol: float = 1e-12, max_it: int = 30) -> tuple[float, float]:
-    """Newton's method for the two step equations, Jacobian by central differences."""
+def _solve_step(system, R: float, Q: float, tol: float = 1e-12, max_it: int = 30):
+    """Newton's method on the two step equations (2 x 2, solved by Cramer's rule)."""
     for _ in range(max_it):
-        f = np.asarray(F(y))
-        J = np.empty((2, 2))
-        for j in range(2):
-            e = np.zeros(2)
-            e[j] = 1e-7 * (1 + abs(y[j]))
-            J[:, j] = (np.asarray(F(y + e)) - np.asarray(F(y - e))) / (2 * e[j])
-        dy = np.linalg.solve(J, -f)
-        y = y + dy
-        if np.all(np.abs(dy) <= tol * (1 + np.abs(y))):
-            return float(y[0]), float(y[1])
-    raise RuntimeError(f"reduced model: the step equations did not converge at R = {y[0]:g}")
+        (f1, f2), ((a, b), (c, d)), _ = system(R, Q)
+        det = a * d - b * c
+        dR, dQ = (b * f2 - d * f1) / det, (c * f1 - a * f2) / det
+        R, Q = R + dR, Q + dQ
+        if abs(dR) <= tol * (1 + abs(R)) and abs(dQ) <= tol * (1 + abs(Q)):
+            return R, Q, system(R, Q)[2]
+    raise RuntimeError(f"reduced model: the step equations did not converge at R = {R:g}")
 
 
 def reduced_series(
@@ -299,18 +352,18 @@ def reduced_series(
     Rdot = front.speed(Q / R) if Q > 0 else 0.0
     pb = float(_pressure(front, bulge, p, R, Q, Rdot)) if Q > 0 else 0.0
     rows = (
-        [_row(front, bulge, p, t, R, Q, Rdot)] if Q > 0 else [(0.0, R, 0.0, 0.0, 0.0, 1.0, p.Rout)]
+        [_row(front, bulge, p, t, R, Q, Rdot, pb)]
+        if Q > 0
+        else [(0.0, R, 0.0, 0.0, 0.0, 1.0, p.Rout)]
     )
     dt = 1e-4
     while R < R_stop - 1e-9 and t < p.t_end:
         h = min(dR, rel * R, R_stop - R)
         dt = min(h / max(Rdot, 1e-12), 1.25 * dt)  # the cap lets a compressed start build up
-        equations = partial(_step_equations, front, bulge, p, law, Step(t, dt, pb), R)
-        R, Q = _newton2(equations, np.array([R + dt * Rdot, max(Q, 1e-9)]))
+        system = partial(step_equations, front, bulge, p, law, Step(t, dt, pb), R)
+        R, Q, (Rdot, pb) = _solve_step(system, R + dt * Rdot, max(Q, 1e-9))
         t += dt
-        Rdot = front.speed(Q / R)
-        pb = float(_pressure(front, bulge, p, R, Q, Rdot))
-        rows.append(_row(front, bulge, p, t, R, Q, Rdot))
+        rows.append(_row(front, bulge, p, t, R, Q, Rdot, pb))
     return rows
 
 
