@@ -148,11 +148,28 @@ def test_decay_length_grows_with_speed():
     assert strip_for(20.0).L_plus > strip_for(2.0).L_plus
 
 
-def test_dp_maximal_at_rest_and_branch_files(coarse, tmp_path):
-    """dp(Rdot) < dp(0) = 2 Gamma on both sides (the paper's Fig. 10c); branch CSV round trip."""
-    branch = wave_branch([-1.0, -0.5, 0.0, 0.5, 1.0], Gamma=0.5, params=COARSE)
+def _liquid_integral(sol) -> float:
+    """Simpson on the P2 nodes x >= 0 of 1 - 1/b^2 (the scheme's own quadrature)."""
+    k = int(np.argmin(np.abs(sol.x)))
+    x, f = sol.x[k:], 1.0 - 1.0 / sol.b[k:] ** 2
+    return float(np.sum((x[2::2] - x[:-2:2]) * (f[:-2:2] + 4 * f[1::2] + f[2::2]) / 6))
+
+
+def test_dp_near_rest_and_branch_files(coarse, tmp_path):
+    """Without films dp = 2 Gamma / b(0) - Rdot int_0^inf (1 - 1/b^2) dx (to the solver tolerance).
+    dp is largest at rest (the paper's Fig. 10c); at Gamma > 0 its slope at rest is positive
+    (the static suction narrows the gap ahead: benchmarks/tw_dp_rest.py, README), so the maximum
+    sits at Rdot > 0 (measured 0.168 at Gamma = 0.5), and dp falls below 2 Gamma beyond.
+    Branch CSV round trip."""
+    speeds = [-1.0, -0.5, 0.0, 0.5, 1.0]
+    dp0 = wave_branch(speeds, Gamma=0.0, params=COARSE).column("dp")
+    assert np.argmax(dp0) == 2 and np.all(np.diff(dp0[:3]) > 0) and np.all(np.diff(dp0[2:]) < 0)
+    branch = wave_branch([-0.5, -0.1, 0.0, 0.1, 0.2, 0.5, 1.0], Gamma=0.5, params=COARSE)
     dp = branch.column("dp")
-    assert np.argmax(dp) == 2 and np.all(np.diff(dp[:3]) > 0) and np.all(np.diff(dp[2:]) < 0)
+    for s in branch.solutions:
+        k = int(np.argmin(np.abs(s.x)))
+        assert abs(s.dp - (2 * 0.5 / s.b[k] - s.Rdot * _liquid_integral(s))) < 1e-9  # solver tol
+    assert dp[3] > dp[2] > dp[1] > dp[0] and dp[4] > dp[2] > dp[5] > dp[6]
     path = write_branch_csv(tmp_path / "branch.csv", branch)
     data = np.genfromtxt(path, delimiter=",", names=True)
     assert np.allclose(data["dp"], dp) and np.allclose(data["q"], branch.column("q"))

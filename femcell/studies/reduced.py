@@ -269,7 +269,11 @@ def bulge_table(
 
     a = _load_or_build("bulge", key, cache_dir, build)
     end = int(np.argmax(a["q"])) + 1  # past the largest flux (choking) the branch turns back
-    cols = [a[k][:end] for k in ("q", "dp", "b_min")]
+    # near the fold the pressure-continued branch can repeat a flux (steps in p_b whose Q
+    # agree to round-off): keep the points where Q strictly increases, so Q -> dp is a function
+    q = a["q"][:end]
+    keep = np.concatenate([[True], q[1:] > np.maximum.accumulate(q)[:-1]])
+    cols = [a[k][:end][keep] for k in ("q", "dp", "b_min")]
     return BulgeTable(*cols, build_seconds=float(a["build_seconds"]))
 
 
