@@ -14,9 +14,10 @@ once. Writes ``branch_G*.csv`` (Rdot, q, dp, m, b_min, x_bmin), ``profiles.csv``
 
     python demos/fig10_travelling_wave.py [--fast] [--out out/fig10_travelling_wave]
 
-Ends with asserts on what the figure shows (paper §5.2): q = Rdot, dp = 2 Gamma at Rdot = 0 and
-maximal there, the gap widens ahead of an advancing front and narrows behind a retreating one,
-and the critical retreat speed lies just below -5 at Gamma = 0.
+Ends with asserts on what the figure shows (paper §5.2): q = Rdot, dp = 2 Gamma at Rdot = 0
+(maximal there at Gamma = 0; at Gamma > 0 the maximum is at Rdot ~ 0.33 Gamma, see check()),
+the gap widens ahead of an advancing front and narrows behind a retreating one, and the
+critical retreat speed lies just below -5 at Gamma = 0.
 """
 
 from __future__ import annotations
@@ -92,9 +93,10 @@ def check(branches, fast: bool):
         i0 = int(np.flatnonzero(Rdot == 0.0)[0])
         assert abs(dp[i0] - 2 * Gamma) < 1e-3, "static front: dp = 2 Gamma"
         # paper: dp falls on both sides of the static front. Measured: for Gamma = 0 dp is
-        # largest at rest (even in Rdot to leading order); with Gamma > 0 the capillary part
-        # 2 Gamma / b(0) adds a term linear in Rdot, so at Gamma = 1 the maximum sits at a
-        # small positive Rdot (0 < Rdot < 1; dp(0.5) = 2.03 against 2.00 at rest)
+        # largest at rest; with Gamma > 0, dp = 2 Gamma / b(0) - Rdot int (1 - 1/b^2) has a
+        # positive slope at rest (the static suction narrows the gap ahead, an extra viscous
+        # drop, more than the opening at x = 0 lowers the capillary jump), so the maximum sits
+        # at Rdot = 0.33 Gamma, 0.04 Gamma^2 above 2 Gamma (benchmarks/tw_dp_rest.py, 2 meshes)
         assert np.all(dp[np.abs(Rdot) >= 1.0] < dp[i0]), "dp falls away from the static front"
         if Gamma == 0.0:
             assert np.argmax(dp) == i0, "without surface tension dp is largest at rest"
