@@ -11,7 +11,7 @@ and the fluid (gamma / G) moves along Gamma = 0.01 / C; C = 0.1, 1, 10 (Gamma = 
 Checks (paper §5.3): q = (1 - m) Rdot with m = f1(C Rdot) b(0); m grows with Rdot, so
 q / Rdot falls, q < Rdot for every C > 0; dp with films is smaller in magnitude than without
 (compare with C = 0 at Rdot = 10). Writes ``branches.csv``, ``profiles.csv``, ``fig11_films.png``
-under --out.
+and ``report.json`` (the checks' deviations and the profiles' numbers) under --out.
 
     python demos/fig11_films.py [--fast] [--out out/fig11_films]
 
@@ -50,9 +50,9 @@ def pairs(fast: bool):
 def compute(fast: bool):
     Rdot_max = 10.0 if fast else 100.0
     refine = 0.5 if fast else 1.0
-    speeds = np.unique(
-        np.concatenate([np.geomspace(0.1, Rdot_max, 12 if fast else 25), [1.0, 10.0, Rdot_max]])
-    )
+    grid = np.geomspace(0.1, Rdot_max, 12 if fast else 49)
+    # rounded, so that a grid point within round-off of 1 or 10 does not appear twice
+    speeds = np.unique(np.round(np.concatenate([grid, [1.0, 10.0, Rdot_max]]), 10))
     branches = {}
     for C, Gamma in pairs(fast):
         params = strip_for(Rdot_max, C, refine=refine)
@@ -94,20 +94,66 @@ def draw(branches, path: Path):
     plt.close(fig)
 
 
-def check(branches, no_film):
-    for (C, _), br in branches.items():
+def front_gap(sol) -> float:
+    return float(sol.b[np.argmin(np.abs(sol.x))])
+
+
+def check(branches, no_film) -> dict:
+    """The paper's statements (§5.3) as asserts; returns the measured deviations."""
+    out = {}
+    for (C, Gamma), br in branches.items():
         Rdot, q, m = br.column("Rdot"), br.column("q"), br.column("m")
-        b0 = np.array([s.b[np.argmin(np.abs(s.x))] for s in br.solutions])
+        b0 = np.array([front_gap(s) for s in br.solutions])
         f1 = np.array([film_factor(C * r)[0] for r in Rdot])
-        assert np.allclose(m, f1 * b0, rtol=1e-12) and np.allclose(q, (1 - m) * Rdot, rtol=1e-9)
         pos = Rdot > 0
+        dev_q = float(np.max(np.abs(q - (1 - m) * Rdot)[pos] / Rdot[pos]))
+        dev_m = float(np.max(np.abs(m - f1 * b0)))
+        assert dev_m < 1e-12 and dev_q < 1e-9, (dev_m, dev_q)
         assert np.all(q[pos] < Rdot[pos]) and np.all(np.diff(m[pos]) > 0), "films thicken"
+        assert np.all(np.diff(b0[pos]) > 0), "the gap at the front opens as Rdot grows"
         assert np.all(np.diff(q[pos] / Rdot[pos]) < 0), "q / Rdot falls as Rdot grows"
+        out[f"C={C:g},Gamma={Gamma:.3g}"] = {
+            "max |q - (1-m) Rdot| / Rdot": dev_q,
+            "max |m - f1 b(0)|": dev_m,
+            "q max": float(q.max()),
+            "Rdot at q max": float(Rdot[np.argmax(q)]),
+            "dp min": float(br.column("dp").min()),
+            "Rdot at dp min": float(Rdot[np.argmin(br.column("dp"))]),
+            "at Rdot max": {
+                "Rdot": float(Rdot[-1]),
+                "q/Rdot": float(q[-1] / Rdot[-1]),
+                "m": float(m[-1]),
+            },
+        }
     # the paper compares Fig. 11f with Fig. 10c at Rdot = 10: films lower |dp| (C = 1 here,
     # against the same Gamma = 0.01 without films)
     dp_film = {s.Rdot: s.dp for s in branches[(1.0, 0.01)].solutions}[10.0]
     dp_nofilm = no_film.solutions[-1].dp
     assert abs(dp_film) < abs(dp_nofilm), (dp_film, dp_nofilm)
+    out["dp at Rdot = 10, C = 1 against C = 0 (Gamma = 0.01)"] = [dp_film, dp_nofilm]
+    return out
+
+
+def profile_report(branches) -> dict:
+    """The drawn profiles (C = 1, Gamma = 0.01): b(0), m, q, the widest gap, the narrowest
+    gap ahead of the front (x > 0) and dp."""
+    ref = {s.Rdot: s for s in branches[(1.0, 0.01)].solutions}
+    out = {}
+    for Rdot in (1.0, 10.0, 100.0):
+        s = ref.get(Rdot)
+        if s is None:
+            continue
+        ahead = s.x > 0
+        i_max, i_min = int(np.argmax(s.b)), int(np.argmin(np.where(ahead, s.b, np.inf)))
+        out[f"Rdot={Rdot:g}"] = {
+            "b(0)": front_gap(s),
+            "m": s.m,
+            "q": s.q,
+            "dp": s.dp,
+            "b_max, x": [float(s.b[i_max]), float(s.x[i_max])],
+            "b_min ahead, x": [float(s.b[i_min]), float(s.x[i_min])],
+        }
+    return out
 
 
 def main(argv=None):
@@ -128,17 +174,13 @@ def main(argv=None):
         args.out / "profiles.csv", [s for s in ref.solutions if s.Rdot in (1, 10, 100)]
     )
     draw(branches, args.out / "fig11_films.png")
-    report = {
-        f"C={C:g},Gamma={G:g}": {
-            "q/Rdot at max": br.solutions[-1].q / br.solutions[-1].Rdot,
-            "m at max": br.solutions[-1].m,
-            "Rdot max": br.solutions[-1].Rdot,
-        }
-        for (C, G), br in branches.items()
-    }
+    report = {"checks": check(branches, no_film), "profiles (C = 1, Gamma = 0.01)": {}}
+    if (1.0, 0.01) in branches:
+        report["profiles (C = 1, Gamma = 0.01)"] = profile_report(branches)
     report["seconds"] = time.perf_counter() - t0
-    print(json.dumps(report, indent=2))
-    check(branches, no_film)
+    text = json.dumps(report, indent=2)
+    (args.out / "report.json").write_text(text)
+    print(text)
 
 
 if __name__ == "__main__":
