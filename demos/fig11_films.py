@@ -136,7 +136,7 @@ def check(branches, no_film) -> dict:
 
 def profile_report(branches) -> dict:
     """The drawn profiles (C = 1, Gamma = 0.01): b(0), m, q, the widest gap, the narrowest
-    gap ahead of the front (x > 0) and dp."""
+    gap ahead of the front (x > 0), dp and the kinematic front condition's residual."""
     ref = {s.Rdot: s for s in branches[(1.0, 0.01)].solutions}
     out = {}
     for Rdot in (1.0, 10.0, 100.0):
@@ -152,6 +152,11 @@ def profile_report(branches) -> dict:
             "dp": s.dp,
             "b_max, x": [float(s.b[i_max]), float(s.x[i_max])],
             "b_min ahead, x": [float(s.b[i_min]), float(s.x[i_min])],
+            # the front condition on the profile itself (a one-sided P2 derivative of p),
+            # independent of the identities q = (1 - m) Rdot, m = f1 b(0) the solver imposes
+            "-b^2 p'(0+) / ((1 - f1) Rdot) - 1": s.bubble_pressure_slope()
+            / ((1 - film_factor(Rdot)[0]) * Rdot)
+            - 1,
         }
     return out
 
