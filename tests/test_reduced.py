@@ -12,6 +12,7 @@ from femcell.studies.reduced import (
     BulgeTable,
     FrontTable,
     ReducedParams,
+    bulge_table,
     front_table,
     infer_flux,
     reduced_series,
@@ -136,6 +137,28 @@ def test_front_table_cached_and_inverse(tmp_path):
     assert a.speed(float(a.q_front(2.5))) == pytest.approx(2.5, abs=1e-10)
     pos = a.Rdot > 0
     assert np.all(a.q[pos] < a.Rdot[pos])
+
+
+def test_bulge_table_drops_repeated_fluxes(tmp_path):
+    """A cached bulge branch whose Q repeats or dips before its maximum (pressure steps near
+    the fold) is reduced to strictly increasing Q, so that dp_bulge(Q) is a function."""
+    import hashlib
+    import json
+
+    key = dict(h_surface=0.1, Rout=30.0, R=5.0, b_stop=0.2)
+    digest = hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]
+    q = np.array([0.0, 0.5, 1.0, 1.0, 0.99, 1.2, 1.3, 1.25])
+    np.savez(
+        tmp_path / f"bulge-{digest}.npz",
+        q=q,
+        dp=0.1 * q,
+        b_min=1 - 0.2 * q,
+        build_seconds=np.array(1.0),
+        key=np.array(json.dumps(key, sort_keys=True)),
+    )
+    table = bulge_table(h_surface=0.1, cache_dir=tmp_path)
+    assert np.array_equal(table.q, [0.0, 0.5, 1.0, 1.2, 1.3])
+    assert table.dp_bulge(1.1) == pytest.approx(0.11)
 
 
 def test_table_range_checked():
