@@ -9,9 +9,17 @@ time range), relative to the reference's range of that quantity, and the relativ
 final time (the escape or choke time when the run ends by one). The reference is the tightest
 configuration in the table (``--reference``); how converged it is shows in the row of the next
 tightest. Configurations are run in turn, ``--repeat`` times, with the minimum time reported.
+"whole" and "stepping" are wall times; "CPU" the processor time of the whole child process
+(user + system) and of the stepping alone, which a shared machine inflates far less. The load
+average is printed before and after the table.
+
+``--integrator bdf2`` runs the same presets and resolutions with numerics.integrator = "bdf2"
+(its own step control: no dt_max cap, ``BDF2_CONFIGS``) against the same reference;
+``--reference bdf2`` takes a tighter BDF2 run as the reference instead (and shows how far the
+backward-Euler reference is from it in the row "be-reference").
 
     python benchmarks/speed_accuracy.py --scene two-phase [--repeat 2] [--json out/sa.json]
-        [--png benchmarks/speed_accuracy_two-phase.png]
+        [--png benchmarks/speed_accuracy_two-phase.png] [--integrator bdf2] [--reference bdf2]
 """
 
 from __future__ import annotations
@@ -19,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import time
@@ -30,6 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 _DRIVER = r"""
 import json, sys, time
 t0 = time.perf_counter()
+c0 = time.process_time()
 import femcell
 from femcell.coupling.model import Model
 from femcell.stepping.stepper import Stepper
@@ -37,13 +47,13 @@ scene = femcell.load_scene(sys.argv[1], json.loads(sys.argv[2]))
 model = Model.from_scene(scene, cache_dir=sys.argv[3])
 stepper = Stepper(model)
 stepper.start()
-t1 = time.perf_counter()
+t1, c1 = time.perf_counter(), time.process_time()
 result = stepper.run()
-t2 = time.perf_counter()
+t2, c2 = time.perf_counter(), time.process_time()
 import resource
 s = result.series
 print(json.dumps(dict(outcome=result.outcome, steps=result.steps, its=int(s["its"].sum()),
-    stepping=t2 - t1, inside=t2 - t0, t=s["t"].tolist(), R=s["R"].tolist(),
+    stepping=t2 - t1, inside=t2 - t0, stepping_cpu=c2 - c1, t=s["t"].tolist(), R=s["R"].tolist(),
     p_b=s["p_b"].tolist(), b_min=s["b_min"].tolist(), film_nodes=model.film.N,
     slab_dofs=model.slab.num_dofs,
     peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)))
@@ -62,11 +72,31 @@ CONFIGS = [
     ("h0.1/tol2e-3", ["numerics.step_tol=2e-3", "numerics.dt_max=0.2"]),
     ("reference", ["numerics.step_tol=5e-4", "numerics.dt_max=0.05"]),
 ]
+BDF2 = "numerics.integrator='bdf2'"
+#: The same presets under BDF2 and resolutions of its own: no dt_max cap (the error estimate
+#: bounds the step; dt_max = 100 is longer than any run), the step_tol a BDF2 run needs for
+#: the accuracy of the BE rows.
+BDF2_CONFIGS = [
+    ("fast", [BDF2, "numerics.preset='fast'"]),
+    ("default", [BDF2]),
+    ("accurate", [BDF2, "numerics.preset='accurate'"]),
+    (
+        "h0.2/tol2e-2",
+        [BDF2, "numerics.h_surface=0.2", "numerics.step_tol=2e-2", "numerics.dt_max=100"],
+    ),
+    ("h0.1/tol5e-3", [BDF2, "numerics.step_tol=5e-3", "numerics.dt_max=100"]),
+    ("h0.1/tol1e-3", [BDF2, "numerics.step_tol=1e-3", "numerics.dt_max=100"]),
+    ("h0.1/tol2e-4", [BDF2, "numerics.step_tol=2e-4", "numerics.dt_max=100"]),
+]
+#: A BDF2 reference (``--reference bdf2``): second order, so far better converged than the BE
+#: one at the same cost; the BE reference then shows as the row "be-reference".
+BDF2_REFERENCE = ("reference", [BDF2, "numerics.step_tol=2e-5", "numerics.dt_max=100"])
 
 
 def run_config(scene: str, overrides: list[str], cache: str) -> dict:
     env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
     t0 = time.perf_counter()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     out = subprocess.run(
         [sys.executable, "-c", _DRIVER, scene, json.dumps(overrides), cache],
         env=env,
@@ -75,8 +105,10 @@ def run_config(scene: str, overrides: list[str], cache: str) -> dict:
         text=True,
     )
     whole = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     row = json.loads(out.stdout.strip().splitlines()[-1])
     row["whole"] = whole
+    row["whole_cpu"] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return row
 
 
@@ -122,13 +154,19 @@ def main(argv=None):
     ap.add_argument("--json")
     ap.add_argument("--png")
     ap.add_argument("--replot", metavar="JSON", help="only redraw --png from a --json file")
+    ap.add_argument("--integrator", choices=("be", "bdf2"), default="be")
+    ap.add_argument("--reference", choices=("be", "bdf2"), default="be")
     args = ap.parse_args(argv)
     if args.replot:
         plot(args.scene, json.loads(Path(args.replot).read_text()), Path(args.png))
         return []
-    configs = [c for c in CONFIGS if not args.only or c[0] in args.only.split(",")]
-    if configs[-1][0] != "reference":
+    table = CONFIGS[:-1] if args.integrator == "be" else BDF2_CONFIGS
+    configs = [c for c in table if not args.only or c[0] in args.only.split(",")]
+    if args.reference == "bdf2":
+        configs += [("be-reference", CONFIGS[-1][1]), BDF2_REFERENCE]
+    else:
         configs.append(CONFIGS[-1])
+    print(f"load average before: {os.getloadavg()}", file=sys.stderr)
     rows = []
     for label, overrides in configs:
         best = None
@@ -140,19 +178,24 @@ def main(argv=None):
         rows.append(best)
         print(f"  ran {label}: {best['whole']:.1f} s", file=sys.stderr)
     ref = rows[-1]
-    print(f"{args.scene}: errors against 'reference' (relative to its range)")
+    load = os.getloadavg()
     print(
-        f"{'config':15s} {'whole s':>8s} {'step s':>7s} {'steps':>6s} {'newton':>7s}"
-        f" {'R err':>8s} {'p_b err':>8s} {'bmin err':>8s} {'t_end err':>9s} {'MB':>5s}"
-        f"  outcome"
+        f"{args.scene} ({args.integrator}): errors against 'reference' ({args.reference}),"
+        f" relative to its range; load average after {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}"
+    )
+    print(
+        f"{'config':15s} {'whole s':>8s} {'CPU s':>6s} {'step s':>7s} {'CPU s':>6s}"
+        f" {'steps':>6s} {'newton':>7s} {'R err':>8s} {'p_b err':>8s} {'bmin err':>8s}"
+        f" {'t_end err':>9s} {'MB':>5s}  outcome"
     )
     for r in rows:
         r["err"] = errors(r, ref)
         e = r["err"]
         print(
-            f"{r['label']:15s} {r['whole']:8.2f} {r['stepping']:7.2f} {r['steps']:6d}"
-            f" {r['its']:7d} {e['R']:8.1e} {e['p_b']:8.1e} {e['b_min']:8.1e}"
-            f" {e['t_end']:9.1e} {r['peak_mb']:5.0f}  {r['outcome']}"
+            f"{r['label']:15s} {r['whole']:8.2f} {r['whole_cpu']:6.2f} {r['stepping']:7.2f}"
+            f" {r['stepping_cpu']:6.2f} {r['steps']:6d} {r['its']:7d} {e['R']:8.1e}"
+            f" {e['p_b']:8.1e} {e['b_min']:8.1e} {e['t_end']:9.1e} {r['peak_mb']:5.0f}"
+            f"  {r['outcome']}"
         )
     if args.png:
         Path(args.png).parent.mkdir(parents=True, exist_ok=True)

@@ -27,7 +27,10 @@ __all__ = [
     "GEOMETRIES",
     "LAWS",
     "SOLVERS",
+    "INTEGRATORS",
     "PRESETS",
+    "BDF2_PRESETS",
+    "DT_UNCAPPED",
     "H_RIM_FRACTION",
     "SECTIONS",
     "Bubble",
@@ -58,6 +61,8 @@ __all__ = [
 GEOMETRIES = ("axisymmetric", "planar")
 LAWS = ("single-phase", "incompressible", "syringe", "bottle")
 SOLVERS = ("schur", "schur-kept", "lu")
+#: Time integrators (``numerics.integrator``, :mod:`femcell.physics.integrator`).
+INTEGRATORS = ("be", "bdf2")
 #: Accuracy presets (``numerics.preset``): the numerics keys each sets; keys given explicitly
 #: in the scene or on the command line override them. "default" is the plain defaults. The
 #: measured error and time of each are in the README ("Speed and accuracy") and
@@ -67,6 +72,20 @@ PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
     "accurate": dict(step_tol=1e-3),  # the time step dominates the error (README)
 }
+#: dt_max of a BDF2 run: longer than any run, i.e. no cap; the step is bounded by its error
+#: estimate (and t_end) alone. The events need none: choke and escape shorten the step that
+#: crosses them onto the threshold, and the steady test looks at the rate over one step.
+DT_UNCAPPED = 1e6
+#: The presets of ``numerics.integrator = "bdf2"`` (same keys; the README's speed-accuracy
+#: table shows what each reaches).
+BDF2_PRESETS: dict[str, dict[str, Any]] = {
+    "fast": dict(h_surface=0.2, step_tol=2e-2, dt_max=DT_UNCAPPED),
+    "default": dict(step_tol=5e-3, dt_max=DT_UNCAPPED),
+    "accurate": dict(step_tol=1e-3, dt_max=DT_UNCAPPED),
+}
+#: The integrator of a scene that names none.
+DEFAULT_INTEGRATOR = "be"
+_PRESET_TABLES = {"be": PRESETS, "bdf2": BDF2_PRESETS}
 _NONE_WORDS = ("", "none", "null")
 
 
@@ -380,14 +399,18 @@ class Numerics(Section):
         solver: ``"schur-kept"`` (block elimination reusing the slab factors, the dense Schur
             LU kept across iterations and steps), ``"schur"`` (the Schur LU refactored every
             iteration) or ``"lu"`` (monolithic MUMPS); all give the same series.
+        integrator: ``"be"`` (backward Euler, first order) or ``"bdf2"`` (variable-step BDF2,
+            second order; its first step is backward Euler), both with adaptive steps
+            (:mod:`femcell.physics.integrator`, :mod:`femcell.stepping.error`).
         singular_subtraction: Subtract the local singular solution at the pressure jump.
         snes_rtol, snes_atol, snes_max_it: Newton tolerances and iteration limit.
         max_retries: Step cuts before giving up.
         petsc: Further PETSc options (the ``[numerics.petsc]`` table: name without the leading
             ``-`` -> value), passed to the coupled problem's SNES/KSP under its prefix.
-        preset: ``"fast"``, ``"default"`` or ``"accurate"`` (:data:`PRESETS`): mesh and
-            tolerances in one word. Applied when the section is read from a mapping (scene
-            files, overrides); keys given explicitly win over the preset.
+        preset: ``"fast"``, ``"default"`` or ``"accurate"`` (:data:`PRESETS`, and
+            :data:`BDF2_PRESETS` for the BDF2 integrator): mesh and tolerances in one word.
+            Applied when the section is read from a mapping (scene files, overrides); keys
+            given explicitly win over the preset.
     """
 
     _section: ClassVar[str] = "numerics"
@@ -401,6 +424,7 @@ class Numerics(Section):
     dt_max: float = setting(0.1, gt=0)
     step_tol: float = setting(5e-3, gt=0)
     solver: str = setting("schur-kept", str, choices=SOLVERS)
+    integrator: str = setting(DEFAULT_INTEGRATOR, str, choices=INTEGRATORS)
     singular_subtraction: bool = setting(True, bool)
     snes_rtol: float = setting(1e-9, gt=0, lt=1)
     snes_atol: float = setting(1e-10, ge=0)
@@ -423,9 +447,10 @@ class Numerics(Section):
         preset = values.get("preset", "default")
         if preset not in PRESETS:
             raise SceneError(f"numerics.preset = {preset!r}: must be one of {tuple(PRESETS)}")
-        filled = {k: v for k, v in PRESETS[preset].items() if k not in values}
+        table = _PRESET_TABLES.get(values.get("integrator", DEFAULT_INTEGRATOR), PRESETS)
+        filled = {k: v for k, v in table[preset].items() if k not in values}
         section = super().from_mapping({**filled, **values})
-        preset_keys = {k for keys in PRESETS.values() for k in keys}
+        preset_keys = {k for t in _PRESET_TABLES.values() for keys in t.values() for k in keys}
         object.__setattr__(section, "_not_given", frozenset(preset_keys - set(values)))
         return section
 

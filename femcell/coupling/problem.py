@@ -207,9 +207,12 @@ class CoupledProblem:
         """The Jacobian of the last :meth:`linearise` as a matrix-free PETSc operator."""
         return self._J
 
-    def begin_step(self, prev: CoupledState, dt: float | None) -> None:
-        """Fix the previous state and the step (ignored by a quasi-steady film)."""
-        self.film.begin_step(prev, dt)
+    def begin_step(
+        self, prev: CoupledState, dt: float | None, older: CoupledState | None = None
+    ) -> None:
+        """Fix the previous state and the step (ignored by a quasi-steady film); with the state
+        before ``prev`` (``older``) the step is BDF2, else backward Euler."""
+        self.film.begin_step(prev, dt, older)
         self.failure_detail = ""
         self.linear_solve.begin_solve()
 
@@ -286,14 +289,21 @@ class CoupledProblem:
             return Y, True
         return Y, False
 
-    def solve(self, prev: CoupledState, dt: float | None, X: PETSc.Vec) -> SolveInfo:
-        """Newton for one backward-Euler step from ``prev`` (dt is ignored by a quasi-steady
-        film); X holds the guess and the result.
+    def solve(
+        self,
+        prev: CoupledState,
+        dt: float | None,
+        X: PETSc.Vec,
+        older: CoupledState | None = None,
+    ) -> SolveInfo:
+        """Newton for one step from ``prev``: backward Euler, or BDF2 when the state before it
+        (``older``) is given (dt is ignored by a quasi-steady film); X holds the guess and the
+        result.
 
         Raises:
             ConvergenceFailure: with the PETSc reason, if Newton fails.
         """
-        self.begin_step(prev, dt)
+        self.begin_step(prev, dt, older)
         self._snes.solve(None, X)
         reason = self._snes.getConvergedReason()
         its = self._snes.getIterationNumber()

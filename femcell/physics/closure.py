@@ -77,8 +77,12 @@ class Closure(Protocol):
 
     has_jump: bool  # whether the film pressure jumps at the front (singular subtraction)
 
-    def begin_step(self, prev: CoupledState, dt: float | None) -> None:
-        """Fix the previous state and the step (dt = None: a quasi-steady problem)."""
+    def begin_step(
+        self, prev: CoupledState, dt: float | None, older: CoupledState | None = None
+    ) -> None:
+        """Fix the previous state and the step (dt = None: a quasi-steady problem); with the
+        state before it (``older``) the time derivatives use BDF2, else backward Euler
+        (:mod:`femcell.physics.integrator`)."""
 
     def residual(self, s: Scalars, front: FrontValues) -> ClosureRows:
         """The closure rows at the scalars s and the film's front values."""

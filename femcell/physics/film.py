@@ -47,6 +47,7 @@ import scipy.sparse as sp
 
 from ..fem.line import EXACT_POINTS, BottomLine, gauss_legendre, p2_basis, p2_basis_derivative
 from .closure import Closure, ClosureRows, FrontValues
+from .integrator import stencil_for
 from .singular import (
     RHO_MAX,
     cutoff_radius,
@@ -261,26 +262,52 @@ class Film:
         return vals.reshape(r.shape)
 
     # -- steps ------------------------------------------------------------------------------
-    def begin_step(self, prev: CoupledState, dt: float | None = None) -> None:
-        """Fix the previous state and the step size for the backward-Euler residual.
+    def begin_step(
+        self, prev: CoupledState, dt: float | None = None, older: CoupledState | None = None
+    ) -> None:
+        """Fix the previous state(s) and the step size for the residual.
 
-        A quasi-steady film (the one flag is ``quasi_steady``) has no step: dt is ignored and
-        the closure is told ``dt = None``.
+        Backward Euler from ``prev`` alone; with ``older`` (the state before ``prev``) the
+        variable-step BDF2 stencil of :mod:`femcell.physics.integrator`: every "previous"
+        functional (psi at the quadrature points and at R, w at R, the enclosed area at the
+        previous front) becomes the stencil's combination over both states, and dt becomes
+        dt_eff, so one residual serves both methods.
+
+        A quasi-steady film (the one flag is ``quasi_steady``) has no step: dt and older are
+        ignored and the closure is told ``dt = None``.
         """
         dt = None if self.quasi_steady else dt
         if not self.quasi_steady and not (dt is not None and dt > 0 and np.isfinite(dt)):
             raise ValueError(f"dt = {dt!r}: a time-dependent film needs a finite step > 0")
-        self.dt = dt
-        self.closure.begin_step(prev, dt)
-        w = prev.w
-        V = self.vertex_psi(w)
-        psi = self.psi_at_quadrature(w, V)
-        R, dp = prev.R, prev.dp
+        older = None if self.quasi_steady else older
+        states = [prev] if older is None else [prev, older]
+        t_older = None if older is None else older.t
+        self.stencil = None if dt is None else stencil_for(dt, prev.t, t_older)
+        self.dt = None if dt is None else self.stencil.dt_eff
+        if older is None:
+            self.closure.begin_step(prev, dt)
+        else:
+            self.closure.begin_step(prev, dt, older)
+        V = [self.vertex_psi(s.w) for s in states]
+        psi = [self._state_psi_quadrature(s, Vk) for s, Vk in zip(states, V)]
+        self._prev = dict(states=states, V=V, psi_q=self._combine(psi))
+        fronts = [self.total_psi(s.w, s.scalars, s.R, Vk)[0] for s, Vk in zip(states, V)]
+        self._prev["psi_at_front"] = float(self._combine(fronts))
+        self._prev["area"] = self._combine([self.flux_weight.area(s.R) for s in states])
+
+    def _combine(self, values):
+        """The step's combination of previous values (the value itself for backward Euler or
+        a quasi-steady film)."""
+        return values[0] if self.stencil is None else self.stencil.combine(values)
+
+    def _state_psi_quadrature(self, state: CoupledState, V: np.ndarray) -> np.ndarray:
+        """psi of one state (FE trace plus subtracted singular part) at the quadrature points."""
+        psi = self.psi_at_quadrature(state.w, V)
+        R, dp = state.R, state.dp
         if self.subtract and dp != 0.0:
             rho_c, _ = cutoff_radius(R, self.line.Rout, self.rho_max)
             psi = psi + dp * self.singular_psi(self.rq, R, rho_c).reshape(psi.shape)
-        self._prev = dict(state=prev, V=V, psi_q=psi)
-        self._prev["psi_at_front"] = self.prev_psi_at(R)[0]
+        return psi
 
     def total_psi(
         self, w: np.ndarray, s: Scalars, r: np.ndarray, V: np.ndarray | None = None
@@ -295,10 +322,13 @@ class Film:
         return psi
 
     def prev_psi_at(self, r: float) -> tuple[float, float]:
-        """(psi_prev(r), w_prev(r)): the previous step's integrated and plain deflection at r."""
-        prev = self._prev["state"]
-        psi = self.total_psi(prev.w, prev.scalars, r, self._prev["V"])[0]
-        return float(psi), float(self.deflection(prev.w, prev.scalars, np.array([r]))[0])
+        """(psi_prev(r), w_prev(r)): the previous step's integrated and plain deflection at r
+        (the stencil's combinations over the previous states under BDF2)."""
+        psi, w = [], []
+        for prev, V in zip(self._prev["states"], self._prev["V"]):
+            psi.append(float(self.total_psi(prev.w, prev.scalars, r, V)[0]))
+            w.append(float(self.deflection(prev.w, prev.scalars, np.array([r]))[0]))
+        return self._combine(psi), self._combine(w)
 
     # -- the residual and its derivatives -----------------------------------------------------
     def evaluate(self, w: np.ndarray, y: np.ndarray, jacobian: bool = True) -> FilmEvaluation:
@@ -403,10 +433,14 @@ class Film:
 
     def _swept(self, R: float, Q: float, psiR: float, dpsiR_dR: float, omR: float) -> dict:
         """sigma(R) = Q + d psi(R)/dt over the step, and the gap volume (and area) the front
-        swept this step under the previous gap."""
+        swept this step under the previous gap. Under BDF2 (dt = dt_eff) each "previous"
+        value is the stencil's combination c_n (...)_n + c_{n-1} (...)_{n-1}, so the swept gap
+        is c_n int_{R_n}^R b_n omega + c_{n-1} int_{R_{n-1}}^R b_{n-1} omega: the kinematic
+        condition is then the BDF2 derivative of the gas volume balance that backward Euler
+        integrates exactly (the films with the same stencil)."""
         dt = self.dt
         psi_prev_R, w_prev_R = self.prev_psi_at(R)
-        area = self.flux_weight.area(R) - self.flux_weight.area(self._prev["state"].R)
+        area = self.flux_weight.area(R) - self._prev["area"]
         return dict(
             sigma=Q + (psiR - psi_prev_R) / dt,
             dsigma_dR=(dpsiR_dR + w_prev_R * omR) / dt,

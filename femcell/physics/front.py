@@ -8,9 +8,10 @@ models decides which equations hold them:
   where the pressure is uniform (p_b, the inlet pressure); R = r_inlet, no jump, Q = Q0.
 * :class:`BubbleClosure` (two-phase): the paper's front conditions at r = R+,
   (1 - f1) Rdot = -b^2 dp/dr (written as the flux sigma(R) = omega b (1 - f1) Rdot) and
-  p - p_b = -(2 Gamma / b)(1 + f2) - H / R, with f1, f2 of Ca = C Rdot; backward Euler for R;
-  the injection law for Q (for the injected flux Q + d/dt int_0^Rout w omega dr, which is Q
-  itself for the incompressible slab: see :class:`femcell.physics.closure.FrontValues`).
+  p - p_b = -(2 Gamma / b)(1 + f2) - H / R, with f1, f2 of Ca = C Rdot; the step's time
+  stencil (backward Euler or BDF2, :mod:`femcell.physics.integrator`) for R; the injection
+  law for Q (for the injected flux Q + d/dt int_0^Rout w omega dr, which is Q itself for the
+  incompressible slab: see :class:`femcell.physics.closure.FrontValues`).
 * :class:`QuasiSteadyClosure`: the front fixed at R, the static capillary jump, and either the
   bubble pressure or the flux imposed.
 
@@ -81,9 +82,20 @@ class _Closure:
 
     has_jump = False
 
-    def begin_step(self, prev: CoupledState, dt: float | None) -> None:
-        self.prev = prev
-        self.step = Step(t_prev=prev.t, dt=dt, p_b_prev=prev.p_b) if dt is not None else None
+    def begin_step(
+        self, prev: CoupledState, dt: float | None, older: CoupledState | None = None
+    ) -> None:
+        self.prev, self.older = prev, older
+        self.step = None
+        if dt is not None:
+            t_older, p_b_older = (None, None) if older is None else (older.t, older.p_b)
+            self.step = Step(prev.t, dt, prev.p_b, t_older=t_older, p_b_older=p_b_older)
+
+    def _previous_R(self) -> float:
+        """The stencil's combination of the previous front positions (R_n for backward
+        Euler)."""
+        states = (self.prev,) if self.older is None else (self.prev, self.older)
+        return self.step.stencil.combine([s.R for s in states])
 
     def _law_row(
         self, rows: ClosureRows, i: int, law: InjectionLaw, s: Scalars, front: FrontValues
@@ -150,18 +162,20 @@ class BubbleClosure(_Closure):
         _jump_rows(rows, 0, s, front, self.Gamma, self.H, f2, df2 * self.C)
         # kinematic, integrated over the step so that gas volume is conserved exactly:
         #   sigma(R) dt = int_{R_n}^{R} b_prev omega dr - f1 b(R) int_{R_n}^{R} omega dr
-        # (-> sigma(R) = omega b (1 - f1) Rdot as dt -> 0, the paper's condition)
-        bR, dt = front.b, self.step.dt
+        # (-> sigma(R) = omega b (1 - f1) Rdot as dt -> 0, the paper's condition); under BDF2
+        # dt is dt_eff and the swept gap and area are the stencil's combinations over R_n and
+        # R_{n-1} (femcell.physics.film, Film._swept)
+        bR, dt = front.b, self.step.stencil.dt_eff
         gap, area = front.swept_gap, front.swept_area
         rows.residual[2] = front.sigma - (gap - f1 * bR * area) / dt
         rows.d_sigmaR[2] = 1.0
         rows.d_bR[2] = f1 * area / dt
         rows.set_partial(2, "Rdot", df1 * self.C * bR * area / dt)
         rows.set_partial(2, "R", -(front.dswept_gap_dR - f1 * bR * front.dswept_area_dR) / dt)
-        # backward Euler for the front position
-        rows.residual[3] = Rdot - (s.R - self.prev.R) / self.step.dt
+        # the time stencil (backward Euler or BDF2) for the front position
+        rows.residual[3] = Rdot - (s.R - self._previous_R()) / dt
         rows.set_partial(3, "Rdot", 1.0)
-        rows.set_partial(3, "R", -1.0 / self.step.dt)
+        rows.set_partial(3, "R", -1.0 / dt)
         self._law_row(rows, 4, self.law, s, front)
         return rows
 

@@ -19,6 +19,14 @@ with ``s = 1 + p_b / p_a`` the absolute pressure over atmospheric. Being differe
 compressed volume ``V_u(t) / s``, the discrete laws conserve gas exactly: summing ``Q dt`` over
 steps telescopes to the change of that volume (plus ``Q0 t`` for the syringe).
 
+With an older state in the :class:`Step` (``numerics.integrator = "bdf2"``) the difference
+quotient becomes the variable-step BDF2 derivative of the same compressed volume,
+``[V_u/s - sum_k c_k (V_u/s)_k] / dt_eff`` (:mod:`femcell.physics.integrator`). What is then
+conserved exactly is the gas volume integrated with the same stencil: the volume
+``Y_{n+1} = sum_k c_k Y_k + dt_eff (Q - Q0)`` (``Q`` for the bottle) delivered into the cell
+always equals the change of ``V_u/s`` (tests/test_bdf2.py). The plain sum of ``Q dt`` no longer
+telescopes; it is a second-order quadrature of the same integral.
+
 Pure Python (no numpy, dolfinx or PETSc), so it imports instantly.
 """
 
@@ -28,6 +36,8 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
+
+from .integrator import Stencil, stencil_for
 
 if TYPE_CHECKING:
     from femcell.config.scene import Scene
@@ -43,15 +53,32 @@ class Step:
         t_prev: Time at the start of the step.
         dt: Step length (> 0).
         p_b_prev: Bubble pressure at ``t_prev`` (converged value of the previous step).
+        t_older, p_b_older: Time and bubble pressure of the state before ``t_prev``: given,
+            the laws use the BDF2 stencil; None (the default), backward Euler.
     """
 
     t_prev: float
     dt: float
     p_b_prev: float
+    t_older: float | None = None
+    p_b_older: float | None = None
 
     def __post_init__(self) -> None:
         if not self.dt > 0 or not math.isfinite(self.dt):
             raise ValueError(f"step.dt = {self.dt!r}: must be > 0 and finite")
+        if (self.t_older is None) != (self.p_b_older is None):
+            raise ValueError("step.t_older and step.p_b_older: give both or neither")
+
+    @property
+    def stencil(self) -> Stencil:
+        """The time stencil of the step (BDF2 with an older state, else backward Euler)."""
+        return stencil_for(self.dt, self.t_prev, self.t_older)
+
+    def history(self) -> tuple[tuple[float, float], ...]:
+        """(t_k, p_b_k) of the previous states, newest first."""
+        if self.t_older is None:
+            return ((self.t_prev, self.p_b_prev),)
+        return ((self.t_prev, self.p_b_prev), (self.t_older, self.p_b_older))
 
     @property
     def t(self) -> float:
@@ -145,6 +172,28 @@ class _Compressible(InjectionLaw):
     def compressed_volume(self, p_b: float, t: float) -> float:
         return self.uncompressed_volume(t) / self._s(p_b)
 
+    def _bdf2_residual(self, Q: float, p_b: float, step: Step) -> tuple[float, float, float]:
+        """Q - Q_imposed - [V/s - sum_k c_k V_k/s_k] / dt_eff (Q_imposed = Q0 for the syringe,
+        0 for the bottle, whose V_u grows instead), each V/s - V_k/s_k in product form."""
+        st, s = step.stencil, self._s(p_b)
+        change = [
+            self.Q_u * (step.t - tk) / s
+            + self.uncompressed_volume(tk) * (pk - p_b) / (self.p_a * s * self._s(pk))
+            for tk, pk in step.history()
+        ]
+        dV_over_dt = st.combine(change) / st.dt_eff
+        V = self.uncompressed_volume(step.t)
+        return Q - self._imposed_flux() - dV_over_dt, 1.0, V / (self.p_a * s * s * st.dt_eff)
+
+    @property
+    def Q_u(self) -> float:
+        """dV_u/dt: the growth of the uncompressed volume (0 syringe, Q0 bottle)."""
+        return 0.0
+
+    def _imposed_flux(self) -> float:
+        """The flux Q has besides the change of the compressed volume (Q0 syringe, 0 bottle)."""
+        return 0.0
+
 
 @dataclass(frozen=True)
 class Syringe(_Compressible):
@@ -160,7 +209,12 @@ class Syringe(_Compressible):
     def uncompressed_volume(self, t: float) -> float:
         return self.V0
 
+    def _imposed_flux(self) -> float:
+        return self.Q0
+
     def residual(self, Q: float, p_b: float, step: Step) -> tuple[float, float, float]:
+        if step.t_older is not None:
+            return self._bdf2_residual(Q, p_b, step)
         s, s_prev = self._s(p_b), self._s(step.p_b_prev)
         # V0/s - V0/s_prev in product form: no cancellation when p_a >> p_b.
         dV = self.V0 * (step.p_b_prev - p_b) / (self.p_a * s * s_prev)
@@ -181,7 +235,13 @@ class Bottle(_Compressible):
     def uncompressed_volume(self, t: float) -> float:
         return self.V0 + self.Q0 * t
 
+    @property
+    def Q_u(self) -> float:
+        return self.Q0
+
     def residual(self, Q: float, p_b: float, step: Step) -> tuple[float, float, float]:
+        if step.t_older is not None:
+            return self._bdf2_residual(Q, p_b, step)
         s, s_prev = self._s(p_b), self._s(step.p_b_prev)
         V_prev, V = self.uncompressed_volume(step.t_prev), self.uncompressed_volume(step.t)
         # V/s - V_prev/s_prev = Q0 dt / s + V_prev (1/s - 1/s_prev): the dt cancels in the

@@ -1,4 +1,4 @@
-"""Step-size control of the adaptive backward-Euler stepper.
+"""Step-size control of the adaptive stepper (backward Euler or BDF2).
 
 The stepper measures each step's local error (the backward-Euler solution against the linear
 extrapolation of the two previous steps, over ``numerics.step_tol``: 1 means on target) and asks
@@ -6,8 +6,11 @@ extrapolation of the two previous steps, over ``numerics.step_tol``: 1 means on 
 to try next. A step Newton cannot solve is retried smaller as well, up to
 ``numerics.max_retries`` times in a row and never below ``numerics.dt_min``.
 
-The error estimate is second order in dt (backward Euler's local error ~ dt^2 b''/2), so the
-step that would meet the target is dt / sqrt(err); the constants below damp that ideal
+The error estimate of a backward-Euler step is second order in dt (its local error ~ dt^2 b''/2),
+so the step that would meet the target is dt / sqrt(err); that of a BDF2 step is third order
+(:func:`femcell.stepping.error.bdf2_error`), and the step is dt / err^(1/3). The ``order`` of the
+estimate (1 or 2: the method's order, the estimate's is one more) is passed with each decision.
+The constants below damp that ideal
 (:attr:`StepControl.SAFETY`) and bound it from both sides so that one odd estimate cannot
 collapse or blow up the step.
 """
@@ -85,26 +88,37 @@ class StepControl:
         """Whether a converged step of size dt with error err must be retried smaller."""
         return err > self.REJECT_ERROR and dt > self.dt_min
 
-    def cut(self, reason: Exception) -> float:
-        """The factor for the retry of a step that failed for ``reason``."""
+    def cut(self, reason: Exception, order: int = 1) -> float:
+        """The factor for the retry of a step that failed for ``reason`` (``order``: of the
+        method whose error estimate rejected it)."""
         if isinstance(reason, StepRejected):
-            return max(self.MIN_RETRY_FACTOR, self.SAFETY / math.sqrt(reason.err))
+            return max(self.MIN_RETRY_FACTOR, self.SAFETY / _root(reason.err, order))
         return self.FAILURE_CUT
 
     def gives_up(self, retries: int, dt_retry: float) -> bool:
         """Whether the retries are exhausted or the retry would fall below dt_min."""
         return retries > self.max_retries or dt_retry < self.dt_min
 
-    def next_dt(self, dt: float, err: float, retries: int, newton_its: int) -> float:
-        """The step to plan after accepting a step of size dt (error err, after ``retries``
-        retries, ``newton_its`` Newton iterations)."""
+    def next_dt(
+        self, dt: float, err: float, retries: int, newton_its: int, order: int = 1
+    ) -> float:
+        """The step to plan after accepting a step of size dt (error err of a method of
+        ``order``, after ``retries`` retries, ``newton_its`` Newton iterations)."""
         if err == 0.0:
             grow = self.MAX_GROWTH
         else:
-            ideal = self.SAFETY / math.sqrt(max(err, self.ERROR_FLOOR))
+            ideal = self.SAFETY / _root(max(err, self.ERROR_FLOOR), order)
             grow = min(self.MAX_GROWTH, max(self.MIN_GROWTH, ideal))
         if retries:
             grow = min(grow, self.GROWTH_AFTER_RETRY)
         if newton_its >= self.snes_max_it - self.NEWTON_MARGIN:
             grow = min(grow, self.GROWTH_NEAR_LIMIT)
         return dt * grow
+
+
+def _root(err: float, order: int) -> float:
+    """err^(1/(order+1)): the factor by which the step's error estimate exceeds its target
+    per unit of step length (sqrt for backward Euler, as before, bit for bit)."""
+    if order == 1:
+        return math.sqrt(err)
+    return err ** (1.0 / (order + 1))

@@ -1,7 +1,10 @@
-"""Time stepping: backward Euler with an adaptive step; orchestrates the pieces of a run.
+"""Time stepping: backward Euler or BDF2 with an adaptive step; orchestrates a run's pieces.
 
 Each step solves the whole coupled system by Newton (:mod:`femcell.coupling.problem`) from the
-linear prediction of the last two steps (:mod:`femcell.coupling.predictor`). The pieces:
+linear prediction of the last two steps (:mod:`femcell.coupling.predictor`; BDF2: the
+quadratic through the last three). ``numerics.integrator = "bdf2"`` passes the state before the
+previous one to the problem (:mod:`femcell.physics.integrator`); its first step, and the first
+after a resume from a checkpoint without that state, is backward Euler. The pieces:
 
 * :mod:`~femcell.stepping.error`: the local error estimate of a step;
 * :mod:`~femcell.stepping.control`: accept or retry, and the next step size;
@@ -28,7 +31,12 @@ from mpi4py import MPI
 
 from ..config.scene import Scene
 from ..coupling.model import Model
-from ..coupling.predictor import extrapolate, extrapolate_vector
+from ..coupling.predictor import (
+    extrapolate,
+    extrapolate_vector,
+    extrapolate_vector_weighted,
+    quadratic_weights,
+)
 from ..coupling.problem import ConvergenceFailure
 from ..io.environment import blas_info, limit_blas_threads
 from ..io.output import OutputError, RunWriter, StepRecord
@@ -38,7 +46,7 @@ from ..io.rundir import check_resume
 from ..physics.compressibility import compressibility_number
 from ..physics.state import CoupledState, Scalars
 from .control import StepControl, StepFailure, StepRejected
-from .error import local_error
+from .error import bdf2_error, local_error
 from .events import EVENT_TOL, EventDetector
 from .ledger import VolumeLedger
 from .observers import AcceptedStep, ProgressPrinter, ResultsRecorder, RunObserver
@@ -80,7 +88,10 @@ class Stepper:
         self.X = model.problem.create_vector()
         self.X_prev = model.problem.create_vector()  # previous accepted step, for the predictor
         self.X_try = model.problem.create_vector()
+        self.X_older = model.problem.create_vector()  # the state before X_prev (BDF2)
         self.history: list[CoupledState] = []
+        self.older: CoupledState | None = None  # the state before history[0] (BDF2)
+        self.bdf2 = self.scene.numerics.integrator == "bdf2"
         self.series: dict[str, list] = {k: [] for k in SERIES}
         self.control = StepControl.from_numerics(self.scene.numerics)
         self.ledger = VolumeLedger(model)
@@ -94,7 +105,7 @@ class Stepper:
         state = self.model.initial_state() if state is None else state
         self.model.problem.vector_from(state, self.X)
         self.X.copy(self.X_prev)
-        self.history = [state]
+        self.history, self.older = [state], None
         self.dt = self.scene.numerics.dt_initial if dt is None else dt
         self.ledger.start(state)
 
@@ -108,30 +119,47 @@ class Stepper:
         s1, s0 = self.history[-1], self.history[-2]
         ratio = dt / (s1.t - s0.t)
         b1 = self.model.gap(s1)
+        if self.bdf2 and self.older is not None:  # second order: the quadratic predictor
+            weights = quadratic_weights(dt, s1.t - s0.t, s0.t - self.older.t)
+            gaps = [self.model.gap(s) for s in (s1, s0, self.older)]
+            b_guess = sum(c * b for c, b in zip(weights, gaps))
+            if np.min(b_guess) >= GUESS_MIN_GAP_FRACTION * b1.min():
+                vectors = (self.X, self.X_prev, self.X_older)
+                extrapolate_vector_weighted(self.X_try, vectors, weights)
+            return
         if np.min(extrapolate(b1, self.model.gap(s0), ratio)) < GUESS_MIN_GAP_FRACTION * b1.min():
             return
         extrapolate_vector(self.X_try, self.X, self.X_prev, ratio)
 
     def _try_step(self, dt: float) -> tuple[CoupledState, int]:
         prev = self.history[-1]
+        older = self.history[-2] if self.bdf2 and len(self.history) > 1 else None
         self._guess(dt)
-        info = self.model.problem.solve(prev, dt, self.X_try)
+        info = self.model.problem.solve(prev, dt, self.X_try, older=older)
         state = self.model.problem.state_from(self.X_try, prev.t + dt)
         if not (np.all(np.isfinite(state.p)) and np.all(np.isfinite(state.w))):
             raise ConvergenceFailure("DIVERGED_FNORM_NAN", info.iterations, "non-finite state")
         return state, info.iterations
 
+    def _error_order(self) -> int:
+        """The order the next step's error estimate belongs to: 2 for a BDF2 step with three
+        previous states, else 1 (backward Euler, or the first BDF2 step measured as one)."""
+        return 2 if self.bdf2 and self.older is not None and len(self.history) > 1 else 1
+
     def _error(self, state: CoupledState, dt: float) -> float:
         if len(self.history) < 2:
             return 0.0
         s1, s0 = self.history[-1], self.history[-2]
-        return local_error(self.model, state, s1, s0, dt, self.scene.numerics.step_tol)
+        tol = self.scene.numerics.step_tol
+        if self._error_order() == 2:
+            return bdf2_error(self.model, state, s1, s0, self.older, dt, tol)
+        return local_error(self.model, state, s1, s0, dt, tol)
 
     def advance(self) -> tuple[CoupledState, int]:
         """Take one accepted step (retrying with smaller steps); returns (state, iterations)."""
         control, t = self.control, self.history[-1].t
         dt = control.first_try(self.dt, t, self.scene.stopping.t_end)
-        retries = 0
+        retries, order = 0, self._error_order()
         while True:
             try:
                 state, its = self._try_step(dt)
@@ -141,7 +169,7 @@ class Stepper:
                 break
             except RETRIED as exc:
                 retries += 1
-                cut = control.cut(exc)
+                cut = control.cut(exc, order)
                 if control.gives_up(retries, dt * cut):
                     raise StepFailure(
                         f"step at t = {t:.6g} failed after {retries} tries "
@@ -149,10 +177,12 @@ class Stepper:
                     ) from exc
                 dt *= cut
         state, its, dt = self._land_on_event(state, its, dt)
-        self.dt = control.next_dt(dt, err, retries, its)
+        self.dt = control.next_dt(dt, err, retries, its, order)
         self.ledger.deposit(self.history[-1], state)
+        self.X_prev.copy(self.X_older)
         self.X.copy(self.X_prev)
         self.X_try.copy(self.X)
+        self.older = self.history[0] if len(self.history) > 1 else None
         self.history = [self.history[-1], state]
         self.steps += 1
         return state, its
@@ -243,8 +273,15 @@ class Stepper:
         return outcome
 
     def checkpoint_state(self) -> dict:
+        """What a resume needs, the BDF2 history included (``*_older``: the state before
+        ``*_prev``; at ``t_prev`` itself when there is none)."""
         cur, old = self.history[-1], self.history[0]
+        older = old if self.older is None else self.older
         return dict(
+            t_older=older.t,
+            p_older=older.p,
+            scalars_older=older.scalars.to_array(),
+            w_older=older.w,
             t=cur.t,
             p=cur.p,
             scalars=cur.scalars.to_array(),
@@ -274,6 +311,15 @@ class Stepper:
         ]
         if self.history[0].t == self.history[1].t:
             self.history = self.history[1:]
+        self.older = None  # a checkpoint without it (or at the start): the next step is BE
+        if "t_older" in ck and len(self.history) > 1 and float(ck["t_older"]) < self.history[0].t:
+            self.older = CoupledState(
+                t=float(ck["t_older"]),
+                p=ck["p_older"],
+                scalars=Scalars.from_array(ck["scalars_older"]),
+                w=ck["w_older"],
+            )
+            self.model.problem.vector_from(self.older, self.X_older)
         self.model.problem.vector_from(self.history[-1], self.X)
         self.model.problem.vector_from(self.history[0], self.X_prev)
         self.dt, self.steps = float(ck["dt"]), int(ck["steps"])
@@ -341,6 +387,7 @@ class Stepper:
             film_nodes=model.film.N,
             setup_s=model.setup_s,
             solver=self.scene.numerics.solver,
+            integrator=self.scene.numerics.integrator,
             nprocs=self.comm.size,
             blas=blas_info(),
             b_min_final=float(result.series["b_min"][-1]) if result.steps else None,
