@@ -80,13 +80,8 @@ BDF2_CONFIGS = [
     ("fast", [BDF2, "numerics.preset='fast'"]),
     ("default", [BDF2]),
     ("accurate", [BDF2, "numerics.preset='accurate'"]),
-    (
-        "h0.2/tol2e-2",
-        [BDF2, "numerics.h_surface=0.2", "numerics.step_tol=2e-2", "numerics.dt_max=100"],
-    ),
-    ("h0.1/tol5e-3", [BDF2, "numerics.step_tol=5e-3", "numerics.dt_max=100"]),
-    ("h0.1/tol1e-3", [BDF2, "numerics.step_tol=1e-3", "numerics.dt_max=100"]),
-    ("h0.1/tol2e-4", [BDF2, "numerics.step_tol=2e-4", "numerics.dt_max=100"]),
+    ("h0.15/tol1e-2", [BDF2, "numerics.h_surface=0.15", "numerics.step_tol=1e-2"]),
+    ("h0.1/tol2e-4", [BDF2, "numerics.step_tol=2e-4"]),
 ]
 #: A BDF2 reference (``--reference bdf2``): second order, so far better converged than the BE
 #: one at the same cost; the BE reference then shows as the row "be-reference".
@@ -156,13 +151,21 @@ def main(argv=None):
     ap.add_argument("--replot", metavar="JSON", help="only redraw --png from a --json file")
     ap.add_argument("--integrator", choices=("be", "bdf2"), default="be")
     ap.add_argument("--reference", choices=("be", "bdf2"), default="be")
+    ap.add_argument(
+        "--reuse-reference",
+        metavar="JSON",
+        help="take the reference rows from a --json file of an earlier run of this scene",
+    )
     args = ap.parse_args(argv)
     if args.replot:
         plot(args.scene, json.loads(Path(args.replot).read_text()), Path(args.png))
         return []
     table = CONFIGS[:-1] if args.integrator == "be" else BDF2_CONFIGS
     configs = [c for c in table if not args.only or c[0] in args.only.split(",")]
-    if args.reference == "bdf2":
+    stored = []
+    if args.reuse_reference:
+        stored = [r for r in json.loads(Path(args.reuse_reference).read_text()) if "t" in r]
+    elif args.reference == "bdf2":
         configs += [("be-reference", CONFIGS[-1][1]), BDF2_REFERENCE]
     else:
         configs.append(CONFIGS[-1])
@@ -177,6 +180,7 @@ def main(argv=None):
         best["label"] = label
         rows.append(best)
         print(f"  ran {label}: {best['whole']:.1f} s", file=sys.stderr)
+    rows += stored
     ref = rows[-1]
     load = os.getloadavg()
     print(
@@ -197,11 +201,24 @@ def main(argv=None):
             f" {e['p_b']:8.1e} {e['b_min']:8.1e} {e['t_end']:9.1e} {r['peak_mb']:5.0f}"
             f"  {r['outcome']}"
         )
+    be_ref = [r for r in rows if r["label"] == "be-reference"]
+    if be_ref:  # the same rows against the backward-Euler reference of the BE table
+        print("the same against 'be-reference' (R, p_b, b_min, t_end):")
+        for r in rows:
+            r["err_be"] = e = errors(r, be_ref[0])
+            print(
+                f"{r['label']:15s} {e['R']:8.1e} {e['p_b']:8.1e} {e['b_min']:8.1e}"
+                f" {e['t_end']:9.1e}"
+            )
     if args.png:
         Path(args.png).parent.mkdir(parents=True, exist_ok=True)
         plot(args.scene, rows, Path(args.png))
     if args.json:
-        slim = [{k: v for k, v in r.items() if k not in ("t", "R", "p_b", "b_min")} for r in rows]
+        series = ("t", "R", "p_b", "b_min")  # kept for the references (--reuse-reference)
+        slim = [
+            {k: v for k, v in r.items() if "reference" in r["label"] or k not in series}
+            for r in rows
+        ]
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(slim, indent=1))
     return rows

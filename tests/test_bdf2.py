@@ -260,3 +260,18 @@ def test_bdf2_run_resumes_exactly(tmp_path):
     summary = run(scene, out, progress=False, resume=True)
     assert summary["integrator"] == "bdf2"
     assert_same_series(out, reference)
+
+
+def test_bdf2_presets_lift_the_dt_max_cap_and_explicit_keys_win():
+    from femcell.config.scene import BDF2_PRESETS, DT_UNCAPPED, PRESETS
+
+    be = load_scene("two-phase").numerics
+    assert be.integrator == "be" and be.dt_max == 0.1  # backward Euler keeps its numbers
+    plain = load_scene("two-phase", ["numerics.integrator='bdf2'"]).numerics
+    assert plain.dt_max == DT_UNCAPPED and plain.step_tol == BDF2_PRESETS["default"]["step_tol"]
+    fast = load_scene("two-phase", ["numerics.integrator='bdf2'", "numerics.preset='fast'"])
+    assert fast.numerics.step_tol == BDF2_PRESETS["fast"]["step_tol"]
+    capped = fast.replace({"numerics.dt_max": 0.3}).numerics
+    assert capped.dt_max == 0.3 and capped.h_surface == BDF2_PRESETS["fast"]["h_surface"]
+    back = fast.replace({"numerics.integrator": "be"}).numerics  # the BE preset applies again
+    assert back.dt_max == PRESETS["fast"]["dt_max"]
