@@ -18,6 +18,7 @@ from femcell.physics.gas import Bottle, Step, Syringe
 from femcell.physics.integrator import backward_euler, bdf2, stencil_for
 from femcell.physics.state import CoupledState, Scalars
 from femcell.stepping.control import StepControl, StepRejected
+from femcell.stepping.observers import RunObserver
 from femcell.stepping.stepper import run
 
 # Three unequal previous times and a step: t_m, t_0, t_1 and t_1 + dt.
@@ -275,3 +276,24 @@ def test_bdf2_presets_lift_the_dt_max_cap_and_explicit_keys_win():
     assert capped.dt_max == 0.3 and capped.h_surface == BDF2_PRESETS["fast"]["h_surface"]
     back = fast.replace({"numerics.integrator": "be"}).numerics  # the BE preset applies again
     assert back.dt_max == PRESETS["fast"]["dt_max"]
+
+
+class VolumeErrors(RunObserver):
+    """Collects each accepted step's volume_error."""
+
+    def __init__(self):
+        self.errors = []
+
+    def on_step(self, step) -> None:
+        self.errors.append(step.record.volume_error)
+
+
+def test_bdf2_syringe_run_conserves_gas_to_round_off():
+    """The full coupled problem under BDF2: with the ledger integrating the injected gas with
+    the step's stencil, gas volume balances to round-off on the compressible syringe scene (the
+    plain sum of Q dt was off by 17% of the gas volume at h_surface 0.25)."""
+    scene = load_scene("syringe", [*BDF2_QUICK[:3], "stopping.t_end=1.0", "numerics.dt_max=100"])
+    watcher = VolumeErrors()
+    summary = run(scene, None, progress=False, observers=[watcher])
+    assert summary["steps"] > 10 and summary["integrator"] == "bdf2"
+    assert max(abs(e) for e in watcher.errors) < 1e-9

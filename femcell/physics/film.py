@@ -405,7 +405,8 @@ class Film:
             sigma = self._swept(R, s.Q, psiR, dpsiR_dR, omR)
             sigma["dsigma_ddp"] = dpsiR_ddp * dsigma_dpsi
             if self.book_gap_volume:
-                sigma["gap_rate"] = (V[0] - self._prev["V"][0]) / self.dt
+                V_prev = self._combine([Vk[0] for Vk in self._prev["V"]])
+                sigma["gap_rate"] = (V[0] - V_prev) / self.dt
         values = FrontValues(
             R=R,
             p=phiR @ p[nodes],

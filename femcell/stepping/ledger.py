@@ -8,6 +8,12 @@ where its discrete value is the ``volume_defect``). Single-phase: the liquid inj
 leaves at the rim (Q_out) or stays in the gap (its volume grows by dV/dt). The relative
 imbalance is each step's ``volume_error``; the films' thickness profile (``m_nodes``) is written
 with the film profiles.
+
+Under BDF2 (``numerics.integrator = "bdf2"``) the injected volume, the films' volume and dV/dt
+are integrated with the step's own stencil (:mod:`femcell.physics.integrator`), the quadrature
+the discrete equations conserve exactly; ``int Q dt`` summed plainly would show the method's
+quadrature error (17% on ``syringe``) instead of the balance. With backward Euler (no stencil
+given) every number is as before.
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..coupling.model import Model
+from ..physics.integrator import Stencil
 from ..physics.state import CoupledState
 
 __all__ = ["VolumeLedger"]
@@ -32,6 +39,8 @@ class VolumeLedger:
         self.film_volume = 0.0  # their volume, accumulated exactly as the front condition does
         self.gas_volume0: float | None = None
         self.injected = 0.0
+        # the values one step back, for a BDF2 stencil's combination
+        self.injected_prev, self.film_volume_prev = 0.0, 0.0
 
     def start(self, state: CoupledState) -> None:
         """Take the initial gas volume (two-phase; kept when restarting)."""
@@ -42,31 +51,83 @@ class VolumeLedger:
         R = state.R
         return self.model.enclosed_gap_volume(state, R) - self.film_volume
 
-    def deposit(self, prev: CoupledState, state: CoupledState) -> None:
-        """Films of thickness m stay on the walls the front swept from prev to state."""
+    def deposit(
+        self,
+        prev: CoupledState,
+        state: CoupledState,
+        stencil: Stencil | None = None,
+        older: CoupledState | None = None,
+    ) -> None:
+        """Films of thickness m stay on the walls the front swept from prev to state (a BDF2
+        ``stencil`` with the state before prev, ``older``: as the front condition books them)."""
         if not self.scene.two_phase:
             return
         R0, R1 = prev.R, state.R
+        film = self.model.film
+        if stencil is not None and stencil.order == 2:
+            self.film_volume_prev, self.film_volume = (
+                self.film_volume,
+                self._bdf2_films(stencil, state, (prev, older)),
+            )
         if R1 <= R0:
             return
         m = self.model.deposited_film(state)
-        film = self.model.film
-        self.film_volume += m * (film.enclosed_area(R1) - film.enclosed_area(R0))
+        if stencil is None or stencil.order == 1:
+            self.film_volume_prev = self.film_volume
+            self.film_volume += m * (film.enclosed_area(R1) - film.enclosed_area(R0))
         r = film.line.r
         self.m_nodes[(r > R0) & (r <= R1)] = m
 
-    def balance(self, prev: CoupledState, state: CoupledState, dt: float, Q_out: float) -> float:
+    def _bdf2_films(self, stencil: Stencil, state: CoupledState, previous) -> float:
+        """F = sum c_k F_k + m (A(R) - sum c_k A(R_k)) with A the enclosed area: the films'
+        volume the BDF2 front condition deposits (m only while the front advances)."""
+        area = self.model.film.enclosed_area
+        swept = area(state.R) - stencil.combine([area(s.R) for s in previous])
+        m = self.model.deposited_film(state)  # f1 = 0 unless the front advances
+        return stencil.combine([self.film_volume, self.film_volume_prev]) + m * swept
+
+    def balance(
+        self,
+        prev: CoupledState,
+        state: CoupledState,
+        dt: float,
+        Q_out: float,
+        stencil: Stencil | None = None,
+        older: CoupledState | None = None,
+    ) -> float:
         """The relative volume error of the step prev -> state (two-phase: books the gas
-        injected over the step, so call it once per accepted step)."""
+        injected over the step, so call it once per accepted step; a BDF2 ``stencil`` with the
+        state before prev, ``older``, integrates as the step did)."""
         model = self.model
+        bdf2 = stencil is not None and stencil.order == 2
         if self.scene.two_phase:
-            self.injected += state.Q * dt
-            if model.film.book_gap_volume:  # the injection law's flux is Q + d Psi/dt
-                self.injected += self.volume_defect(state) - self.volume_defect(prev)
+            book = model.film.book_gap_volume  # the injection law's flux is Q + d Psi/dt
+            if bdf2:
+                injected = stencil.combine([self.injected, self.injected_prev])
+                self.injected_prev = self.injected
+                self.injected = injected + stencil.dt_eff * state.Q
+                if book:
+                    psi_prev = stencil.combine(
+                        [self.volume_defect(prev), self.volume_defect(older)]
+                    )
+                    self.injected += self.volume_defect(state) - psi_prev
+            else:
+                self.injected_prev = self.injected
+                self.injected += state.Q * dt
+                if book:
+                    self.injected += self.volume_defect(state) - self.volume_defect(prev)
             gas = self.gas_volume(state)
             return (gas - self.gas_volume0 - self.injected) / max(gas, _TINY)
         Rout = model.film.line.Rout
-        dV = (model.enclosed_gap_volume(state, Rout) - model.enclosed_gap_volume(prev, Rout)) / dt
+        if bdf2:
+            volumes = [model.enclosed_gap_volume(s, Rout) for s in (prev, older)]
+            dV = (
+                model.enclosed_gap_volume(state, Rout) - stencil.combine(volumes)
+            ) / stencil.dt_eff
+        else:
+            dV = (
+                model.enclosed_gap_volume(state, Rout) - model.enclosed_gap_volume(prev, Rout)
+            ) / dt
         Q0 = self.scene.injection.Q0
         return (Q0 - Q_out - dV) / max(Q0, _TINY)
 
@@ -85,10 +146,14 @@ class VolumeLedger:
             m_nodes=self.m_nodes,
             injected=self.injected,
             film_volume=self.film_volume,
+            injected_prev=self.injected_prev,
+            film_volume_prev=self.film_volume_prev,
             gas_volume0=-1.0 if self.gas_volume0 is None else self.gas_volume0,
         )
 
     def restore(self, ck: dict) -> None:
         self.m_nodes, self.injected = np.array(ck["m_nodes"]), float(ck["injected"])
         self.film_volume = float(ck.get("film_volume", 0.0))
+        self.injected_prev = float(ck.get("injected_prev", self.injected))
+        self.film_volume_prev = float(ck.get("film_volume_prev", self.film_volume))
         self.gas_volume0 = None if ck["gas_volume0"] < 0 else float(ck["gas_volume0"])

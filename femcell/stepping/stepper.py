@@ -44,6 +44,7 @@ from ..io.progress import ProgressBar
 from ..io.results import load_run
 from ..io.rundir import check_resume
 from ..physics.compressibility import compressibility_number
+from ..physics.integrator import Stencil, stencil_for
 from ..physics.state import CoupledState, Scalars
 from .control import StepControl, StepFailure, StepRejected
 from .error import bdf2_error, local_error
@@ -141,6 +142,19 @@ class Stepper:
             raise ConvergenceFailure("DIVERGED_FNORM_NAN", info.iterations, "non-finite state")
         return state, info.iterations
 
+    def _step_stencil(self, dt: float) -> tuple[Stencil | None, CoupledState | None]:
+        """(stencil, older) of a step of size dt from history[-1] (None, None: BE)."""
+        if not (self.bdf2 and len(self.history) > 1):
+            return None, None
+        prev, older = self.history[-1], self.history[-2]
+        return stencil_for(dt, prev.t, older.t), older
+
+    def _last_stencil(self, dt: float) -> tuple[Stencil | None, CoupledState | None]:
+        """(stencil, older) of the step just accepted (of size dt, from history[0])."""
+        if not (self.bdf2 and self.older is not None):
+            return None, None
+        return stencil_for(dt, self.history[0].t, self.older.t), self.older
+
     def _error_order(self) -> int:
         """The order the next step's error estimate belongs to: 2 for a BDF2 step with three
         previous states, else 1 (backward Euler, or the first BDF2 step measured as one)."""
@@ -178,7 +192,7 @@ class Stepper:
                 dt *= cut
         state, its, dt = self._land_on_event(state, its, dt)
         self.dt = control.next_dt(dt, err, retries, its, order)
-        self.ledger.deposit(self.history[-1], state)
+        self.ledger.deposit(self.history[-1], state, *self._step_stencil(dt))
         self.X_prev.copy(self.X_older)
         self.X.copy(self.X_prev)
         self.X_try.copy(self.X)
@@ -242,7 +256,7 @@ class Stepper:
         b = model.gap(state)
         i = int(np.argmin(b))
         Q_out = model.outflow(state)
-        vol_err = self.ledger.balance(self.history[0], state, dt, Q_out)
+        vol_err = self.ledger.balance(self.history[0], state, dt, Q_out, *self._last_stencil(dt))
         self.pinch.note(state.t, s.R, s.Rdot, b)
         rec = StepRecord(
             t=state.t,
