@@ -102,6 +102,9 @@ def test_gas_is_conserved_when_integrated_with_the_same_stencil(law):
 
 
 def test_front_position_row_is_the_bdf2_derivative():
+    """The kinematic Rdot row: zero for R(t) quadratic and Rdot its exact derivative."""
+    from femcell.physics.closure import FrontValues
+
     closure = BubbleClosure(0.0, 0.0, 0.0, Syringe(5.0, 10.0, 30.0))
 
     def state(t):
@@ -109,9 +112,23 @@ def test_front_position_row_is_the_bdf2_derivative():
 
     tm, t0, t1 = TIMES
     closure.begin_step(state(t0), t1 - t0, state(tm))
-    assert closure._previous_R() == pytest.approx(
-        bdf2(t1 - t0, t0 - tm).combine([quadratic(t0), quadratic(tm)])
+    front = FrontValues(
+        R=quadratic(t1),
+        p=0.0,
+        dp_dR=0.0,
+        b=1.0,
+        db_dR=0.0,
+        sigma=0.0,
+        dsigma_dR=0.0,
+        dsigma_ddp=0.0,
+        omega=1.0,
+        domega_dR=0.0,
     )
+    s = Scalars(R=quadratic(t1), Rdot=-0.7 + 5.8 * t1, p_b=1.0, Q=5.0)
+    assert closure.residual(s, front).residual[3] == pytest.approx(0.0, abs=1e-12)
+    closure.begin_step(state(t0), t1 - t0)  # backward Euler: the plain difference quotient
+    be = (quadratic(t1) - quadratic(t0)) / (t1 - t0)
+    assert closure.residual(s, front).residual[3] == pytest.approx(s.Rdot - be, abs=1e-12)
 
 
 def film_states(film, times, w_of_t, R_of_t, p_b=2.0, Q=5.0, dp=0.0):
