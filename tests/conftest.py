@@ -4,7 +4,17 @@
 a serial pytest does not collect them (``tests/test_mpi.py`` launches them instead).
 """
 
+# ruff: noqa: E402 (the BLAS thread count must be set before numpy is imported)
 from __future__ import annotations
+
+import os
+
+# One BLAS thread, as `make test` (and every MPI rank) runs: a plain `pytest` on a 2-core machine
+# would otherwise let OpenBLAS split its kernels over two threads, whose different summation
+# order drifts the golden series by up to 3.4e-9 relative (experiment.dt), past their 1e-9.
+# Set before numpy is imported; an explicit setting in the environment wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 from pathlib import Path
 
