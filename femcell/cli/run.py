@@ -73,6 +73,14 @@ def _report(name: str, scene, summary: dict, out: Path, stop) -> int:
     si = si_summary({"scene": scene.to_dict(), "t_final": summary["t_final"]}).get("si")
     seconds = f" ({si['t_final_s']:.4g} s)" if si else ""  # an SI scene: also in seconds
     where = f"at t = {summary['t_final']:.6g}{seconds} after {summary['steps']} steps"
+    if summary.get("ended_on_restore"):  # killed after its final checkpoint: only recorded
+        why = f": {summary['message']}" if summary.get("message") else ""
+        print(
+            f"femcell run: {out} had already ended ({summary['outcome']} {where}{why}) when it"
+            " was stopped; outcome recorded, nothing computed",
+            file=sys.stderr,
+        )
+        return EXIT_OK
     if summary["outcome"] == "interrupted":
         print(
             f"femcell run: {summary['message']} {where}; checkpoint written; continue with"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 
@@ -28,6 +29,8 @@ def parse_sweep(text: str) -> tuple[float, float, int]:
         a, b, n = float(a), float(b), int(n)
     except ValueError:
         raise SceneError(f"--sweep = {text!r}: must be A:B:N (two numbers and a count)") from None
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise SceneError(f"--sweep = {text!r}: A and B must be finite numbers")
     if n < 1:
         raise SceneError(f"--sweep = {text!r}: N must be >= 1")
     return a, b, n
@@ -38,10 +41,28 @@ def _check(args):
 
     if (args.Rdot is None) == (args.sweep is None):
         raise SceneError("wave: give either --Rdot V or --sweep A:B:N")
+    given = {"--Rdot": args.Rdot, "--Gamma": args.Gamma, "--C": args.C, "--refine": args.refine}
+    for option, value in given.items():
+        if value is not None and not math.isfinite(value):
+            raise SceneError(f"wave: {option} = {value}: must be a finite number")
     if args.Gamma < 0 or args.C < 0 or args.refine <= 0:
         raise SceneError(
             f"wave: --Gamma = {args.Gamma}, --C = {args.C} must be >= 0 and --refine > 0"
         )
+
+
+def _strip(tw, fastest: float, speed: str, C: float, refine: float):
+    """The strip for these options; one the mesh refuses (its lengths grow with the fastest
+    speed, its sizes shrink with --refine) is bad input, said in the user's options."""
+    from ..config.scene import SceneError
+
+    try:
+        return tw.strip_for(fastest, C, refine=refine)
+    except ValueError as exc:
+        raise SceneError(
+            f"wave: {speed}, --C = {C:g}, --refine = {refine:g} give no strip the mesh"
+            f" accepts: {exc}"
+        ) from None
 
 
 def cmd_wave(args) -> int:
@@ -51,14 +72,17 @@ def cmd_wave(args) -> int:
 
     from ..studies import travelling as tw
 
+    fastest = args.Rdot if sweep is None else float(max(sweep[0], sweep[1], 0.0))
+    speed = (
+        f"--Rdot = {fastest:g}" if sweep is None else f"--sweep {args.sweep} (fastest {fastest:g})"
+    )
+    params = _strip(tw, fastest, speed, args.C, args.refine)
     if sweep is None:
-        params = tw.strip_for(args.Rdot, args.C, refine=args.refine)
         sol = tw.wave_solution(args.Rdot, args.Gamma, args.C, params)
         print(json.dumps(sol.summary(), indent=2))
         solutions = [sol]
     else:
         speeds = np.linspace(*sweep)
-        params = tw.strip_for(float(max(speeds.max(), 0.0)), args.C, refine=args.refine)
         branch = tw.wave_branch(speeds, args.Gamma, args.C, params=params)
         path = tw.write_branch_csv(args.out or Path("wave-branch.csv"), branch)
         print(

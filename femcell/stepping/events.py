@@ -25,6 +25,8 @@ criterion, the flux that diverged).
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from ..config.scene import Scene
@@ -128,3 +130,33 @@ class EventDetector:
         if t >= st.t_end * (1 - self.T_END_RTOL):
             return "t_end"
         return None
+
+    def met(
+        self,
+        t: float,
+        R: float,
+        b: np.ndarray,
+        b_prev: np.ndarray,
+        dt: float,
+        Q: float = 0.0,
+        p_b: float = 0.0,
+    ) -> str | None:
+        """The event that the step to this state triggered, asked again after a restore
+        (arguments as for :meth:`detect`), without changing the detector.
+
+        A checkpoint is written after :meth:`detect` has counted its step, so a run killed
+        after its final checkpoint but before its outcome was recorded restores counters that
+        already include the final step: this asks :meth:`detect` itself on a copy with that
+        step taken back (one steady step less, the collapse watch without its last record).
+        Sets :attr:`note` as :meth:`detect` would.
+        """
+        probe = copy.copy(self)
+        probe.steady_count = max(self.steady_count - 1, 0)
+        if self.collapse is not None:
+            probe.collapse = copy.deepcopy(self.collapse)
+            if probe.collapse.t and probe.collapse.t[-1] == t:
+                probe.collapse.t.pop()
+                probe.collapse.log_b.pop()
+        outcome = probe.detect(t, R, b, b_prev, dt, Q, p_b)
+        self.note = probe.note
+        return outcome

@@ -101,6 +101,7 @@ class Stepper:
         self.steps = 0
         self.notes: list[str] = []  # warnings for the summary's message
         self.stop_message = ""  # why an observer stopped the run
+        self.ended_on_restore = False  # the restored state already met an end criterion
 
     def start(self, state: CoupledState | None = None, dt: float | None = None):
         state = self.model.initial_state() if state is None else state
@@ -286,6 +287,16 @@ class Stepper:
                 self.stop_message = observer.stop_reason
         return outcome
 
+    def restored_event(self) -> str | None:
+        """The event a restored state already meets (None for a fresh start): a run killed
+        after its final checkpoint but before its outcome was recorded ends here, at its own
+        final step, instead of stepping past its stop."""
+        if self.steps == 0 or len(self.history) < 2:
+            return None
+        state, prev = self.history[-1], self.history[0]
+        b, b_prev = self.model.gap(state), self.model.gap(prev)
+        return self.events.met(state.t, state.R, b, b_prev, state.t - prev.t, state.Q, state.p_b)
+
     def checkpoint_state(self) -> dict:
         """What a resume needs, the BDF2 history included (``*_older``: the state before
         ``*_prev``; at ``t_prev`` itself when there is none)."""
@@ -345,7 +356,8 @@ class Stepper:
         """Step until an event; the observers see every step and the summary."""
         for observer in self.observers:
             observer.on_start(self)
-        outcome, message = None, ""
+        outcome, message = self.restored_event(), ""
+        self.ended_on_restore = outcome is not None
         try:
             while outcome is None:
                 state, its = self.advance()
@@ -442,7 +454,9 @@ def run(
         progress: print progress lines on stderr.
         resume: continue from ``out_dir/checkpoint.npz``, checked against ``scene`` before
             anything is written (:func:`femcell.io.rundir.check_resume`); a finished run is
-            returned as it is, with ``already_finished = True``.
+            returned as it is, with ``already_finished = True``. A restored state that already
+            meets an end criterion (killed after its final checkpoint, before its outcome was
+            recorded) finishes without a step, with ``ended_on_restore = True``.
         cache_dir: mesh cache (default: the repository's meshes/).
         observers: further observers of the run (after the writer and the progress lines).
     """
@@ -480,5 +494,19 @@ def run(
     stepper.start()
     if resume:
         stepper.restore(point.checkpoint)
+        stepper.series = kept_series(out_dir)  # so the summary covers the whole run
     result = stepper.run()
-    return {**result.summary, "series": result.series}
+    return {**result.summary, "series": result.series, "ended_on_restore": stepper.ended_on_restore}
+
+
+def kept_series(out_dir: str | Path) -> dict[str, list]:
+    """The stepper's series of the rows a resumed run kept (those up to its checkpoint)."""
+    data = load_run(out_dir)
+    n = data.series["t"].size
+    missing = np.full(n, np.nan)
+    columns = {
+        **data.series,
+        "dt": data.diagnostics.get("dt", missing),
+        "its": data.diagnostics.get("newton_its", missing),
+    }
+    return {k: list(columns[k]) for k in SERIES}
