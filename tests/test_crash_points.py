@@ -116,7 +116,7 @@ def test_each_crash_point_of_the_final_step_recovers(tmp_path, monkeypatch, caps
     stop (a 33rd row with the front further past Rout - escape_gap, outcome escaped a step
     late). Killed before it (``write_profile``, ``write_fields``, ``checkpoint``): the series
     was recomputed right, but the summary's b_min_smallest covered only the rows computed after
-    the resume."""
+    the resume (0.986 instead of the run's 0.942)."""
     out = tmp_path / "run"
     steps = escaped.summary["steps"]
     crash_at(monkeypatch, point, steps)
@@ -153,8 +153,9 @@ def test_killed_before_the_outcome_is_recorded(
     tmp_path, monkeypatch, capsys, scene, overrides, outcome
 ):
     """Used to: a t_end run killed before its final summary failed on resume with "IndexError:
-    index -1 is out of bounds" (exit 1, summary left "running"); a steady or choked one took
-    more steps past its stop."""
+    index -1 is out of bounds" (exit 1, summary left "running"); a steady one got a 53rd row
+    and a choked one an 86th, with b_min 0.0449 instead of 0.0497 (10% past b_choke = 0.05,
+    which the step had just been shortened onto)."""
     out = tmp_path / "run"
     crash_at(monkeypatch, "finish", None)
     monkeypatch.setenv("FEMCELL_DEBUG", "1")
