@@ -7,6 +7,10 @@ times by time.perf_counter; the load average is recorded before and after (the m
 shared). Writes a JSON file and prints the README table.
 
     nice .venv/bin/python benchmarks/nu_threshold.py --h-surface 0.2 --out out/nu_threshold.json
+    nice .venv/bin/python benchmarks/nu_threshold.py --nu 0.49 --choke-t-end 30 --no-threshold
+
+``--choke-t-end`` runs ``choke`` past the scene's t_end = 5 (a compressible slab may choke
+later, or the bubble may escape); ``--no-choke`` / ``--no-threshold`` run one half only.
 """
 
 from __future__ import annotations
@@ -57,8 +61,12 @@ def threshold(nu: float, h_surface: float, rtol: float, lo: float, hi: float, ca
     return out
 
 
-def choke_time(nu: float, h_surface: float) -> dict:
-    scene = femcell.load_scene("choke").replace({"cell.nu": nu, "numerics.h_surface": h_surface})
+def choke_time(nu: float, h_surface: float, t_end: float | None) -> dict:
+    """Outcome, end time, final b_min and R of the ``choke`` scene (t_end None: the scene's)."""
+    overrides = {"cell.nu": nu, "numerics.h_surface": h_surface}
+    if t_end is not None:
+        overrides["stopping.t_end"] = t_end
+    scene = femcell.load_scene("choke").replace(overrides)
     t0 = time.perf_counter()
     summary = femcell.run(scene, None, progress=False)
     series = summary["series"]
@@ -78,13 +86,16 @@ def table(rows: list[dict]) -> str:
         "|---|---|---|---|---|---|",
     ]
     for r in rows:
-        th, ch = r["threshold"], r["choke"]
-        crit = th["Q0_crit_over_Rout"]
-        crit = f"{crit:.3f}" if crit is not None else f"> {th['above']:.3g} (steady there)"
-        lines.append(
-            f"| {r['nu']:g} | {crit} | {th['runs']} | {ch['outcome']} |"
-            f" {ch['t_final']:.3f} | {ch['R_final']:.2f} |"
+        th, ch = r.get("threshold"), r.get("choke")
+        if th is None:
+            crit, runs = "not run", "—"
+        else:
+            crit, runs = th["Q0_crit_over_Rout"], th["runs"]
+            crit = f"{crit:.3f}" if crit is not None else f"> {th['above']:.3g} (steady there)"
+        choke = (
+            f"{ch['outcome']} | {ch['t_final']:.3f} | {ch['R_final']:.2f}" if ch else "not run | |"
         )
+        lines.append(f"| {r['nu']:g} | {crit} | {runs} | {choke} |")
     return "\n".join(lines)
 
 
@@ -96,13 +107,19 @@ def main(argv=None) -> None:
     ap.add_argument("--lo", type=float, default=1.25, help="first steady guess, Q0/Rout")
     ap.add_argument("--hi", type=float, default=1.6, help="first choking guess, Q0/Rout")
     ap.add_argument("--cap", type=float, default=8.0, help="largest Q0/Rout tried")
+    ap.add_argument("--choke-t-end", type=float, default=None, help="default: the scene's (5)")
+    ap.add_argument("--no-choke", action="store_true", help="only the threshold")
+    ap.add_argument("--no-threshold", action="store_true", help="only the choke run")
     ap.add_argument("--out", type=Path, default=Path("out/nu_threshold.json"))
     args = ap.parse_args(argv)
     rows = []
     for nu in args.nu or NUS:
         load = os.getloadavg()[0]
-        row = dict(nu=nu, choke=choke_time(nu, args.h_surface))
-        row["threshold"] = threshold(nu, args.h_surface, args.rtol, args.lo, args.hi, args.cap)
+        row = dict(nu=nu)
+        if not args.no_choke:
+            row["choke"] = choke_time(nu, args.h_surface, args.choke_t_end)
+        if not args.no_threshold:
+            row["threshold"] = threshold(nu, args.h_surface, args.rtol, args.lo, args.hi, args.cap)
         row["load_before_after"] = [load, os.getloadavg()[0]]
         rows.append(row)
         args.out.parent.mkdir(parents=True, exist_ok=True)
