@@ -182,7 +182,7 @@ def test_the_quasisteady_boundary_applies_only_to_its_case():
 @pytest.mark.parametrize(
     "x, y, words",
     [
-        ("bubble.Rinit=6:20:8", "injection.Q0=26:40:8", "bubble.Rinit = 20"),
+        ("bubble.Rinit=20:30:3", "injection.Q0=26:40:8", "every grid point is invalid"),
         ("bubble.nope=1:2:2", "injection.Q0=26:40:8", "bubble.nope"),
         ("bubble.Rinit=6:18", "injection.Q0=26:40:8", "--x"),
         ("bubble.Rinit=6:18:7", "injection.Q0=40:26:8", "--y"),
@@ -231,7 +231,7 @@ def test_the_command_runs_a_tiny_grid_on_the_pool_and_resumes(tmp_path):
     assert (tmp_path / "phase.png").stat().st_size > 10_000
     again = _cli(tmp_path, "--no-quasisteady")
     assert again.returncode == 0, again.stderr[-2000:]
-    assert "4 points (0 run now)" in again.stderr
+    assert "4 points (0 run now, 0 invalid)" in again.stderr
     with open(tmp_path / "phase.csv", newline="") as fh:
         assert list(csv.DictReader(fh)) == rows
 
@@ -321,3 +321,34 @@ def test_three_outcomes_in_one_cell_meet_at_one_point(tmp_path):
     rows = [dict(x=x, y=y, outcome=o, kind="grid") for (x, y), o in corners.items()]
     png = plot_phase(rows, points, [10.0, 12.0], [28.0, 30.0], ("Rinit", "Q0"), tmp_path / "c.png")
     assert png.stat().st_size > 5_000
+
+
+def test_points_whose_scene_is_invalid_are_drawn_not_run(tmp_path):
+    # choke: Rout = 20, so Rinit = 20 (the rim) fails validation at every Q0 of the column.
+    x, y = parse_axis("bubble.Rinit=12:20:5"), parse_axis("injection.Q0=26:40:3", "--y")
+    runner = FakeRunner(rule=lambda r, q: q > 2 * r)  # choked above Q0 = 2 Rinit
+    log = tmp_path / "log.txt"
+    with open(log, "w") as fh:
+        res = phase_diagram(SCENE, x, y, tmp_path / "d", runner, refine=2, log=fh)
+    invalid = {p for p, r in res.rows.items() if r["outcome"] == "invalid"}
+    assert invalid == {(20.0, q) for q in y.values}
+    assert not invalid & set(runner.runs)  # never run
+    assert len(runner.runs) == 4 * 3 + 2 * len(res.boundaries) == res.ran
+    assert all(20.0 not in (e.lo, e.hi) or e.along == "y" for e in res.boundaries)
+    assert {e.fixed for e in res.boundaries if e.along == "y"} <= {12.0, 14.0, 16.0, 18.0}
+    lines = log.read_text().splitlines()
+    assert lines[0].startswith("3 point(s) invalid: bubble.Rinit = 20.0: must be")
+    assert sum("invalid:" in line for line in lines) == 1  # one line per distinct reason
+    write_tables(res, tmp_path / "d")
+    with open(tmp_path / "d" / "phase.csv", newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["outcome"] == "invalid"]
+    assert len(rows) == 3 and all(r["reason"].startswith("bubble.Rinit = 20.0") for r in rows)
+    assert all(r["dir"] == "" for r in rows)
+
+
+def test_a_grid_of_only_invalid_points_is_refused(tmp_path):
+    x = parse_axis("bubble.Rinit=20:30:3")
+    runner = FakeRunner()
+    with pytest.raises(SceneError, match="every grid point is invalid: bubble.Rinit"):
+        phase_diagram(SCENE, x, Y, tmp_path, runner, log=open(os.devnull, "w"))
+    assert runner.runs == []

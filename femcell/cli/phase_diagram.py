@@ -85,10 +85,16 @@ def check_args(args):
     for parent in (out, *out.parents):
         if parent.exists() and not parent.is_dir():
             raise SceneError(f"--out {out}: {parent} is a file; give a directory")
-    from ..studies.phase import point_dir
+    from ..studies.phase import point_dir, scene_errors
 
-    for yv in y.values:
-        for xv in x.values:
+    grid = [(xv, yv) for yv in y.values for xv in x.values]
+    errors = scene_errors(scene, x, y, grid)  # invalid points are drawn, not run
+    if len(errors) == len(grid):
+        raise SceneError(
+            f"every grid point is invalid: {'; '.join(dict.fromkeys(errors.values()))}"
+        )
+    for xv, yv in grid:
+        if (xv, yv) not in errors:
             variant = scene.replace({x.key: xv, y.key: yv})
             read_point(point_dir(out, x, y, xv, yv), variant)  # raises for another scene's run
     return scene, x, y
@@ -160,7 +166,13 @@ def in_pool_main(args, scene, x, y) -> int:
     picture."""
     from mpi4py.futures import MPIPoolExecutor
 
-    from ..studies.phase import PoolRunner, phase_diagram, write_quasisteady, write_tables
+    from ..studies.phase import (
+        INVALID,
+        PoolRunner,
+        phase_diagram,
+        write_quasisteady,
+        write_tables,
+    )
 
     log, t0 = sys.stderr, time.perf_counter()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -182,8 +194,10 @@ def in_pool_main(args, scene, x, y) -> int:
     if qs_rows:
         write_quasisteady(args.out / "quasisteady.csv", scene, qs_rows)
     png = _draw(result, scene, qs_points, args.out)
+    n_invalid = sum(r["outcome"] == INVALID for r in result.rows.values())
     print(
-        f"{len(result.rows)} points ({result.ran} run now), {len(result.boundaries)} boundary"
+        f"{len(result.rows)} points ({result.ran} run now, {n_invalid} invalid),"
+        f" {len(result.boundaries)} boundary"
         f" points; {time.perf_counter() - t0:.0f} s; {phase}, {boundary}, {png}",
         file=log,
         flush=True,
@@ -193,6 +207,7 @@ def in_pool_main(args, scene, x, y) -> int:
 
 def cmd_phase_diagram(args) -> int:
     from ..io.rundir import FINISHED
+    from ..studies.phase import INVALID
     from ..studies.sweep import in_pool, relaunch_under_mpirun
 
     scene, x, y = check_args(args)
@@ -202,7 +217,7 @@ def cmd_phase_diagram(args) -> int:
     if code != 0:
         return code
     with open(args.out / "phase.csv", newline="") as fh:
-        failed = [r for r in csv.DictReader(fh) if r["outcome"] not in FINISHED]
+        failed = [r for r in csv.DictReader(fh) if r["outcome"] not in (*FINISHED, INVALID)]
     if failed:
         print(
             f"femcell phase-diagram: {len(failed)} point(s) did not finish (see phase.csv)",

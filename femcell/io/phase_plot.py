@@ -26,6 +26,7 @@ OUTCOME_COLOURS = {
     "steady": "#1f77b4",
     "t_end": "#bcbd22",
     "failed": "#7f7f7f",
+    "invalid": "#c7c7c7",  # a point whose scene fails validation: hatched, never run
 }
 
 
@@ -118,12 +119,27 @@ def _regions(ax, rows: Sequence[dict], boundary, xs, ys) -> None:
         for poly, o in pieces:
             colour = OUTCOME_COLOURS.get(o, "#9467bd")
             ax.add_patch(Polygon(poly, closed=True, fc=colour, ec="none", alpha=0.3, zorder=1))
+            if o == "invalid":  # hatched as well as grey: no run behind it
+                ax.add_patch(
+                    Polygon(poly, closed=True, fill=False, ec="#555555", lw=0, hatch="//", zorder=1)
+                )
 
 
 def _runs(ax, rows: Sequence[dict], outcomes: list[str]) -> None:
     """Every run: circles for the grid, dots for the bisection runs, coloured by outcome."""
     for o in outcomes:
         colour = OUTCOME_COLOURS.get(o, "#9467bd")
+        if o == "invalid":  # a cross: the scene failed validation, nothing ran there
+            pts = [(r["x"], r["y"]) for r in rows if r["outcome"] == o]
+            ax.scatter(
+                *zip(*pts, strict=True),
+                s=40,
+                marker="x",
+                color="#555555",
+                zorder=3,
+                label="invalid scene (not run)",
+            )
+            continue
         for kind, marker, size in (("grid", "o", 45), ("refine", ".", 40)):
             pts = [(r["x"], r["y"]) for r in rows if r["outcome"] == o and r["kind"] == kind]
             if pts:

@@ -53,6 +53,9 @@ __all__ = [
     "parse_axis",
     "phase_diagram",
     "read_point",
+    "INVALID",
+    "scene_errors",
+    "invalid_lines",
     "run_point",
     "PoolRunner",
     "write_tables",
@@ -64,8 +67,11 @@ __all__ = [
     "write_quasisteady",
 ]
 
-#: Columns of phase.csv after the two keys (one row per run, grid and refinement).
-PHASE_COLUMNS = ("outcome", "t_final", "b_min_min", "kind", "level", "wall_s", "dir")
+#: Columns of phase.csv after the two keys (one row per point, grid and refinement; ``reason``
+#: says why an ``invalid`` point's scene failed validation, empty otherwise).
+PHASE_COLUMNS = ("outcome", "t_final", "b_min_min", "kind", "level", "wall_s", "dir", "reason")
+#: The outcome of a point whose scene fails validation (e.g. Rinit at the rim): never run.
+INVALID = "invalid"
 #: Columns of boundary.csv after the two keys.
 BOUNDARY_COLUMNS = ("along", "lo", "hi", "outcome_lo", "outcome_hi", "runs")
 
@@ -188,6 +194,31 @@ def read_point(run_dir: Path, scene: Scene) -> dict | None:
     )
 
 
+def scene_errors(scene: Scene, x: Axis, y: Axis, points) -> dict[tuple[float, float], str]:
+    """The points of ``points`` whose scene fails validation, each with the one-line reason
+    (the SceneError's message); the valid points are not in the result."""
+    errors = {}
+    for xv, yv in points:
+        try:
+            scene.replace({x.key: xv, y.key: yv})
+        except SceneError as exc:
+            errors[(xv, yv)] = str(exc)
+    return errors
+
+
+def invalid_lines(errors: dict[tuple[float, float], str]) -> list[str]:
+    """One line per distinct reason: how many points it made invalid, and the reason."""
+    counts: dict[str, int] = {}
+    for reason in errors.values():
+        counts[reason] = counts.get(reason, 0) + 1
+    return [f"{n} point(s) invalid: {reason}" for reason, n in counts.items()]
+
+
+def _invalid_row(reason: str) -> dict:
+    nan = float("nan")
+    return dict(outcome=INVALID, t_final=nan, b_min_min=nan, wall_s=nan, dir="", reason=reason)
+
+
 class _Study:
     """Runs the points not yet finished, a batch at a time, and keeps every row."""
 
@@ -204,8 +235,12 @@ class _Study:
     def ensure(self, points: Sequence[tuple[float, float]], kind: str, level: int) -> None:
         """Rows for ``points`` (in the result): read where finished, else run."""
         res, jobs, todo = self.result, [], []
+        errors = scene_errors(self.scene, res.x, res.y, points)
         for xv, yv in points:
             if (xv, yv) in res.rows:
+                continue
+            if (xv, yv) in errors:  # never run, never bisected against
+                res.rows[(xv, yv)] = dict(_invalid_row(errors[(xv, yv)]), kind=kind, level=level)
                 continue
             d = point_dir(self.out, res.x, res.y, xv, yv)
             row = read_point(d, self.variant(xv, yv))
@@ -216,7 +251,8 @@ class _Study:
                 res.rows[(xv, yv)] = dict(row, kind=kind, level=level)
         if todo:
             print(
-                f"{kind} level {level}: {len(todo)} run(s), {len(points) - len(todo)} reused",
+                f"{kind} level {level}: {len(todo)} run(s),"
+                f" {len(points) - len(todo) - len(errors)} reused, {len(errors)} invalid",
                 file=self.log,
                 flush=True,
             )
@@ -278,8 +314,13 @@ def phase_diagram(
     after_batch = after_batch or (lambda result: None)
     study = _Study(scene, x, y, out, runner, log, progress)
     grid = [(xv, yv) for yv in y.values for xv in x.values]
-    for xv, yv in grid:  # every point must be a valid scene before anything runs
-        study.variant(xv, yv)
+    errors = scene_errors(scene, x, y, grid)
+    if len(errors) == len(grid):  # nothing to draw: refuse, as for a malformed axis
+        raise SceneError(
+            f"every grid point is invalid: {'; '.join(dict.fromkeys(errors.values()))}"
+        )
+    for line in invalid_lines(errors):
+        print(line, file=log, flush=True)
     study.ensure(grid, "grid", 0)
     edges = study.result.boundaries = disagreeing_edges(study.result)
     after_batch(study.result)
