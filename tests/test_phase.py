@@ -187,7 +187,7 @@ def test_the_quasisteady_boundary_applies_only_to_its_case():
         ("bubble.Rinit=6:18", "injection.Q0=26:40:8", "--x"),
         ("bubble.Rinit=6:18:7", "injection.Q0=40:26:8", "--y"),
         ("bubble.Rinit=6:18:7", "bubble.Rinit=6:18:7", "both vary"),
-        ("bubble.Rinit=6:18:7", "injection.Q0=-5:40:8", "injection.Q0"),
+        ("bubble.Rinit=6:18:7", "injection.Q0=-9:-5:3", "invalid: injection.Q0 = -9"),
     ],
 )
 def test_bad_input_exits_2_before_anything_runs(tmp_path, capsys, x, y, words):
@@ -203,7 +203,7 @@ def test_bad_input_exits_2_before_anything_runs(tmp_path, capsys, x, y, words):
 def _cli(tmp_path, *extra):
     env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PRTE_"))}
     cmd = [sys.executable, "-m", "femcell", "phase-diagram", "choke"]
-    cmd += ["--x", "bubble.Rinit=4:12:2", "--y", "injection.Q0=26:29:2"]
+    cmd += ["--x", "bubble.Rinit=4:20:3", "--y", "injection.Q0=26:29:2"]  # Rinit 20: invalid
     cmd += ["--set", "numerics.h_surface=0.2", "--set", "stopping.t_end=0.3"]
     cmd += ["--out", str(tmp_path), "--workers", "2", *extra]
     return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env, timeout=900)
@@ -214,8 +214,13 @@ def test_the_command_runs_a_tiny_grid_on_the_pool_and_resumes(tmp_path):
     proc = _cli(tmp_path, "--no-quasisteady")
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "quasi-steady boundary not drawn: --no-quasisteady" in proc.stderr
+    assert "2 point(s) invalid: bubble.Rinit = 20.0: must be" in proc.stderr
     with open(tmp_path / "phase.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
+    invalid = [r for r in rows if r["outcome"] == "invalid"]
+    assert len(invalid) == 2 and {r["bubble.Rinit"] for r in invalid} == {"20.0"}
+    assert not any("Rinit=20" in p.name for p in tmp_path.iterdir())  # never run
+    rows = [r for r in rows if r["outcome"] != "invalid"]
     assert {(float(r["bubble.Rinit"]), float(r["injection.Q0"])) for r in rows} == {
         (4.0, 26.0),
         (12.0, 26.0),
@@ -231,9 +236,9 @@ def test_the_command_runs_a_tiny_grid_on_the_pool_and_resumes(tmp_path):
     assert (tmp_path / "phase.png").stat().st_size > 10_000
     again = _cli(tmp_path, "--no-quasisteady")
     assert again.returncode == 0, again.stderr[-2000:]
-    assert "4 points (0 run now, 0 invalid)" in again.stderr
+    assert "6 points (0 run now, 2 invalid)" in again.stderr
     with open(tmp_path / "phase.csv", newline="") as fh:
-        assert list(csv.DictReader(fh)) == rows
+        assert [r for r in csv.DictReader(fh) if r["outcome"] != "invalid"] == rows
 
 
 def test_quasisteady_rows_are_reused_only_for_the_same_scene(tmp_path):
@@ -344,6 +349,17 @@ def test_points_whose_scene_is_invalid_are_drawn_not_run(tmp_path):
         rows = [r for r in csv.DictReader(fh) if r["outcome"] == "invalid"]
     assert len(rows) == 3 and all(r["reason"].startswith("bubble.Rinit = 20.0") for r in rows)
     assert all(r["dir"] == "" for r in rows)
+    from femcell.io.phase_plot import plot_phase
+
+    drawn = [dict(r, x=p[0], y=p[1]) for p, r in res.rows.items()]
+    points = [
+        dict(
+            x=e.point(e.mid)[0], y=e.point(e.mid)[1], along=e.along, fixed=e.fixed, lo=e.lo, hi=e.hi
+        )
+        for e in res.boundaries
+    ]
+    png = plot_phase(drawn, points, x.values, y.values, (x.key, y.key), tmp_path / "p.png")
+    assert png.stat().st_size > 10_000
 
 
 def test_a_grid_of_only_invalid_points_is_refused(tmp_path):
@@ -352,3 +368,63 @@ def test_a_grid_of_only_invalid_points_is_refused(tmp_path):
     with pytest.raises(SceneError, match="every grid point is invalid: bubble.Rinit"):
         phase_diagram(SCENE, x, Y, tmp_path, runner, log=open(os.devnull, "w"))
     assert runner.runs == []
+
+
+def _known_diagram(tmp_path, refine=3):
+    return phase_diagram(
+        SCENE, X, Y, tmp_path, FakeRunner(), refine=refine, log=open(os.devnull, "w")
+    )
+
+
+@pytest.mark.parametrize("v", [3.3, 6.0, 7.3, 8.8])
+def test_the_boundary_between_grid_rows_is_read_off_the_refined_boundary(tmp_path, v):
+    from femcell.studies.phase_boundary import changes_along
+
+    res = _known_diagram(tmp_path)
+    (change,) = changes_along(res, "injection.Q0", v)  # choked iff Q0 > 2 Rinit - 1
+    exact = (v + 1) / 2
+    assert change["source"] == "interpolated"
+    assert change["lo"] <= exact <= change["hi"] and change["lo"] <= change["at"] <= change["hi"]
+    assert change["hi"] - change["lo"] < 0.5  # the bisection pinned it (grid step 1)
+    assert abs(change["at"] - exact) < 0.1
+    assert (change["outcome_lo"], change["outcome_hi"]) == ("choked", "escaped")
+
+
+def test_the_boundary_on_a_grid_row_is_the_bisection_bracket(tmp_path):
+    from femcell.studies.phase_boundary import changes_along
+
+    res = _known_diagram(tmp_path)
+    (change,) = changes_along(res, "injection.Q0", 4.3)
+    assert change["source"] == "bisection"
+    assert change["lo"] < 2.65 < change["hi"] and change["hi"] - change["lo"] == 1 / 8
+    assert (change["outcome_lo"], change["outcome_hi"]) == ("choked", "escaped")
+    assert changes_along(res, "injection.Q0", 0.3) == []  # all escaped: Q0 < 2 Rinit - 1
+    assert changes_along(res, "injection.Q0", 11.0) == []  # outside the diagram
+
+
+def test_the_boundary_along_the_x_key_and_the_summary_json(tmp_path):
+    from femcell.studies.phase_boundary import changes_along, write_summary
+
+    res = _known_diagram(tmp_path)
+    (change,) = changes_along(res, "bubble.Rinit", 2.5)  # exact: Q0 = 2 * 2.5 - 1 = 4
+    assert change["lo"] <= 4.0 <= change["hi"] and abs(change["at"] - 4.0) < 0.2
+    assert (change["outcome_lo"], change["outcome_hi"]) == ("escaped", "choked")
+    summary = json.loads(write_summary(res, tmp_path, {"injection.Q0": [3.3]}).read_text())
+    lines = [(e["key"], e["value"]) for e in summary["boundary_at"]]
+    assert lines == [("injection.Q0", v) for v in (*Y.values, 3.3)]
+    assert summary["points"] == len(res.rows) and summary["invalid"] == []
+    assert summary["boundary_at"][-1]["changes"][0]["at"] == pytest.approx(
+        changes_along(res, "injection.Q0", 3.3)[0]["at"]
+    )
+
+
+def test_a_bad_report_at_exits_2_before_anything_runs(tmp_path, capsys):
+    from femcell.cli import main
+
+    out = tmp_path / "d"
+    args = ["phase-diagram", "choke", "--x", "bubble.Rinit=6:18:7", "--y", "injection.Q0=26:40:8"]
+    for bad, words in (("cell.Rout=3", "--report-at"), ("injection.Q0=x", "numbers")):
+        code = main([*args, "--out", str(out), "--report-at", bad])
+        err = capsys.readouterr().err
+        assert code == 2 and words in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()

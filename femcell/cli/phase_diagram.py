@@ -26,6 +26,14 @@ def register(sub) -> None:
         "--refine", type=int, default=2, help="bisection levels per boundary edge (default 2)"
     )
     q.add_argument(
+        "--report-at",
+        action="append",
+        default=[],
+        metavar="KEY=v[,v...]",
+        help="also say where the outcome changes on these lines (e.g. injection.Q0=29), read off"
+        " the refined boundary; every y grid line is always in phase_summary.json",
+    )
+    q.add_argument(
         "--no-quasisteady",
         action="store_true",
         help="do not compute the quasi-steady choking boundary even where it applies",
@@ -97,6 +105,12 @@ def check_args(args):
         if (xv, yv) not in errors:
             variant = scene.replace({x.key: xv, y.key: yv})
             read_point(point_dir(out, x, y, xv, yv), variant)  # raises for another scene's run
+    from ..studies.phase_boundary import parse_report_at
+
+    args.requested = {}
+    for text in args.report_at:
+        key, values = parse_report_at(text, (x.key, y.key))
+        args.requested.setdefault(key, []).extend(values)
     return scene, x, y
 
 
@@ -161,6 +175,27 @@ def _qs_points(items, x, log) -> tuple[list | None, list]:
     return points or None, rows
 
 
+def _tables(result, args):
+    """phase.csv, boundary.csv and phase_summary.json (the boundary read off per line)."""
+    from ..studies.phase import write_tables
+    from ..studies.phase_boundary import write_summary
+
+    tables = write_tables(result, args.out)
+    write_summary(result, args.out, args.requested)
+    return tables
+
+
+def _report(result, args, log) -> None:
+    """The requested lines (--report-at): where the outcome changes on each."""
+    from ..studies.phase_boundary import changes_along, describe
+
+    for key, values in args.requested.items():
+        other = result.x.key if key == result.y.key else result.y.key
+        for v in values:
+            entry = dict(key=key, value=v, changes=changes_along(result, key, v))
+            print(describe(entry, other), file=log, flush=True)
+
+
 def in_pool_main(args, scene, x, y) -> int:
     """The pool master: the quasi-steady solves, the grid and refinement, the tables and the
     picture."""
@@ -171,7 +206,6 @@ def in_pool_main(args, scene, x, y) -> int:
         PoolRunner,
         phase_diagram,
         write_quasisteady,
-        write_tables,
     )
 
     log, t0 = sys.stderr, time.perf_counter()
@@ -187,18 +221,19 @@ def in_pool_main(args, scene, x, y) -> int:
             refine=args.refine,
             log=log,
             progress=_Progress(x, y),
-            after_batch=lambda res: write_tables(res, args.out),
+            after_batch=lambda res: _tables(res, args),
         )
-        phase, boundary = write_tables(result, args.out)
+        phase, boundary = _tables(result, args)
         qs_points, qs_rows = _qs_points(qs_items, x, log)
     if qs_rows:
         write_quasisteady(args.out / "quasisteady.csv", scene, qs_rows)
     png = _draw(result, scene, qs_points, args.out)
+    _report(result, args, log)
     n_invalid = sum(r["outcome"] == INVALID for r in result.rows.values())
     print(
         f"{len(result.rows)} points ({result.ran} run now, {n_invalid} invalid),"
-        f" {len(result.boundaries)} boundary"
-        f" points; {time.perf_counter() - t0:.0f} s; {phase}, {boundary}, {png}",
+        f" {len(result.boundaries)} boundary points; {time.perf_counter() - t0:.0f} s; {phase},"
+        f" {boundary}, {args.out / 'phase_summary.json'}, {png}",
         file=log,
         flush=True,
     )

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_phase", "boundary_segments", "OUTCOME_COLOURS"]
+__all__ = ["plot_phase", "boundary_links", "boundary_segments", "OUTCOME_COLOURS"]
 
 OUTCOME_COLOURS = {
     "choked": "#d62728",
@@ -60,24 +60,32 @@ def _junction(on) -> tuple[float, float]:
     return (float(np.mean([p["x"] for _, p in on])), float(np.mean([p["y"] for _, p in on])))
 
 
-def boundary_segments(xs: Sequence[float], ys: Sequence[float], points: Sequence[dict]):
-    """Line segments joining the boundary points on the edges of each grid cell.
+def boundary_links(xs: Sequence[float], ys: Sequence[float], points: Sequence[dict]):
+    """The refined boundary as links between boundary points, cell by cell: a list of
+    ``((x0, x1, y0, y1), a, b)``, the cell and the two ends of one straight piece.
 
     ``points``: dicts with ``x``, ``y`` (the boundary point) and ``along`` ("x": on a
     horizontal edge at y = ``fixed``; "y": on a vertical one at x = ``fixed``). A cell with two
-    crossed edges gets the segment between them; with three (three outcomes meet) or four (a
-    saddle), a segment from each to their mean, where the regions meet.
+    crossed edges gets the link between them; with three (three outcomes meet) or four (a
+    saddle), a link from each to their mean (a dict with ``x``, ``y`` and ``along`` None),
+    where the regions meet.
     """
-    segments = []
+    links = []
     for *_, x0, x1, y0, y1 in _cells(xs, ys):
+        cell = (float(x0), float(x1), float(y0), float(y1))
         on = _crossings(points, x0, x1, y0, y1)
         if len(on) == 2:
-            (_, a), (_, b) = on
-            segments.append(((a["x"], a["y"]), (b["x"], b["y"])))
+            links.append((cell, on[0][1], on[1][1]))
         elif len(on) > 2:
-            centre = _junction(on)
-            segments += [((p["x"], p["y"]), centre) for _, p in on]
-    return segments
+            cx, cy = _junction(on)
+            centre = dict(x=cx, y=cy, along=None)
+            links += [(cell, p, centre) for _, p in on]
+    return links
+
+
+def boundary_segments(xs: Sequence[float], ys: Sequence[float], points: Sequence[dict]):
+    """Line segments ((x, y), (x, y)) of :func:`boundary_links`: the refined boundary drawn."""
+    return [((a["x"], a["y"]), (b["x"], b["y"])) for _, a, b in boundary_links(xs, ys, points)]
 
 
 def _cell_pieces(corners, on):

@@ -56,6 +56,7 @@ __all__ = [
     "INVALID",
     "scene_errors",
     "invalid_lines",
+    "scene_errors_lines",
     "run_point",
     "PoolRunner",
     "write_tables",
@@ -212,6 +213,12 @@ def invalid_lines(errors: dict[tuple[float, float], str]) -> list[str]:
     for reason in errors.values():
         counts[reason] = counts.get(reason, 0) + 1
     return [f"{n} point(s) invalid: {reason}" for reason, n in counts.items()]
+
+
+def scene_errors_lines(result: PhaseResult) -> list[str]:
+    """:func:`invalid_lines` of the invalid points among ``result``'s rows."""
+    rows = result.rows.items()
+    return invalid_lines({p: r["reason"] for p, r in rows if r["outcome"] == INVALID})
 
 
 def _invalid_row(reason: str) -> dict:
