@@ -67,8 +67,8 @@ def boundary_links(xs: Sequence[float], ys: Sequence[float], points: Sequence[di
     ``points``: dicts with ``x``, ``y`` (the boundary point) and ``along`` ("x": on a
     horizontal edge at y = ``fixed``; "y": on a vertical one at x = ``fixed``). A cell with two
     crossed edges gets the link between them; with three (three outcomes meet) or four (a
-    saddle), a link from each to their mean (a dict with ``x``, ``y`` and ``along`` None),
-    where the regions meet.
+    saddle), a link from each to their mean (a dict with ``x``, ``y``, ``along`` None and
+    ``of``, the points it is the mean of), where the regions meet.
     """
     links = []
     for *_, x0, x1, y0, y1 in _cells(xs, ys):
@@ -78,7 +78,7 @@ def boundary_links(xs: Sequence[float], ys: Sequence[float], points: Sequence[di
             links.append((cell, on[0][1], on[1][1]))
         elif len(on) > 2:
             cx, cy = _junction(on)
-            centre = dict(x=cx, y=cy, along=None)
+            centre = dict(x=cx, y=cy, along=None, of=[p for _, p in on])
             links += [(cell, p, centre) for _, p in on]
     return links
 

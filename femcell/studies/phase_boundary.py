@@ -8,7 +8,9 @@ straight link between the boundary points on its edges), so the change lies wher
 polyline crosses the line: the crossing is the linear interpolation between the two boundary
 points, and its interval the range of the crossings when each of the two points moves over its
 own bisection bracket (the straight link inside a cell is an assumption; the interval says how
-well the bisection pinned its ends, not how straight the boundary is). The outcomes on either
+well the bisection pinned its ends, not how straight the boundary is; where three outcomes
+meet in a cell, the links run to the mean of its boundary points, which moves with them). The
+outcomes on either
 side are those along the cell's two grid columns at that y, known from the runs on them.
 
 A line of the x key (x = value) is the same with the two keys exchanged. Reads only the rows
@@ -72,12 +74,18 @@ def _crossing(a: dict, b: dict, v: float) -> float | None:
 
 
 def _extremes(p: dict) -> list[dict]:
-    """The boundary point at both ends of its bisection bracket (the junction of three
-    outcomes, a mean of such points, is taken as it is)."""
-    if p["along"] is None:
-        return [p]
-    key = p["along"]
-    return [dict(p, **{key: p["lo"]}), dict(p, **{key: p["hi"]})]
+    """The boundary point at both ends of its bisection bracket; the junction of three
+    outcomes (the mean of a cell's boundary points) at the corners of the box its mean sweeps
+    as each point moves over its bracket."""
+    if p["along"] is not None:
+        key = p["along"]
+        return [dict(p, **{key: p["lo"]}), dict(p, **{key: p["hi"]})]
+
+    def mean_range(key):
+        ends = [(q["lo"], q["hi"]) if q["along"] == key else (q[key], q[key]) for q in p["of"]]
+        return [sum(e[0] for e in ends) / len(ends), sum(e[1] for e in ends) / len(ends)]
+
+    return [dict(x=x, y=y) for x in mean_range("x") for y in mean_range("y")]
 
 
 def _interpolated(xs, ys, runs, points, v) -> list[dict]:
