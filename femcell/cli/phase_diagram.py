@@ -144,6 +144,7 @@ def _draw(result, scene, qs_points, out: Path) -> Path:
 
     x, y = result.x, result.y
     rows = [dict(r, x=p[0], y=p[1]) for p, r in result.rows.items()]
+    ran = sum(r["outcome"] != "invalid" for r in rows)
     boundary = []
     for e in result.boundaries:
         px, py = e.point(e.mid)
@@ -156,7 +157,8 @@ def _draw(result, scene, qs_points, out: Path) -> Path:
         (x.key, y.key),
         out / "phase.png",
         quasisteady=qs_points,
-        title=f"{scene.name}: {len(rows)} runs, h_surface = {scene.numerics.h_surface:g}",
+        title=f"{scene.name}: {ran} runs, {len(rows) - ran} invalid points,"
+        f" h_surface = {scene.numerics.h_surface:g}",
     )
 
 
