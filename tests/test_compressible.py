@@ -9,7 +9,9 @@ import pytest
 
 from femcell.config.scene import Scene, load_scene
 from femcell.physics.compressibility import compressibility_number
-from femcell.stepping.choke import CollapseWatch, flux_diverging
+from femcell.physics.state import CoupledState, Scalars
+from femcell.stepping.choke import CollapseWatch, flux_diverging, watched_by_collapse
+from femcell.stepping.error import local_error
 from femcell.stepping.events import EVENT_TOL
 from femcell.stepping.stepper import run
 
@@ -98,6 +100,51 @@ def test_nodal_jumps_of_the_minimum_do_not_fake_a_collapse():
     jumps = 1.0 + 0.15 * np.sign(np.sin(40 * t))
     why, _ = _watch(t, 0.0499 / t * jumps / 1.15)
     assert why is None
+
+
+class _Line:
+    r = np.linspace(0.0, 20.0, 9)
+    Rout = 20.0
+
+
+class _GapModel:
+    """Just what local_error reads of a model: the film's nodes, the gap, the scene."""
+
+    def __init__(self, scene, gaps):
+        self.scene, self.film, self.gaps = scene, type("Film", (), {"line": _Line})(), gaps
+
+    def gap(self, state):
+        return self.gaps[state.t]
+
+
+def _hopping_minimum_error(scene, b_min_level):
+    """local_error of three equal steps in which everything is constant in time except the
+    gap at two corner nodes, whose minimum hops from one to the other (a kink in min b, as
+    when the constriction moves between vertices): each node's gap is linear in t."""
+    base = np.full(9, 0.5)
+    gaps = {}
+    for t in (0.0, 1.0, 2.0):
+        b = base.copy()
+        b[-3], b[-2] = b_min_level * (1.3 - 0.3 * t), b_min_level * (0.7 + 0.1 * t)
+        gaps[t] = b
+    states = [
+        CoupledState(t, np.zeros(9), Scalars(R=10.0, p_b=100.0, Q=27.0), np.zeros(9))
+        for t in (2.0, 1.0, 0.0)
+    ]
+    return local_error(_GapModel(scene, gaps), *states, dt=1.0, step_tol=5e-3)
+
+
+def test_error_estimate_leaves_a_watched_gap_to_the_collapse_watch():
+    """Below b_choke with compressible gas (the collapse watch's regime) the hops of the nodal
+    minimum do not limit the step; with incompressible gas, or above b_choke, min b relative
+    to itself still does: here min b = 0.7, 0.8, 0.7 (x level), a deviation of 0.2 / 0.7."""
+    near, single = load_scene("near-choke"), load_scene("single-phase")
+    assert watched_by_collapse(near, 0.04) and not watched_by_collapse(near, 0.06)
+    assert not watched_by_collapse(single, 0.04)
+    assert _hopping_minimum_error(near, 0.01) == 0.0
+    expected = 0.5 * (0.2 / 0.7) / 5e-3
+    assert _hopping_minimum_error(single, 0.01) == pytest.approx(expected)
+    assert _hopping_minimum_error(near, 0.1) == pytest.approx(expected)
 
 
 # -- the flux divergence -----------------------------------------------------------------------

@@ -37,7 +37,7 @@ import numpy as np
 
 from ..config.scene import Scene
 
-__all__ = ["CollapseWatch", "flux_diverging"]
+__all__ = ["CollapseWatch", "flux_diverging", "watched_by_collapse"]
 
 _MIN_POINTS = 4  # records below b_choke before the two halves are compared
 
@@ -84,6 +84,18 @@ class CollapseWatch:
         if latest >= math.log(2.0) and latest > self.ratio * max(first, 0.0):
             return "collapse"
         return None
+
+
+def watched_by_collapse(scene: Scene, b_min: float) -> bool:
+    """Whether b_min is in the collapse watch's hands: compressible gas and b_min < b_choke.
+
+    There the step control leaves b_min out of its error estimate
+    (:func:`femcell.stepping.error.local_error`): the minimum sits in a constriction a few
+    corner elements from the clamped rim and hops between their nodes, so its extrapolation
+    error measures those hops (it limited every step of the Fig. 9 syringe run at Q0 = 3 Rout,
+    675 steps), not the time error of what the run reports; R, p_b, Q, the deflection and the
+    pressure keep theirs, and whether the gap closes is the watch's trend and the floor."""
+    return scene.compressible and b_min < scene.stopping.b_choke
 
 
 def flux_diverging(scene: Scene, R: float, Q: float, p_b: float) -> bool:

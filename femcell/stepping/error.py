@@ -6,7 +6,9 @@ estimates backward Euler's local error. It is measured, each relative to its own
 
 * the finite-element deflection w_h in a mean square over the cell (the singular part at the
   front is analytic and moves exactly with R);
-* the minimum gap relative to itself (so a closing gap shrinks the step);
+* the minimum gap relative to itself (so a closing gap shrinks the step), except for
+  compressible gas below ``stopping.b_choke``, where the collapse watch judges it
+  (:func:`femcell.stepping.choke.watched_by_collapse`);
 * the continuous pressure p_h on the liquid side only (the physical pressure jumps at the
   front, and every node the front passes would look like an O(1) error);
 * the scalars R, p_b and Q.
@@ -34,6 +36,7 @@ import numpy as np
 from ..coupling.model import Model
 from ..coupling.predictor import deviation, quadratic_deviation
 from ..physics.state import CoupledState
+from .choke import watched_by_collapse
 
 __all__ = ["bdf2_error", "local_error"]
 
@@ -94,7 +97,8 @@ def _largest_deviation(model: Model, state: CoupledState, previous, dev) -> floa
 
     parts = [rms(dev(state.w, *(s.w for s in previous)))]
     bmin, *bmin_prev = (model.gap(s).min() for s in (state, *previous))
-    parts.append(abs(dev(bmin, *bmin_prev)) / bmin)
+    if not watched_by_collapse(model.scene, bmin):
+        parts.append(abs(dev(bmin, *bmin_prev)) / bmin)
     liquid = r >= max(s.R for s in (state, *previous))
     p_scale = max(np.max(np.abs(state.p)), _UNIT)
     parts.append(rms(dev(state.p, *(s.p for s in previous)), liquid) / p_scale)
