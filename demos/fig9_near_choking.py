@@ -65,7 +65,8 @@ FINAL = ("escaped", "diverged", "choked", "steady", "t_end")
 # Each is a bundled scene with Q0 overridden, in its own directory (``--reuse`` keeps a
 # finished run of the same scene). The scenes refine the clamped rim corner
 # (``numerics.h_corner = 5e-5``): the constriction sits ~2.5/p_b from the corner with
-# b_min ~ 9/p_b, and p_b reaches 10^3 - 10^4 here.
+# b_min ~ 9/p_b, and p_b reaches 10^3 - 10^4 here; at Q0 = 3 Rout the gap creeps below 1e-3
+# before it reopens near the rim, so they lower the choke floor (``stopping.b_floor = 1e-4``).
 
 
 # +

@@ -246,6 +246,19 @@ def test_near_choking_run_neither_chokes_nor_fails(name):
     assert s["Q"][-1] > 2 * 40 and s["R"][-1] > 19.0
 
 
+@pytest.mark.slow
+def test_syringe_at_three_times_the_threshold_flux_diverges_at_the_rim():
+    """Q0 = 3 Rout (paper Fig. 9's largest flux): the gas compresses to p_b ~ 8 p_a and b_min
+    creeps below 1e-3 near the clamped corner, yet the gap reopens as the front nears the rim
+    and the flux diverges there (it used to end "choked" at the old floor 1e-3, R = 18.4),
+    in a few hundred steps (675 before the step control left b_min to the collapse watch)."""
+    summary, s = _series("near-choke", "injection.Q0=60")
+    assert summary["outcome"] == "diverged", summary["message"]
+    assert s["b_min"].min() < 1e-3 and s["p_b"].max() > 5000
+    assert s["R"][-1] > 19.0 and s["Q"][-1] > 2 * 60
+    assert summary["steps"] < 400
+
+
 def test_nearly_incompressible_gas_above_the_threshold_chokes_by_collapse():
     """p_a = 1e9 at Q0 = 29 (the choke scene's flux): the gas barely compresses, so b_min
     collapses in finite time as with incompressible gas, and the collapse watch (not the
