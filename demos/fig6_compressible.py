@@ -26,7 +26,7 @@
 # Usage:
 #
 #     python demos/fig6_compressible.py [--h 0.1] [--out out/fig6_compressible] [--reuse]
-#                                       [--fast]
+#                                       [--fast] [--set SECTION.KEY=VALUE ...]
 #
 # ``--fast`` (the default test suite runs it) takes h = 0.2 and the syringe only, at the two
 # values of p_a that give C = 0.5 and C = 2 (either side of C = 1), and checks what those runs
@@ -45,6 +45,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from common import add_set_option  # noqa: E402
 
 from femcell.config.scene import Scene, load_scene  # noqa: E402
 from femcell.io.results import RunData, load_run  # noqa: E402
@@ -241,11 +242,12 @@ def main(argv=None) -> Path:
     ap.add_argument("--out", type=Path, default=Path("out/fig6_compressible"))
     ap.add_argument("--reuse", action="store_true", help="reuse finished runs in --out")
     ap.add_argument("--fast", action="store_true", help="h = 0.2, fewer runs (the test)")
+    add_set_option(ap, " for every run")
     args = ap.parse_args(argv)
     h = 0.2 if args.fast else args.h
     p_as, cs = (FAST_P_AS, FAST_C) if args.fast else (P_AS, C_SWEEP)
     laws = LAWS[:1] if args.fast else LAWS
-    sets = [f"numerics.h_surface={h}"]
+    sets = [f"numerics.h_surface={h}", *args.set]
     out = args.out
     t0 = time.perf_counter()
 

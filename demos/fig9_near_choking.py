@@ -256,9 +256,6 @@ def check(runs: dict, table: dict, threshold: float) -> None:
     for label, f in table.items():
         # Never choked, never failed: the bubble reaches the rim.
         assert f["outcome"] in ("escaped", "diverged"), (label, f)
-        # The gap fell below the paper's fixed 0.05 floor (which would have called a choke)
-        # while the flux stayed finite.
-        assert f["b_min_min"] < 0.05, (label, f)
         # After the transient Q follows the quasi-steady maximum.
         assert f["dist"] < 0.1, (label, f)
     for (law, ratio), d in runs.items():
@@ -270,6 +267,9 @@ def check(runs: dict, table: dict, threshold: float) -> None:
         assert np.all(np.diff(s["p_b"][mid]) > 0), (law, ratio)
         if ratio >= 2.0:  # pent-up pressure: Q and dR/dt diverge at the rim
             assert d.summary["outcome"] == "diverged", (law, ratio)
+            # The gap fell below the paper's fixed 0.05 floor (which would have called a
+            # choke) while the flux stayed finite. (At Q0 = 1.5 Rout it stays above: 0.09.)
+            assert s["b_min"].min() < 0.05, (law, ratio)
     spreads = [R_spread(runs, t) for t in TIMES]
     assert all(not sp > 0.1 * 20 for sp in spreads), spreads  # R(t) nearly the same (10 % Rout)
 

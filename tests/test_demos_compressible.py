@@ -4,6 +4,7 @@ each ending in its asserts on what the figure shows."""
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import pytest
@@ -12,6 +13,9 @@ DEMOS = Path(__file__).resolve().parents[1] / "demos"
 
 
 def _demo(name):
+    """Load a demo as `python demos/NAME.py` would: with demos/ on the path (demos.common)."""
+    if str(DEMOS) not in sys.path:
+        sys.path.insert(0, str(DEMOS))
     spec = importlib.util.spec_from_file_location(name, DEMOS / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
