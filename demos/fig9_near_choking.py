@@ -49,7 +49,7 @@ import numpy as np  # noqa: E402
 from femcell.config.scene import Scene, load_scene  # noqa: E402
 from femcell.io.results import RunData, load_run  # noqa: E402
 from femcell.stepping.stepper import run  # noqa: E402
-from femcell.studies.quasisteady import max_flux  # noqa: E402
+from femcell.studies.quasisteady import FluxStudy  # noqa: E402
 
 RATIOS = (1.5, 2.0, 3.0)  # Q0 / Rout
 SCENES = {"syringe": "near-choke", "bottle": "near-choke-bottle"}
@@ -106,31 +106,30 @@ def run_once(name: str, sets: list[str], run_dir: Path, reuse: bool) -> RunData:
 
 
 # +
-def max_flux_cached(scene, gap: float, name: str, sets, cache: Path | None, slab=None):
-    """max_flux's Q_max (and the slab it built), read from / kept in ``cache/name.json``."""
+def max_flux_cached(study: FluxStudy, gap: float, name: str, sets, cache: Path | None) -> float:
+    """The study's Q_max at this gap, read from / kept in ``cache/name.json``."""
     path = None if cache is None else cache / f"{name}.json"
     if path is not None and path.is_file():
         data = json.loads(path.read_text())
         if data["sets"] == list(sets):
-            return data["Q_max"], slab
-    res = max_flux(scene, gap, slab=slab)
-    print(f"  {name}: Q_max = {res['Q_max']:.4f} ({res['wall_s']:.0f} s)", flush=True)
+            return data["Q_max"]
+    res = study.max_flux(gap)
+    print(f"  {name}: Q_max = {res.Q_max:.4f} ({res.wall_s:.0f} s)", flush=True)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(dict(sets=list(sets), Q_max=res["Q_max"])))
-    return res["Q_max"], res["slab"]
+        path.write_text(json.dumps(dict(sets=list(sets), Q_max=res.Q_max)))
+    return res.Q_max
 
 
 def quasi_steady(sets: list[str], gaps, cache: Path | None = None):
     """(R, Q_max(R)) at the given gaps, sorted by R, and the single-phase threshold (each
     value kept in the ``cache`` folder, if given, and read back from it)."""
-    scene, slab, Q = load_scene("two-phase", sets), None, []
-    for g in gaps:
-        q, slab = max_flux_cached(scene, g, f"gap={g:g}", sets, cache, slab)
-        Q.append(q)
+    scene = load_scene("two-phase", sets)
+    study = FluxStudy(scene)  # one mesh (and slab factorisation) for every gap
+    Q = [max_flux_cached(study, g, f"gap={g:g}", sets, cache) for g in gaps]
     single = load_scene("single-phase", sets)
     gap = single.cell.Rout - single.cell.r_inlet
-    threshold, _ = max_flux_cached(single, gap, "single-phase", sets, cache)
+    threshold = max_flux_cached(FluxStudy(single), gap, "single-phase", sets, cache)
     print(f"  single-phase threshold Q = {threshold:.4f} = {threshold / 20:.4f} Rout")
     R = scene.cell.Rout - np.array(gaps, dtype=float)
     order = np.argsort(R)
