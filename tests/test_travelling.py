@@ -15,6 +15,7 @@ from femcell.physics.front import film_factor
 from femcell.physics.travelling import StripOperator, TravellingWave, WaveSolveError
 from femcell.studies.travelling import (
     decay_length,
+    gap_minimum,
     strip_for,
     wave_branch,
     wave_solution,
@@ -231,6 +232,8 @@ def test_cli_wave(tmp_path, capsys):
     assert main(["wave", "--Rdot", "1", "--Gamma", "0.5", "--refine", "0.5"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert {"Rdot", "q", "dp", "m", "b_min", "x_bmin"} <= set(out) and out["q"] == 1.0
+    # advancing at Gamma = 0.5 the gap is open everywhere (b > 1): no x_bmin to report
+    assert out["b_min_where"] == "far field" and out["x_bmin"] is None and out["b_min"] == 1
     csv_path, prof = tmp_path / "b.csv", tmp_path / "p.csv"
     args = ["wave", "--sweep=-1:1:3", "--refine", "0.5", "--out", str(csv_path)]
     assert main([*args, "--profiles", str(prof)]) == 0
@@ -252,3 +255,27 @@ def test_long_wave_limit_ahead_of_the_front():
         sel = (s.x > 2 * ell) & (s.x < 4 * ell)
         deviation.append(np.max(np.abs(w[sel] - long_wave[sel])) / np.max(np.abs(w[sel])))
     assert deviation[1] < 0.1 and deviation[1] < deviation[0] / 2.5, deviation
+
+
+def test_gap_minimum_interior_or_far_field(coarse):
+    """x_bmin is the position of a real dip of b below the far-field gap 1; an advancing
+    front with films (C = 1, Rdot = 1) opens the gap everywhere, so its narrowest gap is the
+    far field (x_bmin None), not a round-off wiggle near an end of the strip."""
+    films, _ = coarse.solve(1.0, 0.01, 1.0, guess=None)
+    assert np.all(films.b > 1 - 1e-6)  # the profile itself: no dip anywhere
+    far = {"b_min": films.b.min(), "x_bmin": None, "b_min_where": "far field"}
+    assert gap_minimum(films) == far
+    static, _ = coarse.solve(0.0, 1.0, 0.0, guess=None)
+    got = gap_minimum(static)
+    k = int(np.argmin(static.b))
+    assert got["b_min_where"] == "interior" and got["b_min"] == static.b[k] < 0.99
+    assert got["x_bmin"] == static.x[k] > 0  # ahead of the front, where the liquid pulls
+    order = np.argsort(static.x)
+    x, b = static.x[order], static.b[order]
+    j = int(np.searchsorted(x, got["x_bmin"]))
+    assert b[j - 1] >= b[j] <= b[j + 1]  # a local minimum of the profile
+    # a synthetic profile: a dip above the tolerance is reported, one below it is not
+    shallow = dataclasses.replace(static, b=1 - 1e-9 * np.exp(-((static.x - 3.0) ** 2)))
+    assert gap_minimum(shallow)["x_bmin"] is None
+    deep = dataclasses.replace(static, b=1 - 1e-3 * np.exp(-((static.x - 3.0) ** 2)))
+    assert abs(gap_minimum(deep)["x_bmin"] - 3.0) < 0.1

@@ -79,7 +79,7 @@ def cmd_wave(args) -> int:
     params = _strip(tw, fastest, speed, args.C, args.refine)
     if sweep is None:
         sol = tw.wave_solution(args.Rdot, args.Gamma, args.C, params)
-        print(json.dumps(sol.summary(), indent=2))
+        print(json.dumps(tw.wave_summary(sol), indent=2))
         solutions = [sol]
     else:
         speeds = np.linspace(*sweep)

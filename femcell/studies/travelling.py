@@ -34,8 +34,10 @@ __all__ = [
     "BRANCH_COLUMNS",
     "critical_retreat_speed",
     "decay_length",
+    "gap_minimum",
     "strip_for",
     "wave_branch",
+    "wave_summary",
     "wave_solution",
     "wave_solver",
     "write_branch_csv",
@@ -44,6 +46,34 @@ __all__ = [
 
 BRANCH_COLUMNS = ("Rdot", "Gamma", "C", "q", "dp", "m", "b_min", "x_bmin", "iterations")
 _SOLVERS: dict[StripParams, TravellingWave] = {}
+
+
+#: a dip of the gap below the far-field gap 1 counts as a minimum only when deeper than this
+#: (far out the profile carries round-off wiggles of ~1e-11 about b = 1, which mean nothing)
+GAP_DIP_TOL = 1e-6
+
+
+def gap_minimum(sol: WaveSolution, tol: float = GAP_DIP_TOL) -> dict:
+    """Where the gap really is narrowest: ``b_min``, ``x_bmin`` and ``b_min_where``.
+
+    ``b_min_where`` is "interior" when b has a local minimum inside the strip that lies more
+    than ``tol`` below the far-field gap b = 1 (then ``x_bmin`` is its position, the front's
+    frame); otherwise the gap is nowhere narrower than far away, ``b_min_where`` is
+    "far field", ``x_bmin`` is None and ``b_min`` is 1 up to ``tol`` (the raw argmin would sit
+    on a round-off wiggle near an end of the strip, e.g. x ~ 319, which means nothing).
+    """
+    order = np.argsort(sol.x, kind="stable")
+    b = sol.b[order]
+    i = int(np.argmin(b))
+    inside = 0 < i < b.size - 1
+    if inside and b[i] < 1.0 - tol:
+        return {"b_min": float(b[i]), "x_bmin": float(sol.x[order][i]), "b_min_where": "interior"}
+    return {"b_min": float(b[i]), "x_bmin": None, "b_min_where": "far field"}
+
+
+def wave_summary(sol: WaveSolution) -> dict:
+    """The solution's JSON scalars with ``x_bmin`` taken from :func:`gap_minimum`."""
+    return {**sol.summary(), **gap_minimum(sol)}
 
 
 def decay_length(Rdot: float, C: float = 0.0) -> float:
