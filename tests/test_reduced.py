@@ -126,13 +126,19 @@ def test_step_equations_jacobian(law):
             assert J[i][j] == pytest.approx(fd, rel=1e-6, abs=1e-9), (i, j)
 
 
-def test_front_table_cached_and_inverse(tmp_path):
-    """The travelling-wave table (coarse): built once, then read from the cache; the speed
+def test_front_table_cached_and_inverse(tmp_path, capfd):
+    """The travelling-wave table (coarse): built once, with a notice naming the estimate and
+    the cache file and progress over the speeds, then read silently from the cache; the speed
     inverse recovers Rdot; q_front = (1 - m) Rdot < Rdot with films."""
     kw = dict(Rdot_max=3.0, Rdot_min=-1.0, step=1.0, refine=0.5, cache_dir=tmp_path)
     a = front_table(0.1, 1 / 12, **kw)
+    built = capfd.readouterr().err.splitlines()
     b = front_table(0.1, 1 / 12, **kw)
-    assert len(list(tmp_path.glob("front-*.npz"))) == 1
+    assert capfd.readouterr().err == ""
+    (path,) = tmp_path.glob("front-*.npz")
+    assert built[0].startswith("femcell: building the travelling-wave front table")
+    assert "5 speeds from -1 to 3" in built[0] and built[0].endswith(f"cached in {path}")
+    assert "speeds=1/5" in built[1] and built[-1].strip().startswith("5 speeds solved in")
     assert np.array_equal(a.q, b.q) and np.array_equal(a.dp, b.dp)
     assert a.speed(float(a.q_front(2.5))) == pytest.approx(2.5, abs=1e-10)
     pos = a.Rdot > 0
@@ -159,6 +165,32 @@ def test_bulge_table_drops_repeated_fluxes(tmp_path):
     table = bulge_table(h_surface=0.1, cache_dir=tmp_path)
     assert np.array_equal(table.q, [0.0, 0.5, 1.0, 1.2, 1.3])
     assert table.dp_bulge(1.1) == pytest.approx(0.11)
+
+
+def test_reduced_run_needs_no_mpi(tmp_path):
+    """With its tables at hand the reduced model (and the CLI module) import neither mpi4py nor
+    the FEM stack (a fresh interpreter: this test process has them loaded already)."""
+    import subprocess
+    import sys
+
+    code = f"""
+import sys
+import numpy as np
+import femcell.cli, femcell.cli.run
+from femcell.config.scene import load_scene
+from femcell.studies.reduced import BulgeTable, FrontTable, run_reduced
+Rdot = np.linspace(-5.0, 200.0, 400)
+front = FrontTable(0.0, 0.0, Rdot, Rdot.copy(), np.zeros_like(Rdot), np.ones_like(Rdot))
+q = np.linspace(0.0, 3.0, 31)
+bulge = BulgeTable(q, np.zeros_like(q), np.ones_like(q))
+summary = run_reduced(load_scene("two-phase-st"), {str(tmp_path)!r}, front, bulge)
+assert summary["outcome"] == "escaped", summary
+print(sorted(m for m in ("mpi4py", "dolfinx", "petsc4py", "gmsh", "ufl") if m in sys.modules))
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
+    assert (tmp_path / "series.csv").is_file()
 
 
 def test_table_range_checked():

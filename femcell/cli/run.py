@@ -97,10 +97,20 @@ def _report(name: str, scene, summary: dict, out: Path, stop) -> int:
     return EXIT_OK
 
 
-def _run_reduced(scene, out) -> int:
+def _launcher_rank() -> int:
+    """This process's MPI rank as the launcher tells it (the reduced model needs no mpi4py)."""
+    import os
+
+    for name in ("OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK"):
+        if os.environ.get(name, "").isdigit():
+            return int(os.environ[name])
+    return 0
+
+
+def _run_reduced(scene, out, quiet: bool) -> int:
     from ..studies.reduced import run_reduced
 
-    summary = run_reduced(scene, out)
+    summary = run_reduced(scene, out, quiet=quiet)
     print(
         f"{scene.name}: reduced model, {summary['outcome']} at t = {summary['t_final']:.6g}"
         f" after {summary['steps']} steps; results in {out}"
@@ -109,16 +119,17 @@ def _run_reduced(scene, out) -> int:
 
 
 def cmd_run(args) -> int:
-    from mpi4py import MPI
-
-    from ..io.output import OutputError
     from ..io.rundir import check_out_dir, check_resume
 
     check_out_dir(args.out, args.resume, args.overwrite)
     scene = _scene(args)
+    if args.model == "reduced":  # no MPI, no FEM stack while the tables are cached
+        return _run_reduced(scene, args.out, args.quiet) if _launcher_rank() == 0 else 0
+    from mpi4py import MPI
+
+    from ..io.output import OutputError
+
     rank0 = MPI.COMM_WORLD.rank == 0
-    if args.model == "reduced":
-        return _run_reduced(scene, args.out) if rank0 else 0
     if args.resume:
         done = check_resume(args.out, scene).finished  # a refusal here writes nothing
         if done is not None:

@@ -51,14 +51,14 @@ from femcell import __version__
 from femcell.config.scene import Scene
 from femcell.config.units import si_summary
 from femcell.io.fields import append_run_fields, gather_fields, prune_run_fields, write_final_vtu
-from femcell.io.results import complete_rows, load_checkpoint, read_csv
+from femcell.io.results import SERIES_COLUMNS, complete_rows, load_checkpoint, read_csv
 from femcell.io.rundir import SCENE_FILE, canonical_toml, clear_run_dir, scene_hash
 
 __all__ = [
     "DIAGNOSTICS_COLUMNS",
     "OUTCOMES",
     "OutputError",
-    "SERIES_COLUMNS",
+    "SERIES_COLUMNS",  # re-exported from femcell.io.results
     "Profile",
     "RunWriter",
     "StepRecord",
@@ -66,7 +66,6 @@ __all__ = [
     "to_json",
 ]
 
-SERIES_COLUMNS = ("t", "R", "Rdot", "p_b", "Q", "b_min", "r_bmin")
 DIAGNOSTICS_COLUMNS = ("t", "dt", "newton_its", "volume_error", "Q_out")
 OUTCOMES = ("escaped", "diverged", "choked", "pinched", "steady", "t_end", "interrupted", "failed")
 

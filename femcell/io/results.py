@@ -23,7 +23,19 @@ from typing import Any
 import h5py
 import numpy as np
 
-__all__ = ["RunData", "complete_rows", "load_checkpoint", "load_run", "load_summary", "read_csv"]
+__all__ = [
+    "RunData",
+    "SERIES_COLUMNS",
+    "complete_rows",
+    "load_checkpoint",
+    "load_run",
+    "load_summary",
+    "read_csv",
+]
+
+#: the columns of series.csv (defined here, without MPI, so that the reduced model can write a
+#: series without importing mpi4py; femcell.io.output re-exports it)
+SERIES_COLUMNS = ("t", "R", "Rdot", "p_b", "Q", "b_min", "r_bmin")
 
 
 def complete_rows(path: Path, warn: bool = True) -> tuple[list[str], list[list[str]]]:

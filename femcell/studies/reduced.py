@@ -26,6 +26,7 @@ import csv
 import hashlib
 import json
 import math
+import sys
 import time
 from bisect import bisect_right
 from dataclasses import asdict, dataclass
@@ -36,7 +37,8 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from ..config.scene import Scene, SceneError, load_scene
-from ..io.output import SERIES_COLUMNS
+from ..io.progress import ProgressBar
+from ..io.results import SERIES_COLUMNS
 from ..physics.gas import Step, injection_law
 
 __all__ = [
@@ -44,6 +46,7 @@ __all__ = [
     "FrontTable",
     "CACHE_DIR",
     "bulge_table",
+    "front_build_estimate",
     "front_table",
     "infer_flux",
     "reduced_series",
@@ -61,11 +64,14 @@ def _cache_file(kind: str, key: dict, cache_dir) -> Path | None:
     return Path(cache_dir) / f"{kind}-{digest}.npz"
 
 
-def _load_or_build(kind: str, key: dict, cache_dir, build) -> dict:
+def _load_or_build(kind: str, key: dict, cache_dir, build, notice=None) -> dict:
+    """The cached arrays, or ``build()`` them (after ``notice(path)``, which tells the user)."""
     path = _cache_file(kind, key, cache_dir)
     if path is not None and path.is_file():
         with np.load(path) as data:
             return {k: data[k] for k in data.files}
+    if notice is not None:
+        notice(path)
     t0 = time.perf_counter()
     arrays = build()
     arrays["build_seconds"] = np.array(time.perf_counter() - t0)
@@ -175,6 +181,47 @@ class FrontTable:
         return self._dp.value_and_slope(Rdot)
 
 
+#: seconds per travelling-wave solution on the refine-1 strip of Rdot_max = 60, measured while
+#: building the table on the shared 2-core machine (load ~15); the cost scales with the number
+#: of bottom nodes (the dense Newton system), i.e. about linearly in refine
+SECONDS_PER_SPEED = 13.0
+
+
+def front_build_estimate(speeds: int, refine: float = 1.0) -> float:
+    """Rough wall seconds to build a front table of ``speeds`` solutions (the bar corrects it)."""
+    return speeds * SECONDS_PER_SPEED * refine
+
+
+def _say(quiet: bool, text: str) -> None:
+    if not quiet:
+        print(f"femcell: {text}", file=sys.stderr, flush=True)
+
+
+class _SpeedProgress(ProgressBar):
+    """femcell's progress bar counting solved speeds (instead of time) with its own ETA."""
+
+    def __init__(self, total: int, quiet: bool):
+        super().__init__(float(total), two_phase=False, quiet=quiet, every_s=30.0)
+        self.done, self._t0 = 0, time.perf_counter()
+
+    def values(self, t, R, b_min, dt) -> dict[str, str]:
+        elapsed = time.perf_counter() - self._t0
+        left = elapsed / max(self.done, 1) * (self.t_end - self.done)
+        shown = {"speeds": f"{self.done}/{self.t_end:.0f}", "Rdot": f"{R:.4g}"}
+        return {**shown, "b_min": f"{b_min:.4f}", "left": f"{left / 60:.1f} min"}
+
+    def solved(self, solution) -> None:
+        self.done += 1
+        self.update(float(self.done), solution.Rdot, solution.b_min, 0.0)
+
+    def close(self, outcome: str | None = None) -> None:
+        if self.enabled and not self.terminal and self.t_end > 0:  # a log's last line
+            minutes = (time.perf_counter() - self._t0) / 60
+            print(f"  {self.done} speeds solved in {minutes:.1f} min", file=self.stream)
+            self.t_end = 0.0  # once
+        super().close(outcome)
+
+
 def front_table(
     Gamma: float,
     C: float,
@@ -183,21 +230,39 @@ def front_table(
     step: float = 0.5,
     refine: float = 1.0,
     cache_dir=CACHE_DIR,
+    quiet: bool = False,
 ) -> FrontTable:
-    """The travelling-wave tables at (Gamma, C), built once (one strip) and cached."""
+    """The travelling-wave tables at (Gamma, C), built once (one strip) and cached.
+
+    Building takes minutes (see :func:`front_build_estimate`): unless ``quiet`` a one-line
+    notice with the estimate and the cache file, then a progress bar over the speeds, go to
+    stderr. A cached table is read silently.
+    """
     key = dict(Gamma=Gamma, C=C, Rdot_max=Rdot_max, Rdot_min=Rdot_min, step=step, refine=refine)
+    speeds = np.arange(Rdot_min, Rdot_max + 0.5 * step, step)
+    count = np.union1d(speeds, [0.0]).size  # the branch always solves the static front too
+
+    def notice(path):
+        minutes = front_build_estimate(count, refine) / 60
+        _say(
+            quiet,
+            f"building the travelling-wave front table (Gamma = {Gamma:g}, C = {C:g}, {count}"
+            f" speeds from {Rdot_min:g} to {Rdot_max:g}, refine {refine:g}): about"
+            f" {minutes:.0f} min, once; cached in {path}",
+        )
 
     def build():
         from .travelling import strip_for, wave_branch  # the FEM stack, only to build
 
-        speeds = np.arange(Rdot_min, Rdot_max + 0.5 * step, step)
-        br = wave_branch(speeds, Gamma, C, params=strip_for(Rdot_max, C, refine=refine))
+        with _SpeedProgress(count, quiet) as bar:
+            params = strip_for(Rdot_max, C, refine=refine)
+            br = wave_branch(speeds, Gamma, C, params=params, on_solution=bar.solved)
         return {
             k: br.column(c)
             for k, c in (("Rdot", "Rdot"), ("q", "q"), ("dp", "dp"), ("b_min", "b_min"))
         }
 
-    a = _load_or_build("front", key, cache_dir, build)
+    a = _load_or_build("front", key, cache_dir, build, notice)
     # with films q_front has a maximum (the front peels the walls apart, m -> 1, paper §5.3):
     # faster fronts carry less flux, so Rdot(q) is taken on the rising part only
     end = int(np.argmax(a["q"])) + 1
@@ -238,10 +303,21 @@ def bulge_table(
     R: float = 5.0,
     b_stop: float = 0.2,
     cache_dir=CACHE_DIR,
+    quiet: bool = False,
 ) -> BulgeTable:
     """dp_bulge(Q/Rout) from quasi-steady planar solutions with the front at R (no surface
-    tension), read in the flat middle third of the liquid region."""
+    tension), read in the flat middle third of the liquid region. Building says so on stderr
+    (unless ``quiet``) with an estimate: ~30 s at h_surface 0.2, ~3 min at 0.1 (measured, loaded
+    machine; the cost grows like h_surface^-2.5)."""
     key = dict(h_surface=h_surface, Rout=Rout, R=R, b_stop=b_stop)
+
+    def notice(path):
+        seconds = 30.0 * (0.2 / h_surface) ** 2.5
+        _say(
+            quiet,
+            f"building the rim-bulge table (h_surface = {h_surface:g}): about {seconds:.0f} s,"
+            f" once; cached in {path}",
+        )
 
     def build():
         from .quasisteady import pressure_branch, quasi_steady_model  # the FEM stack
@@ -267,7 +343,7 @@ def bulge_table(
             "b_min": np.concatenate([[1.0], branch.b_min]),
         }
 
-    a = _load_or_build("bulge", key, cache_dir, build)
+    a = _load_or_build("bulge", key, cache_dir, build, notice)
     end = int(np.argmax(a["q"])) + 1  # past the largest flux (choking) the branch turns back
     # near the fold the pressure-continued branch can repeat a flux (steps in p_b whose Q
     # agree to round-off): keep the points where Q strictly increases, so Q -> dp is a function
@@ -377,8 +453,12 @@ def run_reduced(
     front: FrontTable | None = None,
     bulge: BulgeTable | None = None,
     dR: float = 0.05,
+    quiet: bool = False,
 ) -> dict:
-    """``femcell run SCENE --model reduced``: series.csv and summary.json into ``out_dir``."""
+    """``femcell run SCENE --model reduced``: series.csv and summary.json into ``out_dir``.
+
+    The tables not given are read from the cache or built (minutes; a notice and a progress
+    bar on stderr unless ``quiet``)."""
     if scene.cell.nu != 0.5:
         # a compressible slab deflects under the far-field pressure ramp itself (w = p / (lambda
         # + 2)), so there is no translation-invariant front for the travelling-wave tables
@@ -387,8 +467,8 @@ def run_reduced(
             " incompressible slab, cell.nu = 0.5"
         )
     b = scene.bubble
-    front = front or front_table(b.Gamma, b.C)
-    bulge = bulge or bulge_table()
+    front = front or front_table(b.Gamma, b.C, quiet=quiet)
+    bulge = bulge or bulge_table(quiet=quiet)
     p = ReducedParams(scene.cell.Rout, b.Rinit, b.H, scene.stopping.t_end)
     t0 = time.perf_counter()
     rows = reduced_series(front, bulge, injection_law(scene), p, dR=dR)

@@ -172,17 +172,26 @@ class Branch:
 
 
 def wave_branch(
-    Rdots, Gamma: float = 0.0, C: float = 0.0, params: StripParams | None = None, tol=1e-3
+    Rdots,
+    Gamma: float = 0.0,
+    C: float = 0.0,
+    params: StripParams | None = None,
+    tol=1e-3,
+    on_solution=None,
 ) -> Branch:
     """Solutions at every requested Rdot reachable from 0; stops at the critical retreat speed.
 
     Requested speeds below the critical one are dropped; the critical speed (bracket and
     extrapolation, see :func:`critical_retreat_speed`) is then recorded in ``Branch.critical``.
+    ``on_solution(solution)``, if given, is called as each requested speed (and the static
+    front) is solved, e.g. to show progress.
     """
+    report = on_solution or (lambda solution: None)
     Rdots = np.unique(np.asarray(Rdots, dtype=float))
     solver = wave_solver(params or strip_for(float(Rdots.max(initial=0.0)), C))
     branch = Branch(Gamma, C)
     static, X0 = solver.solve(0.0, Gamma, C)
+    report(static)
     found = {0.0: static}
     for side in (Rdots[Rdots > 0], Rdots[Rdots < 0][::-1]):
         Rdot, X = 0.0, X0
@@ -195,6 +204,7 @@ def wave_branch(
                     branch.critical = critical_retreat_speed(solver, Rdot, X, Gamma, C, tol, b_min)
                 break
             Rdot, found[float(target)] = float(target), sol
+            report(sol)
     branch.solutions = [found[r] for r in sorted(found)]  # the static front always included
     return branch
 
