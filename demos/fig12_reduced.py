@@ -68,12 +68,40 @@ def scene_for(Rout: float, h: float, t_end: float | None = None):
     return load_scene("two-phase-st", sets)
 
 
+#: what a stored full run must share with the requested case to be reused (older runs lack
+#: later numerics options, which do not change the series beyond the step tolerance)
+CASE_KEYS = {
+    "cell": ("Rout", "geometry"),
+    "injection": ("law", "Q0"),
+    "bubble": ("Rinit", "Gamma", "C", "H"),
+    "numerics": ("h_surface", "step_tol"),
+}
+
+
+def reusable(scene, run_dir: Path) -> bool:
+    """run_dir holds a finished run of this case (same CASE_KEYS)."""
+    path = run_dir / "summary.json"
+    if not path.is_file():
+        return False
+    stored, wanted = json.loads(path.read_text()).get("scene", {}), scene.to_dict()
+    return all(
+        stored.get(section, {}).get(k) == wanted[section][k]
+        for section, keys in CASE_KEYS.items()
+        for k in keys
+    )
+
+
 def full_run(scene, run_dir: Path) -> dict:
-    """The full model's series (run now unless run_dir already holds a finished run)."""
-    if not (run_dir / "summary.json").is_file():
+    """The full model's series (run now unless run_dir already holds a finished run of it)."""
+    if not reusable(scene, run_dir):
+        if (run_dir / "summary.json").is_file():
+            raise SystemExit(f"fig12: {run_dir} holds a run of another case: move it or --full")
         from femcell.stepping.stepper import run
 
+        print(f"fig12: full run into {run_dir} (minutes)", flush=True)
         run(scene, run_dir, progress=False)
+    else:
+        print(f"fig12: reusing the full run in {run_dir}", flush=True)
     series = np.genfromtxt(run_dir / "series.csv", delimiter=",", names=True)
     summary = json.loads((run_dir / "summary.json").read_text())
     return {"series": series, "wall_s": summary.get("wall_s", summary.get("wall_time"))}
@@ -117,9 +145,9 @@ def draw(results, path: Path):
         axes[1].plot(s["R"], Rout * np.log(Rout / s["R"]), ":", c=c)
         axes[2].plot(s["R"], s["Q"], c=c)
         axes[2].plot(s["R"], res["cmp"]["inferred"]["Q_inferred"], "--", c=c)
-    axes[0].set(xlabel="R", ylabel="Rdot", yscale="log")
-    axes[1].set(xlabel="R", ylabel="p_b")
-    axes[2].set(xlabel="R", ylabel="Q")
+    axes[0].set(xlabel="R", ylabel="Rdot", yscale="log", title="(a) full —, reduced --, Q0/R ⋯")
+    axes[1].set(xlabel="R", ylabel="p_b", title="(b) full —, reduced --, Q0 ln(Rout/R) ⋯")
+    axes[2].set(xlabel="R", ylabel="Q", title="(c) true —, inferred q_front(Rdot) R --")
     axes[0].legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
