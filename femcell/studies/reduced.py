@@ -181,15 +181,15 @@ class FrontTable:
         return self._dp.value_and_slope(Rdot)
 
 
-#: seconds per travelling-wave solution on the refine-1 strip of Rdot_max = 60, measured while
-#: building the table on the shared 2-core machine (load ~15); the cost scales with the number
-#: of bottom nodes (the dense Newton system), i.e. about linearly in refine
-SECONDS_PER_SPEED = 13.0
+#: wall seconds per speed of a front table: 597 s for the 43 speeds of the refine-1, Rdot <= 40
+#: table (564 s at refine 0.5: the cost hardly depends on refine), measured on the shared 2-core
+#: machine under a load of ~20; a rough figure for the notice, the progress bar corrects it
+SECONDS_PER_SPEED = 14.0
 
 
-def front_build_estimate(speeds: int, refine: float = 1.0) -> float:
-    """Rough wall seconds to build a front table of ``speeds`` solutions (the bar corrects it)."""
-    return speeds * SECONDS_PER_SPEED * refine
+def front_build_estimate(speeds: int) -> float:
+    """Rough wall seconds to build a front table of ``speeds`` solutions (see above)."""
+    return speeds * SECONDS_PER_SPEED
 
 
 def _say(quiet: bool, text: str) -> None:
@@ -243,7 +243,7 @@ def front_table(
     count = np.union1d(speeds, [0.0]).size  # the branch always solves the static front too
 
     def notice(path):
-        minutes = front_build_estimate(count, refine) / 60
+        minutes = front_build_estimate(count) / 60
         _say(
             quiet,
             f"building the travelling-wave front table (Gamma = {Gamma:g}, C = {C:g}, {count}"
