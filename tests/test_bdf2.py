@@ -5,6 +5,7 @@ step control, the order of convergence in dt, and an exact resume."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -314,3 +315,26 @@ def test_bdf2_syringe_run_conserves_gas_to_round_off():
     summary = run(scene, None, progress=False, observers=[watcher])
     assert summary["steps"] > 10 and summary["integrator"] == "bdf2"
     assert max(abs(e) for e in watcher.errors) < 1e-9
+
+
+def test_single_phase_bdf2_run_ends_steady_near_the_backward_euler_steady_state():
+    """The steady test holds max |db/dt| < steady_tol over a span of time, not a count of steps:
+    BDF2's steps double as the film settles (2, 4, 8, ...), so 5 steps below the tolerance ran
+    past t_end = 20. It now ends steady a few time units after backward Euler (t = 3.82 in the
+    golden series; the gap is BDF2's own step there, the stretch it ends is 4 long), at the
+    same p_b to 2e-5, well before t_end."""
+    from femcell.stepping.events import EventDetector
+
+    golden = np.loadtxt(Path(__file__).parent / "golden" / "single-phase.csv", delimiter=",")
+    t_be, p_b_be = golden[-1, 0], golden[-1, 3]
+    scene = load_scene(
+        "single-phase",
+        ["numerics.h_surface=0.2", "numerics.preset='fast'", "numerics.integrator='bdf2'"],
+    )
+    summary = run(scene, None, progress=False)
+    series = summary["series"]
+    assert summary["outcome"] == "steady" and summary["integrator"] == "bdf2"
+    t_final, dt_last = series["t"][-1], series["dt"][-1]
+    assert dt_last >= EventDetector.STEADY_SPAN  # one step below the tolerance sufficed
+    assert t_be < t_final < t_be + 7.0 < scene.stopping.t_end
+    assert series["p_b"][-1] == pytest.approx(p_b_be, rel=2e-5)

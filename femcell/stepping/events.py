@@ -6,9 +6,11 @@
 * ``"diverged"`` (compressible gas): the flux diverges as the bubble reaches the rim with
   overpressure left (:func:`femcell.stepping.choke.flux_diverging`);
 * ``"escaped"``: the bubble reaches the rim, Rout - R < ``stopping.escape_gap`` (two-phase);
-* ``"steady"``: the film stops changing, max |db/dt| < ``stopping.steady_tol`` over
-  :attr:`EventDetector.STEADY_STEPS` consecutive steps (single-phase only: a moving front with
-  a tiny deformation is not steady);
+* ``"steady"``: the film stops changing, max |db/dt| < ``stopping.steady_tol`` at every step
+  of a stretch of at least :attr:`EventDetector.STEADY_SPAN` in time (single-phase only: a
+  moving front with a tiny deformation is not steady). A span of time, not a number of steps:
+  BDF2's steps double as the film settles, so a fixed count of steps came to cover most of the
+  run; with backward Euler's dt_max = 0.1 the span is the former 5 steps exactly;
 * ``"t_end"``: the final time is reached.
 
 The events with a threshold should end a run on their criterion, not a whole step past it:
@@ -26,6 +28,7 @@ criterion, the flux that diverged).
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 
@@ -42,8 +45,11 @@ class EventDetector:
     """Which event, if any, the latest accepted step triggers (keeps the steady-step count and,
     for compressible gas, the collapse watch)."""
 
-    #: Consecutive steps below ``stopping.steady_tol`` that make a run "steady".
-    STEADY_STEPS = 5
+    #: A run is "steady" once max |db/dt| stayed below ``stopping.steady_tol`` over this time
+    #: (from the start of the first step below it): 5 steps at the default dt_max = 0.1.
+    STEADY_SPAN = 0.5
+    #: The span counts as reached within this relative rounding (t is a sum of step sizes).
+    SPAN_RTOL = 1e-9
     #: t counts as t_end within this relative rounding (t is a sum of step sizes).
     T_END_RTOL = 1e-12
 
@@ -52,7 +58,8 @@ class EventDetector:
         self.stopping = scene.stopping
         self.two_phase = scene.two_phase
         self.Rout = scene.cell.Rout
-        self.steady_count = 0
+        self.steady_count = 0  # steps in the current stretch below steady_tol
+        self.steady_since = math.nan  # when that stretch began
         self.collapse = CollapseWatch.from_scene(scene) if scene.compressible else None
         self.note = ""
 
@@ -86,11 +93,15 @@ class EventDetector:
         """The collapse watch's record (a resumed run goes on watching the same trend)."""
         watch = self.collapse
         return dict(
+            steady_since=np.array(self.steady_since),
             collapse_t=np.array(watch.t if watch else [], dtype=float),
             collapse_log_b=np.array(watch.log_b if watch else [], dtype=float),
         )
 
     def restore(self, ck: dict) -> None:
+        self.steady_since = float(ck.get("steady_since", math.nan))
+        if self.steady_count and math.isnan(self.steady_since):  # a checkpoint of the step rule
+            self.steady_count = 0
         if self.collapse is not None and "collapse_t" in ck:
             self.collapse.t = [float(v) for v in np.atleast_1d(ck["collapse_t"])]
             self.collapse.log_b = [float(v) for v in np.atleast_1d(ck["collapse_log_b"])]
@@ -123,9 +134,7 @@ class EventDetector:
         if self.two_phase and self.Rout - R < st.escape_gap:
             return "escaped"
         if st.steady_tol > 0 and not self.two_phase:
-            rate = np.max(np.abs(b - b_prev)) / dt
-            self.steady_count = self.steady_count + 1 if rate < st.steady_tol else 0
-            if self.steady_count >= self.STEADY_STEPS:
+            if self.steady_reached(t, float(np.max(np.abs(b - b_prev))) / dt, dt):
                 return "steady"
         if t >= st.t_end * (1 - self.T_END_RTOL):
             return "t_end"
@@ -160,3 +169,24 @@ class EventDetector:
         outcome = probe.detect(t, R, b, b_prev, dt, Q, p_b)
         self.note = probe.note
         return outcome
+
+    def steady_reached(self, t: float, rate: float, dt: float) -> bool:
+        """Whether the film has been still long enough: the mean rate max |db/dt| over each
+        step (the change over the step / dt, the same for either integrator) below
+        ``stopping.steady_tol`` at every step since ``steady_since``, at least STEADY_SPAN
+        ago. The steady time then no longer depends on how many steps the stretch takes."""
+        tol = self.stopping.steady_tol
+        if rate >= tol:
+            self.steady_count, self.steady_since = 0, math.nan
+            return False
+        if self.steady_count == 0:
+            self.steady_since = t - dt
+        self.steady_count += 1
+        held = t - self.steady_since
+        if held < self.STEADY_SPAN * (1 - self.SPAN_RTOL):
+            return False
+        self.note = (
+            f"max |db/dt| < stopping.steady_tol = {tol:g} since t = {self.steady_since:.4g}"
+            f" ({self.steady_count} steps)"
+        )
+        return True
