@@ -189,9 +189,13 @@ def test_events_in_order_of_precedence():
     ev = EventDetector(scene)
     b = np.ones(4)
     assert ev.detect(0.1, 0.0, b * 0.04, b, 0.1) == "choked"
-    for k in range(ev.STEADY_STEPS - 1):
+    assert ev.STEADY_SPAN == 0.5  # below steady_tol over a span of time, not a step count
+    for k in range(1, 5):  # steps of 0.1 from t = 0: still 0.1 short of the span at t = 0.4
         assert ev.detect(0.1 * k, 0.0, b, b + 1e-5, 0.1) is None
     assert ev.detect(0.5, 0.0, b, b + 1e-5, 0.1) == "steady"
+    long_step = EventDetector(scene)  # one step as long as the span suffices (BDF2's steps)
+    assert long_step.detect(0.6, 0.0, b, b + 1e-5, 0.5) == "steady"
+    assert EventDetector(scene).detect(0.6, 0.0, b, b + 1e-5, 0.49) is None
     assert ev.detect(0.6, 0.0, b, b + 1.0, 0.1) is None and ev.steady_count == 0
     assert ev.detect(1.0 - 1e-13, 0.0, b, b + 1.0, 0.1) == "t_end"
     two = EventDetector(load_scene("two-phase"))
