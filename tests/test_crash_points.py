@@ -201,7 +201,7 @@ def test_met_asks_detect_again_without_counting_twice():
     steady = EventDetector(load_scene("single-phase", ["stopping.t_end=100"]))
     b = np.ones(5)
     out = scripted(steady, [(0.1 * k, 0.0, b, b, 0.1) for k in range(1, 10)])
-    assert out == [None] * (EventDetector.STEADY_STEPS - 1) + ["steady"]
+    assert out == [None] * 4 + ["steady"]  # STEADY_SPAN = 0.5 in steps of 0.1
 
     compressible = EventDetector(load_scene("near-choke", ["stopping.t_end=100"]))
     t = np.linspace(0.0, 0.999, 200)
