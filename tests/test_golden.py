@@ -4,9 +4,15 @@ The files in ``tests/golden/`` were written by ``tests/golden/make_golden.py`` b
 core-structure refactor (and rewritten only where a change was meant to move a number: the
 last step of the escaping scenes now lands on the escape criterion). A refactor must change no
 number. On one machine and BLAS the refactor reproduced every series to 1e-10 relative; the
-stored test allows 1e-9, because round-off of another BLAS or Debian release, amplified over a
-few hundred adaptive steps, was measured at 1.5e-10 to 2.6e-10 (two-phase-st: reference BLAS
-against OpenBLAS, a fresh Debian 12 root, Debian 13's dolfinx 0.9). For the same reason a Newton
+stored test allows 1e-8, because round-off of another BLAS, CPU or Debian release, amplified
+over a few hundred adaptive steps, was measured at 1.5e-10 to 2.6e-10 (two-phase-st: reference
+BLAS against OpenBLAS, a fresh Debian 12 root, Debian 13's dolfinx 0.9) and at 1.5e-9 to
+3.2e-9 on another CPU with the same packages (an AMD EPYC with OpenBLAS's Zen kernels against
+the machine the series were made on: experiment dt 3.2e-9, near-choke dt 1.5e-9,
+near-choke-bottle p_b 2.0e-9; every other scene below 1e-9). Regenerating the files on each
+machine would only move that spread to the next one; a change of the numerics moves a series by
+far more (a step-control or tolerance change by 1e-4 and up), and the step count and outcome
+are still compared exactly. For the same reason a Newton
 count may differ by one at a few steps (the SNES stops one iteration earlier or later when the
 residual sits at its tolerance) while every value still agrees. A column is compared relative to
 its largest magnitude (R, p_b, ... change sign or pass through zero).
@@ -26,7 +32,7 @@ sys.path.insert(0, str(GOLDEN))
 from make_golden import COLUMNS, golden_series  # noqa: E402
 
 SCENES = sorted(p.stem for p in GOLDEN.glob("*.csv"))
-RTOL = 1e-9
+RTOL = 1e-8
 ITS_SHARE = 0.05  # steps whose Newton count may differ, by one at most
 
 
