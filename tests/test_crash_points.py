@@ -16,6 +16,10 @@ main before the fix).
 
 from __future__ import annotations
 
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -24,6 +28,9 @@ from femcell.config.scene import load_scene
 from femcell.io.output import RunWriter
 from femcell.io.results import load_run
 from femcell.stepping.events import EventDetector
+from femcell.stepping.observers import ResultsRecorder, RunObserver
+from femcell.stepping.pinch import PINCH_STEPS
+from femcell.stepping.stepper import Stepper, run
 
 # A coarse two-phase run that escapes after about 30 steps (checkpoints every 4).
 QUICK = [
@@ -217,3 +224,224 @@ def test_met_asks_detect_again_without_counting_twice():
     assert scripted(two_phase, [(0.5, Rout - 2 * gap, ones, ones, 0.1)]) == [None]
     assert scripted(two_phase, [(0.6, Rout - 0.5 * gap, ones, ones, 0.1)]) == ["escaped"]
     assert scripted(two_phase, [(1.0, 1.0, ones, ones, 0.1)]) == ["t_end"]
+
+
+# -- runs that end at a step failure: "pinched" and "failed" ---------------------------------
+# The cheapest pinch found (README "Stability at the extremes", C = 100 row, made small):
+# Rout = 3 chokes at the rim first, Rout = 5 pinches after about 80 steps. Checkpoints at
+# every step, so a copy of the directory after any step is what a kill -9 there leaves.
+PINCHING = [
+    "bubble.C=100",
+    "cell.Rout=5",
+    "numerics.h_surface=0.2",
+    "output.checkpoint_every=1",
+    "output.fields_every=0",
+]
+# A failure without the pinch signature (about 40 steps): Newton fails with the constriction
+# 0.37 ahead of the front still at b = 0.75, far above PINCH_GAP.
+FAILING = ["bubble.C=100", "cell.Rout=10", "numerics.h_surface=0.3", "numerics.h_max=0.3"]
+FAILING += PINCHING[-2:]
+# Kept copies of the directory: enough to resume from before the pinch watch's whole window.
+KEPT = PINCH_STEPS + 3
+
+
+class Snapshots(RunObserver):
+    """Copies the run directory after each accepted step, keeping the last ``KEPT``. Observers
+    after the writer see a step once its row and checkpoint are on disk, so each copy is what
+    a kill -9 right after that step leaves ("running", rows up to its checkpoint)."""
+
+    def __init__(self, out, root):
+        self.out, self.root, self.dirs = out, root, {}
+
+    def on_step(self, step) -> None:
+        self.dirs[step.index] = self.root / f"step{step.index}"
+        shutil.copytree(self.out, self.dirs[step.index])
+        for old in [k for k in self.dirs if k <= step.index - KEPT]:
+            shutil.rmtree(self.dirs.pop(old))
+
+
+@dataclass
+class Ended:
+    """A run that ended at a step failure: its directory and the copies of its last steps."""
+
+    out: Path
+    data: object
+    snapshots: dict
+
+    def copy(self, back: int, to: Path) -> Path:
+        """A copy of the directory as a kill -9 ``back`` steps before the last accepted step
+        left it."""
+        return shutil.copytree(self.snapshots[self.data.summary["steps"] - back], to)
+
+
+def end_at_failure(tmp_path_factory, overrides, outcome) -> Ended:
+    root = tmp_path_factory.mktemp(outcome)
+    out, snapshots = root / "run", Snapshots(root / "run", root)
+    run(load_scene("two-phase-st", overrides), out, progress=False, observers=[snapshots])
+    data = load_run(out)
+    assert data.summary["outcome"] == outcome, data.summary["message"]
+    return Ended(out, data, snapshots.dirs)
+
+
+@pytest.fixture(scope="module")
+def pinched(tmp_path_factory):
+    return end_at_failure(tmp_path_factory, PINCHING, "pinched")
+
+
+@pytest.fixture(scope="module")
+def failed(tmp_path_factory):
+    return end_at_failure(tmp_path_factory, FAILING, "failed")
+
+
+def assert_same_end(out, reference):
+    """The series, profiles and summary of the uninterrupted run (no final fields: a run
+    that ends at a step failure has no final step)."""
+    got = load_run(out)
+    assert got.summary["outcome"] == reference.summary["outcome"], got.summary["message"]
+    assert got.summary["message"] == reference.summary["message"]
+    assert got.series["t"].size == reference.series["t"].size  # no row lost or doubled
+    for key, ref in reference.series.items():
+        assert np.allclose(got.series[key], ref, rtol=1e-10, atol=1e-12), key
+    assert np.allclose(got.profiles["t"], reference.profiles["t"], rtol=1e-10, atol=0)
+    assert got.summary["steps"] == reference.summary["steps"]
+    for key in SUMMARY_KEYS:
+        assert got.summary[key] == pytest.approx(reference.summary[key], rel=1e-10), key
+
+
+class StopAt(RunObserver):
+    """Interrupts the run (a clean stop, as on SIGTERM) after accepted step ``steps``."""
+
+    stop_reason = "interrupted by the test"
+
+    def __init__(self, steps: int):
+        self.steps = steps
+
+    def on_start(self, stepper) -> None:
+        self.stepper = stepper
+
+    def stop_requested(self) -> str | None:
+        return "interrupted" if self.stepper.steps >= self.steps else None
+
+
+@pytest.mark.parametrize("back", [0, 2, PINCH_STEPS])
+def test_resume_near_the_pinch_keeps_it(tmp_path, pinched, back):
+    """Used to: the pinch watch's rows (the last PINCH_STEPS + 1 accepted steps) lived only in
+    memory, so a run resumed from a checkpoint 0, 2 or 5 steps before its last accepted step
+    ended "failed" ("... last accepted state: b_min = 0.291 ...") where the uninterrupted run
+    ended "pinched": the outcome depended on where the run had been interrupted."""
+    out = pinched.copy(back, tmp_path / "run")
+    assert load_run(out).summary["outcome"] == "running"
+    assert cli("--out", str(out), "--resume") == 0
+    assert_same_end(out, pinched.data)
+
+
+def test_interrupt_near_the_pinch_keeps_it(tmp_path, pinched):
+    """The same after a clean interrupt (SIGTERM's path: outcome "interrupted", a checkpoint
+    at the step it stopped after) three steps before the last accepted step; it used to end
+    "failed" as well."""
+    out = pinched.copy(PINCH_STEPS + 2, tmp_path / "run")
+    steps = pinched.data.summary["steps"]
+    stopped = run(
+        load_scene(out / "scene.toml"),
+        out,
+        progress=False,
+        resume=True,
+        observers=[StopAt(steps - 3)],
+    )
+    assert stopped["outcome"] == "interrupted" and stopped["steps"] == steps - 3
+    assert cli("--out", str(out), "--resume") == 0
+    assert_same_end(out, pinched.data)
+
+
+def crash_at_end(monkeypatch, point: str) -> None:
+    """Patch the writes after a step failure (ResultsRecorder.on_finish) so the run dies at
+    ``point``: "checkpoint" (before the final checkpoint is written), "checkpoint_summary"
+    (checkpoint.npz replaced, summary.json not yet) or "finish" (before the outcome)."""
+    ending = []
+    on_finish = ResultsRecorder.on_finish
+
+    def finishing(self, summary):
+        ending.append(True)
+        return on_finish(self, summary)
+
+    monkeypatch.setattr(ResultsRecorder, "on_finish", finishing)
+    original = getattr(RunWriter, point.split("_")[0])
+
+    def patched(self, *args):
+        if not ending:
+            return original(self, *args)
+        if point == "checkpoint_summary":
+            stale = (self.dir / "summary.json").read_bytes()
+            original(self, *args)
+            (self.dir / "summary.json").write_bytes(stale)
+        raise Crash(point)
+
+    monkeypatch.setattr(RunWriter, point.split("_")[0], patched)
+
+
+def count_steps(monkeypatch) -> list:
+    """Patch Stepper.advance to count the steps tried (none: nothing computed)."""
+    calls, advance = [], Stepper.advance
+
+    def counted(self):
+        calls.append(self.steps)
+        return advance(self)
+
+    monkeypatch.setattr(Stepper, "advance", counted)
+    return calls
+
+
+@pytest.mark.parametrize("point", ["checkpoint", "checkpoint_summary", "finish"])
+@pytest.mark.parametrize("outcome", ["pinched", "failed"])
+def test_killed_after_the_step_failure(tmp_path, monkeypatch, capsys, request, outcome, point):
+    """A run that ends at a step failure writes, after it, a checkpoint of its last accepted
+    state and then its outcome. Killed at any point of that, the resume ends with the
+    uninterrupted run's outcome and message, exit 0 (pinched) or 1 (failed); once the final
+    checkpoint is written it computes nothing. Used to: a pinched run wrote no final
+    checkpoint, so a kill before its summary resumed from the last periodic one, with an
+    empty pinch watch: "failed" (even with a checkpoint at every step). A failed run killed
+    after its final checkpoint, or resumed once finished, tried the failing step again (up to
+    numerics.max_retries solves) before it recorded the same failure."""
+    ended = request.getfixturevalue(outcome)
+    code = 0 if outcome == "pinched" else 1
+    out = ended.copy(PINCH_STEPS + 1, tmp_path / "run")  # far enough back for the pinch watch
+    crash_at_end(monkeypatch, point)
+    with pytest.raises(Crash):
+        run(load_scene(out / "scene.toml"), out, progress=False, resume=True)
+    monkeypatch.undo()
+    assert load_run(out).summary["outcome"] == "running"
+    crashed = (out / "series.csv").read_bytes()
+    tried = count_steps(monkeypatch)
+    capsys.readouterr()
+    assert cli("--out", str(out), "--resume") == code
+    err = capsys.readouterr().err.strip()
+    assert_same_end(out, ended.data)
+    assert (out / "series.csv").read_bytes() == crashed  # no row added
+    if point == "checkpoint":  # the failure was not recorded: its step is tried again
+        assert tried == [ended.data.summary["steps"]]
+    else:
+        assert tried == []
+        assert len(err.splitlines()) == 1 and f"had already ended ({outcome} at t =" in err
+        assert "nothing computed" in err and ended.data.summary["message"] in err
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert cli("--out", str(out), "--resume") == code  # and now it is finished for good
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"already finished ({outcome} at t =" in err
+    assert tried in ([], [ended.data.summary["steps"]])  # nothing more
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+
+
+def test_finished_failed_run_resumes_to_itself(tmp_path, monkeypatch, capsys, failed):
+    """Used to: resuming a run recorded "failed" at a step tried the failing step again and
+    rewrote summary.json; now, like a finished run, nothing is computed or rewritten, and the
+    exit status stays 1 (the run failed), the one line naming the failure."""
+    out = shutil.copytree(failed.out, tmp_path / "run")
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    tried = count_steps(monkeypatch)
+    capsys.readouterr()
+    assert cli("--out", str(out), "--resume") == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "already finished (failed at t =" in err
+    assert failed.data.summary["message"] in err and "nothing to do" in err
+    assert tried == []
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before

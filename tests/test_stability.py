@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from femcell.config.scene import load_scene
-from femcell.io.results import load_run
+from femcell.io.output import RunWriter
+from femcell.io.results import load_checkpoint, load_run
 from femcell.stepping.pinch import PINCH_GAP, PINCH_REACH, PinchWatch
 from femcell.stepping.stepper import EVENT_TOL, run
 from femcell.studies.travelling import strip_for, wave_branch, wave_solution
@@ -185,6 +186,35 @@ def test_pinch_ignores_the_rim_and_constrictions_out_of_reach():
     watch = PinchWatch(scene, np.linspace(0.0, 20.0, 401))
     pinch_rows(watch, closing, R=(1.0, 1.0, 0.99, 0.98, 0.97, 0.96))  # the front moves away
     assert watch.reason() is None
+
+
+def test_pinch_watch_round_trips_through_a_checkpoint(tmp_path):
+    """Used to: the watch's rows lived only in memory, so a run resumed within PINCH_STEPS
+    steps of its pinch saw too few of them and ended "failed" (tests/test_crash_points.py
+    runs that case). The rows now go through checkpoint.npz and back unchanged; an older
+    checkpoint without them restores an empty watch, as a resume used to."""
+    scene = load_scene("two-phase-st", ["bubble.C=10"])
+    r = np.linspace(0.0, 20.0, 401)
+    full = PinchWatch(scene, r)
+    pinch_rows(full, [0.30, 0.28, 0.26, 0.24, 0.22, 0.20])
+    steps = list(full.rows)  # (t, R, Rdot, b, r) of six closing steps
+    watch = PinchWatch(scene, r)
+    watch.rows.extend(steps[:3])  # checkpointed three steps before the failure
+    writer = RunWriter(tmp_path, None, scene.to_dict(), r, True)
+    writer.checkpoint({"t": 0.125, **watch.checkpoint()})
+    resumed, old = PinchWatch(scene, r), PinchWatch(scene, r)
+    resumed.restore(load_checkpoint(tmp_path))
+    old.restore({"t": 0.125})  # a checkpoint written before the rows were kept
+    assert resumed.rows == watch.rows and resumed.rows.maxlen == watch.rows.maxlen
+    for w in (resumed, old):  # the three steps after the checkpoint
+        w.rows.extend(steps[3:])
+    assert resumed.reason() == full.reason() is not None
+    assert old.reason() is None  # too few rows: what made such a resume end "failed"
+    empty = PinchWatch(load_scene("two-phase"), r)  # no surface tension: nothing watched
+    assert empty.checkpoint()["pinch_rows"].shape == (0, 5)
+    writer.checkpoint({"t": 0.125, **empty.checkpoint()})
+    empty.restore(load_checkpoint(tmp_path))
+    assert len(empty.rows) == 0
 
 
 @pytest.mark.slow
