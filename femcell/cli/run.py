@@ -8,7 +8,8 @@ refuses a scene that differs from it. A finished run resumes to itself (nothing 
 SIGINT and SIGTERM end the current step, write a checkpoint and the outcome "interrupted", and
 exit with 128 + the signal number (130, 143); a second signal exits at once (the rows written so
 far stay whole, a resume restarts from the last checkpoint). A run whose outcome is "failed"
-(no step size converges, or a write failed, e.g. a full disk) exits with 1.
+(no step size converges, or a write failed, e.g. a full disk) exits with 1, and so does its
+resume when the failure was at a step (recorded in the checkpoint: nothing is computed).
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ def _report(name: str, scene, summary: dict, out: Path, stop) -> int:
             " was stopped; outcome recorded, nothing computed",
             file=sys.stderr,
         )
-        return EXIT_OK
+        return EXIT_FAILED if summary["outcome"] == "failed" else EXIT_OK
     if summary["outcome"] == "interrupted":
         print(
             f"femcell run: {summary['message']} {where}; checkpoint written; continue with"
@@ -133,13 +134,15 @@ def cmd_run(args) -> int:
     if args.resume:
         done = check_resume(args.out, scene).finished  # a refusal here writes nothing
         if done is not None:
+            failed = done["outcome"] == "failed"  # at a step: the same step would fail again
+            why = f": {done.get('message')}" if failed else ""
             if rank0:
                 print(
                     f"femcell run: {args.out} already finished ({done['outcome']} at t ="
-                    f" {done['t_final']:.6g} after {done['steps']} steps); nothing to do",
+                    f" {done['t_final']:.6g} after {done['steps']} steps{why}); nothing to do",
                     file=sys.stderr,
                 )
-            return 0
+            return EXIT_FAILED if failed else EXIT_OK
 
     from ..stepping.stepper import run
     from .signals import SignalStop

@@ -75,6 +75,13 @@ class LinearSolve(ABC):
     def begin_solve(self) -> None:  # noqa: B027 (optional hook: most strategies keep nothing)
         """A new Newton solve starts (caches that live for one solve are dropped)."""
 
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """What the strategy keeps from one time step to the next (for a run's checkpoint)."""
+        return {}
+
+    def restore(self, ck: dict) -> None:  # noqa: B027 (optional hook: most keep nothing)
+        """Take back what :meth:`checkpoint` gave (absent keys: start afresh)."""
+
     @abstractmethod
     def factor(self, lin: Linearisation) -> None:
         """Prepare solves with the Jacobian ``lin``."""
@@ -170,6 +177,23 @@ class KeptSchurSolve(SchurSolve):
         self._columns_now = self._singular_columns(lin)
         if self._stale or self._lu is None:
             self._refresh()
+
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """The kept LU: GMRES preconditioned by another one ends elsewhere within TOL, so a
+        resumed run without it leaves the uninterrupted run's steps at round-off, enough to
+        decide whether a step near a failure converges."""
+        if self._lu is None:
+            return {}
+        lu, piv = self._lu
+        return dict(kept_lu=lu, kept_piv=piv, kept_stale=np.array(self._stale))
+
+    def restore(self, ck: dict) -> None:
+        lu, piv = ck.get("kept_lu"), ck.get("kept_piv")
+        if lu is None or np.ndim(lu) != 2 or np.shape(lu)[0] != self.problem.nf:
+            self._lu, self._stale = None, True  # none kept (or another film): factor afresh
+            return
+        self._lu = (np.array(lu, dtype=float), np.array(piv, dtype=np.int32))
+        self._stale = bool(ck.get("kept_stale", False))
 
     def _refresh(self) -> None:
         self._lu = scipy.linalg.lu_factor(self.schur_matrix(self._lin), check_finite=False)

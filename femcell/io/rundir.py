@@ -14,7 +14,10 @@ different problem:
 A resume is refused, before any file is touched, when the directory holds no run, the
 checkpoint is missing or unreadable, or the given scene differs from the run's in any other key
 (the message names the first differing key). A finished run (escaped, choked, pinched, steady,
-or t_end not extended) resumes to itself: nothing is computed or rewritten.
+or t_end not extended) resumes to itself: nothing is computed or rewritten. So does a run that
+failed at a step: its final checkpoint records the failure (``end_outcome``), and the same
+scene would fail the same step again. A run that failed writing (a full disk) has no such
+checkpoint and resumes from its last one.
 
 Pure Python and numpy (no MPI, no dolfinx): the CLI checks a directory before any solver starts.
 """
@@ -218,4 +221,7 @@ def check_resume(out: Path, scene: Scene) -> ResumePoint:
             f"{Path(out) / 'checkpoint.npz'}: written for another scene than"
             f" {Path(out) / SCENE_FILE} (scene_hash differs); cannot resume"
         )
+    summary = load_summary(out)
+    if "end_outcome" in ck and summary.get("outcome") == ck["end_outcome"]:
+        return ResumePoint(None, summary)  # failed at a step, and recorded so
     return ResumePoint(ck)

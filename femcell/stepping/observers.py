@@ -21,7 +21,7 @@ import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from ..io.output import Profile, RunWriter, StepRecord
+from ..io.output import OutputError, Profile, RunWriter, StepRecord
 from ..physics.state import CoupledState
 from .schedule import OutputSchedule
 
@@ -108,8 +108,15 @@ class ResultsRecorder(RunObserver):
         return Profile(t=state.t, b=b, p=model.pressure(state), w=model.gap(state) - 1.0, **kw)
 
     def on_finish(self, summary: dict[str, Any]) -> None:
-        if summary["outcome"] == "failed" and self.steps_written and not self.writer.broken:
-            self.writer.checkpoint(self.stepper.checkpoint_state())  # the last good state
+        """After a step failure ("failed" or "pinched") a checkpoint of the last good state that
+        records the failure (a resume ends there instead of failing the step again), unless this
+        run only recorded a restored end; then the summary."""
+        stepper = self.stepper
+        if stepper.failure is not None and not stepper.ended_on_restore and not self.writer.broken:
+            try:
+                self.writer.checkpoint(stepper.checkpoint_state())
+            except OutputError:  # e.g. a full disk: the summary below is still tried
+                pass
         self.writer.finish(summary)
 
 

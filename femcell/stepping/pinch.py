@@ -17,6 +17,10 @@ accepted steps show it:
   plays no part).
 
 A failure without this signature stays "failed".
+
+The watch's rows go into the run's checkpoint (:meth:`PinchWatch.checkpoint`): a run resumed
+within PINCH_STEPS steps of its pinch must see the same rows as the uninterrupted run, or its
+outcome would depend on where it was interrupted ("failed" instead of "pinched").
 """
 
 from __future__ import annotations
@@ -37,6 +41,8 @@ PINCH_STEPS = 5
 #: ... and below this fraction of the undeformed gap (a static capillary jump alone leaves
 #: b > 0.85 ahead of the front; an advancing front without large C dilates the gap there).
 PINCH_GAP = 0.5
+#: Values per row of the watch: t, R, Rdot, the smallest gap ahead and its radius.
+ROW_SIZE = 5
 
 
 class PinchWatch:
@@ -52,6 +58,18 @@ class PinchWatch:
         self.Gamma, self.C = scene.bubble.Gamma, scene.bubble.C
         self.r = np.asarray(r, dtype=float)
         self.rows: deque[tuple[float, float, float, float, float]] = deque(maxlen=PINCH_STEPS + 1)
+
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """The rows, for the run's checkpoint (an array of shape (rows, ROW_SIZE))."""
+        return dict(pinch_rows=np.array(self.rows, dtype=float).reshape(-1, ROW_SIZE))
+
+    def restore(self, ck: dict) -> None:
+        """The rows of a checkpoint; one written before the rows were kept (no ``pinch_rows``)
+        leaves the watch empty, as a resume used to: it then needs PINCH_STEPS + 1 accepted
+        steps before it can call a failure a pinch."""
+        rows = np.asarray(ck.get("pinch_rows", np.empty((0, ROW_SIZE))), dtype=float)
+        self.rows.clear()
+        self.rows.extend(tuple(float(v) for v in row) for row in rows.reshape(-1, ROW_SIZE))
 
     def note(self, t: float, R: float, Rdot: float, b: np.ndarray) -> None:
         """Record an accepted state: time, front, its speed and the gap at the film nodes."""

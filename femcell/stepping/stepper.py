@@ -102,6 +102,9 @@ class Stepper:
         self.notes: list[str] = []  # warnings for the summary's message
         self.stop_message = ""  # why an observer stopped the run
         self.ended_on_restore = False  # the restored state already met an end criterion
+        # (outcome, message) of the step failure that ended the run ("failed" or "pinched"):
+        # in the final checkpoint, so a resume records it instead of failing the step again
+        self.failure: tuple[str, str] | None = None
 
     def start(self, state: CoupledState | None = None, dt: float | None = None):
         state = self.model.initial_state() if state is None else state
@@ -287,21 +290,33 @@ class Stepper:
                 self.stop_message = observer.stop_reason
         return outcome
 
-    def restored_event(self) -> str | None:
-        """The event a restored state already meets (None for a fresh start): a run killed
-        after its final checkpoint but before its outcome was recorded ends here, at its own
-        final step, instead of stepping past its stop."""
+    def restored_event(self) -> tuple[str | None, str]:
+        """(outcome, message) that a restored state already ends with ((None, "") for a fresh
+        start): a run killed after its final checkpoint but before its outcome was recorded
+        ends here, at its own final step, instead of stepping past its stop. That is an event
+        the state meets, or the step failure recorded in the checkpoint written after it
+        (:attr:`failure`), which is not tried again: it would fail the same way."""
+        if self.failure is not None:
+            return self.failure
         if self.steps == 0 or len(self.history) < 2:
-            return None
+            return None, ""
         state, prev = self.history[-1], self.history[0]
         b, b_prev = self.model.gap(state), self.model.gap(prev)
-        return self.events.met(state.t, state.R, b, b_prev, state.t - prev.t, state.Q, state.p_b)
+        dt = state.t - prev.t
+        outcome = self.events.met(state.t, state.R, b, b_prev, dt, state.Q, state.p_b)
+        return outcome, self.events.note
 
     def checkpoint_state(self) -> dict:
         """What a resume needs, the BDF2 history included (``*_older``: the state before
-        ``*_prev``; at ``t_prev`` itself when there is none)."""
+        ``*_prev``; at ``t_prev`` itself when there is none), the coupled vectors themselves
+        (``X``, ``X_prev``, ``X_older``, see :meth:`_restore_vector`), the pinch watch's rows,
+        the notes for the summary's message and, after a step failure, its outcome and message
+        (``end_outcome``, ``end_message``)."""
         cur, old = self.history[-1], self.history[0]
         older = old if self.older is None else self.older
+        failure = {}
+        if self.failure is not None:
+            failure = dict(end_outcome=self.failure[0], end_message=self.failure[1])
         return dict(
             t_older=older.t,
             p_older=older.p,
@@ -320,7 +335,42 @@ class Stepper:
             steady_count=self.events.steady_count,
             **self.events.checkpoint(),
             **self.ledger.checkpoint(),
+            **self.pinch.checkpoint(),
+            notes=np.array(self.notes, dtype=str),
+            **failure,
+            X=self._global(self.X),
+            X_prev=self._global(self.X_prev),
+            X_older=self._global(self.X_prev if self.older is None else self.X_older),
+            **self.model.problem.linear_solve.checkpoint(),
         )
+
+    def _global(self, X) -> np.ndarray:
+        """The whole of a coupled vector, in PETSc's global order (gathered from every rank)."""
+        local = X.getArray(readonly=True).copy()
+        return local if self.comm.size == 1 else np.concatenate(self.comm.allgather(local))
+
+    def _restore_vector(self, state: CoupledState, X, saved: np.ndarray | None) -> None:
+        """X of a restored state: the checkpoint's own vector if it holds this state, else
+        the slab solved from the state's load (a checkpoint without it, or another process
+        layout). The uninterrupted run's X is Newton's last iterate, whose slab part differs
+        from that solve at Newton's tolerance: near a step failure such a difference decides
+        whether a step converges, so only the saved vector repeats the run's own steps."""
+        problem, fits = self.model.problem, False
+        if saved is not None and np.ndim(saved) == 1 and np.size(saved) == X.getSize():
+            lo, hi = X.getOwnershipRange()
+            X.getArray()[:] = saved[lo:hi]
+            back = problem.state_from(X, state.t)
+            fits = all(
+                np.array_equal(a, b)
+                for a, b in [
+                    (back.p, state.p),
+                    (back.w, state.w),
+                    (back.scalars.to_array(), state.scalars.to_array()),
+                ]
+            )
+            fits = bool(self.comm.allreduce(fits, op=MPI.LAND))
+        if not fits:
+            problem.vector_from(state, X)
 
     def restore(self, ck: dict):
         self.history = [
@@ -344,19 +394,25 @@ class Stepper:
                 scalars=Scalars.from_array(ck["scalars_older"]),
                 w=ck["w_older"],
             )
-            self.model.problem.vector_from(self.older, self.X_older)
-        self.model.problem.vector_from(self.history[-1], self.X)
-        self.model.problem.vector_from(self.history[0], self.X_prev)
+            self._restore_vector(self.older, self.X_older, ck.get("X_older"))
+        self._restore_vector(self.history[-1], self.X, ck.get("X"))
+        self._restore_vector(self.history[0], self.X_prev, ck.get("X_prev"))
         self.dt, self.steps = float(ck["dt"]), int(ck["steps"])
         self.events.steady_count = int(ck.get("steady_count", 0))
         self.events.restore(ck)
         self.ledger.restore(ck)
+        self.pinch.restore(ck)  # an older checkpoint without the rows: an empty watch
+        self.model.problem.linear_solve.restore(ck)
+        self.notes = [str(note) for note in np.atleast_1d(ck.get("notes", []))]
+        self.failure = None
+        if "end_outcome" in ck:
+            self.failure = (str(ck["end_outcome"]), str(ck["end_message"]))
 
     def run(self) -> RunResult:
         """Step until an event; the observers see every step and the summary."""
         for observer in self.observers:
             observer.on_start(self)
-        outcome, message = self.restored_event(), ""
+        outcome, message = self.restored_event()
         self.ended_on_restore = outcome is not None
         try:
             while outcome is None:
@@ -364,14 +420,17 @@ class Stepper:
                 dt = state.t - self.history[0].t
                 rec = self.record(state, dt, its)
                 outcome = self.event(state, dt)
+                message = self.events.note
                 step = AcceptedStep(self.steps, state, rec, outcome)
                 for observer in self.observers:
                     observer.on_step(step)
-            message = self.events.note
         except StepFailure as exc:
             pinch = self.pinch.reason()  # the gap closing ahead of the front (pinch.py)
-            outcome = "pinched" if pinch else "failed"
-            message = f"{exc}; {pinch or self._failure_context()}"
+            self.failure = (
+                "pinched" if pinch else "failed",
+                f"{exc}; {pinch or self._failure_context()}",
+            )
+            outcome, message = self.failure
         except OutputError as exc:  # e.g. a full disk
             outcome, message = "failed", str(exc)
         series = {k: np.array(v) for k, v in self.series.items()}
