@@ -300,9 +300,9 @@ def assert_same_end(out, reference):
     assert got.summary["outcome"] == reference.summary["outcome"], got.summary["message"]
     assert got.summary["message"] == reference.summary["message"]
     assert got.series["t"].size == reference.series["t"].size  # no row lost or doubled
-    for key, ref in reference.series.items():
-        assert np.allclose(got.series[key], ref, rtol=1e-10, atol=1e-12), key
-    assert np.allclose(got.profiles["t"], reference.profiles["t"], rtol=1e-10, atol=0)
+    for key, ref in reference.series.items():  # bit for bit: the checkpoint holds the vectors
+        assert np.array_equal(got.series[key], ref), key  # and the kept LU, so the resume
+    assert np.array_equal(got.profiles["t"], reference.profiles["t"])  # repeats the steps
     assert got.summary["steps"] == reference.summary["steps"]
     for key in SUMMARY_KEYS:
         assert got.summary[key] == pytest.approx(reference.summary[key], rel=1e-10), key

@@ -81,12 +81,14 @@ def test_signal_exit_status(tmp_path):
 
 @pytest.fixture
 def tiny_disk(tmp_path):
-    """A 512 KiB tmpfs (root only; the containers and CI run as root)."""
+    """A 768 KiB tmpfs (root only; the containers and CI run as root): room for the quick
+    run's first checkpoint (234 KB since it holds the kept LU and the coupled vectors) beside
+    its profiles, not for the second (the atomic replace needs both at once)."""
     mnt = tmp_path / "disk"
     mnt.mkdir()
     if os.geteuid() != 0:
         pytest.skip("mounting a tmpfs needs root")
-    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512k", "tmpfs", str(mnt)], check=True)
+    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=768k", "tmpfs", str(mnt)], check=True)
     yield mnt
     subprocess.run(["umount", str(mnt)], check=True)
 
