@@ -9,6 +9,11 @@ kill after ``checkpoint.npz`` was replaced leaves the final state in the checkpo
 summary still says "running": the resume must see that the restored state already met its end
 criterion and record the outcome without a step.
 
+A run that ends at a step failure ("failed", "pinched") has no final step: after the failure it
+writes a checkpoint of its last accepted state that records the outcome and message, then the
+summary; the tests at the end kill it at each of those points, and resume runs from copies of
+the directory made after each of its last steps (what a kill -9 there leaves).
+
 Each crash is a monkeypatched RunWriter method raising :class:`Crash` in-process (nothing after
 it is written, as after kill -9); each test's docstring says what used to happen (reproduced on
 main before the fix).

@@ -515,7 +515,8 @@ def run(
             anything is written (:func:`femcell.io.rundir.check_resume`); a finished run is
             returned as it is, with ``already_finished = True``. A restored state that already
             meets an end criterion (killed after its final checkpoint, before its outcome was
-            recorded) finishes without a step, with ``ended_on_restore = True``.
+            recorded), or whose checkpoint records the step failure that ended the run,
+            finishes without a step, with ``ended_on_restore = True``.
         cache_dir: mesh cache (default: the repository's meshes/).
         observers: further observers of the run (after the writer and the progress lines).
     """
