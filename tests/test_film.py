@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from femcell.fem.line import BottomLine
 from femcell.physics.film import Film
@@ -190,3 +191,72 @@ def test_film_factor_limits():
     assert film_factor(0.0) == (0.0, 0.0)
     f, _ = film_factor(1e6)
     assert f == pytest.approx(1 / 2.16, rel=1e-3)  # Ca -> inf: f1 -> 1/2.16
+
+
+def _dload_by_scipy_stacking(film, p, s):
+    """d(load)/d(y) assembled the plain way (COO blocks, hstack, tocsr): the reference the
+    film's direct CSR build must reproduce entry for entry."""
+    from femcell.fem.line import p2_basis
+    from femcell.physics.state import scalar_index
+
+    R, N = s.R, film.N
+    ec = film.line.locate(R)
+    liq = film._cut_parts(ec, R)[1]
+    _, mass = film._element_data
+    masses = np.concatenate([liq[None], mass[ec + 1 :]])
+    elems = film.nodes[ec:]
+    rows, cols = np.repeat(elems, 3, axis=1).ravel(), np.tile(elems, (1, 3)).ravel()
+    Mp = sp.csr_matrix((masses.ravel(), (rows, cols)), shape=(N, N))
+    gas = film._gas_vector(ec, R)
+    phiR = p2_basis(film.line.reference_coordinate(ec, np.array([R])))[:, 0]
+    nodes = film.nodes[ec]
+    dR = np.zeros(N)
+    weightR = float(film.line.weight(np.array([R]))[0])
+    dR[nodes] = (film.gas_load_pressure(s) - phiR @ p[nodes]) * phiR * weightR
+    scal = np.zeros((N, film.layout.num_scalars))
+    scal[:, scalar_index("p_b")] = gas
+    if film.subtract:
+        scal[:, scalar_index("dp")] = -gas
+    scal[:, scalar_index("R")] = dR
+    return sp.hstack([Mp, sp.csr_matrix(scal)]).tocsr()
+
+
+@pytest.mark.parametrize("sub", [False, True])
+def test_dload_is_entry_for_entry_the_stacked_matrix(sub):
+    line = uniform_line(E=12)
+    film = Film(line, BubbleClosure(1.0, 0.1, 0.1, ImposedFlux(5.0)), subtract_singular=sub)
+    rng = np.random.default_rng(5)
+    # fronts inside elements, on vertices and midpoints, in the first and the last element;
+    # a pressure equal to the gas load at the cut nodes makes the R column's entries zero
+    fronts = [*rng.uniform(0.01, line.Rout - 0.01, 8), *line.r[1:-1], 1e-3, line.Rout - 1e-3]
+    for k, R in enumerate(fronts):
+        s = Scalars(R=float(R), Rdot=1.0, p_b=4.0, Q=5.0, dp=0.3)
+        p = rng.standard_normal(film.N) if k % 3 else np.full(film.N, film.gas_load_pressure(s))
+        new, ref = film.dload(p, s), _dload_by_scipy_stacking(film, p, s)
+        assert new.shape == ref.shape and ref.has_canonical_format
+        assert np.array_equal(new.indptr, ref.indptr), R
+        assert np.array_equal(new.indices, ref.indices), R
+        assert np.array_equal(new.data, ref.data), R
+        v = rng.standard_normal(film.size)
+        assert np.array_equal(new @ v, ref @ v), R
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_jw_is_canonical_csr_of_the_dense_derivative(case):
+    """J_w is built as CSR directly: sorted, no duplicates, the same entries as its dense form
+    (whose values the finite-difference test checks), so products with it are scipy's."""
+    c = dict(R=3.37, dp=0.8, planar=False, quasi=False) | CASES[case]
+    film = Film(
+        uniform_line(planar=c["planar"]),
+        c["closure"],
+        subtract_singular=c["sub"],
+        quasi_steady=c["quasi"],
+    )
+    w, y = iterate(film, c["R"], c["dp"])
+    Jw = film.evaluate(w, y).Jw_sparse
+    assert Jw.has_canonical_format
+    dense = Jw.toarray()
+    coo = dense.nonzero()
+    ref = sp.csr_matrix((dense[coo], coo), shape=dense.shape)
+    v = np.random.default_rng(2).standard_normal(film.N)
+    assert np.array_equal(Jw @ v, ref @ v)

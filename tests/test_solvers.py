@@ -80,6 +80,47 @@ def test_gmres_solves_a_nonsymmetric_system_with_a_stale_preconditioner():
     assert not ok_short and its_short == 3
 
 
+def _gmres_least_squares_every_iteration(apply, precondition, b, rtol, max_it):
+    """GMRES that solves its least-squares problem at every iteration (the definition the
+    rotations' residual estimate in :func:`gmres` must not change)."""
+    beta = float(np.linalg.norm(b))
+    V, Z = np.zeros((max_it + 1, b.size)), np.zeros((max_it, b.size))
+    H, e1 = np.zeros((max_it + 1, max_it)), np.zeros(max_it + 1)
+    V[0], e1[0] = b / beta, beta
+    for k in range(max_it):
+        Z[k] = precondition(V[k])
+        w = apply(Z[k])
+        for _ in range(2):
+            h = V[: k + 1] @ w
+            w = w - h @ V[: k + 1]
+            H[: k + 1, k] += h
+        H[k + 1, k] = np.linalg.norm(w)
+        y, *_ = np.linalg.lstsq(H[: k + 2, : k + 1], e1[: k + 2], rcond=None)
+        res = float(np.linalg.norm(e1[: k + 2] - H[: k + 2, : k + 1] @ y))
+        if res <= rtol * beta or H[k + 1, k] == 0.0:
+            return y @ Z[: k + 1], k + 1, True
+        V[k + 1] = w / H[k + 1, k]
+    return y @ Z[:max_it], max_it, False
+
+
+@pytest.mark.parametrize("drift", [1e-4, 1e-2, 0.05, 0.2])
+def test_gmres_is_bitwise_the_least_squares_every_iteration_one(drift):
+    rng = np.random.default_rng(7)
+    n = 60
+    A0 = np.eye(n) + 0.1 * rng.standard_normal((n, n))
+    A = A0 + drift * rng.standard_normal((n, n))
+    lu = np.linalg.inv(A0)
+    for trial in range(20):
+        b = rng.standard_normal(n) * 10.0 ** rng.uniform(-8, 8)
+        for rtol, max_it in ((1e-12, 25), (1e-8, 25), (1e-12, 4)):
+            new = gmres(lambda v: A @ v, lambda v: lu @ v, b, rtol, max_it)
+            ref = _gmres_least_squares_every_iteration(
+                lambda v: A @ v, lambda v: lu @ v, b, rtol, max_it
+            )
+            assert new[1:] == ref[1:], (trial, rtol, max_it, new[1:], ref[1:])
+            assert np.array_equal(new[0], ref[0])
+
+
 def test_kept_schur_solves_the_current_jacobian_with_an_old_factorisation(model):
     """The LU factored at one iterate and step is kept at another (different dt and state),
     and the Newton step is still the exact one: J dX = r to 1e-10 and equal to plain Schur's."""

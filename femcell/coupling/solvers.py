@@ -212,7 +212,7 @@ def gmres(apply, precondition, b: np.ndarray, rtol: float, max_it: int):
     V[0] = b / beta
     e1 = np.zeros(max_it + 1)
     e1[0] = beta
-    y = np.zeros(0)
+    estimate = _GivensResidual(beta, max_it)
     for k in range(max_it):
         Z[k] = precondition(V[k])
         w = apply(Z[k])
@@ -221,12 +221,50 @@ def gmres(apply, precondition, b: np.ndarray, rtol: float, max_it: int):
             w = w - h @ V[: k + 1]
             H[: k + 1, k] += h
         H[k + 1, k] = np.linalg.norm(w)
-        y, *_ = np.linalg.lstsq(H[: k + 2, : k + 1], e1[: k + 2], rcond=None)
-        res = float(np.linalg.norm(e1[: k + 2] - H[: k + 2, : k + 1] @ y))
-        if res <= rtol * beta or H[k + 1, k] == 0.0:
-            return y @ Z[: k + 1], k + 1, True
+        # The rotations' residual differs from the least-squares one below by round-off
+        # (~1e-16 beta): only where it is within a factor 2 of the tolerance is the
+        # least-squares problem solved, so every decision and x are those of solving it at
+        # every iteration, without its cost.
+        if H[k + 1, k] == 0.0 or estimate.add(H[: k + 2, k]) <= 2.0 * rtol * beta:
+            y, res = _least_squares(H[: k + 2, : k + 1], e1[: k + 2])
+            if res <= rtol * beta or H[k + 1, k] == 0.0:
+                return y @ Z[: k + 1], k + 1, True
         V[k + 1] = w / H[k + 1, k]
+    y, _ = _least_squares(H, e1)
     return y @ Z[:max_it], max_it, False
+
+
+def _least_squares(H: np.ndarray, e1: np.ndarray) -> tuple[np.ndarray, float]:
+    """argmin ||e1 - H y|| and the residual norm."""
+    y, *_ = np.linalg.lstsq(H, e1, rcond=None)
+    return y, float(np.linalg.norm(e1 - H @ y))
+
+
+class _GivensResidual:
+    """The GMRES residual norm ||beta e1 - H y|| by Givens rotations of H's columns, one
+    column per iteration (O(k) work instead of a least-squares solve)."""
+
+    def __init__(self, beta: float, max_it: int):
+        self.cs, self.sn = np.zeros(max_it), np.zeros(max_it)
+        self.g = np.zeros(max_it + 1)
+        self.g[0] = beta
+        self.k = 0
+
+    def add(self, column: np.ndarray) -> float:
+        """Rotate the new column H[:k+2, k]; return the residual norm after it."""
+        k, col = self.k, np.array(column, dtype=float)
+        for i in range(k):
+            col[i], col[i + 1] = (
+                self.cs[i] * col[i] + self.sn[i] * col[i + 1],
+                -self.sn[i] * col[i] + self.cs[i] * col[i + 1],
+            )
+        r = float(np.hypot(col[k], col[k + 1]))
+        c, s = (col[k] / r, col[k + 1] / r) if r > 0.0 else (1.0, 0.0)
+        self.cs[k], self.sn[k] = c, s
+        self.g[k + 1] = -s * self.g[k]
+        self.g[k] *= c
+        self.k += 1
+        return abs(float(self.g[k + 1]))
 
 
 class MonolithicLU(LinearSolve):

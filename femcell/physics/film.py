@@ -126,6 +126,68 @@ class FrontPoint:
     values: FrontValues
 
 
+@dataclass(frozen=True, eq=False)
+class _ResidualPart:
+    """The residual of one iterate (w, y) with the front values and quadrature fields the
+    derivatives are built from (kept by :meth:`Film.evaluate` for the Jacobian)."""
+
+    w: np.ndarray
+    y: np.ndarray
+    p: np.ndarray
+    s: Scalars
+    fields: QuadratureFields
+    point: FrontPoint
+    rows: ClosureRows
+    residual: np.ndarray
+    load: np.ndarray
+
+
+class _MassPattern:
+    """d(load)/d(y) = [M_p | scalar columns] as a CSR matrix, built without scipy's COO
+    conversion and stacking (they cost more than everything else in the derivative).
+
+    The result is the canonical CSR that ``hstack([coo(masses), csr(scal)]).tocsr()`` gives:
+    the element blocks' entries summed where elements share a vertex (first element's entry
+    plus the next one's) in column order, then each row's nonzero scalar columns; the same
+    numbers in the same places, so every product with it is unchanged.
+    """
+
+    def __init__(self, elems: np.ndarray, N: int):
+        rows = np.repeat(elems, 3, axis=1).ravel()
+        cols = np.tile(elems, (1, 3)).ravel()
+        order = np.lexsort((cols, rows))  # stable: of two equal entries the first comes first
+        r, c = rows[order], cols[order]
+        first = np.ones(r.size, dtype=bool)
+        first[1:] = (r[1:] != r[:-1]) | (c[1:] != c[:-1])
+        slot = np.cumsum(first) - 1
+        self.N = N
+        self.source = order[first]  # entry of the element blocks each stored value starts from
+        self.shared_slot, self.shared_source = slot[~first], order[~first]
+        self.rows, self.cols = r[first], c[first]
+        self.row_counts = np.bincount(self.rows, minlength=N)
+        starts = np.zeros(N + 1, dtype=np.int64)
+        starts[1:] = np.cumsum(self.row_counts)
+        self.offset_in_row = np.arange(self.rows.size) - starts[self.rows]
+
+    def matrix(self, block_values: np.ndarray, scal: np.ndarray) -> sp.csr_matrix:
+        data_p = block_values[self.source]
+        data_p[self.shared_slot] += block_values[self.shared_source]
+        srows, scols = np.nonzero(scal)  # row-major: sorted by row, then column
+        s_counts = np.bincount(srows, minlength=self.N)
+        indptr = np.zeros(self.N + 1, dtype=np.int32)
+        indptr[1:] = np.cumsum(self.row_counts + s_counts)
+        s_starts = np.zeros(self.N + 1, dtype=np.int64)
+        s_starts[1:] = np.cumsum(s_counts)
+        s_offset = np.arange(srows.size) - s_starts[srows]
+        pos_p = indptr[self.rows] + self.offset_in_row
+        pos_s = indptr[srows] + self.row_counts[srows] + s_offset
+        nnz = int(indptr[-1])
+        data, indices = np.empty(nnz), np.empty(nnz, dtype=np.int32)
+        data[pos_p], indices[pos_p] = data_p, self.cols
+        data[pos_s], indices[pos_s] = scal[srows, scols], self.N + scols
+        return sp.csr_matrix((data, indices, indptr), shape=(self.N, self.N + scal.shape[1]))
+
+
 @dataclass
 class FilmEvaluation:
     """Residual and derivatives of the film equations at one iterate.
@@ -187,6 +249,10 @@ class Film:
         self._setup_quadrature()
         self._prev = None
         self.dt: float | None = None
+        # the residual part of the last evaluation, for the Jacobian at the same iterate
+        self._last: _ResidualPart | None = None
+        self._cut_memo = None  # ((ec, R), parts) of the last cut element
+        self._patterns: dict[int, _MassPattern] = {}  # sparsity of d(load)/dp per cut element
 
     # -- geometry and quadrature ------------------------------------------------------------
     def enclosed_area(self, R: float) -> float:
@@ -290,6 +356,7 @@ class Film:
             self.closure.begin_step(prev, dt, older)
         V = [self.vertex_psi(s.w) for s in states]
         psi = [self._state_psi_quadrature(s, Vk) for s, Vk in zip(states, V)]
+        self._last = None  # the previous step's residual parts are not this step's
         self._prev = dict(states=states, V=V, psi_q=self._combine(psi))
         fronts = [self.total_psi(s.w, s.scalars, s.R, Vk)[0] for s, Vk in zip(states, V)]
         self._prev["psi_at_front"] = float(self._combine(fronts))
@@ -333,18 +400,42 @@ class Film:
     # -- the residual and its derivatives -----------------------------------------------------
     def evaluate(self, w: np.ndarray, y: np.ndarray, jacobian: bool = True) -> FilmEvaluation:
         """Residual (and, by default, all derivatives) at the iterate (w_h, y)."""
-        p, s = self.layout.pressure(y), self.layout.scalars(y)
-        V = self.vertex_psi(w)
-        fields = self.quadrature_fields(w, s, V)
-        point = self.front_point(p, w, s, V)
-        rows = self.closure.residual(s, point.values)
-        out = FilmEvaluation(residual=self.residual(p, fields, rows), load=self.load(p, s))
+        part = self._residual_part(w, y)
+        p, s, fields, point, rows = part.p, part.s, part.fields, part.point, part.rows
+        out = FilmEvaluation(residual=part.residual.copy(), load=part.load.copy())
         if jacobian:
             jw = self.jacobian_w(fields, point, rows)
             out.Jw_sparse, out.suffix_rows, out.suffix_start, out.suffix_coef = jw
             out.D = self.jacobian_y(fields, point, rows, s)
             out.dload = self.dload(p, s)
         return out
+
+    def _residual_part(self, w: np.ndarray, y: np.ndarray) -> _ResidualPart:
+        """Everything of the residual at (w, y). Newton asks for the residual at an iterate and
+        then for the Jacobian at the same one: the second call reuses the first's parts
+        (the same arithmetic on the same numbers, so nothing changes but the cost). Reused
+        only for bitwise equal w and y within one step (begin_step drops it)."""
+        last = self._last
+        if last is not None and np.array_equal(last.w, w) and np.array_equal(last.y, y):
+            return last
+        w, y = np.array(w, dtype=float), np.array(y, dtype=float)  # kept: the caller's may change
+        p, s = self.layout.pressure(y), self.layout.scalars(y)
+        V = self.vertex_psi(w)
+        fields = self.quadrature_fields(w, s, V)
+        point = self.front_point(p, w, s, V)
+        rows = self.closure.residual(s, point.values)
+        self._last = _ResidualPart(
+            w=w,
+            y=y,
+            p=p,
+            s=s,
+            fields=fields,
+            point=point,
+            rows=rows,
+            residual=self.residual(p, fields, rows),
+            load=self.load(p, s),
+        )
+        return self._last
 
     def quadrature_fields(self, w: np.ndarray, s: Scalars, V: np.ndarray) -> QuadratureFields:
         """Gap, psi and flux at the film quadrature points, singular part included."""
@@ -471,24 +562,21 @@ class Film:
         A1, A2 = self._ode_coefficients(fields)
         rate_scale = 0.0 if self.quasi_steady else 1.0 / self.dt  # d(d psi/dt)/d psi
         elements = np.arange(E)
-        r_idx, c_idx, vals = [], [], []
+        vals = []  # per row, three values on the nodes of one element
         for k in range(2):
             # local: A1 P / dt (psi) - A2 phi (b)
             loc = -np.einsum("eq,iq->ei", A2[:, k], self.phi)
             if not self.quasi_steady:
                 loc += np.einsum("eq,eqi->ei", A1[:, k], self.P) / self.dt
-            r_idx.append(np.repeat(self.node_rows[:, k], 3))
-            c_idx.append(self.nodes.ravel())
-            vals.append(loc.ravel())
+            vals.append(loc)
+        vals = [np.stack(vals, axis=1).reshape(-1, 3)]  # row 2e + k: element e, test k
         suffix_rows = [self.node_rows[:, 0], self.node_rows[:, 1]]
         suffix_start = [elements + 1, elements + 1]
         suffix_coef = [A1[:, k].sum(axis=1) * rate_scale for k in range(2)]
         # closure rows: through b(R) (local) and sigma(R) (local part + suffix)
         scale = point.dsigma_dpsi
         for row, (db, dsig) in enumerate(zip(rows.d_bR, rows.d_sigmaR)):
-            r_idx.append(np.full(3, N + row))
-            c_idx.append(point.nodes)
-            vals.append(db * point.phi + dsig * scale * point.part)
+            vals.append((db * point.phi + dsig * scale * point.part)[None])
             if dsig != 0.0 and scale:
                 suffix_rows.append(np.array([N + row]))
                 suffix_start.append(np.array([point.ec + 1]))
@@ -500,16 +588,31 @@ class Film:
             suffix_rows.append(N + law_rows)
             suffix_start.append(np.zeros(law_rows.size, dtype=int))
             suffix_coef.append(rows.d_gap_rate[law_rows] * scale)
-        Jw = sp.csr_matrix(
-            (np.concatenate(vals), (np.concatenate(r_idx), np.concatenate(c_idx))),
-            shape=(self.size, N),
-        )
         return (
-            Jw,
+            self._jw_matrix(np.concatenate(vals), point.nodes),
             np.concatenate(suffix_rows),
             np.concatenate(suffix_start),
             np.concatenate(suffix_coef),
         )
+
+    def _jw_matrix(self, vals: np.ndarray, front_nodes: np.ndarray) -> sp.csr_matrix:
+        """The sparse part of J_w from three values per row: rows 0..2E-1 on their element's
+        nodes, no entry in the outlet row N-1, the closure rows on the cut element's nodes.
+        No two values share a place, so this is the canonical CSR that the COO triplets give,
+        built directly (scipy's conversion cost more than the values)."""
+        N, n_closure = self.N, vals.shape[0] - (self.N - 1)
+        counts = np.zeros(self.size, dtype=np.int32)
+        counts[: N - 1] = 3
+        counts[N : N + n_closure] = 3
+        indptr = np.zeros(self.size + 1, dtype=np.int32)
+        indptr[1:] = np.cumsum(counts)
+        indices = np.concatenate([self._ode_columns, np.tile(front_nodes, n_closure)])
+        return sp.csr_matrix((vals.ravel(), indices.astype(np.int32), indptr), shape=(self.size, N))
+
+    @cached_property
+    def _ode_columns(self) -> np.ndarray:
+        """Column indices of the ODE rows 2e, 2e+1: the nodes of element e, twice."""
+        return np.repeat(self.nodes, 2, axis=0).ravel()
 
     def jacobian_y(
         self, fields: QuadratureFields, point: FrontPoint, rows: ClosureRows, s: Scalars
@@ -581,7 +684,17 @@ class Film:
         return vec, mass
 
     def _cut_parts(self, ec, R):
-        """Gas-side load vector and liquid-side mass (3 and 3x3) of the element cut at R."""
+        """Gas-side load vector and liquid-side mass (3 and 3x3) of the element cut at R
+        (the load, its derivative and the gas vector all ask for them at the same R: the last
+        front's are kept; the arrays are read, never written)."""
+        key = (ec, R)
+        if self._cut_memo is not None and self._cut_memo[0] == key:
+            return self._cut_memo[1]
+        parts = self._cut_parts_at(ec, R)
+        self._cut_memo = (key, parts)
+        return parts
+
+    def _cut_parts_at(self, ec, R):
         line = self.line
         lo, hi = line.vertices[ec], line.vertices[ec + 1]
         gas, liq = np.zeros(3), np.zeros((3, 3))
@@ -619,10 +732,6 @@ class Film:
         line, N = self.line, self.N
         _, mass = self._element_data
         masses = np.concatenate([self._cut_parts(ec, R)[1][None], mass[ec + 1 :]])
-        elems = self.nodes[ec:]
-        rows = np.repeat(elems, 3, axis=1).ravel()
-        cols = np.tile(elems, (1, 3)).ravel()
-        Mp = sp.csr_matrix((masses.ravel(), (rows, cols)), shape=(N, N))
         gas = self._gas_vector(ec, R)
         phiR = p2_basis(line.reference_coordinate(ec, np.array([R])))[:, 0]
         nodes = self.nodes[ec]
@@ -634,7 +743,13 @@ class Film:
         if self.subtract:
             scal[:, scalar_index("dp")] = -gas
         scal[:, scalar_index("R")] = dR
-        return sp.hstack([Mp, sp.csr_matrix(scal)]).tocsr()
+        return self._mass_pattern(ec).matrix(masses.ravel(), scal)
+
+    def _mass_pattern(self, ec: int) -> _MassPattern:
+        """The sparsity of the cut mass with elements ec, ec+1, ... (built once per ec)."""
+        if ec not in self._patterns:
+            self._patterns[ec] = _MassPattern(self.nodes[ec:], self.N)
+        return self._patterns[ec]
 
     # -- what the stepper and the output need -------------------------------------------------
     def deflection(self, w: np.ndarray, s: Scalars, r: np.ndarray | None = None) -> np.ndarray:
