@@ -98,8 +98,6 @@ class CoupledProblem:
         self._x = slab.create_vector()  # slab part of the current iterate
         self._b = slab.create_vector()
         self._tmp = slab.create_vector()
-        self._singular_R: float | None = None  # front position of the cached forcing
-        self._singular_pair: tuple[PETSc.Vec, PETSc.Vec] | None = None
         self.linearisation: Linearisation | None = None
         self.failure_detail = ""
         self._fnorms: list[float] = []
@@ -141,17 +139,13 @@ class CoupledProblem:
     # -- slab right-hand side -----------------------------------------------------------------
     def singular_vectors(self, R: float) -> tuple[PETSc.Vec, PETSc.Vec]:
         """(b_s(R), db_s/dR), assembled once per front position."""
-        if self._singular_R != R:
-            self._singular_pair = self.singular.vectors(R)
-            self._singular_R = R
-        return self._singular_pair
+        return self.singular.vectors(R)
 
     def slab_rhs(self, load: np.ndarray, y: np.ndarray, out: PETSc.Vec) -> PETSc.Vec:
         self.slab.rhs(load, out)
         dp = self.film.layout.value(y, "dp")
         if self.singular is not None and dp != 0.0:
-            b, _ = self.singular_vectors(self.film.layout.value(y, "R"))
-            out.axpy(dp, b)
+            out.axpy(dp, self.singular.forcing(self.film.layout.value(y, "R")))
         return out
 
     def slab_solution(self, y: np.ndarray, out: PETSc.Vec | None = None) -> PETSc.Vec:

@@ -132,11 +132,16 @@ class SchurSolve(LinearSolve):
         """S^-1 g for the last factored Jacobian."""
         return scipy.linalg.lu_solve(self._lu, g, check_finite=False)
 
+    def _residual_trace(self, lin: Linearisation) -> np.ndarray:
+        """T A^-1 of the slab part of the residual (in ``_r_slab``)."""
+        slab = self.problem.slab
+        return slab.trace(slab.solve(self._r_slab, self._tmp))
+
     def solve(self, r: PETSc.Vec, out: PETSc.Vec) -> None:
         pr, lin = self.problem, self._lin
         slab, layout, ev = pr.slab, pr.film.layout, lin.film
         r_f = pr.split(r, self._r_slab)
-        t = slab.trace(slab.solve(self._r_slab, self._tmp))
+        t = self._residual_trace(lin)
         dy = self.schur_solve(r_f - pr.jw_apply(ev, t))
         rhs = slab.rhs(ev.dload @ dy, self._rhs)
         if lin.bs is not None:
@@ -167,9 +172,36 @@ class KeptSchurSolve(SchurSolve):
 
     def factor(self, lin: Linearisation) -> None:
         self._lin = lin
-        self._columns_now = self._singular_columns(lin)
+        self._columns_now = None  # with the residual's back-substitution (see below)
         if self._stale or self._lu is None:
             self._refresh()
+            self._columns_now = self._singular_columns(lin)
+
+    def _singular_columns(self, lin: Linearisation) -> dict[int, np.ndarray]:
+        """As :meth:`SchurSolve._singular_columns`, the two in one two-column solve."""
+        if lin.bs is not None and self._columns_R != lin.R:
+            self._set_columns(lin, self.problem.slab.solve_block([lin.bs, lin.dbs]))
+        return super()._singular_columns(lin)
+
+    def _set_columns(self, lin: Linearisation, solutions: np.ndarray) -> None:
+        slab = self.problem.slab
+        self._columns = tuple(slab.trace_of(solutions[:, j]) for j in range(2))
+        self._columns_R = lin.R
+
+    def _residual_trace(self, lin: Linearisation) -> np.ndarray:
+        """T A^-1 r_slab; when the singular columns for this front are still to be made (the
+        front moves at every Newton iteration), they come with it in one three-column
+        back-substitution instead of three single ones. The columns then agree with single
+        solves to round-off only: this is the one place where the kept solver does not
+        reproduce the plain one's arithmetic beyond the GMRES tolerance."""
+        if lin.bs is None or self._columns_R == lin.R:
+            self._columns_now = self._singular_columns(lin)
+            return super()._residual_trace(lin)
+        slab = self.problem.slab
+        solutions = slab.solve_block([self._r_slab, lin.bs, lin.dbs])
+        self._set_columns(lin, solutions[:, 1:])
+        self._columns_now = self._singular_columns(lin)
+        return slab.trace_of(solutions[:, 0])
 
     def _refresh(self) -> None:
         self._lu = scipy.linalg.lu_factor(self.schur_matrix(self._lin), check_finite=False)

@@ -184,7 +184,11 @@ class _BottomDofs:
 
     def gather(self, x: PETSc.Vec) -> np.ndarray:
         """Owned bottom entries of x, gathered on every rank in node order."""
-        mine = np.ascontiguousarray(x.getArray(readonly=True)[self.local])
+        return self.gather_array(x.getArray(readonly=True))
+
+    def gather_array(self, local_values: np.ndarray) -> np.ndarray:
+        """:meth:`gather` of this rank's rows of a vector given as an array."""
+        mine = np.ascontiguousarray(local_values[self.local])
         gathered = np.empty(int(self.counts.sum()))
         self.comm.Allgatherv(mine, [gathered, self.counts, self.displs, MPI.DOUBLE])
         out = np.empty_like(gathered)
@@ -243,6 +247,7 @@ class Slab:
         self._bottom = _BottomDofs(self.W, facet_tags, planar)
         self.line = self._bottom.line
         self._compliance = None
+        self._blocks: dict[int, tuple[PETSc.Mat, PETSc.Mat]] = {}  # dense RHS/solution, by width
 
     # -- linear algebra ---------------------------------------------------------------------
     def _factor(self, factorization: str) -> PETSc.KSP:
@@ -276,6 +281,31 @@ class Slab:
         if self.ksp.getConvergedReason() < 0:  # a failed MUMPS solve must not go unnoticed
             raise RuntimeError(f"slab solve failed: KSP reason {self.ksp.getConvergedReason()}")
         return x
+
+    def solve_block(self, rhs: list[PETSc.Vec]) -> np.ndarray:
+        """A^-1 of several right-hand sides in one multi-RHS back-substitution (MUMPS walks its
+        factors once for all columns: three columns cost about 1.5 single solves). Returns
+        this rank's rows of the solutions as columns (n_local x len(rhs)). The columns agree
+        with :meth:`solve` to round-off, not bitwise (blocked instead of vector kernels).
+        """
+        k = len(rhs)
+        if k not in self._blocks:
+            n_local, n_global = self.A.getLocalSize()[0], self.num_dofs
+            B = PETSc.Mat().createDense(((n_local, n_global), (PETSc.DECIDE, k)), comm=self.comm)
+            B.setUp()
+            B.assemble()
+            self._blocks[k] = (B, B.duplicate())
+        B, X = self._blocks[k]
+        arr = B.getDenseArray()
+        for j, v in enumerate(rhs):
+            arr[:, j] = v.getArray(readonly=True)
+        self.ksp.getPC().getFactorMatrix().matSolve(B, X)
+        return X.getDenseArray()
+
+    def trace_of(self, local_values: np.ndarray) -> np.ndarray:
+        """:meth:`trace` of a solution given as this rank's rows (a column of
+        :meth:`solve_block`)."""
+        return self._bottom.gather_array(local_values)
 
     # -- bottom-line maps -------------------------------------------------------------------
     def rhs(self, nodal_load: np.ndarray, out: PETSc.Vec | None = None) -> PETSc.Vec:

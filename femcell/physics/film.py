@@ -252,6 +252,7 @@ class Film:
         # the residual part of the last evaluation, for the Jacobian at the same iterate
         self._last: _ResidualPart | None = None
         self._cut_memo = None  # ((ec, R), parts) of the last cut element
+        self._coefficients = None  # (fields, (A1, A2)) of the last Jacobian
         self._patterns: dict[int, _MassPattern] = {}  # sparsity of d(load)/dp per cut element
 
     # -- geometry and quadrature ------------------------------------------------------------
@@ -544,7 +545,14 @@ class Film:
 
     def _ode_coefficients(self, fields: QuadratureFields) -> tuple[np.ndarray, np.ndarray]:
         """(A1, A2), (E, 2, nq): d(ODE row)/d(sigma) and -d(ODE row)/d(b) per quadrature
-        point."""
+        point (both Jacobian blocks ask for them: kept for the last fields; read only)."""
+        if self._coefficients is not None and self._coefficients[0] is fields:
+            return self._coefficients[1]
+        coefficients = self._ode_coefficients_of(fields)
+        self._coefficients = (fields, coefficients)
+        return coefficients
+
+    def _ode_coefficients_of(self, fields: QuadratureFields) -> tuple[np.ndarray, np.ndarray]:
         wt = self.wq[:, None, :] * self.tau[None]
         A1 = wt / (self.omega_q * fields.b**3)[:, None, :]
         A2 = (

@@ -259,7 +259,7 @@ class SingularForcing:
         self._band_centre = None
         self._forms = {}
         self._b = self._db = self._tmp = None
-        self._cached_R = None
+        self._cached_R = self._cached_dR = None  # fronts b and db/dR were assembled for
 
     def _band(self, R: float) -> None:
         if self._band_centre is not None and abs(R - self._band_centre) <= _BAND_SLACK:
@@ -325,19 +325,35 @@ class SingularForcing:
 
     def vectors(self, R: float) -> tuple[PETSc.Vec, PETSc.Vec]:
         """(b(R), db/dR): the forcing per unit jump and its derivative (cached per R)."""
-        if self._cached_R == R:
-            return self._b, self._db
+        return self.forcing(R), self.derivative(R)
+
+    def forcing(self, R: float) -> PETSc.Vec:
+        """b(R) alone (cached per R). A residual needs only b; the derivative is assembled
+        when a Jacobian asks for it (not at the last iterate of a step, where none does)."""
+        if self._cached_R != R:
+            self._set_front(R)
+            self._b = self._assemble(self._forms["b"], self._b)
+            self._cached_R = R
+        return self._b
+
+    def derivative(self, R: float) -> PETSc.Vec:
+        """db/dR (cached per R), with the cut-off radius's dependence on R."""
+        if self._cached_dR != R:
+            slope = self._set_front(R)
+            self._db = self._assemble(self._forms["dR"], self._db)
+            if slope != 0.0:
+                self._tmp = self._assemble(self._forms["drho"], self._tmp)
+                self._db.axpy(slope, self._tmp)
+            self._cached_dR = R
+        return self._db
+
+    def _set_front(self, R: float) -> float:
+        """Point the forms at the front R; returns d rho_c / dR."""
         rho_c, slope = cutoff_radius(R, self.Rout, self.rho_max)
         self._band(R)
         self._R.value = R
         self._rho.value = rho_c
-        self._b = self._assemble(self._forms["b"], self._b)
-        self._db = self._assemble(self._forms["dR"], self._db)
-        if slope != 0.0:
-            self._tmp = self._assemble(self._forms["drho"], self._tmp)
-            self._db.axpy(slope, self._tmp)
-        self._cached_R = R
-        return self._b, self._db
+        return slope
 
     def displacement_expression(self, mesh, R: float):
         """UFL vector chi u_s for the front at R (for adding to output fields)."""
