@@ -11,6 +11,7 @@ from femcell.coupling.model import Model
 from femcell.coupling.problem import ConvergenceFailure, CoupledProblem
 from femcell.coupling.solvers import (
     SOLVERS,
+    BlockKeptSchurSolve,
     KeptSchurSolve,
     LinearSolve,
     MonolithicLU,
@@ -38,7 +39,12 @@ def iterate(problem: CoupledProblem, state):
 
 
 def test_strategies_are_registered_by_name(model):
-    assert SOLVERS == {"schur": SchurSolve, "schur-kept": KeptSchurSolve, "lu": MonolithicLU}
+    assert SOLVERS == {
+        "schur": SchurSolve,
+        "schur-kept": KeptSchurSolve,
+        "schur-block": BlockKeptSchurSolve,
+        "lu": MonolithicLU,
+    }
     assert all(issubclass(cls, LinearSolve) for cls in SOLVERS.values())
     with pytest.raises(ValueError, match="numerics.solver = 'cg'"):
         make_solver("cg", model.problem)
@@ -121,11 +127,13 @@ def test_gmres_is_bitwise_the_least_squares_every_iteration_one(drift):
             assert np.array_equal(new[0], ref[0])
 
 
-def test_kept_schur_solves_the_current_jacobian_with_an_old_factorisation(model):
+@pytest.mark.parametrize("solver", ["schur-kept", "schur-block"])
+def test_kept_schur_solves_the_current_jacobian_with_an_old_factorisation(model, solver):
     """The LU factored at one iterate and step is kept at another (different dt and state),
-    and the Newton step is still the exact one: J dX = r to 1e-10 and equal to plain Schur's."""
+    and the Newton step is still the exact one: J dX = r to 1e-10 and equal to plain Schur's
+    (with the singular columns of the new front from the block solve for "schur-block")."""
     state = model.initial_state()
-    kept = CoupledProblem(model.slab, model.film, solver="schur-kept")
+    kept = CoupledProblem(model.slab, model.film, solver=solver)
     kept.begin_step(state, DT)
     kept.linearise(iterate(kept, state))
     kept.begin_step(state, 3 * DT)

@@ -18,6 +18,9 @@ chosen by ``numerics.solver``:
   by GMRES preconditioned by the kept LU, to a relative residual of :attr:`KeptSchurSolve.TOL`;
   the LU is refreshed when GMRES needs more than :attr:`KeptSchurSolve.REFRESH_ITS` iterations
   (convergence slowed: S has drifted from the kept one) or fails to converge.
+* ``"schur-block"`` (:class:`BlockKeptSchurSolve`, opt-in): "schur-kept" with, under a
+  pressure jump, the singular columns for the new front and the residual's back-substitution
+  in one three-column MUMPS solve (equal to single solves to round-off, not bitwise).
 
 All are exact Newton (the kept one to ~1e-12 relative); they agree to solver tolerance and the
 tests check that.
@@ -44,6 +47,7 @@ __all__ = [
     "LinearSolve",
     "SchurSolve",
     "KeptSchurSolve",
+    "BlockKeptSchurSolve",
     "MonolithicLU",
     "SOLVERS",
     "make_solver",
@@ -172,36 +176,9 @@ class KeptSchurSolve(SchurSolve):
 
     def factor(self, lin: Linearisation) -> None:
         self._lin = lin
-        self._columns_now = None  # with the residual's back-substitution (see below)
+        self._columns_now = self._singular_columns(lin)
         if self._stale or self._lu is None:
             self._refresh()
-            self._columns_now = self._singular_columns(lin)
-
-    def _singular_columns(self, lin: Linearisation) -> dict[int, np.ndarray]:
-        """As :meth:`SchurSolve._singular_columns`, the two in one two-column solve."""
-        if lin.bs is not None and self._columns_R != lin.R:
-            self._set_columns(lin, self.problem.slab.solve_block([lin.bs, lin.dbs]))
-        return super()._singular_columns(lin)
-
-    def _set_columns(self, lin: Linearisation, solutions: np.ndarray) -> None:
-        slab = self.problem.slab
-        self._columns = tuple(slab.trace_of(solutions[:, j]) for j in range(2))
-        self._columns_R = lin.R
-
-    def _residual_trace(self, lin: Linearisation) -> np.ndarray:
-        """T A^-1 r_slab; when the singular columns for this front are still to be made (the
-        front moves at every Newton iteration), they come with it in one three-column
-        back-substitution instead of three single ones. The columns then agree with single
-        solves to round-off only: this is the one place where the kept solver does not
-        reproduce the plain one's arithmetic beyond the GMRES tolerance."""
-        if lin.bs is None or self._columns_R == lin.R:
-            self._columns_now = self._singular_columns(lin)
-            return super()._residual_trace(lin)
-        slab = self.problem.slab
-        solutions = slab.solve_block([self._r_slab, lin.bs, lin.dbs])
-        self._set_columns(lin, solutions[:, 1:])
-        self._columns_now = self._singular_columns(lin)
-        return slab.trace_of(solutions[:, 0])
 
     def _refresh(self) -> None:
         self._lu = scipy.linalg.lu_factor(self.schur_matrix(self._lin), check_finite=False)
@@ -228,6 +205,50 @@ class KeptSchurSolve(SchurSolve):
         if its > self.REFRESH_ITS:
             self._stale = True
         return x
+
+
+class BlockKeptSchurSolve(KeptSchurSolve):
+    """:class:`KeptSchurSolve` with the back-substitutions of one Newton step that do not
+    depend on each other done together: with a pressure jump, T A^-1 of the residual and the
+    two singular columns for the new front (three single solves) are one three-column MUMPS
+    solve (about 1.4 single ones here). Opt-in (``numerics.solver = "schur-block"``): the
+    blocked kernels agree with single solves to round-off only, 5e-15 in the columns, and the
+    step control lifts that to 1e-10 to 2.5e-9 in the series of the jump scenes
+    (``experiment``, ``two-phase-st``), while "schur-kept" reproduces its series bitwise.
+    Without a jump it is "schur-kept"."""
+
+    name = "schur-block"
+
+    def factor(self, lin: Linearisation) -> None:
+        self._lin = lin
+        self._columns_now = None  # made with the residual's back-substitution (below)
+        if self._stale or self._lu is None:
+            self._refresh()
+            self._columns_now = self._singular_columns(lin)
+
+    def _singular_columns(self, lin: Linearisation) -> dict[int, np.ndarray]:
+        """As :meth:`SchurSolve._singular_columns`, the two in one two-column solve."""
+        if lin.bs is not None and self._columns_R != lin.R:
+            self._set_columns(lin, self.problem.slab.solve_block([lin.bs, lin.dbs]))
+        return super()._singular_columns(lin)
+
+    def _set_columns(self, lin: Linearisation, solutions: np.ndarray) -> None:
+        slab = self.problem.slab
+        self._columns = tuple(slab.trace_of(solutions[:, j]) for j in range(2))
+        self._columns_R = lin.R
+
+    def _residual_trace(self, lin: Linearisation) -> np.ndarray:
+        """T A^-1 r_slab; when the singular columns for this front are still to be made (the
+        front moves at every Newton iteration), they come with it in one three-column
+        back-substitution instead of three single ones."""
+        if lin.bs is None or self._columns_R == lin.R:
+            self._columns_now = self._singular_columns(lin)
+            return super()._residual_trace(lin)
+        slab = self.problem.slab
+        solutions = slab.solve_block([self._r_slab, lin.bs, lin.dbs])
+        self._set_columns(lin, solutions[:, 1:])
+        self._columns_now = self._singular_columns(lin)
+        return slab.trace_of(solutions[:, 0])
 
 
 def gmres(apply, precondition, b: np.ndarray, rtol: float, max_it: int):
@@ -372,7 +393,7 @@ class MonolithicLU(LinearSolve):
 
 
 SOLVERS: dict[str, type[LinearSolve]] = {
-    cls.name: cls for cls in (SchurSolve, KeptSchurSolve, MonolithicLU)
+    cls.name: cls for cls in (SchurSolve, KeptSchurSolve, BlockKeptSchurSolve, MonolithicLU)
 }
 
 
