@@ -9,7 +9,10 @@ over a few hundred adaptive steps, was measured at 1.5e-10 to 2.6e-10 (two-phase
 BLAS against OpenBLAS, a fresh Debian 12 root, Debian 13's dolfinx 0.9) and at 1.5e-9 to
 3.2e-9 on another CPU with the same packages (an AMD EPYC with OpenBLAS's Zen kernels against
 the machine the series were made on: experiment dt 3.2e-9, near-choke dt 1.5e-9,
-near-choke-bottle p_b 2.0e-9; every other scene below 1e-9). Regenerating the files on each
+near-choke-bottle p_b 2.0e-9 and Q 3.2e-9; every other scene below 1e-9). The step size dt is
+the controller's answer to an error estimate and amplifies that round-off about tenfold
+(near-choke-bottle 1.1e-8, experiment 3.2e-9, two-phase-st 3e-10): it is compared at
+DT_RTOL = 1e-7. Regenerating the files on each
 machine would only move that spread to the next one; a change of the numerics moves a series by
 far more (a step-control or tolerance change by 1e-4 and up), and the step count and outcome
 are still compared exactly. For the same reason a Newton
@@ -33,6 +36,7 @@ from make_golden import COLUMNS, golden_series  # noqa: E402
 
 SCENES = sorted(p.stem for p in GOLDEN.glob("*.csv"))
 RTOL = 1e-8
+DT_RTOL = 1e-7  # the chosen step size: see the docstring
 ITS_SHARE = 0.05  # steps whose Newton count may differ, by one at most
 
 
@@ -59,4 +63,5 @@ def test_series_reproduces_golden(name):
             continue
         scale = max(np.max(np.abs(stored[:, j])), 1e-300)
         err = np.max(np.abs(new[:, j] - stored[:, j])) / scale
-        assert err <= RTOL, f"{name}.{key}: relative difference {err:.3g}"
+        tol = DT_RTOL if key == "dt" else RTOL
+        assert err <= tol, f"{name}.{key}: relative difference {err:.3g} > {tol:g}"
