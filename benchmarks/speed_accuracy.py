@@ -45,6 +45,8 @@ from femcell.coupling.model import Model
 from femcell.stepping.stepper import Stepper
 scene = femcell.load_scene(sys.argv[1], json.loads(sys.argv[2]))
 model = Model.from_scene(scene, cache_dir=sys.argv[3])
+if len(sys.argv) > 4:  # warm-up: mesh cached and forms compiled, nothing stepped
+    sys.exit(0)
 stepper = Stepper(model)
 stepper.start()
 t1, c1 = time.perf_counter(), time.process_time()
@@ -64,13 +66,18 @@ print(json.dumps(dict(outcome=result.outcome, steps=result.steps, its=int(s["its
 #: moves p_b by 1e-4 of its range, benchmarks/convergence_two_phase.py), so the reference
 #: keeps h_surface = 0.1 and tightens the time step; "accurate" (step_tol twice the
 #: reference's) shows how far it is converged.
+#: Every configuration names its integrator: the scene default may change.
+BE = "numerics.integrator='be'"
 CONFIGS = [
-    ("fast", ["numerics.preset='fast'"]),
-    ("default", []),
-    ("accurate", ["numerics.preset='accurate'"]),
-    ("h0.15/tol1e-2", ["numerics.h_surface=0.15", "numerics.step_tol=1e-2", "numerics.dt_max=0.5"]),
-    ("h0.1/tol2e-3", ["numerics.step_tol=2e-3", "numerics.dt_max=0.2"]),
-    ("reference", ["numerics.step_tol=5e-4", "numerics.dt_max=0.05"]),
+    ("fast", [BE, "numerics.preset='fast'"]),
+    ("default", [BE, "numerics.preset='default'"]),
+    ("accurate", [BE, "numerics.preset='accurate'"]),
+    (
+        "h0.15/tol1e-2",
+        [BE, "numerics.h_surface=0.15", "numerics.step_tol=1e-2", "numerics.dt_max=0.5"],
+    ),
+    ("h0.1/tol2e-3", [BE, "numerics.step_tol=2e-3", "numerics.dt_max=0.2"]),
+    ("reference", [BE, "numerics.step_tol=5e-4", "numerics.dt_max=0.05"]),
 ]
 BDF2 = "numerics.integrator='bdf2'"
 #: The same presets under BDF2 and resolutions of its own: no dt_max cap (the error estimate
@@ -78,7 +85,7 @@ BDF2 = "numerics.integrator='bdf2'"
 #: the accuracy of the BE rows.
 BDF2_CONFIGS = [
     ("fast", [BDF2, "numerics.preset='fast'"]),
-    ("default", [BDF2]),
+    ("default", [BDF2, "numerics.preset='default'"]),
     ("accurate", [BDF2, "numerics.preset='accurate'"]),
     ("h0.15/tol1e-2", [BDF2, "numerics.h_surface=0.15", "numerics.step_tol=1e-2"]),
     ("h0.1/tol2e-4", [BDF2, "numerics.step_tol=2e-4"]),
@@ -88,8 +95,18 @@ BDF2_CONFIGS = [
 BDF2_REFERENCE = ("reference", [BDF2, "numerics.step_tol=2e-5", "numerics.dt_max=100"])
 
 
+def _env() -> dict:
+    return dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+
+
+def warm_up(scene: str, overrides: list[str], cache: str) -> None:
+    """Mesh into the cache and compile the forms, untimed, so that no row pays for them."""
+    cmd = [sys.executable, "-c", _DRIVER, scene, json.dumps(overrides), cache, "warm"]
+    subprocess.run(cmd, env=_env(), check=True, capture_output=True)
+
+
 def run_config(scene: str, overrides: list[str], cache: str) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+    env = _env()
     t0 = time.perf_counter()
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     out = subprocess.run(
@@ -122,22 +139,30 @@ def errors(row: dict, ref: dict) -> dict:
 
 
 def plot(scene: str, rows: list[dict], path: Path) -> None:
+    """Error against whole-process CPU time (wall times on a shared machine mean little)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5, 3.6))
-    for r in rows[:-1]:
-        err = max(r["err"][k] for k in ("R", "p_b", "b_min"))
-        ax.loglog(r["whole"], max(err, 1e-6), "o")
-        ax.annotate(r["label"], (r["whole"], max(err, 1e-6)), fontsize=7)
-    ax.set_xlabel("whole-process wall time (s)")
+    style = {"be": ("o", "C0"), "bdf2": ("s", "C1")}
+    for r in rows:
+        if r["label"] == "reference":
+            continue
+        err = max(max(r["err"][k] for k in ("R", "p_b", "b_min")), 1e-6)
+        marker, colour = style[r.get("integrator", "be")]
+        ax.loglog(r["whole_cpu"], err, marker, color=colour)
+        ax.annotate(r["label"], (r["whole_cpu"], err), fontsize=6)
+    for name, (marker, colour) in style.items():
+        ax.plot([], [], marker, color=colour, label=name)
+    ax.legend(fontsize=7)
+    ax.set_xlabel("whole-process CPU time (s)")
     ax.set_ylabel("max relative error of R, p_b, b_min")
     ax.set_title(f"{scene}: error against time")
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=100)
 
 
 def main(argv=None):
@@ -148,7 +173,7 @@ def main(argv=None):
     ap.add_argument("--cache", default=str(ROOT / "meshes"))
     ap.add_argument("--json")
     ap.add_argument("--png")
-    ap.add_argument("--replot", metavar="JSON", help="only redraw --png from a --json file")
+    ap.add_argument("--replot", metavar="JSON[,JSON]", help="only redraw --png from --json file(s)")
     ap.add_argument("--integrator", choices=("be", "bdf2"), default="be")
     ap.add_argument("--reference", choices=("be", "bdf2"), default="be")
     ap.add_argument(
@@ -157,8 +182,10 @@ def main(argv=None):
         help="take the reference rows from a --json file of an earlier run of this scene",
     )
     args = ap.parse_args(argv)
-    if args.replot:
-        plot(args.scene, json.loads(Path(args.replot).read_text()), Path(args.png))
+    if args.replot:  # rows of one or more --json files (e.g. a BE and a BDF2 table)
+        rows = [r for f in args.replot.split(",") for r in json.loads(Path(f).read_text())]
+        unique = {(r["label"], r.get("integrator", "be")): r for r in rows}
+        plot(args.scene, list(unique.values()), Path(args.png))
         return []
     table = CONFIGS[:-1] if args.integrator == "be" else BDF2_CONFIGS
     configs = [c for c in table if not args.only or c[0] in args.only.split(",")]
@@ -170,6 +197,8 @@ def main(argv=None):
     else:
         configs.append(CONFIGS[-1])
     print(f"load average before: {os.getloadavg()}", file=sys.stderr)
+    for _, overrides in configs:
+        warm_up(args.scene, overrides, args.cache)
     rows = []
     for label, overrides in configs:
         best = None
@@ -178,6 +207,7 @@ def main(argv=None):
             if best is None or r["whole"] < best["whole"]:
                 best = r
         best["label"] = label
+        best["integrator"] = "bdf2" if BDF2 in overrides else "be"
         rows.append(best)
         print(f"  ran {label}: {best['whole']:.1f} s", file=sys.stderr)
     rows += stored
