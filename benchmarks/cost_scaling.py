@@ -4,12 +4,12 @@ For each ``--h`` (numerics.h_surface; h_rim follows it) the scene runs in a fres
 with a fixed step (dt_initial = dt_max = ``--dt``, a step_tol no step fails) to ``--t-end``,
 so every mesh takes the same steps and the cost of a step is comparable. The table gives the
 film nodes N, slab dofs, steps, Newton iterations, the CPU seconds of the stepping per step
-and per Newton iteration, the wall time of one back-substitution with the stored slab factors
-(median of 20), the model build CPU time and the child's peak resident memory
-(``ru_maxrss``). Last, the log-log slope of the CPU cost per step (and per Newton iteration)
-against the slab dofs and against N, fitted over all sizes (least squares) and between
-neighbours. CPU seconds (``time.process_time`` in the child) are what compares on a shared
-machine; the load average is printed.
+and per Newton iteration, the CPU time of one back-substitution with the stored slab factors
+(median of 20), a Newton iteration's CPU time in back-substitutions, the model build CPU
+time and the child's peak resident memory (``ru_maxrss``). Last, the log-log slope of the
+CPU cost per step (and per Newton iteration) against the slab dofs and against N, fitted
+over all sizes (least squares) and between neighbours. CPU seconds (``time.process_time``
+in the child) are what compares on a shared machine; the load average is printed.
 
     python benchmarks/cost_scaling.py --scene two-phase --h 0.2 --h 0.1 --h 0.05 \\
         [--integrator bdf2] [--dt 0.05] [--t-end 1]
@@ -44,10 +44,10 @@ slab = model.slab
 b, x = slab.create_vector(), slab.create_vector()
 b.setRandom()
 times = []
-for _ in range(20):
-    t0 = time.perf_counter()
+for _ in range(20):  # CPU time: on a loaded machine the wall time of 1 ms means nothing
+    t0 = time.process_time()
     slab.solve(b, x)
-    times.append(time.perf_counter() - t0)
+    times.append(time.process_time() - t0)
 print(json.dumps(dict(N=model.film.N, dofs=slab.num_dofs, steps=result.steps,
     its=int(result.series["its"].sum()), build_cpu=c1 - c0, step_cpu=c2 - c1,
     step_wall=w2 - w1, backsub_ms=1e3 * statistics.median(times), outcome=result.outcome,
@@ -88,7 +88,8 @@ def report(args, rows: list[dict]) -> None:
     )
     print(
         f"{'h':>6s} {'N':>5s} {'dofs':>7s} {'steps':>5s} {'newton':>6s} {'CPU s/step':>10s}"
-        f" {'CPU s/newton':>12s} {'wall s/step':>11s} {'backsub ms':>10s} {'build CPU s':>11s}"
+        f" {'CPU s/newton':>12s} {'wall s/step':>11s} {'backsub ms':>10s} {'newton/bs':>9s}"
+        f" {'build CPU s':>11s}"
         f" {'peak MB':>7s}  outcome"
     )
     for r in rows:
@@ -96,6 +97,7 @@ def report(args, rows: list[dict]) -> None:
             f"{r['h']:6.3g} {r['N']:5d} {r['dofs']:7d} {r['steps']:5d} {r['its']:6d}"
             f" {r['step_cpu'] / r['steps']:10.3f} {r['step_cpu'] / r['its']:12.4f}"
             f" {r['step_wall'] / r['steps']:11.3f} {r['backsub_ms']:10.2f}"
+            f" {1e3 * r['step_cpu'] / r['its'] / r['backsub_ms']:9.1f}"
             f" {r['build_cpu']:11.2f} {r['peak_mb']:7.0f}  {r['outcome']}"
         )
     per_step = np.array([r["step_cpu"] / r["steps"] for r in rows])

@@ -165,38 +165,69 @@ def plot(scene: str, rows: list[dict], path: Path) -> None:
     fig.savefig(path, dpi=100)
 
 
-def main(argv=None):
+def parse(argv) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="two-phase")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--only", default="", help="comma-separated labels (reference always runs)")
     ap.add_argument("--cache", default=str(ROOT / "meshes"))
-    ap.add_argument("--json")
+    ap.add_argument("--json", help="rows with their series, rewritten after every row")
     ap.add_argument("--png")
     ap.add_argument("--replot", metavar="JSON[,JSON]", help="only redraw --png from --json file(s)")
+    ap.add_argument(
+        "--table",
+        metavar="JSON[,JSON]",
+        help="only print the table of the rows stored in --json file(s) (e.g. a BE and a BDF2"
+        " run, or an interrupted one) against their row 'reference'",
+    )
     ap.add_argument("--integrator", choices=("be", "bdf2"), default="be")
     ap.add_argument("--reference", choices=("be", "bdf2"), default="be")
+    ap.add_argument(
+        "--reference-tol",
+        type=float,
+        default=2e-5,
+        help="step_tol of the BDF2 reference (2e-5; looser where that is unaffordable)",
+    )
+    ap.add_argument(
+        "--no-be-reference", action="store_true", help="with --reference bdf2: skip be-reference"
+    )
     ap.add_argument(
         "--reuse-reference",
         metavar="JSON",
         help="take the reference rows from a --json file of an earlier run of this scene",
     )
-    args = ap.parse_args(argv)
-    if args.replot:  # rows of one or more --json files (e.g. a BE and a BDF2 table)
-        rows = [r for f in args.replot.split(",") for r in json.loads(Path(f).read_text())]
-        unique = {(r["label"], r.get("integrator", "be")): r for r in rows}
-        plot(args.scene, list(unique.values()), Path(args.png))
-        return []
+    return ap.parse_args(argv)
+
+
+def select(args) -> tuple[list, list[dict]]:
+    """The configurations to run and the stored reference rows."""
     table = CONFIGS[:-1] if args.integrator == "be" else BDF2_CONFIGS
     configs = [c for c in table if not args.only or c[0] in args.only.split(",")]
     stored = []
     if args.reuse_reference:
-        stored = [r for r in json.loads(Path(args.reuse_reference).read_text()) if "t" in r]
+        stored = [
+            r
+            for r in json.loads(Path(args.reuse_reference).read_text())
+            if "reference" in r["label"]
+        ]
+        stored.sort(key=lambda r: r["label"] == "reference")  # the reference last
     elif args.reference == "bdf2":
-        configs += [("be-reference", CONFIGS[-1][1]), BDF2_REFERENCE]
+        if not args.no_be_reference:
+            configs.append(("be-reference", CONFIGS[-1][1]))
+        tol = f"numerics.step_tol={args.reference_tol:g}"
+        configs.append((BDF2_REFERENCE[0], [BDF2, tol, "numerics.dt_max=100"]))
     else:
         configs.append(CONFIGS[-1])
-    print(f"load average before: {os.getloadavg()}", file=sys.stderr)
+    return configs, stored
+
+
+def save(path: str | None, rows: list[dict]) -> None:
+    if path:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(json.dumps(rows))
+
+
+def run_all(args, configs: list, stored: list[dict]) -> list[dict]:
     for _, overrides in configs:
         warm_up(args.scene, overrides, args.cache)
     rows = []
@@ -208,28 +239,34 @@ def main(argv=None):
                 best = r
         best["label"] = label
         best["integrator"] = "bdf2" if BDF2 in overrides else "be"
+        best["overrides"] = overrides
+        best["load"] = os.getloadavg()
         rows.append(best)
-        print(f"  ran {label}: {best['whole']:.1f} s", file=sys.stderr)
-    rows += stored
-    ref = rows[-1]
+        save(args.json, rows + stored)  # an interrupted table keeps what has run
+        print(
+            f"  ran {label}: {best['whole']:.1f} s wall, {best['whole_cpu']:.1f} s CPU",
+            file=sys.stderr,
+        )
+    return rows + stored
+
+
+def print_table(title: str, rows: list[dict]) -> None:
+    """Each row's errors against the row 'reference' (and against 'be-reference' if any)."""
+    ref = [r for r in rows if r["label"] == "reference"][-1]
     load = os.getloadavg()
+    print(f"{title}; load average after {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
     print(
-        f"{args.scene} ({args.integrator}): errors against 'reference' ({args.reference}),"
-        f" relative to its range; load average after {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}"
-    )
-    print(
-        f"{'config':15s} {'whole s':>8s} {'CPU s':>6s} {'step s':>7s} {'CPU s':>6s}"
+        f"{'config':15s} {'int':4s} {'whole s':>8s} {'CPU s':>6s} {'step s':>7s} {'CPU s':>6s}"
         f" {'steps':>6s} {'newton':>7s} {'R err':>8s} {'p_b err':>8s} {'bmin err':>8s}"
-        f" {'t_end err':>9s} {'MB':>5s}  outcome"
+        f" {'t_end err':>9s} {'MB':>5s}  outcome (t_end)"
     )
     for r in rows:
-        r["err"] = errors(r, ref)
-        e = r["err"]
+        r["err"] = e = errors(r, ref)
         print(
-            f"{r['label']:15s} {r['whole']:8.2f} {r['whole_cpu']:6.2f} {r['stepping']:7.2f}"
-            f" {r['stepping_cpu']:6.2f} {r['steps']:6d} {r['its']:7d} {e['R']:8.1e}"
-            f" {e['p_b']:8.1e} {e['b_min']:8.1e} {e['t_end']:9.1e} {r['peak_mb']:5.0f}"
-            f"  {r['outcome']}"
+            f"{r['label']:15s} {r.get('integrator', '?'):4s} {r['whole']:8.2f}"
+            f" {r['whole_cpu']:6.2f} {r['stepping']:7.2f} {r['stepping_cpu']:6.2f}"
+            f" {r['steps']:6d} {r['its']:7d} {e['R']:8.1e} {e['p_b']:8.1e} {e['b_min']:8.1e}"
+            f" {e['t_end']:9.1e} {r['peak_mb']:5.0f}  {r['outcome']} ({r['t'][-1]:.4g})"
         )
     be_ref = [r for r in rows if r["label"] == "be-reference"]
     if be_ref:  # the same rows against the backward-Euler reference of the BE table
@@ -237,20 +274,38 @@ def main(argv=None):
         for r in rows:
             r["err_be"] = e = errors(r, be_ref[0])
             print(
-                f"{r['label']:15s} {e['R']:8.1e} {e['p_b']:8.1e} {e['b_min']:8.1e}"
-                f" {e['t_end']:9.1e}"
+                f"{r['label']:15s} {r.get('integrator', '?'):4s} {e['R']:8.1e} {e['p_b']:8.1e}"
+                f" {e['b_min']:8.1e} {e['t_end']:9.1e}"
             )
+
+
+def main(argv=None):
+    args = parse(argv)
+    if args.replot or args.table:  # rows of one or more --json files
+        files = (args.replot or args.table).split(",")
+        rows = [r for f in files for r in json.loads(Path(f).read_text())]
+        rows = list({(r["label"], r.get("integrator", "be")): r for r in rows}.values())
+        rows.sort(key=lambda r: r["label"] == "reference")  # the reference last
+        if args.table:
+            print_table(f"{args.scene}: errors against 'reference', relative to its range", rows)
+        if args.png:
+            for r in rows:
+                if "t" in r:  # rows stored without their series keep their errors
+                    r["err"] = errors(r, rows[-1])
+            plot(args.scene, rows, Path(args.png))
+        return rows
+    configs, stored = select(args)
+    print(f"load average before: {os.getloadavg()}", file=sys.stderr)
+    rows = run_all(args, configs, stored)
+    print_table(
+        f"{args.scene} ({args.integrator}): errors against 'reference' ({args.reference}),"
+        " relative to its range",
+        rows,
+    )
+    save(args.json, rows)
     if args.png:
         Path(args.png).parent.mkdir(parents=True, exist_ok=True)
         plot(args.scene, rows, Path(args.png))
-    if args.json:
-        series = ("t", "R", "p_b", "b_min")  # kept for the references (--reuse-reference)
-        slim = [
-            {k: v for k, v in r.items() if "reference" in r["label"] or k not in series}
-            for r in rows
-        ]
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(slim, indent=1))
     return rows
 
 
