@@ -138,8 +138,11 @@ def errors(row: dict, ref: dict) -> dict:
     return out
 
 
-def plot(scene: str, rows: list[dict], path: Path) -> None:
-    """Error against whole-process CPU time (wall times on a shared machine mean little)."""
+def plot(scene: str, rows: list[dict], path: Path, keys=("R", "p_b", "b_min")) -> None:
+    """Error against whole-process CPU time (wall times on a shared machine mean little).
+
+    The error is the largest over ``keys`` (of R, p_b, b_min, t_end) of each row's "err".
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -148,9 +151,11 @@ def plot(scene: str, rows: list[dict], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(5, 3.6))
     style = {"be": ("o", "C0"), "bdf2": ("s", "C1")}
     for r in rows:
-        if r["label"] == "reference":
-            continue
-        err = max(max(r["err"][k] for k in ("R", "p_b", "b_min")), 1e-6)
+        if r["err"][keys[0]] == 0 and all(r["err"][k] == 0 for k in keys):
+            continue  # the reference itself
+        if r["outcome"] == "failed":
+            continue  # no error to speak of
+        err = max(max(r["err"][k] for k in keys), 1e-6)
         marker, colour = style[r.get("integrator", "be")]
         ax.loglog(r["whole_cpu"], err, marker, color=colour)
         ax.annotate(r["label"], (r["whole_cpu"], err), fontsize=6)
@@ -158,7 +163,7 @@ def plot(scene: str, rows: list[dict], path: Path) -> None:
         ax.plot([], [], marker, color=colour, label=name)
     ax.legend(fontsize=7)
     ax.set_xlabel("whole-process CPU time (s)")
-    ax.set_ylabel("max relative error of R, p_b, b_min")
+    ax.set_ylabel(f"max relative error of {', '.join(keys)}")
     ax.set_title(f"{scene}: error against time")
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
@@ -179,6 +184,14 @@ def parse(argv) -> argparse.Namespace:
         metavar="JSON[,JSON]",
         help="only print the table of the rows stored in --json file(s) (e.g. a BE and a BDF2"
         " run, or an interrupted one) against their row 'reference'",
+    )
+    ap.add_argument(
+        "--error-keys", default="R,p_b,b_min", help="errors --png plots (of R,p_b,b_min,t_end)"
+    )
+    ap.add_argument(
+        "--against-be-reference",
+        action="store_true",
+        help="--replot: the errors against the row 'be-reference' (stored as err_be)",
     )
     ap.add_argument("--integrator", choices=("be", "bdf2"), default="be")
     ap.add_argument("--reference", choices=("be", "bdf2"), default="be")
@@ -290,9 +303,11 @@ def main(argv=None):
             print_table(f"{args.scene}: errors against 'reference', relative to its range", rows)
         if args.png:
             for r in rows:
-                if "t" in r:  # rows stored without their series keep their errors
+                if args.against_be_reference:  # where the reference failed (choke)
+                    r["err"] = r["err_be"]
+                elif "t" in r:  # rows stored without their series keep their errors
                     r["err"] = errors(r, rows[-1])
-            plot(args.scene, rows, Path(args.png))
+            plot(args.scene, rows, Path(args.png), tuple(args.error_keys.split(",")))
         return rows
     configs, stored = select(args)
     print(f"load average before: {os.getloadavg()}", file=sys.stderr)
