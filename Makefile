@@ -15,11 +15,12 @@ STAMP := $(VENV)/.femcell-installed
 # libopenblas0-pthread replaces the reference BLAS/LAPACK (numpy, scipy and PETSc load it through
 # the libblas.so.3/liblapack.so.3 alternatives; see the blas target); python3-threadpoolctl lets a
 # run record which BLAS it used (summary.json) and keep one BLAS thread per MPI rank.
-# python3-hypothesis is for the property-based tests (tests/test_properties.py).
+# python3-hypothesis is for the property-based tests (tests/test_properties.py);
+# python3-pytest-xdist runs the suite on every core (PYTEST_XDIST below).
 APT_PACKAGES := python3-dolfinx python3-gmsh python3-meshio python3-petsc4py python3-mpi4py \
 	python3-numpy python3-scipy python3-h5py python3-matplotlib python3-venv python3-pip python3-tqdm \
-	openmpi-bin libopenblas0-pthread python3-threadpoolctl python3-hypothesis libgl1 libegl1 \
-	libxrender1
+	openmpi-bin libopenblas0-pthread python3-threadpoolctl python3-hypothesis python3-pytest-xdist \
+	libgl1 libegl1 libxrender1
 # MPI as root (containers, CI) needs this; harmless otherwise.
 export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
@@ -71,9 +72,13 @@ $(STAMP): pyproject.toml Makefile | apt
 demo: setup
 	$(PY) -m femcell run single-phase --out out/demo --plots
 
-# PYTEST_ARGS: extra pytest arguments (e.g. -k or --deselect), also passed into the roots below
+# PYTEST_ARGS: extra pytest arguments (e.g. -k or --deselect), also passed into the roots below.
+# PYTEST_XDIST: the suite's tests are independent processes' worth of work each (one BLAS thread,
+# own tmp dirs, atomic mesh cache), so pytest-xdist spreads them over the cores: 805 s instead
+# of 1650 s on 2 cores. `make test PYTEST_XDIST=` runs them one after another.
+PYTEST_XDIST ?= -n auto
 test: setup
-	$(PY) -m pytest $(PYTEST_ARGS)
+	$(PY) -m pytest $(PYTEST_XDIST) $(PYTEST_ARGS)
 
 test-slow: setup
 	$(PY) -m pytest -m slow
