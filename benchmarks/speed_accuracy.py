@@ -64,13 +64,17 @@ print(json.dumps(dict(outcome=result.outcome, steps=result.steps, its=int(s["its
 #: moves p_b by 1e-4 of its range, benchmarks/convergence_two_phase.py), so the reference
 #: keeps h_surface = 0.1 and tightens the time step; "accurate" (step_tol twice the
 #: reference's) shows how far it is converged.
+BE = "numerics.integrator='be'"  # named: BDF2 is the default integrator
 CONFIGS = [
-    ("fast", ["numerics.preset='fast'"]),
-    ("default", []),
-    ("accurate", ["numerics.preset='accurate'"]),
-    ("h0.15/tol1e-2", ["numerics.h_surface=0.15", "numerics.step_tol=1e-2", "numerics.dt_max=0.5"]),
-    ("h0.1/tol2e-3", ["numerics.step_tol=2e-3", "numerics.dt_max=0.2"]),
-    ("reference", ["numerics.step_tol=5e-4", "numerics.dt_max=0.05"]),
+    ("fast", [BE, "numerics.preset='fast'"]),
+    ("default", [BE]),
+    ("accurate", [BE, "numerics.preset='accurate'"]),
+    (
+        "h0.15/tol1e-2",
+        [BE, "numerics.h_surface=0.15", "numerics.step_tol=1e-2", "numerics.dt_max=0.5"],
+    ),
+    ("h0.1/tol2e-3", [BE, "numerics.step_tol=2e-3", "numerics.dt_max=0.2"]),
+    ("reference", [BE, "numerics.step_tol=5e-4", "numerics.dt_max=0.05"]),
 ]
 BDF2 = "numerics.integrator='bdf2'"
 #: The same presets under BDF2 and resolutions of its own: no dt_max cap (the error estimate

@@ -282,12 +282,14 @@ def test_bdf2_run_resumes_exactly(tmp_path):
 
 
 def test_bdf2_presets_lift_the_dt_max_cap_and_explicit_keys_win():
-    from femcell.config.scene import BDF2_PRESETS, DT_UNCAPPED, PRESETS
+    from femcell.config.scene import BDF2_PRESETS, DT_UNCAPPED, PRESETS, Scene
 
-    be = load_scene("two-phase").numerics
-    assert be.integrator == "be" and be.dt_max == 0.1  # backward Euler keeps its numbers
-    plain = load_scene("two-phase", ["numerics.integrator='bdf2'"]).numerics
-    assert plain.dt_max == DT_UNCAPPED and plain.step_tol == BDF2_PRESETS["default"]["step_tol"]
+    be = load_scene("two-phase", ["numerics.integrator='be'"]).numerics
+    assert be.dt_max == 0.1  # backward Euler keeps its numbers
+    plain = load_scene("two-phase").numerics  # BDF2 is the default, with its default preset
+    assert plain.integrator == "bdf2" and plain.dt_max == DT_UNCAPPED
+    assert plain.step_tol == BDF2_PRESETS["default"]["step_tol"]
+    assert Scene().numerics == load_scene("single-phase").numerics  # a scene built in code too
     fast = load_scene("two-phase", ["numerics.integrator='bdf2'", "numerics.preset='fast'"])
     assert fast.numerics.step_tol == BDF2_PRESETS["fast"]["step_tol"]
     capped = fast.replace({"numerics.dt_max": 0.3}).numerics

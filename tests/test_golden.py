@@ -10,6 +10,10 @@ against OpenBLAS, a fresh Debian 12 root, Debian 13's dolfinx 0.9). For the same
 count may differ by one at a few steps (the SNES stops one iteration earlier or later when the
 residual sits at its tolerance) while every value still agrees. A column is compared relative to
 its largest magnitude (R, p_b, ... change sign or pass through zero).
+
+The series in ``tests/golden/`` are backward Euler's (the golden runs name it since BDF2 became
+the default integrator); ``tests/golden/bdf2/`` holds BDF2's of a few scenes
+(``make_golden.BDF2_SCENES``), compared the same way.
 """
 
 from __future__ import annotations
@@ -23,9 +27,14 @@ import pytest
 GOLDEN = Path(__file__).resolve().parent / "golden"
 sys.path.insert(0, str(GOLDEN))
 
-from make_golden import COLUMNS, golden_series  # noqa: E402
+from make_golden import BDF2_SCENES, COLUMNS, INTEGRATORS, golden_series  # noqa: E402
 
 SCENES = sorted(p.stem for p in GOLDEN.glob("*.csv"))
+CASES = [
+    (name, integrator)
+    for integrator, folder in INTEGRATORS.items()
+    for name in sorted(p.stem for p in folder.glob("*.csv"))
+]
 RTOL = 1e-9
 ITS_SHARE = 0.05  # steps whose Newton count may differ, by one at most
 
@@ -34,15 +43,19 @@ def test_every_bundled_scene_has_a_golden_file():
     import femcell
 
     assert SCENES == femcell.bundled_scenes()
+    bdf2 = [name for name, integrator in CASES if integrator == "bdf2"]
+    assert bdf2 == sorted(BDF2_SCENES)
 
 
-@pytest.mark.parametrize("name", SCENES)
-def test_series_reproduces_golden(name):
-    stored = np.loadtxt(GOLDEN / f"{name}.csv", delimiter=",", ndmin=2)
-    series, summary = golden_series(name)
+@pytest.mark.parametrize("name, integrator", CASES)
+def test_series_reproduces_golden(name, integrator):
+    path = INTEGRATORS[integrator] / f"{name}.csv"
+    stored = np.loadtxt(path, delimiter=",", ndmin=2)
+    series, summary = golden_series(name, integrator)
+    assert summary["integrator"] == integrator
     new = np.column_stack([series[k] for k in COLUMNS])
     assert new.shape == stored.shape, f"{name}: {len(new)} steps, golden {len(stored)}"
-    header = (GOLDEN / f"{name}.csv").read_text().splitlines()[0]
+    header = path.read_text().splitlines()[0]
     assert header.endswith(f"outcome={summary['outcome']}"), (header, summary["outcome"])
     for j, key in enumerate(COLUMNS):
         if key == "its":

@@ -83,8 +83,9 @@ BDF2_PRESETS: dict[str, dict[str, Any]] = {
     "default": dict(step_tol=5e-3, dt_max=DT_UNCAPPED),
     "accurate": dict(step_tol=1e-3, dt_max=DT_UNCAPPED),
 }
-#: The integrator of a scene that names none.
-DEFAULT_INTEGRATOR = "be"
+#: The integrator of a scene that names none: BDF2 reaches backward Euler's accuracy in far
+#: fewer steps (README "Speed and accuracy"); ``numerics.integrator = "be"`` keeps BE.
+DEFAULT_INTEGRATOR = "bdf2"
 _PRESET_TABLES = {"be": PRESETS, "bdf2": BDF2_PRESETS}
 _NONE_WORDS = ("", "none", "null")
 
@@ -547,7 +548,10 @@ class Scene:
     cell: Cell = field(default_factory=Cell)
     injection: Injection = field(default_factory=Injection)
     bubble: Bubble = field(default_factory=Bubble)
-    numerics: Numerics = field(default_factory=Numerics)
+    # Through from_mapping, so that a scene built in code gets the default integrator's preset
+    # (BDF2's uncapped dt_max) as a loaded one does; Numerics(...) itself takes the plain
+    # field defaults.
+    numerics: Numerics = field(default_factory=lambda: Numerics.from_mapping({}))
     stopping: Stopping = field(default_factory=Stopping)
     output: Output = field(default_factory=Output)
 

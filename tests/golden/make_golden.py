@@ -2,11 +2,14 @@
 
 Run once, before a refactor, from the repository root:
 
-    .venv/bin/python tests/golden/make_golden.py
+    .venv/bin/python tests/golden/make_golden.py [scene ...]
+    .venv/bin/python tests/golden/make_golden.py --bdf2 [scene ...]
 
 Each ``<scene>.csv`` holds the in-memory series of ``femcell.run(scene, None)`` (every accepted
-step: t, R, Rdot, p_b, Q, b_min, r_bmin, dt, its) in full precision. ``tests/test_golden.py``
-reruns the scenes and compares to 1e-10 relative: a refactor must change no number.
+step: t, R, Rdot, p_b, Q, b_min, r_bmin, dt, its) in full precision, under backward Euler.
+``bdf2/<scene>.csv`` holds the same for a few scenes under BDF2, the default integrator
+(:data:`BDF2_SCENES`). ``tests/test_golden.py`` reruns the scenes and compares to 1e-9
+relative: a refactor must change no number.
 """
 
 from __future__ import annotations
@@ -27,23 +30,39 @@ COLUMNS = ("t", "R", "Rdot", "p_b", "Q", "b_min", "r_bmin", "dt", "its")
 # iteration count of single steps): the golden runs name it, so the stored series stay the
 # reference.
 OVERRIDES = ("numerics.h_surface=0.2", "numerics.solver='schur'")
+#: The integrator of each golden set and the folder of its files. The files in ``HERE`` are
+#: backward Euler's (made before BDF2 became the default): those runs name it.
+INTEGRATORS = {"be": HERE, "bdf2": HERE / "bdf2"}
+#: The scenes with a BDF2 golden series: one each of single-phase, two-phase incompressible
+#: and compressible near choke (collapse watch, the gas volume under BDF2's stencil).
+BDF2_SCENES = ("single-phase", "two-phase", "near-choke")
 
 
-def golden_series(name: str) -> dict[str, np.ndarray]:
-    scene = femcell.load_scene(name, OVERRIDES)
+def golden_series(name: str, integrator: str = "be") -> tuple[dict[str, np.ndarray], dict]:
+    scene = femcell.load_scene(name, (*OVERRIDES, f"numerics.integrator='{integrator}'"))
     summary = femcell.run(scene, None, progress=False)
     return {k: np.asarray(summary["series"][k], dtype=float) for k in COLUMNS}, summary
 
 
-def main(names) -> None:
+def main(names, integrator: str = "be") -> None:
+    folder = INTEGRATORS[integrator]
+    folder.mkdir(exist_ok=True)
     for name in names:
         t0 = time.perf_counter()
-        series, summary = golden_series(name)
+        series, summary = golden_series(name, integrator)
         data = np.column_stack([series[k] for k in COLUMNS])
-        header = f"{name} {' '.join(OVERRIDES)} outcome={summary['outcome']}\n" + ",".join(COLUMNS)
-        np.savetxt(HERE / f"{name}.csv", data, delimiter=",", fmt="%.17g", header=header)
-        print(f"{name}: {summary['outcome']} {len(data)} steps {time.perf_counter() - t0:.1f} s")
+        runs = f"{' '.join(OVERRIDES)} numerics.integrator='{integrator}'"
+        header = f"{name} {runs} outcome={summary['outcome']}\n" + ",".join(COLUMNS)
+        np.savetxt(folder / f"{name}.csv", data, delimiter=",", fmt="%.17g", header=header)
+        print(
+            f"{name} ({integrator}): {summary['outcome']} {len(data)} steps"
+            f" {time.perf_counter() - t0:.1f} s"
+        )
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or femcell.bundled_scenes())
+    args = sys.argv[1:]
+    if args[:1] == ["--bdf2"]:
+        main(args[1:] or BDF2_SCENES, "bdf2")
+    else:
+        main(args or femcell.bundled_scenes())
