@@ -23,9 +23,16 @@ TIMES = (0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 3.0)
 
 
 # ## Step 1: simulate
-# The bundled scene runs until the film stops changing (outcome "steady").
+# The bundled scene runs until the film stops changing (outcome "steady"), under backward Euler:
+# the default BDF2 at its default step_tol undershoots the steady b_min by 1e-3 near t = 2.4 and
+# climbs back (h_surface 0.2; the undershoot is 3e-4, 4e-5 and 0 at step_tol 1e-3, 2e-4 and
+# 2e-5: an error of the time step, within its tolerance), which the monotone check below would
+# take for the physics; backward Euler's steps decrease b_min monotonically at any step_tol.
+INTEGRATOR = "numerics.integrator='be'"
+
+
 def simulate(h: float, out: Path, reuse: bool) -> RunData:
-    return run_scene("single-phase", [f"numerics.h_surface={h}"], out / "run", reuse)
+    return run_scene("single-phase", [f"numerics.h_surface={h}", INTEGRATOR], out / "run", reuse)
 
 
 # ## Step 2: draw the figure

@@ -216,14 +216,16 @@ def test_compressibility_number_separates_diverging_from_escaping_runs():
     assert t_strong > 1.1 * t_weak
 
 
-def _golden(name):
-    """A bundled scene's stored golden series (h_surface = 0.2) and its outcome.
+def _golden(name, integrator="be"):
+    """A bundled scene's stored golden series (h_surface = 0.2) and its outcome, under backward
+    Euler or (the scenes of make_golden.BDF2_SCENES) BDF2.
 
     tests/test_golden.py checks that the code reproduces these series and outcomes exactly, so
     physics checks on them hold for the code without running the scene twice in the suite."""
     from pathlib import Path
 
-    path = Path(__file__).resolve().parent / "golden" / f"{name}.csv"
+    folder = Path(__file__).resolve().parent / "golden"
+    path = (folder / "bdf2" if integrator == "bdf2" else folder) / f"{name}.csv"
     header = path.read_text().splitlines()[0]
     outcome = header.split("outcome=")[1].strip()
     cols = ("t", "R", "Rdot", "p_b", "Q", "b_min", "r_bmin", "dt", "its")
@@ -231,13 +233,15 @@ def _golden(name):
     return outcome, {k: data[:, j] for j, k in enumerate(cols)}
 
 
-@pytest.mark.parametrize("name", ["near-choke", "near-choke-bottle"])
-def test_near_choking_run_neither_chokes_nor_fails(name):
+@pytest.mark.parametrize(
+    "name, integrator", [("near-choke", "be"), ("near-choke-bottle", "be"), ("near-choke", "bdf2")]
+)
+def test_near_choking_run_neither_chokes_nor_fails(name, integrator):
     """Q0 = 2 Rout, p_a = 1000 (paper section 4.2): incompressible gas would choke; here b_min
     falls far below the paper's fixed 0.05 floor, but only creeps: Q is held near the
     single-phase threshold (1.365 Rout at h = 0.2) while p_b rises, and the bubble reaches the
     rim with pent-up pressure, so the flux diverges there."""
-    outcome, s = _golden(name)
+    outcome, s = _golden(name, integrator)
     assert outcome == "diverged"
     assert s["b_min"].min() < 0.05
     mid = (s["R"] > 9.0) & (s["R"] < 11.0)
@@ -263,22 +267,29 @@ def test_nearly_incompressible_gas_above_the_threshold_chokes_by_collapse():
     """p_a = 1e9 at Q0 = 29 (the choke scene's flux): the gas barely compresses, so b_min
     collapses in finite time as with incompressible gas, and the collapse watch (not the
     floor) calls the choke shortly after b_min passes 0.05 -- at the time the incompressible
-    run chokes (golden choke series: t = 1.476 at h = 0.2)."""
+    run chokes under the same (default) integrator, BDF2 (golden choke series: t = 1.4075 at
+    h = 0.2; backward Euler's default steps choke it at 1.476, 4% later, its step_tol 1e-3 at
+    1.448; BDF2 at step_tol 1e-3 at 1.4196)."""
     summary, s = _series("syringe", "injection.Q0=29", "injection.p_a=1e9", "stopping.t_end=3")
-    _, inc = _golden("choke")
+    assert summary["integrator"] == "bdf2"
+    _, inc = _golden("choke", "bdf2")
     assert summary["outcome"] == "choked" and "collapsing" in summary["message"]
     assert s["b_min"][-1] > 1e-3  # above the floor: the trend decided
     assert s["t"][-1] == pytest.approx(inc["t"][-1], rel=0.02)
 
 
-@pytest.mark.parametrize("name", ["syringe", "bottle", "near-choke", "near-choke-bottle"])
-def test_diverged_run_ends_on_its_criterion(name):
+@pytest.mark.parametrize(
+    "name, integrator",
+    [(n, "be") for n in ("syringe", "bottle", "near-choke", "near-choke-bottle")]
+    + [("near-choke", "bdf2")],
+)
+def test_diverged_run_ends_on_its_criterion(name, integrator):
     """The step that ends a "diverged" run is shortened onto the criterion (as for choke and
     escape, femcell.stepping.events): max((Rout - R) / diverge_gap, 2 Q0 / Q) is below 1 at
     the last step, by at most EVENT_TOL, and not yet below 1 at the step before."""
     scene = load_scene(name)
     st, Rout = scene.stopping, scene.cell.Rout
-    outcome, s = _golden(name)
+    outcome, s = _golden(name, integrator)
     value = np.maximum(
         (Rout - s["R"]) / st.diverge_gap, st.diverge_factor * scene.injection.Q0 / s["Q"]
     )

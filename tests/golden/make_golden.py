@@ -33,9 +33,10 @@ OVERRIDES = ("numerics.h_surface=0.2", "numerics.solver='schur'")
 #: The integrator of each golden set and the folder of its files. The files in ``HERE`` are
 #: backward Euler's (made before BDF2 became the default): those runs name it.
 INTEGRATORS = {"be": HERE, "bdf2": HERE / "bdf2"}
-#: The scenes with a BDF2 golden series: one each of single-phase, two-phase incompressible
-#: and compressible near choke (collapse watch, the gas volume under BDF2's stencil).
-BDF2_SCENES = ("single-phase", "two-phase", "near-choke")
+#: The scenes with a BDF2 golden series: single-phase, two-phase incompressible escaping and
+#: choking (the collapse watch), and compressible near choke (the gas volume under BDF2's
+#: stencil, the "diverged" criterion).
+BDF2_SCENES = ("single-phase", "two-phase", "choke", "near-choke")
 
 
 def golden_series(name: str, integrator: str = "be") -> tuple[dict[str, np.ndarray], dict]:
