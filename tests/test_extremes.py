@@ -19,22 +19,36 @@ def series(name, *overrides):
     return summary, summary["series"]
 
 
+def _rate(y: np.ndarray, t: np.ndarray, integrator: str) -> np.ndarray:
+    """dy/dt at t[1:] as the integrator differences it: backward Euler, or variable-step BDF2
+    (y_{n+1} - c0 y_n - c1 y_{n-1}) / dt_eff, c = ((1+w)^2, -w^2)/(1+2w), dt_eff =
+    (1+w) dt/(1+2w), w = dt/dt_prev, whose first step is backward Euler."""
+    dt = np.diff(t)
+    rate = np.diff(y) / dt
+    if integrator == "bdf2":
+        w = dt[1:] / dt[:-1]
+        d = 1 + 2 * w
+        rest = y[2:] - (1 + w) ** 2 / d * y[1:-1] + w * w / d * y[:-2]
+        rate[1:] = rest / ((1 + w) * dt[1:] / d)
+    return rate
+
+
+@pytest.mark.parametrize("integrator", ["be", "bdf2"])
 @pytest.mark.parametrize("law", ["syringe", "bottle"])
-def test_strong_compression_obeys_the_gas_law(law):
+def test_strong_compression_obeys_the_gas_law(law, integrator):
     """p_a = 1: the gas pressure is comparable to p_a, Q starts far below Q0; the series obeys
-    the backward-Euler gas law step by step (syringe: Q = Q0 + d/dt[V0/(1 + p_b/p_a)];
-    bottle: Q = d/dt[(V0 + Q0 t)/(1 + p_b/p_a)])."""
-    summary, s = series(law, "injection.p_a=1.0", "stopping.t_end=0.5")
+    the gas law, differenced as the integrator does, step by step (syringe: Q = Q0 +
+    d/dt[V0/(1 + p_b/p_a)]; bottle: Q = d/dt[(V0 + Q0 t)/(1 + p_b/p_a)])."""
+    overrides = ("injection.p_a=1.0", "stopping.t_end=0.5", f"numerics.integrator='{integrator}'")
+    summary, s = series(law, *overrides)
+    assert summary["integrator"] == integrator
     t, Q, pb = s["t"], s["Q"], s["p_b"]
     V0 = 200.0 if law == "syringe" else 0.125
     t_all, pb_all = np.concatenate([[0.0], t]), np.concatenate([[0.0], pb])
-    dt = np.diff(t_all)
     if law == "syringe":
-        vol = V0 / (1 + pb_all)
-        expected = 20.0 + np.diff(vol) / dt
+        expected = 20.0 + _rate(V0 / (1 + pb_all), t_all, integrator)
     else:
-        vol = (V0 + 20.0 * t_all) / (1 + pb_all)
-        expected = np.diff(vol) / dt
+        expected = _rate((V0 + 20.0 * t_all) / (1 + pb_all), t_all, integrator)
     assert np.allclose(Q, expected, rtol=1e-8, atol=1e-8)
     assert Q[0] < 0.5 * 20.0 and np.all(pb > 0)
 
