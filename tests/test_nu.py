@@ -163,7 +163,8 @@ def test_compressible_slab_changes_the_gap_volume(slabs20):
 
 # -- the incompressible limit of whole runs ---------------------------------------------------
 def golden_run(name: str, *extra: str) -> dict:
-    scene = load_scene(name, [*OVERRIDES, *extra])
+    """A run with the golden settings, under backward Euler as the stored series."""
+    scene = load_scene(name, [*OVERRIDES, "numerics.integrator='be'", *extra])
     return run(scene, None, progress=False)["series"]
 
 
