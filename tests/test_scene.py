@@ -418,21 +418,25 @@ def test_every_validation_error_is_a_scene_error():
             make()
 
 
-def test_presets_set_mesh_and_tolerances_and_explicit_keys_win():
-    from femcell.config.scene import PRESETS
+@pytest.mark.parametrize("integrator", ["be", "bdf2", None])
+def test_presets_set_mesh_and_tolerances_and_explicit_keys_win(integrator):
+    """Each integrator's presets (None: the scene names none, the default BDF2)."""
+    from femcell.config.scene import BDF2_PRESETS, PRESETS
 
-    fast = load_scene("two-phase", ["numerics.preset='fast'"]).numerics
+    table = PRESETS if integrator == "be" else BDF2_PRESETS
+    named = [] if integrator is None else [f"numerics.integrator='{integrator}'"]
+    fast = load_scene("two-phase", [*named, "numerics.preset='fast'"]).numerics
     assert (fast.h_surface, fast.step_tol, fast.dt_max) == tuple(
-        PRESETS["fast"][k] for k in ("h_surface", "step_tol", "dt_max")
+        table["fast"][k] for k in ("h_surface", "step_tol", "dt_max")
     )
     assert fast.h_rim == 0.25 * fast.h_surface  # h_rim still follows h_surface
-    mixed = load_scene("two-phase", ["numerics.preset='fast'", "numerics.h_surface=0.15"])
+    mixed = load_scene("two-phase", [*named, "numerics.preset='fast'", "numerics.h_surface=0.15"])
     assert mixed.numerics.h_surface == 0.15 and mixed.numerics.step_tol == fast.step_tol
     again = mixed.replace({"numerics.preset": "accurate"}).numerics
-    assert again.h_surface == 0.15 and again.step_tol == PRESETS["accurate"]["step_tol"]
-    default = load_scene("two-phase").numerics
+    assert again.h_surface == 0.15 and again.step_tol == table["accurate"]["step_tol"]
+    default = load_scene("two-phase", named).numerics
     assert default.preset == "default" and default.h_surface == 0.1
-    for scene in (load_scene("two-phase", ["numerics.preset='fast'"]), mixed):
+    for scene in (load_scene("two-phase", [*named, "numerics.preset='fast'"]), mixed):
         assert Scene.from_dict(scene.to_dict(False)) == scene
         assert Scene.from_dict(scene.to_dict()) == scene
     with pytest.raises(SceneError, match="numerics.preset = 'quick'"):
