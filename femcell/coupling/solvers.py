@@ -18,6 +18,9 @@ chosen by ``numerics.solver``:
   by GMRES preconditioned by the kept LU, to a relative residual of :attr:`KeptSchurSolve.TOL`;
   the LU is refreshed when GMRES needs more than :attr:`KeptSchurSolve.REFRESH_ITS` iterations
   (convergence slowed: S has drifted from the kept one) or fails to converge.
+* ``"schur-block"`` (:class:`BlockKeptSchurSolve`, opt-in): "schur-kept" with, under a
+  pressure jump, the singular columns for the new front and the residual's back-substitution
+  in one three-column MUMPS solve (equal to single solves to round-off, not bitwise).
 
 All are exact Newton (the kept one to ~1e-12 relative); they agree to solver tolerance and the
 tests check that.
@@ -44,6 +47,7 @@ __all__ = [
     "LinearSolve",
     "SchurSolve",
     "KeptSchurSolve",
+    "BlockKeptSchurSolve",
     "MonolithicLU",
     "SOLVERS",
     "make_solver",
@@ -74,6 +78,13 @@ class LinearSolve(ABC):
 
     def begin_solve(self) -> None:  # noqa: B027 (optional hook: most strategies keep nothing)
         """A new Newton solve starts (caches that live for one solve are dropped)."""
+
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """What the strategy keeps from one time step to the next (for a run's checkpoint)."""
+        return {}
+
+    def restore(self, ck: dict) -> None:  # noqa: B027 (optional hook: most keep nothing)
+        """Take back what :meth:`checkpoint` gave (absent keys: start afresh)."""
 
     @abstractmethod
     def factor(self, lin: Linearisation) -> None:
@@ -132,11 +143,16 @@ class SchurSolve(LinearSolve):
         """S^-1 g for the last factored Jacobian."""
         return scipy.linalg.lu_solve(self._lu, g, check_finite=False)
 
+    def _residual_trace(self, lin: Linearisation) -> np.ndarray:
+        """T A^-1 of the slab part of the residual (in ``_r_slab``)."""
+        slab = self.problem.slab
+        return slab.trace(slab.solve(self._r_slab, self._tmp))
+
     def solve(self, r: PETSc.Vec, out: PETSc.Vec) -> None:
         pr, lin = self.problem, self._lin
         slab, layout, ev = pr.slab, pr.film.layout, lin.film
         r_f = pr.split(r, self._r_slab)
-        t = slab.trace(slab.solve(self._r_slab, self._tmp))
+        t = self._residual_trace(lin)
         dy = self.schur_solve(r_f - pr.jw_apply(ev, t))
         rhs = slab.rhs(ev.dload @ dy, self._rhs)
         if lin.bs is not None:
@@ -171,6 +187,23 @@ class KeptSchurSolve(SchurSolve):
         if self._stale or self._lu is None:
             self._refresh()
 
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """The kept LU: GMRES preconditioned by another one ends elsewhere within TOL, so a
+        resumed run without it leaves the uninterrupted run's steps at round-off, enough to
+        decide whether a step near a failure converges."""
+        if self._lu is None:
+            return {}
+        lu, piv = self._lu
+        return dict(kept_lu=lu, kept_piv=piv, kept_stale=np.array(self._stale))
+
+    def restore(self, ck: dict) -> None:
+        lu, piv = ck.get("kept_lu"), ck.get("kept_piv")
+        if lu is None or np.ndim(lu) != 2 or np.shape(lu)[0] != self.problem.nf:
+            self._lu, self._stale = None, True  # none kept (or another film): factor afresh
+            return
+        self._lu = (np.array(lu, dtype=float), np.array(piv, dtype=np.int32))
+        self._stale = bool(ck.get("kept_stale", False))
+
     def _refresh(self) -> None:
         self._lu = scipy.linalg.lu_factor(self.schur_matrix(self._lin), check_finite=False)
         self._stale = False
@@ -198,6 +231,50 @@ class KeptSchurSolve(SchurSolve):
         return x
 
 
+class BlockKeptSchurSolve(KeptSchurSolve):
+    """:class:`KeptSchurSolve` with the back-substitutions of one Newton step that do not
+    depend on each other done together: with a pressure jump, T A^-1 of the residual and the
+    two singular columns for the new front (three single solves) are one three-column MUMPS
+    solve (about 1.4 single ones here). Opt-in (``numerics.solver = "schur-block"``): the
+    blocked kernels agree with single solves to round-off only, 5e-15 in the columns, and the
+    step control lifts that to 1e-10 to 2.5e-9 in the series of the jump scenes
+    (``experiment``, ``two-phase-st``), while "schur-kept" reproduces its series bitwise.
+    Without a jump it is "schur-kept"."""
+
+    name = "schur-block"
+
+    def factor(self, lin: Linearisation) -> None:
+        self._lin = lin
+        self._columns_now = None  # made with the residual's back-substitution (below)
+        if self._stale or self._lu is None:
+            self._refresh()
+            self._columns_now = self._singular_columns(lin)
+
+    def _singular_columns(self, lin: Linearisation) -> dict[int, np.ndarray]:
+        """As :meth:`SchurSolve._singular_columns`, the two in one two-column solve."""
+        if lin.bs is not None and self._columns_R != lin.R:
+            self._set_columns(lin, self.problem.slab.solve_block([lin.bs, lin.dbs]))
+        return super()._singular_columns(lin)
+
+    def _set_columns(self, lin: Linearisation, solutions: np.ndarray) -> None:
+        slab = self.problem.slab
+        self._columns = tuple(slab.trace_of(solutions[:, j]) for j in range(2))
+        self._columns_R = lin.R
+
+    def _residual_trace(self, lin: Linearisation) -> np.ndarray:
+        """T A^-1 r_slab; when the singular columns for this front are still to be made (the
+        front moves at every Newton iteration), they come with it in one three-column
+        back-substitution instead of three single ones."""
+        if lin.bs is None or self._columns_R == lin.R:
+            self._columns_now = self._singular_columns(lin)
+            return super()._residual_trace(lin)
+        slab = self.problem.slab
+        solutions = slab.solve_block([self._r_slab, lin.bs, lin.dbs])
+        self._set_columns(lin, solutions[:, 1:])
+        self._columns_now = self._singular_columns(lin)
+        return slab.trace_of(solutions[:, 0])
+
+
 def gmres(apply, precondition, b: np.ndarray, rtol: float, max_it: int):
     """Right-preconditioned GMRES for ``apply(x) = b`` from x = 0 (no restart).
 
@@ -212,7 +289,7 @@ def gmres(apply, precondition, b: np.ndarray, rtol: float, max_it: int):
     V[0] = b / beta
     e1 = np.zeros(max_it + 1)
     e1[0] = beta
-    y = np.zeros(0)
+    estimate = _GivensResidual(beta, max_it)
     for k in range(max_it):
         Z[k] = precondition(V[k])
         w = apply(Z[k])
@@ -221,12 +298,50 @@ def gmres(apply, precondition, b: np.ndarray, rtol: float, max_it: int):
             w = w - h @ V[: k + 1]
             H[: k + 1, k] += h
         H[k + 1, k] = np.linalg.norm(w)
-        y, *_ = np.linalg.lstsq(H[: k + 2, : k + 1], e1[: k + 2], rcond=None)
-        res = float(np.linalg.norm(e1[: k + 2] - H[: k + 2, : k + 1] @ y))
-        if res <= rtol * beta or H[k + 1, k] == 0.0:
-            return y @ Z[: k + 1], k + 1, True
+        # The rotations' residual differs from the least-squares one below by round-off
+        # (~1e-16 beta): only where it is within a factor 2 of the tolerance is the
+        # least-squares problem solved, so every decision and x are those of solving it at
+        # every iteration, without its cost.
+        if H[k + 1, k] == 0.0 or estimate.add(H[: k + 2, k]) <= 2.0 * rtol * beta:
+            y, res = _least_squares(H[: k + 2, : k + 1], e1[: k + 2])
+            if res <= rtol * beta or H[k + 1, k] == 0.0:
+                return y @ Z[: k + 1], k + 1, True
         V[k + 1] = w / H[k + 1, k]
+    y, _ = _least_squares(H, e1)
     return y @ Z[:max_it], max_it, False
+
+
+def _least_squares(H: np.ndarray, e1: np.ndarray) -> tuple[np.ndarray, float]:
+    """argmin ||e1 - H y|| and the residual norm."""
+    y, *_ = np.linalg.lstsq(H, e1, rcond=None)
+    return y, float(np.linalg.norm(e1 - H @ y))
+
+
+class _GivensResidual:
+    """The GMRES residual norm ||beta e1 - H y|| by Givens rotations of H's columns, one
+    column per iteration (O(k) work instead of a least-squares solve)."""
+
+    def __init__(self, beta: float, max_it: int):
+        self.cs, self.sn = np.zeros(max_it), np.zeros(max_it)
+        self.g = np.zeros(max_it + 1)
+        self.g[0] = beta
+        self.k = 0
+
+    def add(self, column: np.ndarray) -> float:
+        """Rotate the new column H[:k+2, k]; return the residual norm after it."""
+        k, col = self.k, np.array(column, dtype=float)
+        for i in range(k):
+            col[i], col[i + 1] = (
+                self.cs[i] * col[i] + self.sn[i] * col[i + 1],
+                -self.sn[i] * col[i] + self.cs[i] * col[i + 1],
+            )
+        r = float(np.hypot(col[k], col[k + 1]))
+        c, s = (col[k] / r, col[k + 1] / r) if r > 0.0 else (1.0, 0.0)
+        self.cs[k], self.sn[k] = c, s
+        self.g[k + 1] = -s * self.g[k]
+        self.g[k] *= c
+        self.k += 1
+        return abs(float(self.g[k + 1]))
 
 
 class MonolithicLU(LinearSolve):
@@ -302,7 +417,7 @@ class MonolithicLU(LinearSolve):
 
 
 SOLVERS: dict[str, type[LinearSolve]] = {
-    cls.name: cls for cls in (SchurSolve, KeptSchurSolve, MonolithicLU)
+    cls.name: cls for cls in (SchurSolve, KeptSchurSolve, BlockKeptSchurSolve, MonolithicLU)
 }
 
 

@@ -8,7 +8,7 @@ Run once, before a refactor, from the repository root:
 Each ``<scene>.csv`` holds the in-memory series of ``femcell.run(scene, None)`` (every accepted
 step: t, R, Rdot, p_b, Q, b_min, r_bmin, dt, its) in full precision, under backward Euler.
 ``bdf2/<scene>.csv`` holds the same for a few scenes under BDF2, the default integrator
-(:data:`BDF2_SCENES`). ``tests/test_golden.py`` reruns the scenes and compares to 1e-9
+(:data:`BDF2_SCENES`). ``tests/test_golden.py`` reruns the scenes and compares to 1e-8
 relative: a refactor must change no number.
 """
 
