@@ -60,7 +60,7 @@ __all__ = [
 
 GEOMETRIES = ("axisymmetric", "planar")
 LAWS = ("single-phase", "incompressible", "syringe", "bottle")
-SOLVERS = ("schur", "schur-kept", "lu")
+SOLVERS = ("schur", "schur-kept", "schur-block", "lu")
 #: Time integrators (``numerics.integrator``, :mod:`femcell.physics.integrator`).
 INTEGRATORS = ("be", "bdf2")
 #: Accuracy presets (``numerics.preset``): the numerics keys each sets; keys given explicitly
@@ -399,7 +399,10 @@ class Numerics(Section):
         step_tol: Target relative change / error per step.
         solver: ``"schur-kept"`` (block elimination reusing the slab factors, the dense Schur
             LU kept across iterations and steps), ``"schur"`` (the Schur LU refactored every
-            iteration) or ``"lu"`` (monolithic MUMPS); all give the same series.
+            iteration), ``"schur-block"`` ("schur-kept" with the singular columns and the
+            residual in one multi-column back-substitution; opt-in, agrees to round-off
+            amplified by the step control) or ``"lu"`` (monolithic MUMPS); all give the same
+            series to solver tolerance.
         integrator: ``"be"`` (backward Euler, first order) or ``"bdf2"`` (variable-step BDF2,
             second order; its first step is backward Euler), both with adaptive steps
             (:mod:`femcell.physics.integrator`, :mod:`femcell.stepping.error`).
