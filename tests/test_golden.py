@@ -12,7 +12,11 @@ the machine the series were made on: experiment dt 3.2e-9, near-choke dt 1.5e-9,
 near-choke-bottle p_b 2.0e-9 and Q 3.2e-9; every other scene below 1e-9). The step size dt is
 the controller's answer to an error estimate and amplifies that round-off about tenfold
 (near-choke-bottle 1.1e-8, experiment 3.2e-9, two-phase-st 3e-10): it is compared at
-DT_RTOL = 1e-7. Regenerating the files on each
+DT_RTOL = 1e-7. The compressible near-choke pair amplifies round-off most (the gas is
+compressed to p_b ~ 400 while Q sits at the largest flux the constricted cell passes):
+Debian 13 (dolfinx 0.9, numpy 2, PETSc 3.22) moved near-choke-bottle's p_b by 1.07e-8 on the
+same CPU, so those two are compared at NEAR_CHOKE_SCALE = 10 times both limits. Regenerating
+the files on each
 machine would only move that spread to the next one; a change of the numerics moves a series by
 far more (a step-control or tolerance change by 1e-4 and up), and the step count and outcome
 are still compared exactly. For the same reason a Newton
@@ -46,6 +50,7 @@ CASES = [
 ]
 RTOL = 1e-8
 DT_RTOL = 1e-7  # the chosen step size: see the docstring
+NEAR_CHOKE_SCALE = 10  # near-choke, near-choke-bottle: see the docstring
 ITS_SHARE = 0.05  # steps whose Newton count may differ, by one at most
 
 
@@ -76,5 +81,7 @@ def test_series_reproduces_golden(name, integrator):
             continue
         scale = max(np.max(np.abs(stored[:, j])), 1e-300)
         err = np.max(np.abs(new[:, j] - stored[:, j])) / scale
-        tol = DT_RTOL if key == "dt" else RTOL
+        tol = (DT_RTOL if key == "dt" else RTOL) * (
+            NEAR_CHOKE_SCALE if name.startswith("near-choke") else 1
+        )
         assert err <= tol, f"{name}.{key}: relative difference {err:.3g} > {tol:g}"
