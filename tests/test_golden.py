@@ -7,9 +7,10 @@ number. On one machine and BLAS the refactor reproduced every series to 1e-10 re
 stored test allows 1e-8, because round-off of another BLAS, CPU or Debian release, amplified
 over a few hundred adaptive steps, was measured at 1.5e-10 to 2.6e-10 (two-phase-st: reference
 BLAS against OpenBLAS, a fresh Debian 12 root, Debian 13's dolfinx 0.9) and at 1.5e-9 to
-3.2e-9 on another CPU with the same packages (an AMD EPYC with OpenBLAS's Zen kernels against
-the machine the series were made on: experiment dt 3.2e-9, near-choke dt 1.5e-9,
-near-choke-bottle p_b 2.0e-9 and Q 3.2e-9; every other scene below 1e-9). The step size dt is
+3.2e-9 on another CPU with the same packages (an AMD EPYC against the machine the series were
+made on; forcing OpenBLAS's Haswell kernels there instead of its Zen ones gives the same
+differences, so CPU-dependent code paths besides the BLAS, libm's or MUMPS's, count too:
+experiment dt 3.2e-9, near-choke dt 1.5e-9, near-choke-bottle p_b 2.0e-9 and Q 3.2e-9; every other scene below 1e-9). The step size dt is
 the controller's answer to an error estimate and amplifies that round-off about tenfold
 (near-choke-bottle 1.1e-8, experiment 3.2e-9, two-phase-st 3e-10): it is compared at
 DT_RTOL = 1e-7. The compressible near-choke pair amplifies round-off most (the gas is
