@@ -61,8 +61,8 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("case", CASES)
-def test_jacobian_matches_finite_differences(case):
+def _case_film(case):
+    """The case's settings (defaults filled in) and its film on a uniform line."""
     c = dict(R=3.37, dp=0.8, planar=False, quasi=False) | CASES[case]
     film = Film(
         uniform_line(planar=c["planar"]),
@@ -70,6 +70,12 @@ def test_jacobian_matches_finite_differences(case):
         subtract_singular=c["sub"],
         quasi_steady=c["quasi"],
     )
+    return c, film
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_jacobian_matches_finite_differences(case):
+    c, film = _case_film(case)
     w, y = iterate(film, c["R"], c["dp"])
     ev = film.evaluate(w, y)
     N, eps = film.N, 1e-6
@@ -194,30 +200,12 @@ def test_film_factor_limits():
 
 
 def _dload_by_scipy_stacking(film, p, s):
-    """d(load)/d(y) assembled the plain way (COO blocks, hstack, tocsr): the reference the
-    film's direct CSR build must reproduce entry for entry."""
-    from femcell.fem.line import p2_basis
-    from femcell.physics.state import scalar_index
-
-    R, N = s.R, film.N
-    ec = film.line.locate(R)
-    liq = film._cut_parts(ec, R)[1]
-    _, mass = film._element_data
-    masses = np.concatenate([liq[None], mass[ec + 1 :]])
+    """d(load)/d(y) stacked the plain way (COO blocks, hstack, tocsr) from the film's own
+    entries: the reference the film's direct CSR build must reproduce entry for entry."""
+    ec, masses, scal = film.dload_blocks(p, s)
     elems = film.nodes[ec:]
     rows, cols = np.repeat(elems, 3, axis=1).ravel(), np.tile(elems, (1, 3)).ravel()
-    Mp = sp.csr_matrix((masses.ravel(), (rows, cols)), shape=(N, N))
-    gas = film._gas_vector(ec, R)
-    phiR = p2_basis(film.line.reference_coordinate(ec, np.array([R])))[:, 0]
-    nodes = film.nodes[ec]
-    dR = np.zeros(N)
-    weightR = float(film.line.weight(np.array([R]))[0])
-    dR[nodes] = (film.gas_load_pressure(s) - phiR @ p[nodes]) * phiR * weightR
-    scal = np.zeros((N, film.layout.num_scalars))
-    scal[:, scalar_index("p_b")] = gas
-    if film.subtract:
-        scal[:, scalar_index("dp")] = -gas
-    scal[:, scalar_index("R")] = dR
+    Mp = sp.csr_matrix((masses.ravel(), (rows, cols)), shape=(film.N, film.N))
     return sp.hstack([Mp, sp.csr_matrix(scal)]).tocsr()
 
 
@@ -245,13 +233,7 @@ def test_dload_is_entry_for_entry_the_stacked_matrix(sub):
 def test_jw_is_canonical_csr_of_the_dense_derivative(case):
     """J_w is built as CSR directly: sorted, no duplicates, the same entries as its dense form
     (whose values the finite-difference test checks), so products with it are scipy's."""
-    c = dict(R=3.37, dp=0.8, planar=False, quasi=False) | CASES[case]
-    film = Film(
-        uniform_line(planar=c["planar"]),
-        c["closure"],
-        subtract_singular=c["sub"],
-        quasi_steady=c["quasi"],
-    )
+    c, film = _case_film(case)
     w, y = iterate(film, c["R"], c["dp"])
     Jw = film.evaluate(w, y).Jw_sparse
     assert Jw.has_canonical_format

@@ -735,6 +735,13 @@ class Film:
 
     def dload(self, p: np.ndarray, s: Scalars) -> sp.csr_matrix:
         """d(load)/d(y): the cut mass for p, the gas vector for p_b (and -dp), and d/dR."""
+        ec, masses, scal = self.dload_blocks(p, s)
+        return self._mass_pattern(ec).matrix(masses.ravel(), scal)
+
+    def dload_blocks(self, p: np.ndarray, s: Scalars) -> tuple[int, np.ndarray, np.ndarray]:
+        """The entries of :meth:`dload`: the cut element ec, the element mass blocks of the
+        liquid side (cut element first, (E - ec, 3, 3), on ``nodes[ec:]``) and the dense
+        scalar columns (N, num_scalars)."""
         R = s.R
         ec = self.line.locate(R)
         line, N = self.line, self.N
@@ -751,7 +758,7 @@ class Film:
         if self.subtract:
             scal[:, scalar_index("dp")] = -gas
         scal[:, scalar_index("R")] = dR
-        return self._mass_pattern(ec).matrix(masses.ravel(), scal)
+        return ec, masses, scal
 
     def _mass_pattern(self, ec: int) -> _MassPattern:
         """The sparsity of the cut mass with elements ec, ec+1, ... (built once per ec)."""
