@@ -15,7 +15,7 @@ time of the full run (from its summary.json) and of the reduced model, and the t
 times. Writes ``comparison.json``, ``fig12_reduced.png`` and the reduced runs under --out.
 
     python demos/fig12_reduced.py [--fast] [--h 0.1] [--full out/fig12_full]
-                                  [--out out/fig12_reduced]
+                                  [--out out/fig12_reduced] [--set SECTION.KEY=VALUE ...]
 
 --fast: Rout = 5 only, h_surface = 0.2, the run stopped at t = 1, coarse tables.
 
@@ -36,6 +36,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from common import add_set_option  # noqa: E402
 
 from femcell.config.scene import load_scene  # noqa: E402
 from femcell.studies.reduced import bulge_table, front_table, infer_flux, run_reduced  # noqa: E402
@@ -51,10 +52,11 @@ def parse_args(argv=None):
     parser.add_argument("--out", type=Path, default=Path("out/fig12_reduced"))
     parser.add_argument("--table-refine", type=float, default=1.0, help="travelling-wave mesh")
     parser.add_argument("--bulge-h", type=float, default=0.1, help="h_surface of the bulge table")
+    add_set_option(parser, " for the full runs")
     return parser.parse_args(argv)
 
 
-def scene_for(Rout: float, h: float, t_end: float | None = None):
+def scene_for(Rout: float, h: float, t_end: float | None = None, extra=()):
     sets = [
         f"cell.Rout={Rout}",
         f"injection.Q0={Rout}",
@@ -65,16 +67,17 @@ def scene_for(Rout: float, h: float, t_end: float | None = None):
     ]
     if t_end is not None:
         sets.append(f"stopping.t_end={t_end}")
-    return load_scene("two-phase-st", sets)
+    return load_scene("two-phase-st", [*sets, *extra])
 
 
 #: what a stored full run must share with the requested case to be reused (older runs lack
-#: later numerics options, which do not change the series beyond the step tolerance)
+#: later numerics options, which do not change the series beyond the step tolerance; the
+#: integrator does: a run that names none was backward Euler's and is not reused for BDF2)
 CASE_KEYS = {
     "cell": ("Rout", "geometry"),
     "injection": ("law", "Q0"),
     "bubble": ("Rinit", "Gamma", "C", "H"),
-    "numerics": ("h_surface", "step_tol"),
+    "numerics": ("h_surface", "step_tol", "integrator"),
 }
 
 
@@ -170,7 +173,7 @@ def main(argv=None):
     tables_s = time.perf_counter() - t0
     results, report = {}, {}
     for Rout in cells:
-        scene = scene_for(Rout, h, 1.0 if args.fast else None)
+        scene = scene_for(Rout, h, 1.0 if args.fast else None, args.set)
         full = full_run(scene, (out / "fast" if args.fast else args.full) / f"Rout{Rout:g}")
         csv_copy = out / f"full_Rout{Rout:g}.csv"
         np.savetxt(

@@ -26,7 +26,7 @@
 #
 # Usage:
 #
-#     python demos/fig9_near_choking.py [--h 0.1] [--out out/fig9_near_choking] [--reuse]
+#     python demos/fig9_near_choking.py [--h 0.1] [--out out/fig9_near_choking] [--reuse] [--set K=V]
 #                                       [--fast]
 #
 # ``--fast`` (the default test suite runs it) takes h = 0.2, the syringe and bottle at
@@ -45,6 +45,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from common import add_set_option  # noqa: E402
 
 from femcell.config.scene import Scene, load_scene  # noqa: E402
 from femcell.io.results import RunData, load_run  # noqa: E402
@@ -285,10 +286,11 @@ def main(argv=None) -> Path:
     ap.add_argument("--out", type=Path, default=Path("out/fig9_near_choking"))
     ap.add_argument("--reuse", action="store_true", help="reuse finished runs in --out")
     ap.add_argument("--fast", action="store_true", help="h = 0.2, fewer runs (the test)")
+    add_set_option(ap, " for every run and quasi-steady solve")
     args = ap.parse_args(argv)
     h = 0.2 if args.fast else args.h
     ratios, gaps = (FAST_RATIOS, FAST_GAPS) if args.fast else (RATIOS, GAPS)
-    sets = [f"numerics.h_surface={h}"]
+    sets = [f"numerics.h_surface={h}", *args.set]
     t0 = time.perf_counter()
 
     print("runs:")
