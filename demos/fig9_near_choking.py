@@ -26,7 +26,7 @@
 #
 # Usage:
 #
-#     python demos/fig9_near_choking.py [--h 0.1] [--out out/fig9_near_choking] [--reuse] [--set K=V]
+#     python demos/fig9_near_choking.py [--h 0.1] [--out out/fig9_near_choking] [--reuse] [--set]
 #                                       [--fast]
 #
 # ``--fast`` (the default test suite runs it) takes h = 0.2, the syringe and bottle at
