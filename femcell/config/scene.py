@@ -87,6 +87,11 @@ BDF2_PRESETS: dict[str, dict[str, Any]] = {
 #: fewer steps (README "Speed and accuracy"); ``numerics.integrator = "be"`` keeps BE.
 DEFAULT_INTEGRATOR = "bdf2"
 _PRESET_TABLES = {"be": PRESETS, "bdf2": BDF2_PRESETS}
+#: ``numerics.front_band`` of a scene that names none (README "Speed and accuracy").
+FRONT_BAND_DEFAULT = 0.0
+#: The narrowest band that holds the subtraction's cut-off zone (radius 0.5 around the front)
+#: with room to move before it is rebuilt (femcell.coupling.model.band_for).
+FRONT_BAND_MIN = 3.0
 _NONE_WORDS = ("", "none", "null")
 
 
@@ -411,6 +416,10 @@ class Numerics(Section):
         max_retries: Step cuts before giving up.
         petsc: Further PETSc options (the ``[numerics.petsc]`` table: name without the leading
             ``-`` -> value), passed to the coupled problem's SNES/KSP under its prefix.
+        front_band: Surface tension with singular subtraction only: width (slab thicknesses)
+            of the band around the front where the slab mesh keeps its surface layer, rebuilt
+            when the front nears one of its ends (:func:`femcell.coupling.model.band_for`);
+            0 or ``"off"``: the layer under the whole surface; else >= :data:`FRONT_BAND_MIN`.
         preset: ``"fast"``, ``"default"`` or ``"accurate"`` (:data:`PRESETS`, and
             :data:`BDF2_PRESETS` for the BDF2 integrator): mesh and tolerances in one word.
             Applied when the section is read from a mapping (scene files, overrides); keys
@@ -435,6 +444,7 @@ class Numerics(Section):
     snes_max_it: int = setting(12, int, ge=1)
     max_retries: int = setting(8, int, ge=0)
     petsc: dict[str, PetscValue] = field(default_factory=dict)
+    front_band: float = setting(FRONT_BAND_DEFAULT, ge=0)
     preset: str = setting("default", str, choices=tuple(PRESETS))
     # Remembers that h_rim followed h_surface, so that overriding h_surface keeps it following.
     _h_rim_auto: bool = field(default=False, init=False, repr=False, compare=False)
@@ -458,8 +468,15 @@ class Numerics(Section):
         object.__setattr__(section, "_not_given", frozenset(preset_keys - set(values)))
         return section
 
+    def __post_init__(self) -> None:
+        if isinstance(self.front_band, str) and self.front_band.strip().lower() == "off":
+            object.__setattr__(self, "front_band", 0.0)
+        super().__post_init__()
+
     def _check(self) -> None:
         object.__setattr__(self, "petsc", check_petsc_options("numerics.petsc", self.petsc))
+        if 0 < self.front_band < FRONT_BAND_MIN:
+            self._fail("front_band", f'must be 0 ("off") or >= {FRONT_BAND_MIN!r}')
         if self.h_rim is None:
             object.__setattr__(self, "h_rim", default_h_rim(self.h_surface))
             object.__setattr__(self, "_h_rim_auto", True)

@@ -10,6 +10,7 @@ singular subtraction (the subtracted local solution is the incompressible one).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -29,7 +30,16 @@ from ..physics.singular import RHO_MAX
 from ..physics.state import CoupledState, Scalars
 from .problem import CoupledProblem
 
-__all__ = ["Model", "mesh_params"]
+__all__ = ["Model", "band_for", "band_moves", "front_band_width", "mesh_params"]
+
+#: Band ends are multiples of this (slab thicknesses), so that runs reuse cached band meshes.
+BAND_QUANTUM = 0.5
+#: Room kept behind the front in a new band: the cut-off zone and one quantum (fronts retreat
+#: too, and the zone must stay inside until the next rebuild).
+BAND_BEHIND = RHO_MAX + BAND_QUANTUM
+#: A band is rebuilt once the front is within RHO_MAX + margin of one of its inner ends; the
+#: margin is at least this, and twice the last step's move (the next step may be as long).
+BAND_MARGIN = 0.25
 
 
 def has_jump(scene: Scene) -> bool:
@@ -37,8 +47,35 @@ def has_jump(scene: Scene) -> bool:
     return scene.two_phase and (scene.bubble.Gamma > 0 or scene.bubble.H > 0)
 
 
-def mesh_params(scene: Scene) -> MeshParams:
-    """The slab mesh a scene asks for."""
+def front_band_width(scene: Scene) -> float:
+    """The width of the refined band that follows the front; 0: the whole-surface layer (or no
+    layer at all: only a pressure jump with singular subtraction needs one)."""
+    if not (has_jump(scene) and scene.numerics.singular_subtraction):
+        return 0.0
+    return scene.numerics.front_band
+
+
+def band_for(scene: Scene, R: float) -> tuple[float, float]:
+    """The band [r0, r1] for a front at R: BAND_BEHIND behind it, the rest of the width ahead
+    (the front mostly moves outwards), both ends rounded outwards to BAND_QUANTUM, clipped to
+    the slab [0, Rout]."""
+    q, Rout = BAND_QUANTUM, scene.cell.Rout
+    r0 = max(0.0, q * math.floor((R - BAND_BEHIND) / q))
+    r1 = min(Rout, q * math.ceil((R - BAND_BEHIND + front_band_width(scene)) / q))
+    return r0, r1
+
+
+def band_moves(scene: Scene, band: tuple[float, float], R: float, dR: float) -> bool:
+    """Whether the front at R, moved by dR in the last step, is too close to an inner end of
+    ``band`` (an end at the axis or the rim never needs to move)."""
+    need = RHO_MAX + max(BAND_MARGIN, 2 * abs(dR))
+    r0, r1 = band
+    return (r0 > 0.0 and R - r0 < need) or (r1 < scene.cell.Rout and r1 - R < need)
+
+
+def mesh_params(scene: Scene, band: tuple[float, float] | None = None) -> MeshParams:
+    """The slab mesh a scene asks for; ``band``: the surface layer only over r in that band
+    (a scene with a front band, :func:`front_band_width`)."""
     num = scene.numerics
     extra = {}
     if not scene.two_phase:
@@ -48,6 +85,7 @@ def mesh_params(scene: Scene) -> MeshParams:
         )
     if has_jump(scene) and num.singular_subtraction:
         extra.update(surface_layer=RHO_MAX)  # resolve the cut-off zone of the subtraction
+        extra.update(layer_band=band)
     return MeshParams.from_numerics(num, scene.cell.Rout, **extra)
 
 
@@ -60,6 +98,9 @@ class Model:
     film: Film
     problem: CoupledProblem
     setup_s: dict
+    #: (r0, r1) of the surface layer that follows the front, None: no band (the whole surface).
+    band: tuple[float, float] | None = None
+    cache_dir: object = DEFAULT_CACHE  # the mesh cache, for rebuilds on a moved band
 
     @classmethod
     def from_scene(
@@ -70,15 +111,22 @@ class Model:
         closure=None,
         quasi_steady: bool = False,
         slab: Slab | None = None,
+        band: tuple[float, float] | None = None,
     ) -> Model:
         """Build everything; ``closure`` overrides the scene's (used by quasi-steady runs).
 
         Passing the ``slab`` of an earlier model reuses its factorisation and compliance when
-        the scene asks for the same mesh and geometry (parameter studies).
+        the scene asks for the same mesh and geometry (parameter studies). A scene with a
+        front band (:func:`front_band_width`) gets ``band``, default the band around the
+        initial front (:func:`band_for`); other scenes ignore it.
         """
         timings = {}
         t0 = time.perf_counter()
-        params, planar = mesh_params(scene), scene.cell.geometry == "planar"
+        if not front_band_width(scene):
+            band = None
+        elif band is None:
+            band = band_for(scene, scene.bubble.Rinit)
+        params, planar = mesh_params(scene, band), scene.cell.geometry == "planar"
         nu = scene.cell.nu
         if slab is None or slab.mesh_params != params or slab.planar != planar or slab.nu != nu:
             slab_mesh = create_mesh(params, comm=comm, cache_dir=cache_dir)
@@ -109,7 +157,7 @@ class Model:
         )
         timings["compliance"] = slab.timings.compliance
         timings["problem"] = time.perf_counter() - t0
-        return cls(scene, slab, film, problem, timings)
+        return cls(scene, slab, film, problem, timings, band, cache_dir)
 
     # -- states -----------------------------------------------------------------------------
     def initial_state(self) -> CoupledState:

@@ -98,6 +98,10 @@ class MeshParams:
         surface_layer: Thickness 0 <= surface_layer < 1 of a layer above the bottom that keeps
             the size h_surface before the grading starts; the singular subtraction at a bubble
             front needs its cut-off zone (a half-disc of radius ~0.5) resolved.
+        layer_band: (r0, r1) with 0 <= r0 < r1 <= Rout: the surface layer only above r in
+            [r0, r1] (a band that follows the front); None: above the whole bottom. The size on
+            the bottom itself is h_surface either way, so the bottom vertices (the film's line)
+            are the same with and without it (gmsh meshes the curves first).
     """
 
     Rout: float = setting_like(Cell, "Rout")
@@ -112,6 +116,7 @@ class MeshParams:
     bottom_points: tuple[float, ...] = ()
     bands: tuple[tuple[float, float, float], ...] = ()
     surface_layer: float = field(default=0.0, metadata={"spec": Spec(float, ge=0.0, lt=1.0)})
+    layer_band: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         validate_fields(self, "MeshParams")
@@ -129,6 +134,18 @@ class MeshParams:
             r1 = _checked(f"{where}.r1", band[1], Spec(float), gt=r0, le=R)
             bands.append((r0, r1, _checked(f"{where}.h", band[2], _SIZE, le=self.h_surface)))
         object.__setattr__(self, "bands", tuple(sorted(bands)))
+        if self.layer_band is not None:
+            object.__setattr__(self, "layer_band", self._checked_layer_band())
+
+    def _checked_layer_band(self) -> tuple[float, float]:
+        where, band = "MeshParams.layer_band", self.layer_band
+        if np.ndim(band) != 1 or len(band) != 2:
+            raise SceneError(f"{where} = {band!r}: must be a pair (r0, r1)")
+        r0 = _checked(f"{where}.r0", band[0], Spec(float), ge=0.0, lt=self.Rout)
+        r1 = _checked(f"{where}.r1", band[1], Spec(float), gt=r0, le=self.Rout)
+        if not self.surface_layer:
+            raise SceneError(f"{where} = {band!r}: needs a surface_layer > 0")
+        return r0, r1
 
     @classmethod
     def from_numerics(cls, numerics: Numerics, Rout: float, **extra: Any) -> MeshParams:
@@ -165,6 +182,8 @@ class MeshParams:
         data += [self.axis_size, self.bottom_points, self.bands, gmsh.__version__, _REVISION]
         if self.surface_layer:  # appended only when used, so existing cache keys stay valid
             data.append(self.surface_layer)
+        if self.layer_band is not None:  # likewise
+            data.append(list(self.layer_band))
         return hashlib.sha1(json.dumps(data).encode()).hexdigest()[:12]
 
 
@@ -250,9 +269,19 @@ def _size_expression(params: MeshParams) -> list[str]:
         a = f"(abs(x - {c!r}) - {w!r})"
         return f"{h!r} + {k!r} * sqrt(0.25 * ({a} + abs{a}) * ({a} + abs{a}) + y * y)"
 
-    R = params.Rout
-    above = f"(y - {params.surface_layer!r})"  # height above the surface layer, if positive
+    R, layer = params.Rout, params.surface_layer
+    if params.layer_band is not None:  # the layer only above [r0, r1]: a box of size h_surface
+        r0, r1 = params.layer_band
+        c, w = 0.5 * (r0 + r1), 0.5 * (r1 - r0)
+        a, above = f"(abs(x - {c!r}) - {w!r})", f"(y - {layer!r})"
+        dist = f"sqrt(0.25 * ({a} + abs{a}) * ({a} + abs{a}) + 0.25 * ({above} + abs{above})"
+        dist += f" * ({above} + abs{above}))"
+        layer_box = f"{params.h_surface!r} + {k!r} * {dist}"
+        layer = 0.0  # elsewhere the plain grading from the bottom
+    above = f"(y - {layer!r})"  # height above the surface layer, if positive
     exprs = [f"{params.h_surface!r} + {k!r} * 0.5 * ({above} + abs{above})", f"{params.h_max!r}"]
+    if params.layer_band is not None:
+        exprs.append(layer_box)
     exprs.append(segment(0.0, 0.0, params.axis_size))
     exprs.append(segment(R - 1.0, R, params.rim_size))
     # the clamped rim corner: an elastic corner singularity, and the bulge closes right there

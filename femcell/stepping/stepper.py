@@ -16,11 +16,17 @@ after a resume from a checkpoint without that state, is backward Euler. The piec
   writer on the schedule of :mod:`~femcell.stepping.schedule`, the progress lines), and who
   may ask the run to stop between steps.
 
+With a front band (``numerics.front_band``, :func:`femcell.coupling.model.band_for`) the slab
+mesh keeps its surface layer only around the front: before each step the stepper checks whether
+the front came too close to an end of the band and then rebuilds the model on the band around
+it (:meth:`Stepper.rebuild_for_band`), carrying the state over.
+
 Results are written step by step, so a failed run keeps what it computed.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -30,7 +36,7 @@ import numpy as np
 from mpi4py import MPI
 
 from ..config.scene import Scene
-from ..coupling.model import Model
+from ..coupling.model import Model, band_for, band_moves
 from ..coupling.predictor import (
     extrapolate,
     extrapolate_vector,
@@ -62,6 +68,12 @@ GUESS_MIN_GAP_FRACTION = 0.5
 RETRIED = (ConvergenceFailure, StepRejected, ValueError, FloatingPointError)
 #: Solves allowed to shorten a step onto an event's threshold (regula falsi).
 LANDING_TRIES = 8
+#: The film nodes of two front bands may differ by this much (slab thicknesses): the mesh
+#: vertices on the bottom are the same (tests/test_band.py), but dolfinx tabulates the P2 node
+#: coordinates through each cell's geometry map, which leaves ~1e-18 at the axis r = 0.
+LINE_ROUND_OFF = 1e-14
+#: "band moved to [r0, r1]" lines: INFO, shown by ``femcell run --verbose`` only.
+_log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -105,6 +117,9 @@ class Stepper:
         # (outcome, message) of the step failure that ended the run ("failed" or "pinched"):
         # in the final checkpoint, so a resume records it instead of failing the step again
         self.failure: tuple[str, str] | None = None
+        #: front band rebuilds: how many, their wall time, the slab sizes the run went through
+        self.band_rebuilds, self.band_rebuild_s = 0, 0.0
+        self.slab_dofs = {model.slab.num_dofs}
 
     def start(self, state: CoupledState | None = None, dt: float | None = None):
         state = self.model.initial_state() if state is None else state
@@ -173,8 +188,52 @@ class Stepper:
             return bdf2_error(self.model, state, s1, s0, self.older, dt, tol)
         return local_error(self.model, state, s1, s0, dt, tol)
 
+    # -- the front band ---------------------------------------------------------------------
+    def _follow_front(self) -> None:
+        """Move the band when the front came too close to one of its ends (checked before a
+        step, so that a run resumed from a checkpoint moves it at the same state)."""
+        band = self.model.band
+        if band is None:
+            return
+        R, dR = self.history[-1].R, self.history[-1].R - self.history[0].R
+        new = band_for(self.scene, R)
+        if band_moves(self.scene, band, R, dR) and new != band:
+            self.rebuild_for_band(new)
+
+    def rebuild_for_band(self, band: tuple[float, float]) -> None:
+        """The model rebuilt on the slab mesh of another front band, the run's state carried
+        over. Every band's mesh has the same bottom vertices (:mod:`femcell.fem.mesh`), so the
+        film's line is the same: the film unknowns and every film-side array (ledger, pinch
+        watch, events) stay as they are, and the step controller keeps its state. The slab
+        part of each kept vector (current, previous, and BDF2's older state) is solved anew
+        from its state's load; the Schur solver starts afresh on the new slab."""
+        t0 = time.perf_counter()
+        old = self.model
+        model = Model.from_scene(self.scene, self.comm, cache_dir=old.cache_dir, band=band)
+        r_new, r_old = model.film.line.r, old.film.line.r
+        if r_new.shape != r_old.shape or np.max(np.abs(r_new - r_old)) > LINE_ROUND_OFF:
+            raise RuntimeError(
+                f"front band {band}: its mesh's bottom vertices differ from band {old.band}'s;"
+                " the film state cannot be carried over"
+            )
+        self.model = self.ledger.model = model
+        problem = model.problem
+        for name in ("X", "X_prev", "X_try", "X_older"):
+            getattr(self, name).destroy()
+            setattr(self, name, problem.create_vector())
+        problem.vector_from(self.history[-1], self.X)
+        problem.vector_from(self.history[0], self.X_prev)
+        if self.older is not None:
+            problem.vector_from(self.older, self.X_older)
+        self.band_rebuilds += 1
+        self.band_rebuild_s += time.perf_counter() - t0
+        self.slab_dofs.add(model.slab.num_dofs)
+        if self.comm.rank == 0:
+            _log.info("band moved to [%g, %g] (front R = %.4g)", *band, self.history[-1].R)
+
     def advance(self) -> tuple[CoupledState, int]:
         """Take one accepted step (retrying with smaller steps); returns (state, iterations)."""
+        self._follow_front()
         control, t = self.control, self.history[-1].t
         dt = control.first_try(self.dt, t, self.scene.stopping.t_end)
         retries, order = 0, self._error_order()
@@ -342,7 +401,30 @@ class Stepper:
             X_prev=self._global(self.X_prev),
             X_older=self._global(self.X_prev if self.older is None else self.X_older),
             **self.model.problem.linear_solve.checkpoint(),
+            **self._band_checkpoint(),
         )
+
+    def _band_checkpoint(self) -> dict:
+        """The front band (a resume rebuilds it) and its rebuild counters; {} without one."""
+        if self.model.band is None:
+            return {}
+        return dict(
+            band=np.array(self.model.band),
+            band_rebuilds=self.band_rebuilds,
+            band_rebuild_s=self.band_rebuild_s,
+            band_slab_dofs=np.array(sorted(self.slab_dofs)),
+        )
+
+    def _restore_band(self, ck: dict) -> None:
+        """The checkpoint's band (rebuilt here if the model has another) and counters."""
+        if self.model.band is None or "band" not in ck:
+            return
+        band = tuple(float(r) for r in ck["band"])
+        if band != self.model.band:
+            self.rebuild_for_band(band)
+        self.band_rebuilds = int(ck["band_rebuilds"])
+        self.band_rebuild_s = float(ck["band_rebuild_s"])
+        self.slab_dofs = {int(n) for n in ck["band_slab_dofs"]}
 
     def _global(self, X) -> np.ndarray:
         """The whole of a coupled vector, in PETSc's global order (gathered from every rank)."""
@@ -387,6 +469,7 @@ class Stepper:
         if self.history[0].t == self.history[1].t:
             self.history = self.history[1:]
         self.older = None  # a checkpoint without it (or at the start): the next step is BE
+        self._restore_band(ck)  # before the vectors: they belong to the band's slab
         if "t_older" in ck and len(self.history) > 1 and float(ck["t_older"]) < self.history[0].t:
             self.older = CoupledState(
                 t=float(ck["t_older"]),
@@ -477,8 +560,24 @@ class Stepper:
             blas=blas_info(),
             b_min_final=float(result.series["b_min"][-1]) if result.steps else None,
             compressibility_number=compressibility_number(self.scene),
+            **self.band_summary(),
             **self.final_state(result),
         )
+
+    def band_summary(self) -> dict:
+        """``front_band``: the band's width, its last position, the rebuilds (how many, their
+        wall time in s) and the smallest and largest slab; {} without a band."""
+        if self.model.band is None:
+            return {}
+        band = dict(
+            width=self.scene.numerics.front_band,
+            final=list(self.model.band),
+            rebuilds=self.band_rebuilds,
+            rebuild_s=self.band_rebuild_s,
+            slab_dofs_min=min(self.slab_dofs),
+            slab_dofs_max=max(self.slab_dofs),
+        )
+        return dict(front_band=band)
 
     @staticmethod
     def final_state(result: RunResult) -> dict:
@@ -531,8 +630,11 @@ def run(
     if comm.size > 1:  # the solver parallelises with MPI: one BLAS thread per rank
         limit_blas_threads(1)
     t0 = time.perf_counter()
+    band = None  # a resume starts on the checkpoint's front band (None: the initial one)
+    if resume and "band" in point.checkpoint:
+        band = tuple(float(r) for r in point.checkpoint["band"])
     model = Model.from_scene(
-        scene, comm, cache_dir=DEFAULT_CACHE if cache_dir is None else cache_dir
+        scene, comm, cache_dir=DEFAULT_CACHE if cache_dir is None else cache_dir, band=band
     )
     setup = time.perf_counter() - t0
     watchers: list[RunObserver] = []
