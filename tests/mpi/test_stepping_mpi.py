@@ -27,3 +27,20 @@ def test_parallel_series_matches_serial(name, t_end):
     assert series["t"].size == serial["series"]["t"].size >= 3
     for key in KEYS:
         assert np.allclose(series[key], serial["series"][key], rtol=1e-8, atol=1e-10), key
+
+
+def test_parallel_front_band_run_matches_serial():
+    """A front band that moves twice: both ranks rebuild at the same states (the front radius
+    is broadcast from the rank owning the film unknowns) and give the serial series."""
+    sets = ["numerics.h_surface=0.2", "stopping.t_end=0.4", "numerics.front_band=3"]
+    scene = load_scene("two-phase-st", sets)
+    parallel = run(scene, None, comm=COMM, progress=False)
+    serial = run(scene, None, comm=MPI.COMM_SELF, progress=False)
+    band, band_serial = parallel["front_band"], serial["front_band"]
+    assert band["rebuilds"] == band_serial["rebuilds"] >= 2
+    assert band["final"] == band_serial["final"]
+    assert parallel["outcome"] == serial["outcome"] == "t_end"
+    series = same_on_every_rank({k: parallel["series"][k] for k in KEYS})
+    assert series["t"].size == serial["series"]["t"].size
+    for key in KEYS:
+        assert np.allclose(series[key], serial["series"][key], rtol=1e-8, atol=1e-10), key
