@@ -239,3 +239,12 @@ def test_line_round_off_bound_holds_between_bands():
     )
     assert a.film.line.r.shape == b.film.line.r.shape
     assert np.max(np.abs(a.film.line.r - b.film.line.r)) <= LINE_ROUND_OFF
+
+
+def test_quasi_steady_model_gets_the_band_around_its_front():
+    from femcell.coupling.model import quasi_steady_closure
+
+    scene = load_scene("two-phase-st", ["numerics.h_surface=0.2", BAND])
+    closure = quasi_steady_closure(scene, 10.0, "p_b", 20.0)
+    model = Model.from_scene(scene, closure=closure, quasi_steady=True)
+    assert model.band == band_for(scene, 10.0) and model.band[0] < 10.0 < model.band[1]

@@ -122,10 +122,11 @@ class Model:
         """
         timings = {}
         t0 = time.perf_counter()
+        closure = closure or default_closure(scene)
         if not front_band_width(scene):
             band = None
-        elif band is None:
-            band = band_for(scene, scene.bubble.Rinit)
+        elif band is None:  # around the front: the initial one, or a quasi-steady study's
+            band = band_for(scene, closure.R if quasi_steady else scene.bubble.Rinit)
         params, planar = mesh_params(scene, band), scene.cell.geometry == "planar"
         nu = scene.cell.nu
         if slab is None or slab.mesh_params != params or slab.planar != planar or slab.nu != nu:
@@ -135,7 +136,6 @@ class Model:
             )
         timings["mesh"] = time.perf_counter() - t0
         timings["assemble"], timings["factor"] = slab.timings.assemble, slab.timings.factor
-        closure = closure or default_closure(scene)
         film = Film(
             slab.line,
             closure,

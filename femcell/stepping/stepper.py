@@ -209,7 +209,9 @@ class Stepper:
         from its state's load; the Schur solver starts afresh on the new slab."""
         t0 = time.perf_counter()
         old = self.model
-        model = Model.from_scene(self.scene, self.comm, cache_dir=old.cache_dir, band=band)
+        quasi = old.film.quasi_steady  # a quasi-steady study's closure holds its front
+        closure = old.film.closure if quasi else None
+        model = Model.from_scene(self.scene, self.comm, old.cache_dir, closure, quasi, band=band)
         r_new, r_old = model.film.line.r, old.film.line.r
         if r_new.shape != r_old.shape or np.max(np.abs(r_new - r_old)) > LINE_ROUND_OFF:
             raise RuntimeError(
