@@ -248,3 +248,14 @@ def test_quasi_steady_model_gets_the_band_around_its_front():
     closure = quasi_steady_closure(scene, 10.0, "p_b", 20.0)
     model = Model.from_scene(scene, closure=closure, quasi_steady=True)
     assert model.band == band_for(scene, 10.0) and model.band[0] < 10.0 < model.band[1]
+
+
+def test_cli_refuses_a_bad_front_band_in_one_line(tmp_path, capsys):
+    from femcell.cli import main
+
+    code = main(
+        ["run", "two-phase-st", "--out", str(tmp_path / "r"), "--set", "numerics.front_band=2"]
+    )
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "numerics.front_band = 2.0" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "r").exists()
