@@ -228,3 +228,17 @@ def test_travelling_wave_at_large_capillary_number_exists_nearly_shut():
     near = (sol.x > 0.05) & (sol.x < 0.3)
     assert np.all(sol.b[near] < 0.3) and np.all(sol.b[near] > sol.b_min)
     assert sol.b[np.argmin(np.abs(sol.x + 0.3))] > 3  # the bulge behind the front
+
+
+def test_tight_step_tolerance_converges_at_the_round_off_floor(tmp_path):
+    """Used to: at numerics.step_tol = 2e-5 the BDF2 predictor was so good that ||F0|| lay
+    within 1e6 of the residual's round-off floor (which grows like 1/dt); Newton stalled at
+    ||F|| ~ 5e-10, every cut of dt lifted the floor, and the run failed at t = 1.1e-3 after
+    7 steps (SNES DIVERGED_MAX_IT). A round-off-sized Newton update now ends the iteration."""
+    summary = run(
+        load_scene("choke", ["bubble.Rinit=11", "numerics.step_tol=2e-5", "stopping.t_end=0.01"]),
+        tmp_path,
+        progress=False,
+    )
+    assert summary["outcome"] == "t_end", summary["message"]
+    assert summary["t_final"] == pytest.approx(0.01)

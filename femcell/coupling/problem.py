@@ -30,6 +30,10 @@ from .solvers import SOLVERS, Linearisation, make_solver
 
 __all__ = ["CoupledProblem", "SolveInfo", "ConvergenceFailure"]
 
+# A Newton update this small relative to the state is round-off: with Newton's (at worst linear,
+# rate < 1/2, when a kept factorisation lags) convergence the remaining error is below it.
+ROUNDOFF_STEP = 1e-10
+
 _REASONS = {
     getattr(PETSc.SNES.ConvergedReason, k): k
     for k in dir(PETSc.SNES.ConvergedReason)
@@ -234,9 +238,13 @@ class CoupledProblem:
     def _converged(self, snes, it, norms):
         """PETSc's tests (absolute, relative, iteration count, with the SNES's tolerances) plus
         a round-off floor: at tiny steps near choking the 1/dt and 1/b^3 terms lift the
-        residual's round-off above rtol ||F0||; once ||F|| is 1e-6 of ||F0|| and stops falling,
-        Newton has converged."""
-        _, _, fnorm = norms
+        residual's round-off above rtol ||F0||; once ||F|| stops falling and is 1e-6 of ||F0||,
+        or the Newton update is round-off of the state (||dX|| <= 1e-10 ||X||), Newton has
+        converged. The second form matters at tight step tolerances, where the predictor is
+        so good that ||F0|| itself is within 1e6 of the floor; without it Newton stalls there
+        and every cut of dt lifts the floor further (run failed at t = 1e-3 with
+        step_tol 2e-5)."""
+        xnorm, ynorm, fnorm = norms
         rtol, atol, _, max_it = snes.getTolerances()
         R = PETSc.SNES.ConvergedReason
         if it == 0:
@@ -250,7 +258,8 @@ class CoupledProblem:
             return R.CONVERGED_FNORM_ABS
         if fnorm <= rtol * f0:
             return R.CONVERGED_FNORM_RELATIVE
-        if it >= 2 and fnorm <= 1e-6 * f0 and fnorm > 0.5 * self._fnorms[-2]:
+        stalled = it >= 2 and fnorm > 0.5 * self._fnorms[-2]
+        if stalled and (fnorm <= 1e-6 * f0 or ynorm <= ROUNDOFF_STEP * xnorm):
             return R.CONVERGED_SNORM_RELATIVE  # stagnated at round-off
         if it >= max_it:
             return R.DIVERGED_MAX_IT
