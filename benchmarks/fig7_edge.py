@@ -96,8 +96,11 @@ def main() -> None:
     for case in args.cases:
         rows.append(run_case(case, args.Rinit, args.set))
         r = rows[-1]
-        print(f"  {case}: {r['outcome']} at t = {r['t_final']:.4f}, min b_min "
-              f"{r['b_min_smallest']:.4f}, {r['steps']} steps, {r['cpu_s']:.1f} CPU s", flush=True)  # fmt: skip
+        line = f"  {case}: {r['outcome']} at t = {r['t_final']:.4f}, min b_min "
+        print(
+            f"{line}{r['b_min_smallest']:.4f}, {r['steps']} steps, {r['cpu_s']:.1f} CPU s",
+            flush=True,
+        )
         if args.out:
             args.out.parent.mkdir(parents=True, exist_ok=True)
             args.out.write_text(json.dumps(dict(Rinit=args.Rinit, rows=rows), indent=1))
