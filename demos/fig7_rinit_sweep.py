@@ -40,14 +40,13 @@ ST = ("bubble.Gamma=1.0", "bubble.H=0.07853981633974483", "bubble.C=0.0083333333
 DT = 0.2  # time increment of the profiles in (a-c)
 R_LO = 15.0  # left end of the profile panels
 R_COLLAPSE = 19.0  # where the escaping b_min(R) curves of (e) are compared
-# Backward Euler (a --set numerics.integrator=... after it wins): without surface tension
-# Rinit = 11 sits on the choke/escape edge within the time-step error of either integrator at
-# the default step_tol. At h = 0.2, BE escapes with min b_min 0.320, 0.263, 0.138 at step_tol
-# 5e-3, 1e-3, 2e-4 (dt_max 0.1, 0.1, 0.02); the default BDF2 chokes at t = 1.751, 1.897, 2.076
-# (R = 14.67, 14.95, 15.29). Both move towards a near-closure at t ~ 2.1, so which side the
-# converged run falls is not settled; the checks below state the paper's edge (10 | 11), which
-# BE's default steps reproduce and BDF2's do not (README, "BDF2 the default").
-INTEGRATOR = "numerics.integrator='be'"
+# The step tolerance of every run (a --set numerics.step_tol=... after it wins). Without
+# surface tension Rinit = 11 is a near miss: converged, its smallest gap is 0.0675 (h = 0.1;
+# 0.0636 at h = 0.2), 30% above the choke criterion 0.05, and BDF2 at the default step_tol
+# (5e-3) chokes it, at 1e-3 and 2e-4 too; from 5e-5 down it escapes (0.0614, 0.0675, 0.0675 at
+# 5e-5, 2e-5, 1e-5). Backward Euler escapes at its default but with a 5x too wide gap (0.32).
+# benchmarks/fig7_edge.py measures this (README, "BDF2 the default").
+EDGE_STEP_TOL = "numerics.step_tol=5e-5"
 
 
 def _single(sets: list[str], run_dir: Path, reuse: bool) -> RunData:
@@ -129,7 +128,7 @@ def _bmin_at_R(data: RunData, R: float) -> float:
 # tension, and the single-phase run at the same Q0 = 29. --fast runs the variants either side
 # of each choke/escape boundary only.
 def simulate(args) -> tuple[RunData, dict, dict, RunData]:
-    h = [f"numerics.h_surface={args.h}", INTEGRATOR, *args.set]
+    h = [f"numerics.h_surface={args.h}", EDGE_STEP_TOL, *args.set]
     values = FAST if args.fast else {"no-st": RINITS, "st": RINITS}
     print("no surface tension:")
     nost = _sweep(h, (SMALL, *values["no-st"]), args.out / "no-st", args.reuse, args.workers)
@@ -302,7 +301,8 @@ def check_near_miss(nost: dict, choked: dict, boundary: float | None) -> None:
         + ", ".join(f"Rinit {v}: {b:.4f}" for v, b in at19.items())
         + f"; spread {spread:.4f}"
     )
-    assert s11["b_min"].min() < 0.4, f"Rinit = 11 nearly chokes ({s11['b_min'].min():.3f})"
+    # "nearly chokes": its smallest gap within twice the choke criterion (b_choke = 0.05)
+    assert s11["b_min"].min() < 0.1, f"Rinit = 11 nearly chokes ({s11['b_min'].min():.3f})"
     lows = [d.series["b_min"].min() for v, d in sorted(nost.items()) if v >= 11]
     assert np.all(np.diff(lows) > 0), "no ST: the later the start, the smaller the bulge"
     assert 0.5 < t_split < s11["t"][-1] - 1, "(b, c): a constricting then a relaxing phase"

@@ -10,6 +10,7 @@ from femcell.fem.line import BottomLine, p2_basis
 from femcell.fem.mesh import MeshParams, create_mesh
 from femcell.fem.slab import Slab
 from femcell.physics.singular import (
+    RHO_MAX,
     SingularForcing,
     cutoff,
     cutoff_radius,
@@ -150,3 +151,27 @@ def test_subtraction_makes_the_front_converge_faster():
     rate_sub, diff_sub = rate(subtracted)
     assert 0.7 < rate_direct < 1.4
     assert rate_sub > 2.3 and rate_sub > rate_direct + 1.0
+
+
+def test_output_expression_is_one_kernel_for_every_front(layer_slab):
+    """The singular displacement added to output fields is chi u_s at the front R, with R and
+    the cut-off radius as constants: one expression (one compiled kernel) for every R. With R
+    a literal, every written field compiled a new FFCx kernel (~1 s each on a new run)."""
+    from femcell.fem import compat
+
+    sf = SingularForcing(layer_slab.W, layer_slab.facet_tags, layer_slab.bcs, False, 8.0)
+    u, _ = layer_slab.displacement(layer_slab.create_vector())
+    xy = u.function_space.tabulate_dof_coordinates()[:, :2]
+    exprs = []
+    for R in (4.3, 0.7):
+        exprs.append(sf.displacement_expression(R))
+        compat.interpolate_expression(u, exprs[-1])
+        x, z = xy[:, 0] - R, xy[:, 1]
+        rho_c, _ = cutoff_radius(R, 8.0, RHO_MAX)
+        chi = cutoff(np.sqrt(x * x + z * z), rho_c)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ur, uz = u_s(x, z)
+        want = np.nan_to_num(np.stack([chi * ur, chi * uz], axis=1))  # u_s(0, 0) = 0
+        assert np.abs(u.x.array.reshape(-1, 2)[: len(xy)] - want).max() < 1e-12
+        assert np.abs(want).max() > 0.01  # the front is in the mesh
+    assert exprs[0] is exprs[1]

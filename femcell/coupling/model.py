@@ -157,9 +157,8 @@ class Model:
         u, p = self.slab.displacement(x)
         s = self.film.layout.scalars(y)
         if self.film.subtract and s.dp != 0.0:
-            expr = problem.singular.displacement_expression(self.slab.mesh, s.R)
-            V = u.function_space
-            extra = dolfinx.fem.Function(V)
+            expr = problem.singular.displacement_expression(s.R)
+            extra = dolfinx.fem.Function(u.function_space)
             compat.interpolate_expression(extra, expr)
             u.x.array[:] += s.dp * extra.x.array
         return u, p

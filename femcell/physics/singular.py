@@ -260,6 +260,7 @@ class SingularForcing:
         self._forms = {}
         self._b = self._db = self._tmp = None
         self._cached_R = self._cached_dR = None  # fronts b and db/dR were assembled for
+        self._output = None  # the output expression and its constants (displacement_expression)
 
     def _band(self, R: float) -> None:
         if self._band_centre is not None and abs(R - self._band_centre) <= _BAND_SLACK:
@@ -355,12 +356,23 @@ class SingularForcing:
         self._rho.value = rho_c
         return slope
 
-    def displacement_expression(self, mesh, R: float):
-        """UFL vector chi u_s for the front at R (for adding to output fields)."""
-        rho_c, _ = cutoff_radius(R, self.Rout, self.rho_max)
-        X = ufl.SpatialCoordinate(mesh)
-        x, z = X[0] - R, X[1]
-        rho2 = x * x + z * z + 1e-300
-        log = ufl.ln(rho2)
-        chi = _cutoff_ufl(ufl.sqrt(rho2), rho_c)
-        return chi * ufl.as_vector([-z * (1 + log) / FOUR_PI, -x * (1 - log) / FOUR_PI])
+    def displacement_expression(self, R: float):
+        """UFL vector chi u_s for the front at R (for adding to output fields).
+
+        One expression serves every R: the front and the cut-off radius are Constants (of
+        their own, so the forms' cached b(R) keep theirs). With R as a literal each output
+        compiled a new kernel (~1 s of FFCx and gcc per written field on a new run)."""
+        if self._output is None:
+            R_c = dolfinx.fem.Constant(self.mesh, PETSc.ScalarType(R))
+            rho_c = dolfinx.fem.Constant(self.mesh, PETSc.ScalarType(self.rho_max))
+            X = ufl.SpatialCoordinate(self.mesh)
+            x, z = X[0] - R_c, X[1]
+            rho2 = x * x + z * z + 1e-300
+            log = ufl.ln(rho2)
+            chi = _cutoff_ufl(ufl.sqrt(rho2), rho_c)
+            expr = chi * ufl.as_vector([-z * (1 + log) / FOUR_PI, -x * (1 - log) / FOUR_PI])
+            self._output = (expr, R_c, rho_c)
+        expr, R_c, rho_c = self._output
+        R_c.value = R
+        rho_c.value = cutoff_radius(R, self.Rout, self.rho_max)[0]
+        return expr
