@@ -40,12 +40,15 @@ ST = ("bubble.Gamma=1.0", "bubble.H=0.07853981633974483", "bubble.C=0.0083333333
 DT = 0.2  # time increment of the profiles in (a-c)
 R_LO = 15.0  # left end of the profile panels
 R_COLLAPSE = 19.0  # where the escaping b_min(R) curves of (e) are compared
-# The step tolerance of every run (a --set numerics.step_tol=... after it wins). Without
-# surface tension Rinit = 11 is a near miss: converged, its smallest gap is 0.0675 (h = 0.1;
-# 0.0636 at h = 0.2), 30% above the choke criterion 0.05, and BDF2 at the default step_tol
-# (5e-3) chokes it, at 1e-3 and 2e-4 too; from 5e-5 down it escapes (0.0614, 0.0675, 0.0675 at
-# 5e-5, 2e-5, 1e-5). Backward Euler escapes at its default but with a 5x too wide gap (0.32).
-# benchmarks/fig7_edge.py measures this (README, "BDF2 the default").
+# The step tolerance of the runs without surface tension and of the single-phase run (a --set
+# numerics.step_tol=... after it wins). Without surface tension Rinit = 11 is a near miss:
+# converged, its smallest gap is 0.0675 (h = 0.1; 0.0636 at h = 0.2), 30% above the choke
+# criterion 0.05, and BDF2 at the default step_tol (5e-3) chokes it, at 1e-3 and 2e-4 too;
+# from 5e-5 down it escapes (0.0614, 0.0675, 0.0675 at 5e-5, 2e-5, 1e-5). Backward Euler
+# escapes at its default but with a 5x too wide gap (0.32). The runs with surface tension keep
+# the default: their edge is no near miss (h = 0.2: 16 chokes at t = 1.701, 1.713 and 17
+# escapes with min b_min 0.145, 0.135 at step_tol 5e-3, 5e-5), and 5e-5 costs them 10x the
+# steps. benchmarks/fig7_edge.py measures all this (README, "BDF2 the default").
 EDGE_STEP_TOL = "numerics.step_tol=5e-5"
 
 
@@ -128,12 +131,13 @@ def _bmin_at_R(data: RunData, R: float) -> float:
 # tension, and the single-phase run at the same Q0 = 29. --fast runs the variants either side
 # of each choke/escape boundary only.
 def simulate(args) -> tuple[RunData, dict, dict, RunData]:
-    h = [f"numerics.h_surface={args.h}", EDGE_STEP_TOL, *args.set]
+    mesh = f"numerics.h_surface={args.h}"
+    h = [mesh, EDGE_STEP_TOL, *args.set]
     values = FAST if args.fast else {"no-st": RINITS, "st": RINITS}
     print("no surface tension:")
     nost = _sweep(h, (SMALL, *values["no-st"]), args.out / "no-st", args.reuse, args.workers)
     print("surface tension:")
-    st = _sweep([*h, *ST], values["st"], args.out / "st", args.reuse, args.workers)
+    st = _sweep([mesh, *ST, *args.set], values["st"], args.out / "st", args.reuse, args.workers)
     single = _single(h, args.out / "single-phase", args.reuse)
     return nost.pop(SMALL), nost, st, single
 
