@@ -1,7 +1,9 @@
 """Export a run's slab fields to other formats (meshio), optionally in SI units.
 
-The run's ``fields.xdmf`` time series (P2 nodes, 6-node triangles) is read with meshio's own
-XDMF time-series reader and written
+The run's ``fields.xdmf`` time series (P2 nodes, 6-node triangles) is read from its
+``fields.h5`` (:meth:`femcell.io.fields.FieldSeries.grids`: each time on its own mesh, as a
+run with a moving front band stores them; meshio's time-series reader knows one mesh only) and
+written
 
 * as one XDMF time series (``--format xdmf``) in the layout of ``fields.xdmf`` (one grid per
   time, no XInclude: meshio's own time-series writer puts the mesh in a grid of its own, which
@@ -49,24 +51,22 @@ def _physical(run_dir: Path) -> PhysicalParameters:
     return PhysicalParameters(**{k: v for k, v in physical.items() if v is not None})
 
 
-def _read_series(xdmf: Path):
-    import meshio
-
-    with meshio.xdmf.TimeSeriesReader(xdmf) as reader:
-        points, cells = reader.read_points_cells()
-        steps = [reader.read_data(k)[:2] for k in range(reader.num_steps)]
-    if any(sorted(data) != ["displacement", "solid_pressure"] for _, data in steps):
-        raise SceneError(f"{xdmf}: not one grid per time with both fields (an older femcell?)")
-    return points, cells, steps
+def _read_series(xdmf: Path) -> list[tuple[float, FieldGrid]]:
+    try:
+        return FieldSeries(xdmf).grids()
+    except (OSError, KeyError, ValueError) as err:
+        raise SceneError(f"{xdmf}: not one grid per time with both fields ({err})") from None
 
 
-def _to_si(points, point_data, phys: PhysicalParameters | None):
+def _to_si(grid: FieldGrid, phys: PhysicalParameters | None) -> FieldGrid:
     if phys is None:
-        return points, point_data
-    data = dict(point_data)
-    data["displacement"] = point_data["displacement"] * phys.gap_scale
-    data["solid_pressure"] = point_data["solid_pressure"] * phys.pressure_scale
-    return points * phys.length_scale, data
+        return grid
+    return FieldGrid(
+        grid.points * phys.length_scale,
+        grid.cells,
+        grid.displacement * phys.gap_scale,
+        grid.solid_pressure * phys.pressure_scale,
+    )
 
 
 def _write_pvd(path: Path, entries: list[tuple[float, str]]) -> None:
@@ -83,23 +83,22 @@ def _export_fields(run_dir: Path, fmt: str, out: Path, phys) -> list[Path]:
     source = run_dir / "fields.xdmf"
     if not source.is_file():
         raise SceneError(f"{source} is missing (a run writes it every few steps)")
-    points, cells, steps = _read_series(source)
+    steps = _read_series(source)
     time_scale = 1.0 if phys is None else phys.time_scale
-    if fmt == "xdmf":  # femcell's own layout: one grid per time, no XInclude (io/fields.py)
+    if fmt == "xdmf":  # femcell's own layout: one grid per time, one mesh per band (io/fields.py)
         path = out / "fields.xdmf"
         for name in (path, path.with_suffix(".h5")):
             name.unlink(missing_ok=True)
         series = FieldSeries(path)
-        for t, data in steps:
-            pts, data = _to_si(points, data, phys)
-            grid = FieldGrid(pts, cells[0].data, data["displacement"], data["solid_pressure"])
-            series.append(t * time_scale, grid)
+        for t, grid in steps:
+            series.append(t * time_scale, _to_si(grid, phys))
         return [path, path.with_suffix(".h5")]
     written, entries = [], []
-    for k, (t, data) in enumerate(steps):
+    for k, (t, grid) in enumerate(steps):
         path = out / f"fields_{k:06d}{FORMATS[fmt]}"
-        pts, data = _to_si(points, data, phys)
-        meshio.write(path, meshio.Mesh(pts, cells, point_data=data), file_format=fmt)
+        grid = _to_si(grid, phys)
+        mesh = meshio.Mesh(grid.points, [("triangle6", grid.cells)], point_data=grid.point_data())
+        meshio.write(path, mesh, file_format=fmt)
         written.append(path)
         entries.append((t * time_scale, path.name))
     if fmt == "vtu":

@@ -3,9 +3,18 @@
 * ``fields.xdmf`` + ``fields.h5``: the slab over time, **one grid per time** carrying both point
   fields, ``displacement`` (3-vector, z = 0) and ``solid_pressure``, at the P2 nodes on 6-node
   triangles (``Triangle_6``); ``fields_p1.xdmf`` is the same series on the P1 vertices (linear
-  triangles) for readers without quadratic cells. Every grid names the same HDF5 mesh datasets
-  directly, without XInclude: XInclude namespaces are read differently by the VTK XDMF readers
-  of Debian 12 and 13 (VTK 9.1 / 9.3), while a plain DataItem reference is read by all of them.
+  triangles) for readers without quadratic cells. Every grid names the HDF5 datasets of its
+  own mesh directly, without XInclude: XInclude namespaces are read differently by the VTK
+  XDMF readers of Debian 12 and 13 (VTK 9.1 / 9.3), while a plain DataItem reference is read
+  by all of them.
+
+  A run with a moving front band (``numerics.front_band``) changes its slab mesh at every band
+  move, so ``fields.h5`` holds **one mesh per band**: each distinct mesh once, the first in
+  ``/mesh/{points,cells}`` (the layout of a single-mesh run, unchanged), the k-th later one in
+  ``/mesh_<k>/{points,cells}``; the group ``/steps/<n>`` of each time names its mesh in the
+  attribute ``mesh`` (k; absent in the files of an older femcell: mesh 0), and its XDMF grid
+  carries its own Topology and Geometry pointing there (standard XDMF: a temporal collection
+  of uniform grids, each with its own mesh).
 * ``fields_final.vtu`` (and ``fields_final.pvd`` pointing to it): the final state, the same two
   P2 fields on one grid, written by meshio (VTU 1.0, which meshio itself reads back; dolfinx's
   VTU 2.2 it refuses).
@@ -134,23 +143,57 @@ def _data_item(h5name: str, path: str, shape: tuple[int, ...], number: str) -> s
     )
 
 
+def mesh_name(k: int) -> str:
+    """The HDF5 group of the k-th mesh of a series: ``mesh`` (the only one of a single-mesh
+    run, the name older files use), then ``mesh_1``, ``mesh_2`` ..."""
+    return "mesh" if k == 0 else f"mesh_{k}"
+
+
+def _mesh_index(name: str) -> int | None:
+    """k for a group named by :func:`mesh_name`, None for any other name."""
+    if name == "mesh":
+        return 0
+    tail = name.removeprefix("mesh_")
+    return int(tail) if tail != name and tail.isdigit() and int(tail) > 0 else None
+
+
+def _meshes(h5: h5py.File) -> dict[int, h5py.Group]:
+    """The mesh groups with both datasets (an append cut short may leave one without)."""
+    found = {_mesh_index(name): group for name, group in h5.items()}
+    return {k: g for k, g in found.items() if k is not None and "points" in g and "cells" in g}
+
+
+def _step_mesh(group: h5py.Group) -> int:
+    return int(group.attrs.get("mesh", 0))
+
+
+def _mesh_xml(h5: h5py.File, h5name: str, k: int) -> str:
+    """The Topology and Geometry of mesh k, referencing its datasets directly."""
+    name = mesh_name(k)
+    points, cells = h5[f"{name}/points"], h5[f"{name}/cells"]
+    topology = {6: "Triangle_6", 3: "Triangle"}[cells.shape[1]]
+    return (
+        f'<Topology TopologyType="{topology}" NumberOfElements="{cells.shape[0]}">'
+        + _data_item(h5name, f"/{name}/cells", cells.shape, "Int")
+        + '</Topology><Geometry GeometryType="XYZ">'
+        + _data_item(h5name, f"/{name}/points", points.shape, "Float")
+        + "</Geometry>"
+    )
+
+
+def _sorted_steps(h5: h5py.File) -> list[tuple[str, h5py.Group]]:
+    return sorted(h5["steps"].items(), key=lambda kv: kv[1].attrs["t"])
+
+
 def xdmf_text(h5: h5py.File, h5name: str) -> str:
     """The XDMF 3 text describing every time stored in ``h5`` (sorted by time).
 
-    Every grid references the mesh datasets ``/mesh/points`` and ``/mesh/cells`` directly.
+    Every grid references the datasets of its own mesh (``/mesh/points``, ``/mesh/cells`` or
+    those of ``/mesh_<k>``) directly.
     """
-    points, cells = h5["mesh/points"], h5["mesh/cells"]
-    topology = {6: "Triangle_6", 3: "Triangle"}[cells.shape[1]]
-    mesh_xml = (
-        f'<Topology TopologyType="{topology}" NumberOfElements="{cells.shape[0]}">'
-        + _data_item(h5name, "/mesh/cells", cells.shape, "Int")
-        + '</Topology><Geometry GeometryType="XYZ">'
-        + _data_item(h5name, "/mesh/points", points.shape, "Float")
-        + "</Geometry>"
-    )
-    steps = sorted(h5["steps"].items(), key=lambda kv: kv[1].attrs["t"])
+    mesh_xml = {k: _mesh_xml(h5, h5name, k) for k in _meshes(h5)}
     grids = []
-    for key, group in steps:
+    for key, group in _sorted_steps(h5):
         attrs = []
         for name in FIELD_NAMES:
             data = group[name]
@@ -163,7 +206,7 @@ def xdmf_text(h5: h5py.File, h5name: str) -> str:
         t = repr(float(group.attrs["t"]))
         grids.append(
             f'<Grid Name="slab_{key}" GridType="Uniform"><Time Value="{t}"/>'
-            + mesh_xml
+            + mesh_xml[_step_mesh(group)]
             + "".join(attrs)
             + "</Grid>"
         )
@@ -185,7 +228,10 @@ def _replace_text(path: Path, text: str) -> None:
 
 
 class FieldSeries:
-    """An XDMF/HDF5 time series of :class:`FieldGrid` on one fixed mesh (rank 0 only).
+    """An XDMF/HDF5 time series of :class:`FieldGrid`, each time on its own mesh (rank 0 only).
+
+    Consecutive times on the same mesh share its datasets; a time on a new mesh (a moved front
+    band) stores that mesh once more (module docstring).
 
     Args:
         xdmf: The ``.xdmf`` path; the data go to the ``.h5`` beside it.
@@ -203,29 +249,44 @@ class FieldSeries:
         with h5py.File(self.h5, "r") as f:
             return sorted(float(g.attrs["t"]) for g in f.get("steps", {}).values())
 
+    def grids(self) -> list[tuple[float, FieldGrid]]:
+        """Every stored time with its fields on its own mesh, sorted by time.
+
+        Raises:
+            ValueError: The file is not in this layout (an older femcell's).
+        """
+        with h5py.File(self.h5, "r") as f:
+            if "steps" not in f:
+                raise ValueError(f"{self.h5}: not a femcell field series (an older femcell?)")
+            meshes = {k: (g["points"][()], g["cells"][()]) for k, g in _meshes(f).items()}
+            out = []
+            for _, group in _sorted_steps(f):
+                points, cells = meshes[_step_mesh(group)]
+                values = [group[name][()] for name in FIELD_NAMES]
+                out.append((float(group.attrs["t"]), FieldGrid(points, cells, *values)))
+        return out
+
     def append(self, t: float, grid: FieldGrid) -> None:
-        """Add the fields at time t (the first call writes the mesh); HDF5 closed after it."""
+        """Add the fields at time t (with its mesh, unless stored already); HDF5 closed after."""
         grid = grid.p1() if self.p1 else grid
         new = not self.h5.is_file()
         with h5py.File(self.h5, "w" if new else "a") as f:
-            if new:
-                f["mesh/points"] = grid.points
-                f["mesh/cells"] = grid.cells
-                f.create_group("steps")
-            elif f["mesh/points"].shape != grid.points.shape:
-                raise ValueError(f"{self.h5}: the mesh changed; cannot append")
-            key = f"{len(f['steps']):06d}"
-            while key in f["steps"]:
+            steps = f.require_group("steps")
+            k = _store_mesh(f, grid)
+            key = f"{len(steps):06d}"
+            while key in steps:
                 key = f"{int(key) + 1:06d}"
-            group = f["steps"].create_group(key)
+            group = steps.create_group(key)
             for name, values in grid.point_data().items():
                 group[name] = values
+            group.attrs["mesh"] = k
             group.attrs["t"] = float(t)  # last: a step without its time is not listed
             text = xdmf_text(f, self.h5.name)
         _replace_text(self.xdmf, text)
 
     def prune(self, t_keep: float) -> float | None:
-        """Drop the times > t_keep (a resumed run) and incomplete steps; rewrite the XDMF.
+        """Drop the times > t_keep (a resumed run), incomplete steps and steps whose mesh is
+        missing, then the meshes no step names any more; rewrite the XDMF.
 
         Returns:
             The last time left, or None.
@@ -234,15 +295,43 @@ class FieldSeries:
             self.xdmf.unlink(missing_ok=True)
             return None
         with h5py.File(self.h5, "a") as f:
-            for key in list(f.get("steps", {})):
-                group = f["steps"][key]
+            steps, meshes = f.require_group("steps"), _meshes(f)
+            for key in list(steps):
+                group = steps[key]
                 complete = "t" in group.attrs and all(n in group for n in FIELD_NAMES)
-                if not complete or float(group.attrs["t"]) > t_keep:
-                    del f["steps"][key]
+                if not complete or _step_mesh(group) not in meshes or group.attrs["t"] > t_keep:
+                    del steps[key]
+            used = {_step_mesh(g) for g in steps.values()}
+            for name in [n for n in f if n != "steps" and _mesh_index(n) not in used]:
+                if _mesh_index(name) is not None:  # also a mesh an append left incomplete
+                    del f[name]
             text = xdmf_text(f, self.h5.name)
-            left = [float(g.attrs["t"]) for g in f["steps"].values()]
+            left = [float(g.attrs["t"]) for g in steps.values()]
         _replace_text(self.xdmf, text)
         return max(left) if left else None
+
+
+def _same_mesh(group: h5py.Group, grid: FieldGrid) -> bool:
+    points, cells = group["points"], group["cells"]
+    if points.shape != grid.points.shape or cells.shape != grid.cells.shape:
+        return False
+    return np.array_equal(points[()], grid.points) and np.array_equal(cells[()], grid.cells)
+
+
+def _store_mesh(h5: h5py.File, grid: FieldGrid) -> int:
+    """The index of the grid's mesh in ``h5``: the last time's mesh or another stored one if
+    it is the same (a band that moved back), else the mesh written under a new index."""
+    meshes = _meshes(h5)
+    steps = _sorted_steps(h5)
+    last = _step_mesh(steps[-1][1]) if steps else None
+    for k in sorted(meshes, key=lambda k: k != last):  # the last time's mesh first
+        if _same_mesh(meshes[k], grid):
+            return k
+    taken = [k for k in map(_mesh_index, h5) if k is not None]  # incomplete ones too
+    k = max(taken) + 1 if taken else 0
+    h5[f"{mesh_name(k)}/points"] = grid.points
+    h5[f"{mesh_name(k)}/cells"] = grid.cells
+    return k
 
 
 def write_final_vtu(out_dir: Path, grid: FieldGrid, t: float, stem: str = "fields_final") -> Path:
@@ -281,13 +370,14 @@ def prune_run_fields(out_dir: Path, t_keep: float) -> float | None:
     """Cut both series of a run directory to t <= t_keep; the last time left in both, or None.
 
     Files in another layout (a run written by an older femcell) are removed: the resumed run
-    starts its series afresh rather than appending to a file it cannot extend.
+    starts its series afresh rather than appending to a file it cannot extend. (A file with
+    ``/steps`` is this layout even without ``/mesh``: pruning may have dropped mesh 0.)
     """
     lasts = []
     for series in run_series(out_dir):
         if series.h5.is_file():
             with h5py.File(series.h5, "r") as f:
-                foreign = "steps" not in f or "mesh" not in f
+                foreign = "steps" not in f
             if foreign:
                 series.h5.unlink()
         lasts.append(series.prune(t_keep))

@@ -90,31 +90,16 @@ class ResultsRecorder(RunObserver):
         self.steps_written += 1
         if due.profile(step.index, final):
             w.write_profile(self.profile(state))
-        series = self.field_series_open()
-        if series and due.fields(step.index, final):
+        # The fields on the current slab mesh: a moved front band writes its new mesh into the
+        # series (io/fields.py keeps one mesh per band).
+        if due.fields(step.index, final):
             w.write_fields(state.t, *model.slab_fields(stepper.X))
         if final:  # before the final checkpoint: if they fail, a resume redoes the last steps
             u, p = model.slab_fields(stepper.X)
-            if series:
-                w.write_fields(state.t, u, p)
+            w.write_fields(state.t, u, p)
             w.write_final_fields(u, p, state.t)
         if due.checkpoint(step.index, final):
             w.checkpoint(stepper.checkpoint_state())
-
-    def field_series_open(self) -> bool:
-        """Whether the slab fields may still go into the series: it holds one mesh, so it ends
-        where a front band first moved (the final state still goes to fields_final.vtu), and a
-        note in the summary's message says so."""
-        stepper = self.stepper
-        if not stepper.band_rebuilds:
-            return True
-        note = (
-            "front band: the slab field series (fields.xdmf) ends where the band first moved"
-            " (it holds one mesh); fields_final.vtu holds the final state"
-        )
-        if stepper.scene.output.fields_every and note not in stepper.notes:
-            stepper.notes.append(note)
-        return False
 
     def profile(self, state: CoupledState) -> Profile:
         model, ledger = self.stepper.model, self.stepper.ledger
