@@ -8,7 +8,7 @@ from mpi4py import MPI
 
 from femcell.cli import main
 from femcell.config.scene import load_scene
-from femcell.io.fields import gather_fields
+from femcell.io.fields import FieldSeries, append_run_fields, gather_fields
 from femcell.io.output import RunWriter, StepRecord
 
 meshio = pytest.importorskip("meshio")
@@ -81,3 +81,40 @@ def test_export_si_needs_an_si_scene(tmp_path, slab_fields, capsys):
         w.finish({"outcome": "t_end"})
     assert main(["export", str(tmp_path), "--format", "vtu", "--si"]) == 2
     assert "[physical]" in capsys.readouterr().err
+
+
+@pytest.fixture
+def band_run(tmp_path, slab_fields):
+    """A run directory whose fields change mesh (a moving front band): the whole slab at the
+    first time, its first half of the cells at the second."""
+    from test_fields import part
+
+    r, u, p_s = slab_fields
+    grid = gather_fields(u, p_s)
+    grids = (grid, part(grid, np.arange(grid.cells.shape[0]) < grid.cells.shape[0] // 2))
+    scene = load_scene("two-phase").to_dict()
+    with RunWriter(tmp_path / "run", MPI.COMM_WORLD, scene, r, True) as w:
+        for t, g in zip(TIMES, grids, strict=True):
+            w.write_step(StepRecord(t, 1.0 + t, 1.0, 2.0, 7.0, 0.9, 3.0, 0.5, 2, 0.0, 7.0))
+            append_run_fields(w.dir, t, g)
+        w.finish({"outcome": "t_end"})
+    return tmp_path / "run", grids
+
+
+@pytest.mark.parametrize("fmt", ["vtu", "xdmf"])
+def test_export_keeps_each_time_on_its_own_mesh(band_run, fmt, capsys):
+    run, grids = band_run
+    assert main(["export", str(run), "--format", fmt]) == 0
+    if fmt == "vtu":
+        paths = [p for p in capsys.readouterr().out.split() if p.endswith(".vtu")]
+        meshes = [meshio.read(p) for p in paths]
+    else:
+        meshes = [
+            meshio.Mesh(g.points, [("triangle6", g.cells)], point_data=g.point_data())
+            for _, g in FieldSeries(run / "export-xdmf" / "fields.xdmf").grids()
+        ]
+    assert len(meshes) == len(grids)
+    for mesh, grid in zip(meshes, grids, strict=True):
+        assert mesh.points.shape[0] == grid.points.shape[0]
+        assert mesh.cells[0].data.shape == grid.cells.shape
+        assert np.array_equal(mesh.point_data["displacement"], grid.displacement)
