@@ -6,8 +6,11 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import re
 
 import gmsh
+import h5py
+import meshio
 import numpy as np
 import pytest
 
@@ -21,6 +24,7 @@ from femcell.coupling.model import (
     mesh_params,
 )
 from femcell.fem.mesh import _REVISION, MeshParams, create_mesh
+from femcell.io.fields import FieldGrid, FieldSeries, append_run_fields, mesh_name
 from femcell.io.results import load_checkpoint, load_run
 from femcell.physics.singular import RHO_MAX
 from femcell.stepping.observers import RunObserver
@@ -207,6 +211,54 @@ class StopAfter(RunObserver):
         return "interrupted"
 
 
+def series_meshes(out) -> list[int]:
+    """The mesh index of each stored field time (sorted by time), after checking the series:
+    times strictly increasing, every time's mesh stored (and no other), the XDMF naming each
+    time's own."""
+    with h5py.File(out / "fields.h5", "r") as f:
+        steps = sorted(f["steps"].values(), key=lambda g: g.attrs["t"])
+        times = [float(g.attrs["t"]) for g in steps]
+        meshes = [int(g.attrs.get("mesh", 0)) for g in steps]
+        assert sorted(k for k in f if k != "steps") == sorted({mesh_name(k) for k in meshes})
+    assert np.all(np.diff(times) > 0) and times == FieldSeries(out / "fields.xdmf").times()
+    text = (out / "fields.xdmf").read_text()
+    assert [mesh_name(k) for k in meshes] == re.findall(r"fields.h5:/(mesh\w*)/points", text)
+    return meshes
+
+
+def test_band_run_writes_its_fields_on_each_band(runs):
+    """Every field time is on the mesh of the band at that step: the series changes mesh
+    exactly where the band moved; meshio and pyvista read every time with its own points."""
+    out, band = runs["out"], runs["band"]
+    meshes = series_meshes(out)
+    grids = FieldSeries(out / "fields.xdmf").grids()
+    t_series = list(band["series"]["t"])
+    rebuilds = [runs["log"][t_series.index(t)] for t, _ in grids]
+    assert len(set(meshes)) >= 2 and len(set(rebuilds)) >= 2  # fields on at least two bands
+    for k in range(1, len(meshes)):  # the mesh changes where (and only where) the band moved
+        assert (meshes[k] == meshes[k - 1]) == (rebuilds[k] == rebuilds[k - 1])
+    assert grids[-1][0] == t_series[-1]
+    final = meshio.read(out / "fields_final.vtu")
+    assert np.array_equal(final.points, grids[-1][1].points)
+    assert "band" not in band["message"]  # no note that the series ends early
+    with meshio.xdmf.TimeSeriesReader(out / "fields.xdmf") as reader:
+        assert reader.num_steps == len(grids)
+        for k, (t, grid) in enumerate(grids):
+            reader.mesh_grid = reader.collection[k]  # meshio reads one grid's mesh: this one's
+            points, cells = reader.read_points_cells()
+            assert points.shape == grid.points.shape and cells[0].data.shape == grid.cells.shape
+            t_read, data, _ = reader.read_data(k)
+            assert t_read == t and data["displacement"].shape == grid.displacement.shape
+    pv = pytest.importorskip("pyvista")
+    reader = pv.get_reader(out / "fields.xdmf")
+    assert reader.time_values == [t for t, _ in grids]
+    for t, grid in grids:
+        reader.set_active_time_value(t)
+        data = reader.read()
+        data = data.combine() if isinstance(data, pv.MultiBlock) else data
+        assert data.n_points == grid.points.shape[0] and data.n_cells == grid.cells.shape[0]
+
+
 @pytest.mark.parametrize("where", ["before_move", "between_moves"])
 def test_resume_across_a_band_move_is_bit_identical(runs, tmp_path, where):
     """Stopped at the step whose state makes the next step move the band, or between the two
@@ -219,6 +271,15 @@ def test_resume_across_a_band_move_is_bit_identical(runs, tmp_path, where):
     assert run(runs["scene"], out, observers=[StopAfter(stop)], **kw)["outcome"] == "interrupted"
     ck = load_checkpoint(out)
     assert int(ck["band_rebuilds"]) == (0 if where == "before_move" else 1)
+    t_stop = FieldSeries(out / "fields.xdmf").times()[-1]
+    assert t_stop == float(load_run(out).series["t"][-1])
+    # fields written after the checkpoint on a mesh of their own (a run killed before its next
+    # checkpoint): the resume drops that time and its mesh
+    last = FieldSeries(out / "fields.xdmf").grids()[-1][1]
+    moved = FieldGrid(
+        last.points + [1.0, 0.0, 0.0], last.cells, last.displacement, last.solid_pressure
+    )
+    append_run_fields(out, t_stop + 1e-3, moved)
     resumed = run(runs["scene"], out, resume=True, **kw)
     assert resumed["outcome"] == "t_end"
     assert resumed["front_band"]["rebuilds"] == runs["band"]["front_band"]["rebuilds"]
@@ -230,6 +291,13 @@ def test_resume_across_a_band_move_is_bit_identical(runs, tmp_path, where):
     )
     for key in ("p", "w", "scalars", "X", "X_prev", "X_older", "band"):
         assert np.array_equal(final[key], ref[key]), key
+    # the field series: the uninterrupted run's times, plus the stop's final fields
+    series_meshes(out)
+    got, want = (dict(FieldSeries(d / "fields.xdmf").grids()) for d in (out, runs["out"]))
+    assert sorted(got) == sorted({*want, t_stop})
+    for t, grid in want.items():
+        assert np.array_equal(got[t].points, grid.points), t
+        assert np.array_equal(got[t].displacement, grid.displacement), t
 
 
 def test_line_round_off_bound_holds_between_bands():

@@ -233,3 +233,17 @@ def test_an_older_single_mesh_file_reads_and_extends(band_dir, tmp_path_factory)
         grids[0.3].points.shape[0],
     ]
     assert step_meshes(out / "fields.h5")[1] == ["mesh", "mesh_1"]
+
+
+def test_plots_show_every_time_on_its_own_mesh(band_dir):
+    pv = pytest.importorskip("pyvista")
+    from PIL import Image
+
+    from femcell.io.plotting import _grid_from_dir, animate_slab
+
+    out, grids = band_dir
+    for t, grid in grids.items():  # the grid plot_slab_field(out, t=...) renders
+        shown = _grid_from_dir(pv, out, t)
+        assert shown.n_points == grid.points.shape[0] and np.allclose(shown.points, grid.points)
+    with Image.open(animate_slab(out, out / "slab.gif")) as gif:
+        assert gif.n_frames == len(grids)
