@@ -14,7 +14,7 @@ import meshio
 import numpy as np
 import pytest
 
-from femcell.config.scene import SceneError, load_scene
+from femcell.config.scene import FRONT_BAND_DEFAULT, SceneError, load_scene
 from femcell.coupling.model import (
     BAND_QUANTUM,
     Model,
@@ -123,6 +123,8 @@ def test_band_for_is_quantised_with_more_room_ahead():
 def test_band_only_for_a_jump_with_singular_subtraction():
     st = load_scene("two-phase-st", [BAND])
     assert front_band_width(st) == 3.0
+    assert front_band_width(load_scene("two-phase-st")) == FRONT_BAND_DEFAULT == 8.0  # default
+    assert front_band_width(load_scene("experiment")) == 8.0
     assert (
         front_band_width(load_scene("two-phase-st", [BAND, "numerics.singular_subtraction=false"]))
         == 0
@@ -156,7 +158,8 @@ class BandLog(RunObserver):
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     cache = tmp_path_factory.mktemp("meshes")
-    whole = run(load_scene("two-phase-st", COARSE), None, progress=False, cache_dir=cache)
+    whole_layer = load_scene("two-phase-st", [*COARSE, "numerics.front_band='off'"])
+    whole = run(whole_layer, None, progress=False, cache_dir=cache)
     log = BandLog()
     out = tmp_path_factory.mktemp("band") / "run"
     scene = load_scene("two-phase-st", [*COARSE, BAND, "output.checkpoint_every=1"])

@@ -87,8 +87,9 @@ BDF2_PRESETS: dict[str, dict[str, Any]] = {
 #: fewer steps (README "Speed and accuracy"); ``numerics.integrator = "be"`` keeps BE.
 DEFAULT_INTEGRATOR = "bdf2"
 _PRESET_TABLES = {"be": PRESETS, "bdf2": BDF2_PRESETS}
-#: ``numerics.front_band`` of a scene that names none (README "Speed and accuracy").
-FRONT_BAND_DEFAULT = 0.0
+#: ``numerics.front_band`` of a scene that names none (README "The front band"): width 8 saves
+#: 15-22% CPU on two-phase-st at the accuracy of the whole layer (benchmarks/front_band.py).
+FRONT_BAND_DEFAULT = 8.0
 #: The narrowest band that holds the subtraction's cut-off zone (radius 0.5 around the front)
 #: with room to move before it is rebuilt (femcell.coupling.model.band_for).
 FRONT_BAND_MIN = 3.0
@@ -419,7 +420,8 @@ class Numerics(Section):
         front_band: Surface tension with singular subtraction only: width (slab thicknesses)
             of the band around the front where the slab mesh keeps its surface layer, rebuilt
             when the front nears one of its ends (:func:`femcell.coupling.model.band_for`);
-            0 or ``"off"``: the layer under the whole surface; else >= :data:`FRONT_BAND_MIN`.
+            0 or ``"off"``: the layer under the whole surface; else >= :data:`FRONT_BAND_MIN`
+            (default :data:`FRONT_BAND_DEFAULT`).
         preset: ``"fast"``, ``"default"`` or ``"accurate"`` (:data:`PRESETS`, and
             :data:`BDF2_PRESETS` for the BDF2 integrator): mesh and tolerances in one word.
             Applied when the section is read from a mapping (scene files, overrides); keys
