@@ -428,3 +428,39 @@ def test_a_bad_report_at_exits_2_before_anything_runs(tmp_path, capsys):
         err = capsys.readouterr().err
         assert code == 2 and words in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "key, v, exact, outcomes",
+    [
+        ("injection.Q0", 5.3, 3.15, ("choked", "escaped")),  # between grid rows 4.3 and 6.3
+        ("bubble.Rinit", 2.5, 4.0, ("escaped", "choked")),  # between grid columns 2 and 3
+    ],
+)
+def test_a_requested_line_between_grid_lines_is_run_and_bisected(tmp_path, key, v, exact, outcomes):
+    """--report-at KEY=v off the grid runs the line at the other key's grid values and bisects
+    its change: the boundary is measured there (source "line runs"), not interpolated; a rerun
+    runs nothing."""
+    from femcell.studies.phase_boundary import changes_along
+
+    refine, log = 3, open(os.devnull, "w")
+    plain = FakeRunner()
+    phase_diagram(SCENE, X, Y, tmp_path / "plain", plain, refine=refine, log=log)
+    runner = FakeRunner()
+    res = phase_diagram(SCENE, X, Y, tmp_path, runner, refine=refine, log=log, lines=[(key, v)])
+    (change,) = changes_along(res, key, v)
+    assert change["source"] == "line runs"
+    assert change["lo"] < exact < change["hi"]
+    other = X if key == "injection.Q0" else Y
+    assert change["hi"] - change["lo"] == pytest.approx((other.hi - other.lo) / (other.n - 1) / 8)
+    assert (change["outcome_lo"], change["outcome_hi"]) == outcomes
+    line_runs = [p for p, r in res.rows.items() if r["kind"] == "line"]
+    assert 0 < len(line_runs) <= other.n + refine  # some line points may be bisection points
+    assert len(runner.runs) == len(plain.runs) + len(line_runs)
+    (row,) = [
+        r for r in csv.DictReader(open(write_tables(res, tmp_path)[1])) if r["source"] == "line"
+    ]
+    assert float(row["lo"]) == change["lo"] and float(row["hi"]) == change["hi"]
+    again = FakeRunner()
+    res2 = phase_diagram(SCENE, X, Y, tmp_path, again, refine=refine, log=log, lines=[(key, v)])
+    assert again.runs == [] and changes_along(res2, key, v) == [change]

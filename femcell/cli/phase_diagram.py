@@ -30,8 +30,9 @@ def register(sub) -> None:
         action="append",
         default=[],
         metavar="KEY=v[,v...]",
-        help="also say where the outcome changes on these lines (e.g. injection.Q0=29), read off"
-        " the refined boundary; every y grid line is always in phase_summary.json",
+        help="also say where the outcome changes on these lines (e.g. injection.Q0=29): a line"
+        " between grid lines is run at the other key's grid values and each change on it"
+        " bisected --refine times; every y grid line is always in phase_summary.json",
     )
     q.add_argument(
         "--no-quasisteady",
@@ -149,6 +150,10 @@ def _draw(result, scene, qs_points, out: Path) -> Path:
     for e in result.boundaries:
         px, py = e.point(e.mid)
         boundary.append(dict(x=px, y=py, along=e.along, fixed=e.fixed, lo=e.lo, hi=e.hi))
+    on_lines = []
+    for e in result.line_boundaries:
+        px, py = e.point(e.mid)
+        on_lines.append(dict(x=px, y=py, along=e.along, fixed=e.fixed, lo=e.lo, hi=e.hi))
     return plot_phase(
         rows,
         boundary,
@@ -157,6 +162,7 @@ def _draw(result, scene, qs_points, out: Path) -> Path:
         (x.key, y.key),
         out / "phase.png",
         quasisteady=qs_points,
+        line_boundary=on_lines,
         title=f"{scene.name}: {ran} runs, {len(rows) - ran} invalid points,"
         f" h_surface = {scene.numerics.h_surface:g}",
     )
@@ -224,6 +230,7 @@ def in_pool_main(args, scene, x, y) -> int:
             log=log,
             progress=_Progress(x, y),
             after_batch=lambda res: _tables(res, args),
+            lines=[(key, v) for key, values in args.requested.items() for v in values],
         )
         phase, boundary = _tables(result, args)
         qs_points, qs_rows = _qs_points(qs_items, x, log)

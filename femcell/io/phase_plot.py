@@ -148,7 +148,7 @@ def _runs(ax, rows: Sequence[dict], outcomes: list[str]) -> None:
                 label="invalid scene (not run)",
             )
             continue
-        for kind, marker, size in (("grid", "o", 45), ("refine", ".", 40)):
+        for kind, marker, size in (("grid", "o", 45), ("refine", ".", 40), ("line", "d", 22)):
             pts = [(r["x"], r["y"]) for r in rows if r["outcome"] == o and r["kind"] == kind]
             if pts:
                 ax.scatter(
@@ -158,9 +158,22 @@ def _runs(ax, rows: Sequence[dict], outcomes: list[str]) -> None:
                     color=colour,
                     edgecolors="k" if kind == "grid" else "none",
                     linewidths=0.5,
-                    label=f"{o} ({'grid' if kind == 'grid' else 'bisection'})",
+                    label=f"{o} ({_KIND_LABELS[kind]})",
                     zorder=3,
                 )
+
+
+_KIND_LABELS = {"grid": "grid", "refine": "bisection", "line": "line runs"}
+
+
+def _line_boundary(ax, points: Sequence[dict]) -> None:
+    """The changes measured on requested lines: each bracket as a red error bar."""
+    for k, p in enumerate(points):
+        half = 0.5 * (p["hi"] - p["lo"])
+        err = {"xerr": half} if p["along"] == "x" else {"yerr": half}
+        label = "boundary on a requested line" if k == 0 else None
+        ax.errorbar(p["x"], p["y"], **err, fmt="|", color="#b00000", ms=10, lw=2.0, capsize=3,
+                    zorder=5, label=label)  # fmt: skip
 
 
 def _boundary(ax, boundary: Sequence[dict], xs, ys) -> None:
@@ -183,15 +196,18 @@ def plot_phase(
     path: str | Path,
     quasisteady: Sequence[tuple[float, float]] | None = None,
     title: str = "",
+    line_boundary: Sequence[dict] = (),
 ):
     """Draw the diagram into ``path`` (PNG); returns the path.
 
     Args:
-        rows: one dict per run: ``x``, ``y``, ``outcome``, ``kind`` ("grid" or "refine").
+        rows: one dict per run: ``x``, ``y``, ``outcome``, ``kind`` ("grid", "refine" or
+            "line": a run on a requested line between grid lines).
         boundary: the boundary points: ``x``, ``y``, ``along``, ``fixed``, ``lo``, ``hi``.
         xs, ys: the grid values of the two keys.
         labels: the two keys (axis labels).
         quasisteady: (x, y) points of the quasi-steady choking boundary, or None.
+        line_boundary: the boundary points measured on requested lines (as ``boundary``).
     """
     import matplotlib
 
@@ -206,6 +222,7 @@ def plot_phase(
     _regions(ax, rows, boundary, xs, ys)
     _runs(ax, rows, outcomes)
     _boundary(ax, boundary, xs, ys)
+    _line_boundary(ax, line_boundary)
     if quasisteady:
         qx, qy = zip(*sorted(quasisteady), strict=True)
         ax.plot(

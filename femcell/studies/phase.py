@@ -7,7 +7,10 @@ edge whose two ends finished with different outcomes (choked and escaped, say) i
 ``refine`` times, one run at its midpoint per level, keeping the half whose ends still
 disagree. A refined edge gives one boundary point (the midpoint of its last bracket, within
 half the bracket's width), so the extra runs are at most ``refine`` times the number of
-disagreeing edges.
+disagreeing edges. A requested line between grid lines (``lines``: ``--report-at
+injection.Q0=29`` on a grid of Q0 = 26, 28, ...) is run at the other key's grid values and each
+change on it bisected ``refine`` times the same way (runs of kind ``line``), so the boundary
+there is measured rather than read off the straight links between the grid rows' points.
 
 Resumable: a point whose directory holds a finished run of the same scene (its summary.json has
 a final outcome, :data:`femcell.io.rundir.FINISHED`) is read, not run again; an interrupted,
@@ -74,7 +77,7 @@ PHASE_COLUMNS = ("outcome", "t_final", "b_min_min", "kind", "level", "wall_s", "
 #: The outcome of a point whose scene fails validation (e.g. Rinit at the rim): never run.
 INVALID = "invalid"
 #: Columns of boundary.csv after the two keys.
-BOUNDARY_COLUMNS = ("along", "lo", "hi", "outcome_lo", "outcome_hi", "runs")
+BOUNDARY_COLUMNS = ("along", "lo", "hi", "outcome_lo", "outcome_hi", "runs", "source")
 
 Runner = Callable[[Sequence[tuple[Scene, Path]]], Iterable[int]]
 
@@ -159,6 +162,10 @@ class PhaseResult:
     y: Axis
     rows: dict = field(default_factory=dict)
     boundaries: list = field(default_factory=list)
+    # the requested lines between grid lines that were run ((key, value)), and the changes on
+    # them, bisected on runs of their own
+    lines_run: list = field(default_factory=list)
+    line_boundaries: list = field(default_factory=list)
     ran: int = 0  # runs done by this call (the rest were read from finished directories)
 
     def outcome(self, x: float, y: float) -> str:
@@ -309,11 +316,13 @@ def phase_diagram(
     log=sys.stderr,
     progress: Callable | None = None,
     after_batch: Callable | None = None,
+    lines: Sequence[tuple[str, float]] = (),
 ) -> PhaseResult:
     """Run the grid, then bisect each disagreeing edge ``refine`` times (see the module
     docstring); returns every row and the boundary points. ``progress((x, y), row, done,
     total)`` is called as each run of a batch finishes, ``after_batch(result)`` after the grid
-    and after each level (the tables of an interrupted diagram hold what had finished)."""
+    and after each level (the tables of an interrupted diagram hold what had finished).
+    ``lines`` (key, value) between grid lines are run too (:func:`_run_lines`)."""
     if x.key == y.key:
         raise SceneError(f"--x and --y both vary {x.key}: give two different keys")
     if not 0 <= refine <= 20:
@@ -331,20 +340,57 @@ def phase_diagram(
     study.ensure(grid, "grid", 0)
     edges = study.result.boundaries = disagreeing_edges(study.result)
     after_batch(study.result)
+    _bisect(study, edges, "refine", refine, after_batch)
+    _run_lines(study, lines, refine, after_batch)
+    return study.result
+
+
+def _bisect(study: _Study, edges: list[Boundary], kind: str, refine: int, after_batch) -> None:
+    """Bisect the edges ``refine`` times, all active edges of a level in one batch."""
     for level in range(1, refine + 1):
         active = [e for e in edges if e.active]
-        study.ensure([e.point(e.mid) for e in active], "refine", level)
+        study.ensure([e.point(e.mid) for e in active], kind, level)
         for e in active:
             e.runs += 1
             e.narrow(study.result.outcome(*e.point(e.mid)))
         after_batch(study.result)
-    return study.result
+
+
+def line_points(result: PhaseResult, key: str, v: float) -> tuple[str, list[tuple[float, float]]]:
+    """(along, points) of the line ``key = v``: the other key's grid values on it."""
+    if key == result.y.key:
+        return "x", [(xv, v) for xv in result.x.values]
+    return "y", [(v, yv) for yv in result.y.values]
+
+
+def _run_lines(study: _Study, lines, refine: int, after_batch) -> None:
+    """Run each requested line between grid lines at the other key's grid values (kind
+    ``line``) and bisect every change on it ``refine`` times: its boundary is then measured on
+    the line, not interpolated between the boundary points of the grid rows around it."""
+    res = study.result
+    for key, v in lines:
+        if v in (res.y.values if key == res.y.key else res.x.values):
+            continue  # a grid line: its edges are bisected already
+        along, points = line_points(res, key, v)
+        study.ensure(points, "line", 0)
+        edges = []
+        for a, b in zip(points[:-1], points[1:], strict=True):
+            oa, ob = res.outcome(*a), res.outcome(*b)
+            if oa != ob and oa in FINISHED and ob in FINISHED:
+                lo, hi = (a[0], b[0]) if along == "x" else (a[1], b[1])
+                edges.append(Boundary(along, v, lo, hi, oa, ob))
+        res.line_boundaries += edges
+        res.lines_run.append((key, v))
+        after_batch(res)
+        _bisect(study, edges, "line", refine, after_batch)
 
 
 def boundary_rows(result: PhaseResult) -> list[dict]:
-    """One row per boundary point: (x, y) at the bracket's midpoint, the bracket, outcomes."""
+    """One row per boundary point: (x, y) at the bracket's midpoint, the bracket, outcomes,
+    and its source: a grid edge, or a requested line run between grid lines."""
     rows = []
-    for e in result.boundaries:
+    sources = [(e, "grid") for e in result.boundaries]
+    for e, source in [*sources, *((e, "line") for e in result.line_boundaries)]:
         xv, yv = e.point(e.mid)
         rows.append(
             {
@@ -356,6 +402,7 @@ def boundary_rows(result: PhaseResult) -> list[dict]:
                 "outcome_lo": e.outcome_lo,
                 "outcome_hi": e.outcome_hi,
                 "runs": e.runs,
+                "source": source,
             }
         )
     return rows

@@ -13,6 +13,9 @@ meet in a cell, the links run to the mean of its boundary points, which moves wi
 outcomes on either
 side are those along the cell's two grid columns at that y, known from the runs on them.
 
+A line that the diagram ran (``phase_diagram(lines=...)``, kind ``line``) is read off its own
+bisection brackets instead (source "line runs"); the interpolation is for lines not run.
+
 A line of the x key (x = value) is the same with the two keys exchanged. Reads only the rows
 and the boundary points of a :class:`femcell.studies.phase.PhaseResult`.
 """
@@ -127,6 +130,9 @@ def changes_along(result: PhaseResult, key: str, v: float) -> list[dict]:
         raise SceneError(f"{key} is not a key of this diagram ({result.x.key}, {result.y.key})")
     if not ys[0] <= v <= ys[-1]:
         return []
+    measured = _line_changes(result, key, v)
+    if measured is not None:
+        return measured
     if v in ys:  # a grid line: the bisection brackets on its edges
         return [
             dict(
@@ -141,6 +147,26 @@ def changes_along(result: PhaseResult, key: str, v: float) -> list[dict]:
             if p["along"] == "x" and p["fixed"] == v
         ]
     return _interpolated(xs, ys, runs, points, v)
+
+
+def _line_changes(result: PhaseResult, key: str, v: float) -> list[dict] | None:
+    """The changes on a line that was run (``phase_diagram(lines=...)``), from its own
+    bisection brackets; None when the line was not run."""
+    if (key, v) not in result.lines_run:
+        return None
+    along = "x" if key == result.y.key else "y"
+    edges = [e for e in result.line_boundaries if e.along == along and e.fixed == v]
+    return [
+        dict(
+            at=e.mid,
+            lo=e.lo,
+            hi=e.hi,
+            outcome_lo=e.outcome_lo,
+            outcome_hi=e.outcome_hi,
+            source="line runs",
+        )
+        for e in sorted(edges, key=lambda e: e.lo)
+    ]
 
 
 def _points(result: PhaseResult) -> list[dict]:
