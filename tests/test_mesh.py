@@ -300,9 +300,12 @@ def test_mpi_matches_serial(slab, tmp_path):
     # The serial pytest process may be an MPI singleton: do not leak its MPI/PMIx state.
     env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PRTE_"))}
     env.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", OMP_NUM_THREADS="1")
+    # Under pytest-xdist another mpirun may hold the cores: allow oversubscription, and give a
+    # loaded machine time (two meshings and the gathers took > 120 s at load 5).
+    env.update(OMPI_MCA_rmaps_base_oversubscribe="1")
     env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")])
     cmd = ["mpirun", "--allow-run-as-root", "-n", "2", sys.executable, str(script), str(tmp_path)]
-    run = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
+    run = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900, cwd=tmp_path)
     assert run.returncode == 0, run.stderr[-2000:]
     line = next(s for s in run.stdout.splitlines() if s.startswith("JSON"))
     out = json.loads(line[4:])

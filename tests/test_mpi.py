@@ -7,9 +7,9 @@ process on COMM_SELF (see ``tests/mpi/conftest.py``).
 from __future__ import annotations
 
 import os
-import re
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
@@ -33,16 +33,35 @@ def mpi_env() -> dict[str, str]:
     return env
 
 
+# Each rank runs pytest with a JUnit report of its own: read from the shared stdout, the two
+# ranks' summary lines can run together under load (one "N passed" line found for two ranks).
+_RANK_PYTEST = (
+    "import os, sys, pytest; "
+    "rank = os.environ.get('OMPI_COMM_WORLD_RANK') or os.environ.get('PMIX_RANK', '0'); "
+    "sys.exit(pytest.main([*sys.argv[2:], f'--junitxml={sys.argv[1]}/rank{rank}.xml']))"
+)
+
+
+def rank_reports(folder: Path) -> list[dict[str, int]]:
+    """The counts of each rank's JUnit report (tests, failures, errors, skipped)."""
+    counts = []
+    for path in sorted(folder.glob("rank*.xml")):
+        suite = ET.parse(path).getroot()
+        suite = suite if suite.tag == "testsuite" else suite.find("testsuite")
+        counts.append({k: int(suite.get(k, 0)) for k in ("tests", "failures", "errors", "skipped")})
+    return counts
+
+
 @pytest.mark.mpi
-def test_mpi_suite_passes_under_mpirun():
-    cmd = ["mpirun", "--allow-run-as-root", "-n", str(NPROCS), sys.executable, "-m", "pytest"]
-    cmd += ["tests/mpi", "-q", "--color=no", "-p", "no:cacheprovider"]  # no cache: two writers
+def test_mpi_suite_passes_under_mpirun(tmp_path):
+    cmd = ["mpirun", "--allow-run-as-root", "-n", str(NPROCS), sys.executable, "-c", _RANK_PYTEST]
+    cmd += [str(tmp_path), "tests/mpi", "-q", "--color=no", "-p", "no:cacheprovider"]  # no cache
     proc = subprocess.run(
         cmd, capture_output=True, text=True, timeout=1500, env=mpi_env(), cwd=ROOT
     )
     output = proc.stdout + proc.stderr
     assert proc.returncode == 0, f"mpirun pytest failed ({proc.returncode}):\n{output}"
-    passed = [int(n) for n in re.findall(r"^(\d+) passed", proc.stdout, re.M)]
-    assert len(passed) == NPROCS, f"expected one pytest summary per rank:\n{output}"
-    assert passed == [passed[0]] * NPROCS and passed[0] >= MIN_TESTS, output
-    assert not re.search(r"\d+ (failed|errors?|skipped|xfailed)", proc.stdout), output
+    counts = rank_reports(tmp_path)
+    assert len(counts) == NPROCS, f"expected one JUnit report per rank, got {counts}:\n{output}"
+    assert counts == [counts[0]] * NPROCS and counts[0]["tests"] >= MIN_TESTS, output
+    assert counts[0]["failures"] == counts[0]["errors"] == counts[0]["skipped"] == 0, output
