@@ -146,23 +146,15 @@ def _draw(result, scene, qs_points, out: Path) -> Path:
     x, y = result.x, result.y
     rows = [dict(r, x=p[0], y=p[1]) for p, r in result.rows.items()]
     ran = sum(r["outcome"] != "invalid" for r in rows)
-    boundary = []
-    for e in result.boundaries:
-        px, py = e.point(e.mid)
-        boundary.append(dict(x=px, y=py, along=e.along, fixed=e.fixed, lo=e.lo, hi=e.hi))
-    on_lines = []
-    for e in result.line_boundaries:
-        px, py = e.point(e.mid)
-        on_lines.append(dict(x=px, y=py, along=e.along, fixed=e.fixed, lo=e.lo, hi=e.hi))
     return plot_phase(
         rows,
-        boundary,
+        [e.as_point() for e in result.boundaries],
         x.values,
         y.values,
         (x.key, y.key),
         out / "phase.png",
         quasisteady=qs_points,
-        line_boundary=on_lines,
+        line_boundary=[e.as_point() for e in result.line_boundaries],
         title=f"{scene.name}: {ran} runs, {len(rows) - ran} invalid points,"
         f" h_surface = {scene.numerics.h_surface:g}",
     )

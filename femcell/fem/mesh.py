@@ -263,30 +263,28 @@ def _size_expression(params: MeshParams) -> list[str]:
     """MathEval size formulas h_local + (growth - 1) * distance, one per refined set."""
     k = params.growth - 1.0
 
-    def segment(r0: float, r1: float, h: float) -> str:
-        # distance to [r0, r1] x {0}: dx = max(|x - c| - w, 0), written with abs for MathEval
+    def box(r0: float, r1: float, h: float, top: float | None = None) -> str:
+        # distance to [r0, r1] x [0, top] (top None: the segment [r0, r1] x {0}):
+        # dx = max(|x - c| - w, 0), dy = max(y - top, 0), written with abs for MathEval
         c, w = 0.5 * (r0 + r1), 0.5 * (r1 - r0)
-        a = f"(abs(x - {c!r}) - {w!r})"
-        return f"{h!r} + {k!r} * sqrt(0.25 * ({a} + abs{a}) * ({a} + abs{a}) + y * y)"
+        a, dy2 = f"(abs(x - {c!r}) - {w!r})", "y * y"
+        if top is not None:
+            b = f"(y - {top!r})"
+            dy2 = f"0.25 * ({b} + abs{b}) * ({b} + abs{b})"
+        return f"{h!r} + {k!r} * sqrt(0.25 * ({a} + abs{a}) * ({a} + abs{a}) + {dy2})"
 
-    R, layer = params.Rout, params.surface_layer
-    if params.layer_band is not None:  # the layer only above [r0, r1]: a box of size h_surface
-        r0, r1 = params.layer_band
-        c, w = 0.5 * (r0 + r1), 0.5 * (r1 - r0)
-        a, above = f"(abs(x - {c!r}) - {w!r})", f"(y - {layer!r})"
-        dist = f"sqrt(0.25 * ({a} + abs{a}) * ({a} + abs{a}) + 0.25 * ({above} + abs{above})"
-        dist += f" * ({above} + abs{above}))"
-        layer_box = f"{params.h_surface!r} + {k!r} * {dist}"
-        layer = 0.0  # elsewhere the plain grading from the bottom
-    above = f"(y - {layer!r})"  # height above the surface layer, if positive
+    R, band = params.Rout, params.layer_band
+    # with a band the layer is the box over it, and elsewhere the plain grading from the bottom
+    graded = params.surface_layer if band is None else 0.0
+    above = f"(y - {graded!r})"  # height above the surface layer, if positive
     exprs = [f"{params.h_surface!r} + {k!r} * 0.5 * ({above} + abs{above})", f"{params.h_max!r}"]
-    if params.layer_band is not None:
-        exprs.append(layer_box)
-    exprs.append(segment(0.0, 0.0, params.axis_size))
-    exprs.append(segment(R - 1.0, R, params.rim_size))
+    if band is not None:
+        exprs.append(box(*band, params.h_surface, top=params.surface_layer))
+    exprs.append(box(0.0, 0.0, params.axis_size))
+    exprs.append(box(R - 1.0, R, params.rim_size))
     # the clamped rim corner: an elastic corner singularity, and the bulge closes right there
-    exprs.append(segment(R, R, params.corner_size))
-    exprs += [segment(r0, r1, h) for r0, r1, h in params.bands]
+    exprs.append(box(R, R, params.corner_size))
+    exprs += [box(r0, r1, h) for r0, r1, h in params.bands]
     return exprs
 
 

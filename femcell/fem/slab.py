@@ -290,10 +290,7 @@ class Slab:
         """
         k = len(rhs)
         if k not in self._blocks:
-            n_local, n_global = self.A.getLocalSize()[0], self.num_dofs
-            B = PETSc.Mat().createDense(((n_local, n_global), (PETSc.DECIDE, k)), comm=self.comm)
-            B.setUp()
-            B.assemble()
+            B = self._dense_columns(k)
             self._blocks[k] = (B, B.duplicate())
         B, X = self._blocks[k]
         arr = B.getDenseArray()
@@ -301,6 +298,15 @@ class Slab:
             arr[:, j] = v.getArray(readonly=True)
         self.ksp.getPC().getFactorMatrix().matSolve(B, X)
         return X.getDenseArray()
+
+    def _dense_columns(self, k: int) -> PETSc.Mat:
+        """A zero dense matrix of k columns with the slab's row layout (multi-RHS solves)."""
+        n_local, n_global = self.A.getLocalSize()[0], self.num_dofs
+        B = PETSc.Mat().createDense(((n_local, n_global), (PETSc.DECIDE, k)), comm=self.comm)
+        B.setUp()
+        B.getDenseArray()[:] = 0.0
+        B.assemble()
+        return B
 
     def trace_of(self, local_values: np.ndarray) -> np.ndarray:
         """:meth:`trace` of a solution given as this rank's rows (a column of
@@ -376,7 +382,6 @@ class Slab:
             return self._compliance
         t0 = time.perf_counter()
         bottom, N = self._bottom, self.line.num_nodes
-        n_local, n_global = self.A.getLocalSize()[0], self.num_dofs
         # unit loads on the bottom u_z dofs, except Dirichlet ones (the rim corner), as rhs() does
         probe = self.rhs(np.ones(N))
         active = probe.getArray(readonly=True)[bottom.local] != 0.0
@@ -384,15 +389,9 @@ class Slab:
         C = np.zeros((N, N))
         for j0 in range(0, N, block):
             cols = np.arange(j0, min(j0 + block, N))
-            B = PETSc.Mat().createDense(
-                ((n_local, n_global), (PETSc.DECIDE, cols.size)), comm=self.comm
-            )
-            B.setUp()
-            arr = B.getDenseArray()
-            arr[:] = 0.0
+            B = self._dense_columns(cols.size)
             mine = active & (bottom.local_nodes >= cols[0]) & (bottom.local_nodes <= cols[-1])
-            arr[bottom.local[mine], bottom.local_nodes[mine] - cols[0]] = 1.0
-            B.assemble()
+            B.getDenseArray()[bottom.local[mine], bottom.local_nodes[mine] - cols[0]] = 1.0
             X = B.duplicate()
             F.matSolve(B, X)
             values = np.ascontiguousarray(X.getDenseArray()[bottom.local, :])

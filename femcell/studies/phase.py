@@ -144,6 +144,21 @@ class Boundary:
         """(x, y) of the value v along the edge."""
         return (v, self.fixed) if self.along == "x" else (self.fixed, v)
 
+    def as_point(self) -> dict:
+        """The boundary point as the picture and the line reports take it: (x, y) at the
+        bracket's midpoint, the key bisected, the other key's value, the bracket, the outcomes."""
+        x, y = self.point(self.mid)
+        return dict(
+            x=x,
+            y=y,
+            along=self.along,
+            fixed=self.fixed,
+            lo=self.lo,
+            hi=self.hi,
+            outcome_lo=self.outcome_lo,
+            outcome_hi=self.outcome_hi,
+        )
+
     def narrow(self, outcome: str) -> None:
         """Keep the half whose ends still disagree (stop at a third outcome)."""
         if outcome == self.outcome_lo:

@@ -121,7 +121,7 @@ def changes_along(result: PhaseResult, key: str, v: float) -> list[dict]:
     ``outcome_lo``, ``outcome_hi`` (the outcomes on either side; None inside a bracket) and
     ``source`` ("bisection" on a grid line, "interpolated" between grid lines)."""
     xs, ys = result.x.values, result.y.values
-    points = _points(result)
+    points = [e.as_point() for e in result.boundaries]
     runs = {p: r["outcome"] for p, r in result.rows.items() if r["outcome"] != INVALID}
     if key == result.x.key:  # the same on the transposed diagram
         xs, ys, points = ys, xs, [_swap(p) for p in points]
@@ -167,26 +167,6 @@ def _line_changes(result: PhaseResult, key: str, v: float) -> list[dict] | None:
         )
         for e in sorted(edges, key=lambda e: e.lo)
     ]
-
-
-def _points(result: PhaseResult) -> list[dict]:
-    """The boundary points as the picture takes them (x, y, along, fixed, lo, hi, outcomes)."""
-    points = []
-    for e in result.boundaries:
-        x, y = e.point(e.mid)
-        points.append(
-            dict(
-                x=x,
-                y=y,
-                along=e.along,
-                fixed=e.fixed,
-                lo=e.lo,
-                hi=e.hi,
-                outcome_lo=e.outcome_lo,
-                outcome_hi=e.outcome_hi,
-            )
-        )
-    return points
 
 
 def boundary_report(result: PhaseResult, requested: dict[str, list[float]] | None = None):
