@@ -148,16 +148,8 @@ class Boundary:
         """The boundary point as the picture and the line reports take it: (x, y) at the
         bracket's midpoint, the key bisected, the other key's value, the bracket, the outcomes."""
         x, y = self.point(self.mid)
-        return dict(
-            x=x,
-            y=y,
-            along=self.along,
-            fixed=self.fixed,
-            lo=self.lo,
-            hi=self.hi,
-            outcome_lo=self.outcome_lo,
-            outcome_hi=self.outcome_hi,
-        )
+        keys = ("along", "fixed", "lo", "hi", "outcome_lo", "outcome_hi")
+        return dict(x=x, y=y, **{k: getattr(self, k) for k in keys})
 
     def narrow(self, outcome: str) -> None:
         """Keep the half whose ends still disagree (stop at a third outcome)."""
