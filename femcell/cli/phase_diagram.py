@@ -35,6 +35,14 @@ def register(sub) -> None:
         " bisected --refine times; every y grid line is always in phase_summary.json",
     )
     q.add_argument(
+        "--confirm-step-tol",
+        default=None,
+        metavar="TOL|off",
+        help="then run each boundary bracket's ends again at this numerics.step_tol and move"
+        " the bracket where an outcome changes (a near miss decided by the time step);"
+        " default 5e-5, skipped when the scene's step_tol is no larger; off: no confirmation",
+    )
+    q.add_argument(
         "--no-quasisteady",
         action="store_true",
         help="do not compute the quasi-steady choking boundary even where it applies",
@@ -108,11 +116,34 @@ def check_args(args):
             read_point(point_dir(out, x, y, xv, yv), variant)  # raises for another scene's run
     from ..studies.phase_boundary import parse_report_at
 
+    args.confirm, args.confirm_why = _confirm_step_tol(args.confirm_step_tol, scene)
     args.requested = {}
     for text in args.report_at:
         key, values = parse_report_at(text, (x.key, y.key))
         args.requested.setdefault(key, []).extend(values)
     return scene, x, y
+
+
+def _confirm_step_tol(text: str | None, scene) -> tuple[float | None, str]:
+    """--confirm-step-tol: (the tolerance, default CONFIRM_STEP_TOL, ""), or (None, why) for
+    off or when the scene's own step_tol is no larger."""
+    from ..config.scene import SceneError
+    from ..studies.phase_confirm import CONFIRM_STEP_TOL
+
+    if text is not None and text.strip().lower() == "off":
+        return None, "boundary not confirmed: --confirm-step-tol off"
+    try:
+        tol = CONFIRM_STEP_TOL if text is None else float(text)
+    except ValueError:
+        raise SceneError(f"--confirm-step-tol {text!r}: expected a number or 'off'") from None
+    if not 0 < tol < float("inf"):
+        raise SceneError(f"--confirm-step-tol {text}: must be > 0 and finite (or 'off')")
+    if tol >= scene.numerics.step_tol:
+        return None, (
+            f"boundary not confirmed: the scene's numerics.step_tol = {scene.numerics.step_tol:g}"
+            f" is already <= --confirm-step-tol {tol:g}"
+        )
+    return tol, ""
 
 
 def _quasisteady(pool, scene, x, y, args, log) -> list:
@@ -146,8 +177,15 @@ def _draw(result, scene, qs_points, out: Path) -> Path:
     x, y = result.x, result.y
     rows = [dict(r, x=p[0], y=p[1]) for p, r in result.rows.items()]
     ran = sum(r["outcome"] != "invalid" for r in rows)
+    confirm = [dict(r, x=p[0], y=p[1], kind="confirm") for p, r in result.confirm_rows.items()]
+    tol = scene.numerics.step_tol
+    title = f"{scene.name}: {ran} runs at step_tol {tol:g}, {len(rows) - ran} invalid points,"
+    title += f" h_surface = {scene.numerics.h_surface:g}"
+    if result.confirm_step_tol is not None:
+        title += f"\nboundary confirmed by {len(confirm)} runs at step_tol"
+        title += f" {result.confirm_step_tol:g}"
     return plot_phase(
-        rows,
+        rows + confirm,
         [e.as_point() for e in result.boundaries],
         x.values,
         y.values,
@@ -155,8 +193,7 @@ def _draw(result, scene, qs_points, out: Path) -> Path:
         out / "phase.png",
         quasisteady=qs_points,
         line_boundary=[e.as_point() for e in result.line_boundaries],
-        title=f"{scene.name}: {ran} runs, {len(rows) - ran} invalid points,"
-        f" h_surface = {scene.numerics.h_surface:g}",
+        title=title,
     )
 
 
@@ -196,6 +233,18 @@ def _report(result, args, log) -> None:
             print(describe(entry, other), file=log, flush=True)
 
 
+def _confirm_line(result) -> str:
+    """How the confirmation went: its runs and what it did to the brackets."""
+    counts: dict[str, int] = {}
+    for entry in result.confirm_log:
+        counts[entry["status"]] = counts.get(entry["status"], 0) + 1
+    said = ", ".join(f"{n} {status}" for status, n in counts.items())
+    return (
+        f"boundary confirmed at step_tol {result.confirm_step_tol:g}:"
+        f" {len(result.confirm_rows)} runs; brackets {said or 'none'}"
+    )
+
+
 def in_pool_main(args, scene, x, y) -> int:
     """The pool master: the quasi-steady solves, the grid and refinement, the tables and the
     picture."""
@@ -223,6 +272,7 @@ def in_pool_main(args, scene, x, y) -> int:
             progress=_Progress(x, y),
             after_batch=lambda res: _tables(res, args),
             lines=[(key, v) for key, values in args.requested.items() for v in values],
+            confirm_step_tol=args.confirm,
         )
         phase, boundary = _tables(result, args)
         qs_points, qs_rows = _qs_points(qs_items, x, log)
@@ -231,6 +281,7 @@ def in_pool_main(args, scene, x, y) -> int:
     png = _draw(result, scene, qs_points, args.out)
     _report(result, args, log)
     n_invalid = sum(r["outcome"] == INVALID for r in result.rows.values())
+    print(_confirm_line(result) if args.confirm else args.confirm_why, file=log, flush=True)
     print(
         f"{len(result.rows)} points ({result.ran} run now, {n_invalid} invalid),"
         f" {len(result.boundaries)} boundary points; {time.perf_counter() - t0:.0f} s; {phase},"

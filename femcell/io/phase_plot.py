@@ -2,7 +2,8 @@
 
 Outcome regions coloured (each grid cell in its corners' outcome; a cell the boundary crosses
 split along the refined boundary), every run marked (circles: the grid, small dots: the
-bisection runs), the refined boundary drawn as a black line (in each grid cell, a segment
+bisection runs, diamonds: requested lines, small squares: the confirmation runs at a tighter
+step tolerance), the refined boundary drawn as a black line (in each grid cell, a segment
 between the boundary points found on its edges, each with the bracket that bisection left),
 and, when given, the quasi-steady choking boundary as a dash-dotted line.
 
@@ -113,7 +114,9 @@ def _regions(ax, rows: Sequence[dict], boundary, xs, ys) -> None:
     corner) into quarters by nearest corner."""
     from matplotlib.patches import Polygon
 
-    outcome = {(r["x"], r["y"]): r["outcome"] for r in rows}
+    outcome = {(r["x"], r["y"]): r["outcome"] for r in rows if r["kind"] != "confirm"}
+    # a corner run again at the confirmation's tolerance counts with that outcome
+    outcome |= {(r["x"], r["y"]): r["outcome"] for r in rows if r["kind"] == "confirm"}
     for _, _, x0, x1, y0, y1 in _cells(xs, ys):
         corners = [(x, y, outcome[(x, y)]) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))]
         on = _crossings(boundary, x0, x1, y0, y1)
@@ -148,7 +151,7 @@ def _runs(ax, rows: Sequence[dict], outcomes: list[str]) -> None:
                 label="invalid scene (not run)",
             )
             continue
-        for kind, marker, size in (("grid", "o", 45), ("refine", ".", 40), ("line", "d", 22)):
+        for kind, marker, size in _KIND_MARKERS:
             pts = [(r["x"], r["y"]) for r in rows if r["outcome"] == o and r["kind"] == kind]
             if pts:
                 ax.scatter(
@@ -156,14 +159,21 @@ def _runs(ax, rows: Sequence[dict], outcomes: list[str]) -> None:
                     s=size,
                     marker=marker,
                     color=colour,
-                    edgecolors="k" if kind == "grid" else "none",
+                    edgecolors="k" if kind in ("grid", "confirm") else "none",
                     linewidths=0.5,
                     label=f"{o} ({_KIND_LABELS[kind]})",
-                    zorder=3,
+                    zorder=3.5 if kind == "confirm" else 3,  # over every run it repeats
                 )
 
 
-_KIND_LABELS = {"grid": "grid", "refine": "bisection", "line": "line runs"}
+_KIND_LABELS = {
+    "grid": "grid",
+    "refine": "bisection",
+    "line": "line runs",
+    "confirm": "confirmed at a tighter step_tol",
+}
+# (kind, marker, size): a confirmation run is a small square drawn over the run it repeats
+_KIND_MARKERS = (("grid", "o", 45), ("refine", ".", 40), ("line", "d", 22), ("confirm", "s", 12))
 
 
 def _line_boundary(ax, points: Sequence[dict]) -> None:
@@ -201,8 +211,9 @@ def plot_phase(
     """Draw the diagram into ``path`` (PNG); returns the path.
 
     Args:
-        rows: one dict per run: ``x``, ``y``, ``outcome``, ``kind`` ("grid", "refine" or
-            "line": a run on a requested line between grid lines).
+        rows: one dict per run: ``x``, ``y``, ``outcome``, ``kind`` ("grid", "refine",
+            "line": a run on a requested line between grid lines, or "confirm": a run at the
+            confirmation's tighter step tolerance, whose outcome colours the regions).
         boundary: the boundary points: ``x``, ``y``, ``along``, ``fixed``, ``lo``, ``hi``.
         xs, ys: the grid values of the two keys.
         labels: the two keys (axis labels).

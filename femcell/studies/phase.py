@@ -73,11 +73,15 @@ __all__ = [
 
 #: Columns of phase.csv after the two keys (one row per point, grid and refinement; ``reason``
 #: says why an ``invalid`` point's scene failed validation, empty otherwise).
-PHASE_COLUMNS = ("outcome", "t_final", "b_min_min", "kind", "level", "wall_s", "dir", "reason")
+PHASE_COLUMNS = (
+    "outcome", "t_final", "b_min_min", "kind", "level", "step_tol", "wall_s", "dir", "reason"
+)  # fmt: skip
 #: The outcome of a point whose scene fails validation (e.g. Rinit at the rim): never run.
 INVALID = "invalid"
 #: Columns of boundary.csv after the two keys.
-BOUNDARY_COLUMNS = ("along", "lo", "hi", "outcome_lo", "outcome_hi", "runs", "source")
+BOUNDARY_COLUMNS = (
+    "along", "lo", "hi", "outcome_lo", "outcome_hi", "runs", "source", "step_tol", "confirm"
+)  # fmt: skip
 
 Runner = Callable[[Sequence[tuple[Scene, Path]]], Iterable[int]]
 
@@ -135,6 +139,22 @@ class Boundary:
     outcome_hi: str
     runs: int = 0
     active: bool = True
+    # the grid edge (or the step of a requested line) the bracket lies in: [lo, hi] at the start
+    edge_lo: float | None = None
+    edge_hi: float | None = None
+    # the step tolerance of the runs at the bracket's ends (None: the scene's own) and what the
+    # confirmation did to it ("": none; "kept", "moved", "new": studies.phase_confirm)
+    step_tol: float | None = None
+    confirm: str = ""
+
+    def __post_init__(self):
+        self.edge_lo = self.lo if self.edge_lo is None else self.edge_lo
+        self.edge_hi = self.hi if self.edge_hi is None else self.edge_hi
+
+    @property
+    def edge(self) -> tuple[str, float, float, float]:
+        """The grid edge (or line step) it lies in: (along, fixed, lo, hi)."""
+        return (self.along, self.fixed, self.edge_lo, self.edge_hi)
 
     @property
     def mid(self) -> float:
@@ -174,14 +194,29 @@ class PhaseResult:
     lines_run: list = field(default_factory=list)
     line_boundaries: list = field(default_factory=list)
     ran: int = 0  # runs done by this call (the rest were read from finished directories)
+    # the runs at the confirmation's tighter step tolerance ((x, y) -> row; may repeat a point
+    # of ``rows``), that tolerance (None: no confirmation), and what it found
+    confirm_rows: dict = field(default_factory=dict)
+    confirm_step_tol: float | None = None
+    confirm_log: list = field(default_factory=list)
 
     def outcome(self, x: float, y: float) -> str:
-        return self.rows[(x, y)]["outcome"]
+        """The best-known outcome at (x, y): the confirmation run's where there is one."""
+        return (self.confirm_rows.get((x, y)) or self.rows[(x, y)])["outcome"]
+
+    def outcomes(self) -> dict[tuple[float, float], str]:
+        """:meth:`outcome` at every point run (grid, bisection, lines and confirmation)."""
+        best = {p: r["outcome"] for p, r in self.rows.items()}
+        return best | {p: r["outcome"] for p, r in self.confirm_rows.items()}
 
 
-def point_dir(out: Path, x: Axis, y: Axis, xv: float, yv: float) -> Path:
+def point_dir(
+    out: Path, x: Axis, y: Axis, xv: float, yv: float, step_tol: float | None = None
+) -> Path:
+    """A point's run directory; a confirmation run's (at ``step_tol``) has it in its name."""
     xs, ys = (x.short, y.short) if x.short != y.short else (x.key, y.key)
-    return Path(out) / f"{xs}={xv:.12g}_{ys}={yv:.12g}"
+    tail = "" if step_tol is None else f"_step_tol={step_tol:.12g}"
+    return Path(out) / f"{xs}={xv:.12g}_{ys}={yv:.12g}{tail}"
 
 
 def read_point(run_dir: Path, scene: Scene) -> dict | None:
@@ -248,28 +283,37 @@ class _Study:
         self.progress = progress or (lambda point, row, done, total: None)
         self.result = PhaseResult(x, y)
 
-    def variant(self, xv: float, yv: float) -> Scene:
+    def variant(self, xv: float, yv: float, step_tol: float | None = None) -> Scene:
         x, y = self.result.x, self.result.y
         name = f"{self.scene.name}:{x.short}={xv:.12g},{y.short}={yv:.12g}"
-        return self.scene.replace({x.key: xv, y.key: yv, "name": name})
+        changes = {x.key: xv, y.key: yv}
+        if step_tol is not None:
+            name += f",step_tol={step_tol:.12g}"
+            changes["numerics.step_tol"] = step_tol
+        return self.scene.replace({**changes, "name": name})
 
-    def ensure(self, points: Sequence[tuple[float, float]], kind: str, level: int) -> None:
-        """Rows for ``points`` (in the result): read where finished, else run."""
+    def ensure(
+        self, points: Sequence[tuple[float, float]], kind: str, level: int, step_tol=None
+    ) -> None:
+        """Rows for ``points`` (in the result; in its ``confirm_rows`` for runs at a step
+        tolerance of their own): read where finished, else run."""
         res, jobs, todo = self.result, [], []
+        rows = res.rows if step_tol is None else res.confirm_rows
         errors = scene_errors(self.scene, res.x, res.y, points)
+        extra = dict(kind=kind, level=level, step_tol=step_tol or self.scene.numerics.step_tol)
         for xv, yv in points:
-            if (xv, yv) in res.rows:
+            if (xv, yv) in rows:
                 continue
             if (xv, yv) in errors:  # never run, never bisected against
-                res.rows[(xv, yv)] = dict(_invalid_row(errors[(xv, yv)]), kind=kind, level=level)
+                rows[(xv, yv)] = dict(_invalid_row(errors[(xv, yv)]), **extra)
                 continue
-            d = point_dir(self.out, res.x, res.y, xv, yv)
-            row = read_point(d, self.variant(xv, yv))
+            d = point_dir(self.out, res.x, res.y, xv, yv, step_tol)
+            row = read_point(d, self.variant(xv, yv, step_tol))
             if row is None:
-                jobs.append((self.variant(xv, yv), d))
+                jobs.append((self.variant(xv, yv, step_tol), d))
                 todo.append((xv, yv))
             else:
-                res.rows[(xv, yv)] = dict(row, kind=kind, level=level)
+                rows[(xv, yv)] = dict(row, **extra)
         if todo:
             print(
                 f"{kind} level {level}: {len(todo)} run(s),"
@@ -279,38 +323,46 @@ class _Study:
             )
         for done, i in enumerate(self.runner(jobs), start=1):
             xv, yv = todo[i]
-            row = read_point(jobs[i][1], jobs[i][0])
-            if row is None:  # it did not finish: failed (its summary says why)
-                summary = load_summary(jobs[i][1])
-                row = dict(
-                    outcome=summary.get("outcome", "failed"),
-                    t_final=float("nan"),
-                    b_min_min=float("nan"),
-                    wall_s=float("nan"),
-                    dir=str(jobs[i][1]),
-                    message=summary.get("message", ""),
-                )
-                row["outcome"] = "failed" if row["outcome"] in ("running", "") else row["outcome"]
-            res.rows[(xv, yv)] = dict(row, kind=kind, level=level)
+            rows[(xv, yv)] = dict(_finished_or_failed_row(*jobs[i]), **extra)
             res.ran += 1
-            self.progress((xv, yv), res.rows[(xv, yv)], done, len(jobs))
+            self.progress((xv, yv), rows[(xv, yv)], done, len(jobs))
+
+
+def _finished_or_failed_row(scene: Scene, run_dir: Path) -> dict:
+    """The row of a run the runner just did: its results, or why it did not finish."""
+    row = read_point(run_dir, scene)
+    if row is not None:
+        return row
+    summary = load_summary(run_dir)  # it did not finish: failed (its summary says why)
+    outcome = summary.get("outcome", "failed")
+    return dict(
+        outcome="failed" if outcome in ("running", "") else outcome,
+        t_final=float("nan"),
+        b_min_min=float("nan"),
+        wall_s=float("nan"),
+        dir=str(run_dir),
+        message=summary.get("message", ""),
+    )
+
+
+def changes_on(result: PhaseResult, along: str, fixed: float, values) -> list[Boundary]:
+    """The steps between neighbouring ``values`` of the line (``along`` varies, the other key
+    is ``fixed``) whose ends both finished with different (best-known) outcomes."""
+    edges = []
+    for a, b in zip(values[:-1], values[1:], strict=True):
+        pa, pb = ((a, fixed), (b, fixed)) if along == "x" else ((fixed, a), (fixed, b))
+        oa, ob = result.outcome(*pa), result.outcome(*pb)
+        if oa != ob and oa in FINISHED and ob in FINISHED:
+            edges.append(Boundary(along, fixed, a, b, oa, ob))
+    return edges
 
 
 def disagreeing_edges(result: PhaseResult) -> list[Boundary]:
     """The grid edges whose ends both finished, with different outcomes."""
-    xs, ys, edges = result.x.values, result.y.values, []
-    for j, yv in enumerate(ys):
-        for i, xv in enumerate(xs):
-            here = result.outcome(xv, yv)
-            for along, nxt in (("x", (i + 1, j)), ("y", (i, j + 1))):
-                if nxt[0] >= len(xs) or nxt[1] >= len(ys):
-                    continue
-                there = result.outcome(xs[nxt[0]], ys[nxt[1]])
-                if here == there or here not in FINISHED or there not in FINISHED:
-                    continue
-                lo, hi, fixed = (xv, xs[nxt[0]], yv) if along == "x" else (yv, ys[nxt[1]], xv)
-                edges.append(Boundary(along, fixed, lo, hi, here, there))
-    return edges
+    xs, ys = result.x.values, result.y.values
+    rows = [e for yv in ys for e in changes_on(result, "x", yv, xs)]
+    columns = [e for xv in xs for e in changes_on(result, "y", xv, ys)]
+    return sorted(rows + columns, key=lambda e: (e.point(e.edge_lo)[::-1], e.along))
 
 
 def phase_diagram(
@@ -324,12 +376,16 @@ def phase_diagram(
     progress: Callable | None = None,
     after_batch: Callable | None = None,
     lines: Sequence[tuple[str, float]] = (),
+    confirm_step_tol: float | None = None,
 ) -> PhaseResult:
     """Run the grid, then bisect each disagreeing edge ``refine`` times (see the module
     docstring); returns every row and the boundary points. ``progress((x, y), row, done,
     total)`` is called as each run of a batch finishes, ``after_batch(result)`` after the grid
     and after each level (the tables of an interrupted diagram hold what had finished).
-    ``lines`` (key, value) between grid lines are run too (:func:`_run_lines`)."""
+    ``lines`` (key, value) between grid lines are run too (:func:`_run_lines`). With
+    ``confirm_step_tol`` (tighter than the scene's ``numerics.step_tol``) every boundary
+    bracket is then confirmed at that tolerance, and moved where an outcome changes
+    (:func:`femcell.studies.phase_confirm.confirm_boundary`; the command line's default)."""
     if x.key == y.key:
         raise SceneError(f"--x and --y both vary {x.key}: give two different keys")
     if not 0 <= refine <= 20:
@@ -349,6 +405,10 @@ def phase_diagram(
     after_batch(study.result)
     _bisect(study, edges, "refine", refine, after_batch)
     _run_lines(study, lines, refine, after_batch)
+    if confirm_step_tol is not None and confirm_step_tol < scene.numerics.step_tol:
+        from .phase_confirm import confirm_boundary
+
+        confirm_boundary(study, confirm_step_tol, refine, after_batch)
     return study.result
 
 
@@ -380,12 +440,7 @@ def _run_lines(study: _Study, lines, refine: int, after_batch) -> None:
             continue  # a grid line: its edges are bisected already
         along, points = line_points(res, key, v)
         study.ensure(points, "line", 0)
-        edges = []
-        for a, b in zip(points[:-1], points[1:], strict=True):
-            oa, ob = res.outcome(*a), res.outcome(*b)
-            if oa != ob and oa in FINISHED and ob in FINISHED:
-                lo, hi = (a[0], b[0]) if along == "x" else (a[1], b[1])
-                edges.append(Boundary(along, v, lo, hi, oa, ob))
+        edges = changes_on(res, along, v, [p[0] if along == "x" else p[1] for p in points])
         res.line_boundaries += edges
         res.lines_run.append((key, v))
         after_batch(res)
@@ -394,23 +449,16 @@ def _run_lines(study: _Study, lines, refine: int, after_batch) -> None:
 
 def boundary_rows(result: PhaseResult) -> list[dict]:
     """One row per boundary point: (x, y) at the bracket's midpoint, the bracket, outcomes,
-    and its source: a grid edge, or a requested line run between grid lines."""
+    its source (a grid edge, or a requested line run between grid lines), the step tolerance
+    of its ends' runs and what the confirmation did to it."""
     rows = []
     sources = [(e, "grid") for e in result.boundaries]
     for e, source in [*sources, *((e, "line") for e in result.line_boundaries)]:
         xv, yv = e.point(e.mid)
+        keys = ("along", "lo", "hi", "outcome_lo", "outcome_hi", "runs", "confirm")
         rows.append(
-            {
-                result.x.key: xv,
-                result.y.key: yv,
-                "along": e.along,
-                "lo": e.lo,
-                "hi": e.hi,
-                "outcome_lo": e.outcome_lo,
-                "outcome_hi": e.outcome_hi,
-                "runs": e.runs,
-                "source": source,
-            }
+            {result.x.key: xv, result.y.key: yv, **{k: getattr(e, k) for k in keys}}
+            | dict(source=source, step_tol="" if e.step_tol is None else e.step_tol)
         )
     return rows
 
@@ -422,7 +470,8 @@ def write_tables(result: PhaseResult, out: Path) -> tuple[Path, Path]:
     with open(phase, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=(*keys, *PHASE_COLUMNS), extrasaction="ignore")
         w.writeheader()
-        for (xv, yv), row in sorted(result.rows.items(), key=lambda kv: kv[0][::-1]):
+        runs = [*result.rows.items(), *result.confirm_rows.items()]
+        for (xv, yv), row in sorted(runs, key=lambda kv: (*kv[0][::-1], -kv[1]["step_tol"])):
             w.writerow({keys[0]: xv, keys[1]: yv, **row})
     with open(boundary, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=(*keys, *BOUNDARY_COLUMNS))

@@ -31,7 +31,14 @@ from ..config.scene import SceneError, parse_override
 from ..io.phase_plot import boundary_links
 from .phase import INVALID, PhaseResult, scene_errors_lines
 
-__all__ = ["parse_report_at", "changes_along", "boundary_report", "describe", "write_summary"]
+__all__ = [
+    "parse_report_at",
+    "changes_along",
+    "boundary_report",
+    "describe",
+    "confirm_summary",
+    "write_summary",
+]
 
 
 def parse_report_at(text: str, result_keys: tuple[str, str]) -> tuple[str, list[float]]:
@@ -122,7 +129,7 @@ def changes_along(result: PhaseResult, key: str, v: float) -> list[dict]:
     ``source`` ("bisection" on a grid line, "interpolated" between grid lines)."""
     xs, ys = result.x.values, result.y.values
     points = [e.as_point() for e in result.boundaries]
-    runs = {p: r["outcome"] for p, r in result.rows.items() if r["outcome"] != INVALID}
+    runs = {p: o for p, o in result.outcomes().items() if o != INVALID}
     if key == result.x.key:  # the same on the transposed diagram
         xs, ys, points = ys, xs, [_swap(p) for p in points]
         runs = {(y, x): o for (x, y), o in runs.items()}
@@ -190,6 +197,24 @@ def describe(entry: dict, other: str) -> str:
     return f"{entry['key']} = {entry['value']:g}: {other} " + "; ".join(parts)
 
 
+def confirm_summary(result: PhaseResult) -> dict | None:
+    """What the confirmation at a tighter step tolerance did (None: none was asked): its runs,
+    the points whose outcome it changed, and each edge's status with its earlier bracket."""
+    if result.confirm_step_tol is None:
+        return None
+    changed = [
+        dict(x=p[0], y=p[1], was=result.rows[p]["outcome"], now=r["outcome"])
+        for p, r in sorted(result.confirm_rows.items())
+        if p in result.rows and result.rows[p]["outcome"] != r["outcome"]
+    ]
+    return dict(
+        step_tol=result.confirm_step_tol,
+        runs=len(result.confirm_rows),
+        changed_outcome=changed,
+        edges=[dict(e, edge=list(e["edge"])) for e in result.confirm_log],
+    )
+
+
 def write_summary(result: PhaseResult, out: Path, requested=None) -> Path:
     """``phase_summary.json`` next to phase.csv: the counts, the invalid points' reasons and
     :func:`boundary_report` (every y grid value and the requested lines)."""
@@ -205,6 +230,7 @@ def write_summary(result: PhaseResult, out: Path, requested=None) -> Path:
         invalid=scene_errors_lines(result),
         boundary_points=len(result.boundaries),
         boundary_at=boundary_report(result, requested),
+        confirm=confirm_summary(result),
     )
     path = Path(out) / "phase_summary.json"
     path.write_text(json.dumps(summary, indent=1) + "\n")
