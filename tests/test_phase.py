@@ -218,6 +218,8 @@ def test_the_command_runs_a_tiny_grid_on_the_pool_and_resumes(tmp_path):
     proc = _cli(tmp_path, "--no-quasisteady")
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "quasi-steady boundary not drawn: --no-quasisteady" in proc.stderr
+    # no boundary (every point ends at t_end): the confirmation has nothing to run
+    assert "boundary confirmed at step_tol 5e-05: 0 runs; brackets none" in proc.stderr
     assert "2 point(s) invalid: bubble.Rinit = 20.0: must be" in proc.stderr
     with open(tmp_path / "phase.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -240,7 +242,7 @@ def test_the_command_runs_a_tiny_grid_on_the_pool_and_resumes(tmp_path):
     assert (tmp_path / "phase.png").stat().st_size > 10_000
     again = _cli(tmp_path, "--no-quasisteady")
     assert again.returncode == 0, again.stderr[-2000:]
-    assert "6 points (0 run now, 2 invalid)" in again.stderr
+    assert "6 points and 0 confirmation runs (0 run now, 2 invalid)" in again.stderr
     with open(tmp_path / "phase.csv", newline="") as fh:
         assert [r for r in csv.DictReader(fh) if r["outcome"] != "invalid"] == rows
 
@@ -431,7 +433,23 @@ def test_a_bad_report_at_exits_2_before_anything_runs(tmp_path, capsys):
         code = main([*args, "--out", str(out), "--report-at", bad])
         err = capsys.readouterr().err
         assert code == 2 and words in err and len(err.strip().splitlines()) == 1, err
+    for bad, words in (("tight", "a number or 'off'"), ("0", "must be > 0"), ("-1e-4", "> 0")):
+        code = main([*args, "--out", str(out), f"--confirm-step-tol={bad}"])
+        err = capsys.readouterr().err
+        assert code == 2 and words in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists()
+
+
+def test_the_confirmation_tolerance_of_the_command_line():
+    from femcell.cli.phase_diagram import _confirm_step_tol
+    from femcell.studies.phase_confirm import CONFIRM_STEP_TOL
+
+    assert _confirm_step_tol(None, SCENE) == (CONFIRM_STEP_TOL, "")
+    assert _confirm_step_tol("1e-4", SCENE) == (1e-4, "")
+    off = "boundary not confirmed: --confirm-step-tol off"
+    assert _confirm_step_tol("OFF", SCENE) == (None, off)
+    tol, why = _confirm_step_tol(None, SCENE.replace({"numerics.step_tol": 2e-5}))
+    assert tol is None and "step_tol = 2e-05 is already <= --confirm-step-tol 5e-05" in why
 
 
 @pytest.mark.parametrize(

@@ -233,6 +233,11 @@ def _report(result, args, log) -> None:
             print(describe(entry, other), file=log, flush=True)
 
 
+def _confirm_count(result) -> str:
+    n = len(result.confirm_rows)
+    return f" and {n} confirmation runs" if result.confirm_step_tol is not None else ""
+
+
 def _confirm_line(result) -> str:
     """How the confirmation went: its runs and what it did to the brackets."""
     counts: dict[str, int] = {}
@@ -283,7 +288,8 @@ def in_pool_main(args, scene, x, y) -> int:
     n_invalid = sum(r["outcome"] == INVALID for r in result.rows.values())
     print(_confirm_line(result) if args.confirm else args.confirm_why, file=log, flush=True)
     print(
-        f"{len(result.rows)} points ({result.ran} run now, {n_invalid} invalid),"
+        f"{len(result.rows)} points{_confirm_count(result)} ({result.ran} run now,"
+        f" {n_invalid} invalid),"
         f" {len(result.boundaries)} boundary points; {time.perf_counter() - t0:.0f} s; {phase},"
         f" {boundary}, {args.out / 'phase_summary.json'}, {png}",
         file=log,

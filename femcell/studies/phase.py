@@ -11,6 +11,8 @@ disagreeing edges. A requested line between grid lines (``lines``: ``--report-at
 injection.Q0=29`` on a grid of Q0 = 26, 28, ...) is run at the other key's grid values and each
 change on it bisected ``refine`` times the same way (runs of kind ``line``), so the boundary
 there is measured rather than read off the straight links between the grid rows' points.
+Finally, with ``confirm_step_tol``, the runs that place the boundary are repeated at that tighter
+step tolerance and the brackets moved where an outcome changed (:mod:`.phase_confirm`).
 
 Resumable: a point whose directory holds a finished run of the same scene (its summary.json has
 a final outcome, :data:`femcell.io.rundir.FINISHED`) is read, not run again; an interrupted,

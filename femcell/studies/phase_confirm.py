@@ -52,10 +52,12 @@ def tight_bracket(start: Boundary, width: float, new: bool = False) -> Search:
     """The bracket of ``start``'s edge at the confirmation tolerance (see the module
     docstring): yields the values to run, is sent their outcomes, returns (the bracket, or
     None, and what happened: "kept", "moved", "new" (``new``: an edge the scene's tolerance
-    found no change on), "left the edge", "failed")."""
+    found no change on), "left the edge", "failed"). The bracket's ``runs`` counts the runs
+    asked for (its two ends, the walk, the bisection; an end shared with another bracket is
+    run once)."""
     lo, hi = start.lo, start.hi
     o_lo, o_hi = yield [lo, hi]
-    step, moved = hi - lo, False
+    step, runs = hi - lo, 2
     while o_lo == o_hi and o_lo in FINISHED:
         if o_lo == start.outcome_hi and lo > start.edge_lo:  # lo changed: the boundary is below
             v = max(lo - step, start.edge_lo)
@@ -67,16 +69,16 @@ def tight_bracket(start: Boundary, width: float, new: bool = False) -> Search:
             lo, hi, o_lo, o_hi = hi, v, o_hi, o_v
         else:  # a grid end changed outcome (or a third one came in): not on this edge
             return None, "left the edge"
-        step, moved = 2 * step, True
+        step, runs = 2 * step, runs + 1
     if o_lo not in FINISHED or o_hi not in FINISHED:
         return None, "failed"
-    b = Boundary(start.along, start.fixed, lo, hi, o_lo, o_hi, runs=0)
+    b = Boundary(start.along, start.fixed, lo, hi, o_lo, o_hi, runs=runs)
     b.edge_lo, b.edge_hi = start.edge_lo, start.edge_hi
     while b.active and b.hi - b.lo > width * (1 + 1e-9):
         (o_mid,) = yield [b.mid]
         b.runs += 1
         b.narrow(o_mid)
-    b.confirm = "new" if new else ("moved" if moved else "kept")
+    b.confirm = "new" if new else ("kept" if runs == 2 else "moved")
     return b, b.confirm
 
 
