@@ -38,7 +38,7 @@ from collections.abc import Generator
 from ..io.rundir import FINISHED
 from .phase import Boundary, PhaseResult, changes_on, disagreeing_edges, line_points
 
-__all__ = ["CONFIRM_STEP_TOL", "confirm_boundary", "tight_bracket", "confirmed_edges"]
+__all__ = ["CONFIRM_STEP_TOL", "confirm_boundary", "tight_bracket", "edges_to_confirm"]
 
 #: The step tolerance at which BDF2 decides the Fig. 7 near miss (11, 29) as converged runs do
 #: (escapes, smallest gap 0.061 against 0.0675 converged; README "BDF2 the default").
@@ -114,8 +114,9 @@ def _line_edges(res: PhaseResult) -> list[Boundary]:
     return edges
 
 
-def confirmed_edges(res: PhaseResult) -> tuple[list[Boundary], list[Boundary]]:
-    """The grid edges and requested-line steps whose ends disagree in the best-known outcomes."""
+def edges_to_confirm(res: PhaseResult) -> tuple[list[Boundary], list[Boundary]]:
+    """The grid edges and requested-line steps whose ends disagree in the best-known outcomes
+    (a point run at the confirmation tolerance counts with that outcome)."""
     return disagreeing_edges(res), _line_edges(res)
 
 
@@ -127,7 +128,7 @@ def confirm_boundary(study, step_tol: float, refine: int, after_batch) -> None:
     coarse = {e.edge: e for e in [*res.boundaries, *res.line_boundaries]}
     found: dict = {}
     while True:
-        grid, lines = confirmed_edges(res)
+        grid, lines = edges_to_confirm(res)
         todo = {e.edge: e for e in [*grid, *lines] if e.edge not in found}
         if not todo:
             break
@@ -139,7 +140,7 @@ def confirm_boundary(study, step_tol: float, refine: int, after_batch) -> None:
         for key, (bracket, status) in _advance(study, searches, step_tol, after_batch).items():
             found[key] = bracket
             res.confirm_log.append(dict(edge=key, status=status, was=_bracket_of(coarse.get(key))))
-    grid, lines = confirmed_edges(res)
+    grid, lines = edges_to_confirm(res)
     res.boundaries = _kept(found, grid, step_tol)
     res.line_boundaries = _kept(found, lines, step_tol)
     after_batch(res)
