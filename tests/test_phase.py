@@ -543,6 +543,9 @@ def test_the_boundary_is_confirmed_at_a_tighter_step_tolerance(tmp_path, shift, 
         brows = list(csv.DictReader(fh))
     assert {float(r["step_tol"]) for r in brows} == {tol}
     assert len(brows) == len(res.boundaries) + 1
+    from femcell.cli.phase_diagram import _draw  # the picture with the confirmation's squares
+
+    assert _draw(res, SCENE, None, tmp_path).stat().st_size > 10_000
     again = FakeRunner(tight_rule=tight)
     res2 = phase_diagram(
         SCENE, X, Y, tmp_path, again, refine=refine, log=log, lines=lines, confirm_step_tol=tol
