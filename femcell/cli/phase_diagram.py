@@ -128,22 +128,18 @@ def _confirm_step_tol(text: str | None, scene) -> tuple[float | None, str]:
     """--confirm-step-tol: (the tolerance, default CONFIRM_STEP_TOL, ""), or (None, why) for
     off or when the scene's own step_tol is no larger."""
     from ..config.scene import SceneError
-    from ..studies.phase_confirm import CONFIRM_STEP_TOL
+    from ..studies.phase_confirm import CONFIRM_STEP_TOL, why_not_confirmed
 
     if text is not None and text.strip().lower() == "off":
-        return None, "boundary not confirmed: --confirm-step-tol off"
+        return None, why_not_confirmed(scene, None)
     try:
         tol = CONFIRM_STEP_TOL if text is None else float(text)
     except ValueError:
         raise SceneError(f"--confirm-step-tol {text!r}: expected a number or 'off'") from None
     if not 0 < tol < float("inf"):
         raise SceneError(f"--confirm-step-tol {text}: must be > 0 and finite (or 'off')")
-    if tol >= scene.numerics.step_tol:
-        return None, (
-            f"boundary not confirmed: the scene's numerics.step_tol = {scene.numerics.step_tol:g}"
-            f" is already <= --confirm-step-tol {tol:g}"
-        )
-    return tol, ""
+    why = why_not_confirmed(scene, tol)
+    return (None, why) if why else (tol, "")
 
 
 def _quasisteady(pool, scene, x, y, args, log) -> list:

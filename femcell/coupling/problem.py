@@ -141,10 +141,6 @@ class CoupledProblem:
         return X
 
     # -- slab right-hand side -----------------------------------------------------------------
-    def singular_vectors(self, R: float) -> tuple[PETSc.Vec, PETSc.Vec]:
-        """(b_s(R), db_s/dR), assembled once per front position."""
-        return self.singular.vectors(R)
-
     def slab_rhs(self, load: np.ndarray, y: np.ndarray, out: PETSc.Vec) -> PETSc.Vec:
         self.slab.rhs(load, out)
         dp = self.film.layout.value(y, "dp")
@@ -195,7 +191,8 @@ class CoupledProblem:
         ev = self.film.evaluate(w, y, jacobian=True)
         layout = self.film.layout
         dp, R = layout.value(y, "dp"), layout.value(y, "R")
-        bs, dbs = self.singular_vectors(R) if self.singular is not None else (None, None)
+        # (b_s(R), db_s/dR): SingularForcing assembles each once per front position
+        bs, dbs = self.singular.vectors(R) if self.singular is not None else (None, None)
         self.linearisation = Linearisation(film=ev, dp=dp, R=R, bs=bs, dbs=dbs)
         self.linear_solve.factor(self.linearisation)
         return self.linearisation

@@ -151,7 +151,7 @@ def _runs(ax, rows: Sequence[dict], outcomes: list[str]) -> None:
                 label="invalid scene (not run)",
             )
             continue
-        for kind, marker, size in _KIND_MARKERS:
+        for kind, marker, size, legend in _KINDS:
             pts = [(r["x"], r["y"]) for r in rows if r["outcome"] == o and r["kind"] == kind]
             if pts:
                 ax.scatter(
@@ -161,19 +161,18 @@ def _runs(ax, rows: Sequence[dict], outcomes: list[str]) -> None:
                     color=colour,
                     edgecolors="k" if kind in ("grid", "confirm") else "none",
                     linewidths=0.5,
-                    label=f"{o} ({_KIND_LABELS[kind]})",
+                    label=f"{o} ({legend})",
                     zorder=3.5 if kind == "confirm" else 3,  # over every run it repeats
                 )
 
 
-_KIND_LABELS = {
-    "grid": "grid",
-    "refine": "bisection",
-    "line": "line runs",
-    "confirm": "confirmed at a tighter step_tol",
-}
-# (kind, marker, size): a confirmation run is a small square drawn over the run it repeats
-_KIND_MARKERS = (("grid", "o", 45), ("refine", ".", 40), ("line", "d", 22), ("confirm", "s", 12))
+# (kind, marker, size, legend): a confirmation run is a small square over the run it repeats
+_KINDS = (
+    ("grid", "o", 45, "grid"),
+    ("refine", ".", 40, "bisection"),
+    ("line", "d", 22, "line runs"),
+    ("confirm", "s", 12, "confirmed at a tighter step_tol"),
+)
 
 
 def _line_boundary(ax, points: Sequence[dict]) -> None:

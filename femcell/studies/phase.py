@@ -407,9 +407,9 @@ def phase_diagram(
     after_batch(study.result)
     _bisect(study, edges, "refine", refine, after_batch)
     _run_lines(study, lines, refine, after_batch)
-    if confirm_step_tol is not None and confirm_step_tol < scene.numerics.step_tol:
-        from .phase_confirm import confirm_boundary
+    from .phase_confirm import confirm_boundary, why_not_confirmed
 
+    if not why_not_confirmed(scene, confirm_step_tol):
         confirm_boundary(study, confirm_step_tol, refine, after_batch)
     return study.result
 
@@ -425,11 +425,18 @@ def _bisect(study: _Study, edges: list[Boundary], kind: str, refine: int, after_
         after_batch(study.result)
 
 
-def line_points(result: PhaseResult, key: str, v: float) -> tuple[str, list[tuple[float, float]]]:
-    """(along, points) of the line ``key = v``: the other key's grid values on it."""
+def line_points(result: PhaseResult, key: str, v: float) -> list[tuple[float, float]]:
+    """The points of the line ``key = v``: the other key's grid values on it."""
     if key == result.y.key:
-        return "x", [(xv, v) for xv in result.x.values]
-    return "y", [(v, yv) for yv in result.y.values]
+        return [(xv, v) for xv in result.x.values]
+    return [(v, yv) for yv in result.y.values]
+
+
+def line_edges(result: PhaseResult, key: str, v: float) -> list[Boundary]:
+    """The steps of the line ``key = v`` between its points whose outcomes differ."""
+    if key == result.y.key:
+        return changes_on(result, "x", v, result.x.values)
+    return changes_on(result, "y", v, result.y.values)
 
 
 def _run_lines(study: _Study, lines, refine: int, after_batch) -> None:
@@ -440,9 +447,8 @@ def _run_lines(study: _Study, lines, refine: int, after_batch) -> None:
     for key, v in lines:
         if v in (res.y.values if key == res.y.key else res.x.values):
             continue  # a grid line: its edges are bisected already
-        along, points = line_points(res, key, v)
-        study.ensure(points, "line", 0)
-        edges = changes_on(res, along, v, [p[0] if along == "x" else p[1] for p in points])
+        study.ensure(line_points(res, key, v), "line", 0)
+        edges = line_edges(res, key, v)
         res.line_boundaries += edges
         res.lines_run.append((key, v))
         after_batch(res)

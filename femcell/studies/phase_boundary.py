@@ -137,43 +137,19 @@ def changes_along(result: PhaseResult, key: str, v: float) -> list[dict]:
         raise SceneError(f"{key} is not a key of this diagram ({result.x.key}, {result.y.key})")
     if not ys[0] <= v <= ys[-1]:
         return []
-    measured = _line_changes(result, key, v)
-    if measured is not None:
-        return measured
+    if (key, v) in result.lines_run:  # a line that was run: its own bisection brackets
+        return _brackets_on(result, result.line_boundaries, key, v, "line runs")
     if v in ys:  # a grid line: the bisection brackets on its edges
-        return [
-            dict(
-                at=0.5 * (p["lo"] + p["hi"]),
-                lo=p["lo"],
-                hi=p["hi"],
-                outcome_lo=p["outcome_lo"],
-                outcome_hi=p["outcome_hi"],
-                source="bisection",
-            )
-            for p in sorted(points, key=lambda p: p["lo"])
-            if p["along"] == "x" and p["fixed"] == v
-        ]
+        return _brackets_on(result, result.boundaries, key, v, "bisection")
     return _interpolated(xs, ys, runs, points, v)
 
 
-def _line_changes(result: PhaseResult, key: str, v: float) -> list[dict] | None:
-    """The changes on a line that was run (``phase_diagram(lines=...)``), from its own
-    bisection brackets; None when the line was not run."""
-    if (key, v) not in result.lines_run:
-        return None
+def _brackets_on(result: PhaseResult, edges, key: str, v: float, source: str) -> list[dict]:
+    """The changes on the line ``key = v`` that are brackets of ``edges`` lying on it."""
     along = "x" if key == result.y.key else "y"
-    edges = [e for e in result.line_boundaries if e.along == along and e.fixed == v]
-    return [
-        dict(
-            at=e.mid,
-            lo=e.lo,
-            hi=e.hi,
-            outcome_lo=e.outcome_lo,
-            outcome_hi=e.outcome_hi,
-            source="line runs",
-        )
-        for e in sorted(edges, key=lambda e: e.lo)
-    ]
+    on = sorted((e for e in edges if e.along == along and e.fixed == v), key=lambda e: e.lo)
+    keys = ("lo", "hi", "outcome_lo", "outcome_hi")
+    return [dict(at=e.mid, **{k: getattr(e, k) for k in keys}, source=source) for e in on]
 
 
 def boundary_report(result: PhaseResult, requested: dict[str, list[float]] | None = None):

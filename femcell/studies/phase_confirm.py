@@ -36,13 +36,32 @@ from __future__ import annotations
 from collections.abc import Generator
 
 from ..io.rundir import FINISHED
-from .phase import Boundary, PhaseResult, changes_on, disagreeing_edges, line_points
+from .phase import Boundary, PhaseResult, disagreeing_edges, line_edges
 
-__all__ = ["CONFIRM_STEP_TOL", "confirm_boundary", "tight_bracket", "edges_to_confirm"]
+__all__ = [
+    "CONFIRM_STEP_TOL",
+    "why_not_confirmed",
+    "confirm_boundary",
+    "tight_bracket",
+    "edges_to_confirm",
+]
 
 #: The step tolerance at which BDF2 decides the Fig. 7 near miss (11, 29) as converged runs do
 #: (escapes, smallest gap 0.061 against 0.0675 converged; README "BDF2 the default").
 CONFIRM_STEP_TOL = 5e-5
+
+
+def why_not_confirmed(scene, step_tol: float | None) -> str:
+    """Why a diagram of ``scene`` is not confirmed at ``step_tol`` ("": it is)."""
+    if step_tol is None:
+        return "boundary not confirmed: --confirm-step-tol off"
+    if step_tol >= scene.numerics.step_tol:
+        return (
+            f"boundary not confirmed: the scene's numerics.step_tol = {scene.numerics.step_tol:g}"
+            f" is already <= --confirm-step-tol {step_tol:g}"
+        )
+    return ""
+
 
 # A search asks for the outcomes at a list of values along its edge and is sent them back.
 Search = Generator[list[float], list[str], tuple[Boundary | None, str]]
@@ -72,8 +91,8 @@ def tight_bracket(start: Boundary, width: float, new: bool = False) -> Search:
         step, runs = 2 * step, runs + 1
     if o_lo not in FINISHED or o_hi not in FINISHED:
         return None, "failed"
-    b = Boundary(start.along, start.fixed, lo, hi, o_lo, o_hi, runs=runs)
-    b.edge_lo, b.edge_hi = start.edge_lo, start.edge_hi
+    edge = dict(edge_lo=start.edge_lo, edge_hi=start.edge_hi)
+    b = Boundary(start.along, start.fixed, lo, hi, o_lo, o_hi, runs, **edge)
     while b.active and b.hi - b.lo > width * (1 + 1e-9):
         (o_mid,) = yield [b.mid]
         b.runs += 1
@@ -106,18 +125,11 @@ def _edge_width(edge: Boundary, refine: int) -> float:
     return (edge.edge_hi - edge.edge_lo) / 2**refine
 
 
-def _line_edges(res: PhaseResult) -> list[Boundary]:
-    edges = []
-    for key, v in res.lines_run:
-        along, points = line_points(res, key, v)
-        edges += changes_on(res, along, v, [p[0] if along == "x" else p[1] for p in points])
-    return edges
-
-
 def edges_to_confirm(res: PhaseResult) -> tuple[list[Boundary], list[Boundary]]:
     """The grid edges and requested-line steps whose ends disagree in the best-known outcomes
     (a point run at the confirmation tolerance counts with that outcome)."""
-    return disagreeing_edges(res), _line_edges(res)
+    lines = [e for key, v in res.lines_run for e in line_edges(res, key, v)]
+    return disagreeing_edges(res), lines
 
 
 def confirm_boundary(study, step_tol: float, refine: int, after_batch) -> None:
