@@ -22,7 +22,7 @@ import numpy as np
 
 from femcell.config.scene import load_scene
 from femcell.coupling.model import Model
-from femcell.stepping.stepper import Stepper
+from femcell.stepping.engine import Stepper
 
 
 def back_substitution_s(slab, repeat: int = 20) -> tuple[float, float]:

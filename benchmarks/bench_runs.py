@@ -1,4 +1,4 @@
-"""Wall time of whole runs (``femcell.run(scene, None, progress=False)``) of bundled scenes.
+"""Wall time of whole runs (``femcell.run(scene, progress=False)``, in memory) of bundled scenes.
 
 Compares source trees: each ``--root`` is put first on PYTHONPATH of a fresh interpreter that
 times ``--repeat`` runs of each scene with time.perf_counter (after one untimed run that
@@ -26,8 +26,9 @@ import femcell
 name, cache = sys.argv[1], sys.argv[2]
 scene = femcell.load_scene(name)
 t0 = time.perf_counter()
-summary = femcell.run(scene, None, progress=False, cache_dir=cache)
+result = femcell.run(scene, None, progress=False, cache_dir=cache)
 wall = time.perf_counter() - t0
+summary = result if isinstance(result, dict) else result.summary  # a tree before RunResult
 print(json.dumps(dict(wall=wall, steps=summary["steps"], outcome=summary["outcome"])))
 """
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from femcell.config.scene import load_scene
 from femcell.coupling.model import Model
-from femcell.stepping.stepper import Stepper
+from femcell.stepping.engine import Stepper
 
 
 def timed_run(scene):

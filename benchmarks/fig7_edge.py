@@ -51,7 +51,7 @@ def run_case(case: str, Rinit: float, extra: list[str]) -> dict:
     scene = femcell.load_scene("choke", overrides)
     cpu0, t0 = time.process_time(), time.perf_counter()
     with tempfile.TemporaryDirectory() as out:
-        summary = femcell.run(scene, out, progress=False)
+        summary = femcell.run(scene, out, progress=False).summary
         series = load_run(out).series
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - t0
     k = int(np.argmin(series["b_min"]))

@@ -35,8 +35,8 @@ import json, sys
 import numpy as np
 import femcell
 scene = femcell.load_scene(sys.argv[1], json.loads(sys.argv[2]))
-s = femcell.run(scene, None, progress=False)
-series = s.pop("series")
+result = femcell.run(scene, None, progress=False)
+s, series = result.summary, {**result.series, "its": result.diagnostics["newton_its"]}
 band = s.get("front_band") or {}
 dofs = [band.get("slab_dofs_min", s["slab_dofs"]), band.get("slab_dofs_max", s["slab_dofs"])]
 print(json.dumps(dict(outcome=s["outcome"], steps=s["steps"], its=int(np.sum(series["its"])),

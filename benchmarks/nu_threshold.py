@@ -68,8 +68,8 @@ def choke_time(nu: float, h_surface: float, t_end: float | None) -> dict:
         overrides["stopping.t_end"] = t_end
     scene = femcell.load_scene("choke").replace(overrides)
     t0 = time.perf_counter()
-    summary = femcell.run(scene, None, progress=False)
-    series = summary["series"]
+    result = femcell.run(scene, None, progress=False)
+    summary, series = result.summary, result.series
     return dict(
         outcome=summary["outcome"],
         t_final=float(summary["t_final"]),

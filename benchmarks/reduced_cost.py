@@ -46,7 +46,7 @@ def stepping_args(Rout: float, front, bulge):
     scene = fig12_scene(Rout)
     b = scene.bubble
     params = ReducedParams(scene.cell.Rout, b.Rinit, b.H, scene.stopping.t_end)
-    return front, bulge, injection_law(scene), params
+    return front, bulge, injection_law(scene.injection, scene.V0), params
 
 
 def main(argv=None):

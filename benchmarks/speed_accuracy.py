@@ -42,7 +42,7 @@ t0 = time.perf_counter()
 c0 = time.process_time()
 import femcell
 from femcell.coupling.model import Model
-from femcell.stepping.stepper import Stepper
+from femcell.stepping.engine import Stepper
 scene = femcell.load_scene(sys.argv[1], json.loads(sys.argv[2]))
 model = Model.from_scene(scene, cache_dir=sys.argv[3])
 if len(sys.argv) > 4:  # warm-up: mesh cached and forms compiled, nothing stepped

@@ -78,13 +78,13 @@ def run_wave_case(name: str) -> dict:
 def run_case(name: str, h: float, out_root: Path) -> dict:
     from femcell.config.scene import load_scene
     from femcell.io.results import load_run
-    from femcell.stepping.stepper import run
+    from femcell.simulation import run
 
     scene_name, overrides, what = CASES[name]
     scene = load_scene(scene_name, [*overrides, f"numerics.h_surface={h}"])
     out = out_root / name
     t0 = time.perf_counter()
-    summary = run(scene, out, progress=False)
+    summary = run(scene, out, progress=False).summary
     wall = time.perf_counter() - t0
     data = load_run(out)
     finite = all(np.all(np.isfinite(v)) for v in data.series.values())

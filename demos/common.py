@@ -76,7 +76,7 @@ def same_scene(run_dir: Path, scene) -> tuple[bool, str]:
 
 def run_scene(name: str, overrides, run_dir: Path, reuse: bool = False) -> RunData:
     """Run a bundled scene (with overrides) into run_dir, or reuse a finished run of it."""
-    from femcell.stepping.stepper import run
+    from femcell import run
 
     scene = load_scene(name, list(overrides))
     if reuse:

@@ -99,7 +99,7 @@ def full_run(scene, run_dir: Path) -> dict:
     if not reusable(scene, run_dir):
         if (run_dir / "summary.json").is_file():
             raise SystemExit(f"fig12: {run_dir} holds a run of another case: move it or --full")
-        from femcell.stepping.stepper import run
+        from femcell import run
 
         print(f"fig12: full run into {run_dir} (minutes)", flush=True)
         run(scene, run_dir, progress=False)

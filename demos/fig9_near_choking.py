@@ -47,9 +47,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from common import add_set_option  # noqa: E402
 
+from femcell import run  # noqa: E402
 from femcell.config.scene import Scene, load_scene  # noqa: E402
 from femcell.io.results import RunData, load_run  # noqa: E402
-from femcell.stepping.stepper import run  # noqa: E402
 from femcell.studies.quasisteady import FluxStudy  # noqa: E402
 
 RATIOS = (1.5, 2.0, 3.0)  # Q0 / Rout
@@ -87,7 +87,7 @@ def run_once(name: str, sets: list[str], run_dir: Path, reuse: bool) -> RunData:
     scene = load_scene(name, [*sets, "output.profiles_every=10", "output.fields_every=0"])
     if not (reuse and finished(run_dir, scene)):
         t0 = time.perf_counter()
-        summary = run(scene, run_dir, progress=False)
+        summary = run(scene, run_dir, progress=False).summary
         print(
             f"  {run_dir.name}: {summary['outcome']} at t = {summary['t_final']:.4g}"
             f" ({time.perf_counter() - t0:.0f} s)",

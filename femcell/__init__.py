@@ -5,11 +5,14 @@ on first use):
 
 * scenes: :class:`Scene`, :func:`load_scene`, :func:`scene_from_physical`,
   :class:`PhysicalParameters`, :class:`SceneError` (bad input, raised before any solver starts)
-* running: :func:`run` (time-dependent run writing a result directory; pass
-  :class:`RunObserver` subclasses to watch or stop it), :func:`choking_threshold`
-  (single-phase critical flux), :func:`compressibility_number` (C = 4 Q0 V0 / (Rout^2 p_a)
-  of a compressible scene)
-* results: :func:`load_run`, :func:`save_run_plots`
+* running: :class:`Simulation` (a time-dependent run, in memory or into a run directory:
+  ``.run()``, or ``.step()`` / ``.advance(t)`` to drive it; pass :class:`RunObserver`
+  subclasses to watch or stop it, told each :class:`AcceptedStep`), :func:`run`
+  (``Simulation(scene, out, **kw).run()``), :func:`choking_threshold` (single-phase critical
+  flux), :func:`compressibility_number` (C = 4 Q0 V0 / (Rout^2 p_a) of a compressible scene)
+* results: :class:`RunResult` (scene, outcome, summary, series, diagnostics, profiles, slab
+  fields, plots, export) from a run or from a run directory, :func:`load`;
+  :func:`save_run_plots`
 * the slab alone: :func:`surface_deflection`, :class:`Slab`, :class:`MeshParams`,
   :func:`create_mesh`
 """
@@ -27,11 +30,16 @@ _EXPORTS = {
     "load_scene": "config.scene",
     "scene_from_physical": "config.units",
     "bundled_scenes": "config.scene",
-    "run": "stepping.stepper",
+    "Simulation": "simulation",
+    "StepReport": "simulation",
+    "run": "simulation",
     "RunObserver": "stepping.observers",
+    "AcceptedStep": "stepping.observers",
+    "RunResult": "io.run_result",
+    "Profiles": "io.run_result",
+    "load": "io.run_result",
     "choking_threshold": "studies.threshold",
     "compressibility_number": "physics.compressibility",
-    "load_run": "io.results",
     "save_run_plots": "io.plotting",
     "surface_deflection": "fem.slab",
     "Slab": "fem.slab",

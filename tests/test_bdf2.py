@@ -18,9 +18,9 @@ from femcell.physics.front import BubbleClosure
 from femcell.physics.gas import Bottle, Step, Syringe
 from femcell.physics.integrator import backward_euler, bdf2, stencil_for
 from femcell.physics.state import CoupledState, Scalars
+from femcell.simulation import run
 from femcell.stepping.control import StepControl, StepRejected
 from femcell.stepping.observers import RunObserver
-from femcell.stepping.stepper import run
 
 # Three unequal previous times and a step: t_m, t_0, t_1 and t_1 + dt.
 TIMES = (0.11, 0.2, 0.35)
@@ -272,11 +272,11 @@ def test_bdf2_run_resumes_exactly(tmp_path):
     from test_resume import StopAfter, assert_same_series
 
     scene = load_scene("two-phase", BDF2_QUICK)
-    reference = run(scene, None, progress=False)["series"]
+    reference = run(scene, None, progress=False).series
     assert reference["t"].size > 8
     out = tmp_path / "run"
     run(scene, out, progress=False, observers=[StopAfter(7)])
-    summary = run(scene, out, progress=False, resume=True)
+    summary = run(scene, out, progress=False, resume=True).summary
     assert summary["integrator"] == "bdf2"
     assert_same_series(out, reference)
 
@@ -314,7 +314,7 @@ def test_bdf2_syringe_run_conserves_gas_to_round_off():
     plain sum of Q dt was off by 17% of the gas volume at h_surface 0.25)."""
     scene = load_scene("syringe", [*BDF2_QUICK[:3], "stopping.t_end=1.0", "numerics.dt_max=100"])
     watcher = VolumeErrors()
-    summary = run(scene, None, progress=False, observers=[watcher])
+    summary = run(scene, None, progress=False, observers=[watcher]).summary
     assert summary["steps"] > 10 and summary["integrator"] == "bdf2"
     assert max(abs(e) for e in watcher.errors) < 1e-9
 
@@ -333,8 +333,8 @@ def test_single_phase_bdf2_run_ends_steady_near_the_backward_euler_steady_state(
         "single-phase",
         ["numerics.h_surface=0.2", "numerics.preset='fast'", "numerics.integrator='bdf2'"],
     )
-    summary = run(scene, None, progress=False)
-    series = summary["series"]
+    result = run(scene, None, progress=False)
+    summary, series = result.summary, {**result.series, "dt": result.diagnostics["dt"]}
     assert summary["outcome"] == "steady" and summary["integrator"] == "bdf2"
     t_final, dt_last = series["t"][-1], series["dt"][-1]
     assert dt_last >= EventDetector.STEADY_SPAN  # one step below the tolerance sufficed

@@ -62,12 +62,12 @@ def test_failed_run_exits_1_with_its_message(tmp_path, capsys):
 
 def test_value_error_during_a_run_is_a_failure_not_bad_input(tmp_path, capsys, monkeypatch):
     """Only a SceneError (validation) exits 2; a ValueError raised mid-run exits 1."""
-    import femcell.stepping.stepper as stepper
+    import femcell.simulation as simulation
 
     def broken(*args, **kwargs):
         raise ValueError("matrix is singular")
 
-    monkeypatch.setattr(stepper.Model, "from_scene", broken)
+    monkeypatch.setattr(simulation.Model, "from_scene", broken)
     code = main(["run", "single-phase", "--out", str(tmp_path), "--quiet"])
     err = capsys.readouterr().err
     assert code == 1
@@ -77,12 +77,12 @@ def test_value_error_during_a_run_is_a_failure_not_bad_input(tmp_path, capsys, m
 def test_bad_input_is_caught_before_any_solver_starts(tmp_path, capsys, monkeypatch):
     """Mesh ranges are the scene's: numerics.growth = 1 is rejected in the user's key names
     before the model is built (it used to pass the scene and fail in the mesher)."""
-    import femcell.stepping.stepper as stepper
+    import femcell.simulation as simulation
 
     def must_not_run(*args, **kwargs):
         raise AssertionError("a solver was set up for bad input")
 
-    monkeypatch.setattr(stepper.Model, "from_scene", must_not_run)
+    monkeypatch.setattr(simulation.Model, "from_scene", must_not_run)
     for bad, message in [
         ("numerics.growth=1", "numerics.growth = 1.0: must be > 1 and <= 3"),
         ("numerics.h_surface=0.75", "numerics.h_surface = 0.75: must be > 0 and <= 0.5"),

@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from femcell.config.scene import Scene, load_scene
+from femcell.coupling.model import scene_law
 from femcell.physics.compressibility import compressibility_number
 from femcell.physics.state import CoupledState, Scalars
+from femcell.simulation import run
 from femcell.stepping.choke import CollapseWatch, flux_diverging, watched_by_collapse
 from femcell.stepping.error import local_error
 from femcell.stepping.events import EVENT_TOL
-from femcell.stepping.stepper import run
 
 COARSE = ["numerics.h_surface=0.2"]
 
@@ -108,10 +109,11 @@ class _Line:
 
 
 class _GapModel:
-    """Just what local_error reads of a model: the film's nodes, the gap, the scene."""
+    """Just what local_error reads of a model: the film's nodes, the gap, the scene, the law."""
 
     def __init__(self, scene, gaps):
         self.scene, self.film, self.gaps = scene, type("Film", (), {"line": _Line})(), gaps
+        self.law = scene_law(scene)
 
     def gap(self, state):
         return self.gaps[state.t]
@@ -139,8 +141,11 @@ def test_error_estimate_leaves_a_watched_gap_to_the_collapse_watch():
     minimum do not limit the step; with incompressible gas, or above b_choke, min b relative
     to itself still does: here min b = 0.7, 0.8, 0.7 (x level), a deviation of 0.2 / 0.7."""
     near, single = load_scene("near-choke"), load_scene("single-phase")
-    assert watched_by_collapse(near, 0.04) and not watched_by_collapse(near, 0.06)
-    assert not watched_by_collapse(single, 0.04)
+    watched = [
+        watched_by_collapse(scene_law(s), s.stopping.b_choke, b)
+        for s, b in [(near, 0.04), (near, 0.06), (single, 0.04)]
+    ]
+    assert watched == [True, False, False]
     assert _hopping_minimum_error(near, 0.01) == 0.0
     expected = 0.5 * (0.2 / 0.7) / 5e-3
     assert _hopping_minimum_error(single, 0.01) == pytest.approx(expected)
@@ -151,21 +156,24 @@ def test_error_estimate_leaves_a_watched_gap_to_the_collapse_watch():
 
 
 def test_flux_diverging_needs_a_compressible_law_overpressure_and_the_rim():
+    def diverging(s, **kw):
+        return flux_diverging(scene_law(s), s.stopping, s.cell.Rout, **kw)
+
     s = load_scene("syringe")  # Q0 = 20, Rout = 20, diverge_factor 2, diverge_gap 1
-    assert flux_diverging(s, R=19.5, Q=41.0, p_b=3.0)
-    assert not flux_diverging(s, R=19.5, Q=39.0, p_b=3.0)  # below 2 Q0
-    assert not flux_diverging(s, R=18.5, Q=80.0, p_b=3.0)  # not within a slab thickness
-    assert not flux_diverging(s, R=19.5, Q=80.0, p_b=-1.0)  # no overpressure left
-    assert not flux_diverging(load_scene("two-phase"), R=19.5, Q=80.0, p_b=3.0)
+    assert diverging(s, R=19.5, Q=41.0, p_b=3.0)
+    assert not diverging(s, R=19.5, Q=39.0, p_b=3.0)  # below 2 Q0
+    assert not diverging(s, R=18.5, Q=80.0, p_b=3.0)  # not within a slab thickness
+    assert not diverging(s, R=19.5, Q=80.0, p_b=-1.0)  # no overpressure left
+    assert not diverging(load_scene("two-phase"), R=19.5, Q=80.0, p_b=3.0)
 
 
 # -- runs --------------------------------------------------------------------------------------
 
 
 def _series(name, *overrides):
-    summary = run(load_scene(name, [*COARSE, *overrides]), None, progress=False)
-    assert summary["outcome"] != "failed", summary["message"]
-    return summary, summary["series"]
+    result = run(load_scene(name, [*COARSE, *overrides]), None, progress=False)
+    assert result.outcome != "failed", result.summary["message"]
+    return result.summary, result.series
 
 
 def test_large_p_a_recovers_the_incompressible_series():

@@ -1,6 +1,6 @@
 """Every crash point at the end of a run recovers to the truth on `--resume`.
 
-The final step of a run writes, in this order (femcell/stepping/observers.py, ResultsRecorder):
+The final step of a run writes, in this order (femcell/io/recorder.py, ResultsRecorder):
 its series and diagnostics rows, its profile, its slab fields and ``fields_final.vtu``, the
 checkpoint (``checkpoint.npz``, then a "running" ``summary.json`` with the checkpoint's t and
 step), and last (``RunWriter.finish``) the summary with the outcome. A kill before the
@@ -31,11 +31,13 @@ import pytest
 from femcell.cli import main
 from femcell.config.scene import load_scene
 from femcell.io.output import RunWriter
+from femcell.io.recorder import ResultsRecorder
 from femcell.io.results import load_run
+from femcell.simulation import run
+from femcell.stepping.engine import Stepper
 from femcell.stepping.events import EventDetector
-from femcell.stepping.observers import ResultsRecorder, RunObserver
+from femcell.stepping.observers import RunObserver
 from femcell.stepping.pinch import PINCH_STEPS
-from femcell.stepping.stepper import Stepper, run
 
 # A coarse two-phase run that escapes after about 30 steps (checkpoints every 4).
 QUICK = [
@@ -210,12 +212,12 @@ def test_met_asks_detect_again_without_counting_twice():
     """met() is detect() on the restored counters with the final step taken back: a steady
     count of 4 of 5 is not steady, 5 is; a collapse or floor is found again without a second
     record; t_end and escape are plain thresholds."""
-    steady = EventDetector(load_scene("single-phase", ["stopping.t_end=100"]))
+    steady = EventDetector.for_scene(load_scene("single-phase", ["stopping.t_end=100"]))
     b = np.ones(5)
     out = scripted(steady, [(0.1 * k, 0.0, b, b, 0.1) for k in range(1, 10)])
     assert out == [None] * 4 + ["steady"]  # STEADY_SPAN = 0.5 in steps of 0.1
 
-    compressible = EventDetector(load_scene("near-choke", ["stopping.t_end=100"]))
+    compressible = EventDetector.for_scene(load_scene("near-choke", ["stopping.t_end=100"]))
     t = np.linspace(0.0, 0.999, 200)
     collapsing = 0.049 * (1.0 - t) ** 2  # finite-time closing: the latest half falls fastest
     script = [(tk, 5.0, np.array([bk, 1.0]), np.ones(2), 1e-3) for tk, bk in zip(t, collapsing)]
@@ -223,7 +225,7 @@ def test_met_asks_detect_again_without_counting_twice():
     assert out[-1] == "choked" and out.count(None) == len(out) - 1
     assert "collapsing" in compressible.note or "b_floor" in compressible.note
 
-    two_phase = EventDetector(load_scene("two-phase", ["stopping.t_end=1"]))
+    two_phase = EventDetector.for_scene(load_scene("two-phase", ["stopping.t_end=1"]))
     Rout, gap = two_phase.Rout, two_phase.stopping.escape_gap
     ones = np.ones(3)
     assert scripted(two_phase, [(0.5, Rout - 2 * gap, ones, ones, 0.1)]) == [None]
@@ -321,11 +323,11 @@ class StopAt(RunObserver):
     def __init__(self, steps: int):
         self.steps = steps
 
-    def on_start(self, stepper) -> None:
-        self.stepper = stepper
+    def on_start(self, start) -> None:
+        self.start = start
 
     def stop_requested(self) -> str | None:
-        return "interrupted" if self.stepper.steps >= self.steps else None
+        return "interrupted" if self.start.accepted_steps() >= self.steps else None
 
 
 @pytest.mark.parametrize("back", [0, 2, PINCH_STEPS])
@@ -353,7 +355,7 @@ def test_interrupt_near_the_pinch_keeps_it(tmp_path, pinched):
         resume=True,
         observers=[StopAt(steps - 3)],
     )
-    assert stopped["outcome"] == "interrupted" and stopped["steps"] == steps - 3
+    assert stopped.outcome == "interrupted" and stopped.summary["steps"] == steps - 3
     assert cli("--out", str(out), "--resume") == 0
     assert_same_end(out, pinched.data)
 

@@ -21,7 +21,7 @@ def si_run(tmp_path, slab_fields):
     second)."""
     r, u, p_s = slab_fields
     u0 = u.x.array.copy()
-    scene = load_scene("experiment").to_dict()
+    scene = load_scene("experiment")
     with RunWriter(tmp_path / "run", MPI.COMM_WORLD, scene, r, True) as w:
         for k, t in enumerate(TIMES):
             w.write_step(StepRecord(t, 1.0 + t, 1.0, 2.0, 7.0, 0.9, 3.0, 0.5, 2, 0.0, 7.0))
@@ -75,7 +75,7 @@ def test_export_si_series_and_fields(si_run, capsys):
 
 def test_export_si_needs_an_si_scene(tmp_path, slab_fields, capsys):
     r, u, p_s = slab_fields
-    with RunWriter(tmp_path, MPI.COMM_WORLD, load_scene("two-phase").to_dict(), r, True) as w:
+    with RunWriter(tmp_path, MPI.COMM_WORLD, load_scene("two-phase"), r, True) as w:
         w.write_step(StepRecord(0.5, 1.0, 1.0, 2.0, 7.0, 0.9, 3.0, 0.5, 2, 0.0, 7.0))
         w.write_fields(0.5, u, p_s)
         w.finish({"outcome": "t_end"})
@@ -92,7 +92,7 @@ def band_run(tmp_path, slab_fields):
     r, u, p_s = slab_fields
     grid = gather_fields(u, p_s)
     grids = (grid, part(grid, np.arange(grid.cells.shape[0]) < grid.cells.shape[0] // 2))
-    scene = load_scene("two-phase").to_dict()
+    scene = load_scene("two-phase")
     with RunWriter(tmp_path / "run", MPI.COMM_WORLD, scene, r, True) as w:
         for t, g in zip(TIMES, grids, strict=True):
             w.write_step(StepRecord(t, 1.0 + t, 1.0, 2.0, 7.0, 0.9, 3.0, 0.5, 2, 0.0, 7.0))

@@ -8,15 +8,15 @@ import pytest
 
 from femcell.config.scene import load_scene
 from femcell.physics.front import film_factor
-from femcell.stepping.stepper import run
+from femcell.simulation import run
 
 COARSE = ["numerics.h_surface=0.2"]
 
 
 def series(name, *overrides):
-    summary = run(load_scene(name, [*COARSE, *overrides]), None, progress=False)
-    assert summary["outcome"] != "failed", summary["message"]
-    return summary, summary["series"]
+    result = run(load_scene(name, [*COARSE, *overrides]), None, progress=False)
+    assert result.outcome != "failed", result.summary["message"]
+    return result.summary, result.series
 
 
 def _rate(y: np.ndarray, t: np.ndarray, integrator: str) -> np.ndarray:

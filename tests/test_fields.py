@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
+from femcell.config.scene import Scene
 from femcell.io.fields import (
     FieldGrid,
     FieldSeries,
@@ -29,7 +30,7 @@ def run_dir(tmp_path, slab_fields):
     """A run with fields at three times, the displacement scaled by k + 1 at the k-th."""
     r, u, p_s = slab_fields
     u0 = u.x.array.copy()
-    with RunWriter(tmp_path, MPI.COMM_WORLD, {"name": "f"}, r, False) as w:
+    with RunWriter(tmp_path, MPI.COMM_WORLD, Scene(name="f"), r, False) as w:
         for k, t in enumerate(TIMES):
             w.write_step(step(t))
             u.x.array[:] = (k + 1) * u0

@@ -150,7 +150,8 @@ def test_parameters_and_steps_are_validated():
 )
 def test_factory_builds_the_scene_law(scene, cls, name, V0):
     s = load_scene(scene)
-    law = injection_law(s)
+    law = injection_law(s.injection, s.V0)
     assert type(law) is cls and law.name == name and law.Q0 == s.injection.Q0
     assert law.compressible == s.compressible
     assert getattr(law, "V0", None) == V0 and getattr(law, "p_a", 10.0) == 10.0
+    assert law.two_phase == s.two_phase  # the law owns what the ledger and events read

@@ -18,11 +18,12 @@ import numpy as np
 import pytest
 from test_resume import QUICK_SETS, assert_same_series, quick_scene
 
+import femcell.io.durable as durable
 import femcell.io.output as output
 from femcell.cli import main
 from femcell.io.output import OutputError
 from femcell.io.results import load_checkpoint, load_run, read_csv
-from femcell.stepping.stepper import run
+from femcell.simulation import run
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -30,7 +31,7 @@ ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 
 @pytest.fixture(scope="module")
 def reference():
-    return run(quick_scene(), None, progress=False)["series"]
+    return run(quick_scene(), None, progress=False).series
 
 
 def start_run(out: Path, *extra: str) -> subprocess.Popen:
@@ -130,8 +131,8 @@ def test_rows_are_whole_when_a_write_fails(tmp_path, monkeypatch):
 
     out = tmp_path / "run"
     scene = quick_scene("output.profiles_every=1000")
-    monkeypatch.setattr(output.os, "write", full_disk_write)
-    summary = run(scene, out, progress=False)
+    monkeypatch.setattr(durable.os, "write", full_disk_write)
+    summary = run(scene, out, progress=False).summary
     assert summary["outcome"] == "failed"
     assert summary["message"] == f"no space left on device writing {out / 'diagnostics.csv'}"
     for name in ("series.csv", "diagnostics.csv"):
@@ -143,11 +144,11 @@ def test_rows_are_whole_when_a_write_fails(tmp_path, monkeypatch):
 def test_summary_is_written_in_place_on_a_full_disk(tmp_path, monkeypatch):
     """Used to: summary.json stayed "running" when the disk was full. The final summary now
     overwrites the old file's blocks when a copy does not fit."""
-    w = output.RunWriter(tmp_path, None, quick_scene().to_dict(), np.linspace(0, 1, 5), True)
+    w = output.RunWriter(tmp_path, None, quick_scene(), np.linspace(0, 1, 5), True)
 
     def no_room(path, data):
         raise OutputError(errno.ENOSPC, f"no space left on device writing {path}")
 
-    monkeypatch.setattr(output, "_replace_atomically", no_room)
+    monkeypatch.setattr(output, "replace_atomically", no_room)
     w.finish({"outcome": "failed", "message": "no space left on device writing x"})
     assert json.loads((tmp_path / "summary.json").read_text())["outcome"] == "failed"

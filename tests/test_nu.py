@@ -25,7 +25,7 @@ from femcell.io.results import load_run
 from femcell.physics.film import Film
 from femcell.physics.front import BubbleClosure, InletClosure
 from femcell.physics.gas import ImposedFlux, Syringe
-from femcell.stepping.stepper import run
+from femcell.simulation import run
 from femcell.studies.reduced import run_reduced
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "golden"))
@@ -165,7 +165,7 @@ def test_compressible_slab_changes_the_gap_volume(slabs20):
 def golden_run(name: str, *extra: str) -> dict:
     """A run with the golden settings, under backward Euler as the stored series."""
     scene = load_scene(name, [*OVERRIDES, "numerics.integrator='be'", *extra])
-    return run(scene, None, progress=False)["series"]
+    return run(scene, None, progress=False).series
 
 
 def test_nu_one_half_reproduces_the_golden_series():
@@ -208,7 +208,7 @@ def test_two_phase_gas_volume_balance_at_nu_0_3(tmp_path):
     error is round-off; the profile integral is an independent check (trapezoid on the P2
     nodes, O(h^2))."""
     scene = load_scene("two-phase", [*COARSE, "cell.nu=0.3", "stopping.t_end=0.5"])
-    summary = run(scene, tmp_path, progress=False)
+    summary = run(scene, tmp_path, progress=False).summary
     assert summary["outcome"] == "t_end"
     data = load_run(tmp_path)
     d = data.diagnostics
@@ -238,7 +238,7 @@ def test_surface_tension_with_a_compressible_slab(tmp_path):
     scene = load_scene("two-phase-st", [*COARSE, "cell.nu=0.45", "stopping.t_end=0.1"])
     model = Model.from_scene(scene)
     assert model.problem.singular is None and model.film.book_gap_volume
-    summary = run(scene, tmp_path, progress=False)
+    summary = run(scene, tmp_path, progress=False).summary
     assert summary["outcome"] == "t_end"
     d = load_run(tmp_path).diagnostics
     assert np.max(np.abs(d["volume_error"])) < 1e-9

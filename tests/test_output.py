@@ -20,9 +20,9 @@ from femcell.io.results import load_checkpoint, load_run
 EXTRA = ("cond", "front_its")
 
 
-def scene_dict(two_phase: bool) -> dict:
+def writer_scene(two_phase: bool) -> Scene:
     law = "syringe" if two_phase else "single-phase"
-    return Scene.from_dict({"name": "unit", "injection": {"law": law, "p_a": 559.0}}).to_dict()
+    return Scene.from_dict({"name": "unit", "injection": {"law": law, "p_a": 559.0}})
 
 
 def records(n: int, two_phase: bool, t0: float = 0.0) -> list[StepRecord]:
@@ -46,7 +46,7 @@ def profile(rec: StepRecord, r: np.ndarray, two_phase: bool) -> Profile:
 
 def write_run(path, r, two_phase, n=6, u=None, p_s=None, finish=True) -> list[StepRecord]:
     recs = records(n, two_phase)
-    with RunWriter(path, MPI.COMM_WORLD, scene_dict(two_phase), r, two_phase, EXTRA) as w:
+    with RunWriter(path, MPI.COMM_WORLD, writer_scene(two_phase), r, two_phase, EXTRA) as w:
         for k, rec in enumerate(recs):
             w.write_step(rec)
             if k % 2 == 0:
@@ -85,27 +85,27 @@ def test_round_trip_is_exact(tmp_path, slab_fields, two_phase):
     assert sorted(run.profiles) == sorted(expected)
     for name, value in expected.items():
         assert np.array_equal(run.profiles[name], np.asarray(value)), name
-    assert run.profile_attrs["scene"] == scene_dict(two_phase)
+    assert run.profile_attrs["scene"] == writer_scene(two_phase).to_dict()
     assert run.profile_attrs["femcell_version"] == __version__
     assert run.two_phase is two_phase
     assert run.profile_at(recs[2].t + 1e-9) == 1
 
     s = run.summary
     assert (s["outcome"], s["t_final"], s["steps"]) == ("t_end", recs[-1].t, len(recs))
-    assert s["scene"] == scene_dict(two_phase) and s["message"] == "done"
+    assert s["scene"] == writer_scene(two_phase).to_dict() and s["message"] == "done"
     assert s["timings"] == {"step": 0.5} and s["wall_s"] >= 0
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp files left
 
 
 def test_single_phase_rules(tmp_path, slab_fields):
     r = slab_fields[0]
-    w = RunWriter(tmp_path, MPI.COMM_WORLD, scene_dict(False), r, False, EXTRA)
+    w = RunWriter(tmp_path, MPI.COMM_WORLD, writer_scene(False), r, False, EXTRA)
     rec = records(1, False)[0]
     with pytest.raises(ValueError, match="single-phase"):
         w.write_step(StepRecord(**{**rec.__dict__, "R": 0.5}))
     with pytest.raises(ValueError, match="single-phase"):
         w.write_profile(Profile(0.1, r, r, r, R=0.5, m=0 * r))
-    w2 = RunWriter(tmp_path / "two", MPI.COMM_WORLD, scene_dict(True), r, True, EXTRA)
+    w2 = RunWriter(tmp_path / "two", MPI.COMM_WORLD, writer_scene(True), r, True, EXTRA)
     with pytest.raises(ValueError, match="required"):
         w2.write_profile(Profile(0.1, r, r, r))
     w.finish({"outcome": "steady"})
@@ -115,7 +115,7 @@ def test_single_phase_rules(tmp_path, slab_fields):
 def test_nonfinite_and_bad_input_are_refused(tmp_path, slab_fields):
     r, u, p_s = slab_fields
     recs = records(3, True)
-    w = RunWriter(tmp_path, MPI.COMM_WORLD, scene_dict(True), r, True, EXTRA)
+    w = RunWriter(tmp_path, MPI.COMM_WORLD, writer_scene(True), r, True, EXTRA)
     w.write_step(recs[0])
     w.write_profile(profile(recs[0], r, True))
     bad = [
@@ -147,7 +147,7 @@ def test_nonfinite_and_bad_input_are_refused(tmp_path, slab_fields):
 
 
 def test_checkpoint_round_trip(tmp_path, slab_fields):
-    w = RunWriter(tmp_path, MPI.COMM_WORLD, scene_dict(True), slab_fields[0], True)
+    w = RunWriter(tmp_path, MPI.COMM_WORLD, writer_scene(True), slab_fields[0], True)
     state = {"t": 1 / 3, "R": 0.7, "step": 12, "x": np.linspace(0, 1, 7), "ids": np.arange(4)}
     w.checkpoint(state)
     w.checkpoint({**state, "t": 2 / 3})  # replaced, not appended
@@ -164,9 +164,9 @@ def test_summary_running_then_final(tmp_path, slab_fields):
     def summary():
         return json.loads((tmp_path / "summary.json").read_text())
 
-    w = RunWriter(tmp_path, MPI.COMM_WORLD, scene_dict(False), slab_fields[0], False, EXTRA)
+    w = RunWriter(tmp_path, MPI.COMM_WORLD, writer_scene(False), slab_fields[0], False, EXTRA)
     assert summary()["outcome"] == "running" and summary()["steps"] == 0
-    assert summary()["scene"] == scene_dict(False)
+    assert summary()["scene"] == writer_scene(False).to_dict()
     recs = records(3, False)
     for rec in recs:
         w.write_step(rec)
@@ -187,14 +187,14 @@ def test_exception_leaves_failed_run_with_rows(tmp_path, slab_fields):
     r = slab_fields[0]
     recs = records(5, True)
     with pytest.raises(RuntimeError, match="boom"):
-        with RunWriter(tmp_path, MPI.COMM_WORLD, scene_dict(True), r, True, EXTRA) as w:
+        with RunWriter(tmp_path, MPI.COMM_WORLD, writer_scene(True), r, True, EXTRA) as w:
             for rec in recs[:3]:
                 w.write_step(rec)
             raise RuntimeError("boom")
     run = load_run(tmp_path)
     assert run.summary["outcome"] == "failed" and "RuntimeError: boom" in run.summary["message"]
     assert run.series["t"].tolist() == [rec.t for rec in recs[:3]]
-    with RunWriter(tmp_path / "b", MPI.COMM_WORLD, scene_dict(True), r, True, EXTRA) as w:
+    with RunWriter(tmp_path / "b", MPI.COMM_WORLD, writer_scene(True), r, True, EXTRA) as w:
         w.write_step(recs[0])
     assert load_run(tmp_path / "b").summary["outcome"] == "failed"  # no finish() called
 
@@ -213,7 +213,7 @@ def xdmf_times(path) -> dict[str, list[float]]:
 def test_resume_truncates_and_appends(tmp_path, slab_fields):
     r, u, p_s = slab_fields
     recs = records(8, True)
-    w = RunWriter(tmp_path, MPI.COMM_WORLD, scene_dict(True), r, True, EXTRA)
+    w = RunWriter(tmp_path, MPI.COMM_WORLD, writer_scene(True), r, True, EXTRA)
     for k, rec in enumerate(recs[:6]):
         w.write_step(rec)
         w.write_profile(profile(rec, r, True))
@@ -227,7 +227,7 @@ def test_resume_truncates_and_appends(tmp_path, slab_fields):
     t_ckpt = load_checkpoint(tmp_path)["t"]
     assert t_ckpt == recs[2].t and load_run(tmp_path).series["t"].size == 6
 
-    w = RunWriter(tmp_path, MPI.COMM_WORLD, scene_dict(True), r, True, EXTRA, resume=True)
+    w = RunWriter(tmp_path, MPI.COMM_WORLD, writer_scene(True), r, True, EXTRA, resume=True)
     assert (w.steps, w.t_last) == (3, t_ckpt)
     run = load_run(tmp_path)
     assert run.series["t"].tolist() == [rec.t for rec in recs[:3]]
@@ -257,7 +257,7 @@ def test_resume_truncates_and_appends(tmp_path, slab_fields):
         pv.get_reader(tmp_path / "fields.xdmf").time_values, [recs[1].t, later[-1].t]
     )
     with pytest.raises(ValueError, match="film nodes"):  # refused before any file is changed
-        RunWriter(tmp_path, MPI.COMM_WORLD, scene_dict(True), r[::2], True, EXTRA, resume=True)
+        RunWriter(tmp_path, MPI.COMM_WORLD, writer_scene(True), r[::2], True, EXTRA, resume=True)
     assert load_run(tmp_path).series["t"].size == 6
 
 

@@ -17,7 +17,7 @@ def synthetic_run(path, slab_fields, two_phase: bool, n: int = 20, name: str = "
     """A run whose front advances and whose gap narrows near the rim, like a choking cell."""
     r, u, p_s = slab_fields
     law = "syringe" if two_phase else "single-phase"
-    scene = Scene.from_dict({"name": name, "injection": {"law": law, "p_a": 559.0}}).to_dict()
+    scene = Scene.from_dict({"name": name, "injection": {"law": law, "p_a": 559.0}})
     with RunWriter(path, MPI.COMM_WORLD, scene, r, two_phase) as w:
         for k in range(n):
             t = 0.1 * (k + 1)

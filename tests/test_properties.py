@@ -32,7 +32,7 @@ from femcell.config.scene import (
 )
 from femcell.io.output import to_json
 from femcell.io.results import load_run
-from femcell.stepping.stepper import run
+from femcell.simulation import run
 
 SECTIONS = {"cell": Cell, "injection": Injection, "bubble": Bubble}
 SECTIONS.update(numerics=Numerics, stopping=Stopping, output=Output)
@@ -248,7 +248,7 @@ def kill_and_resume(tmp_path, kill_step: int, checkpoint_every: int, reference) 
 
 @pytest.fixture(scope="module")
 def kill_reference():
-    return run(load_scene("two-phase", KILL_SCENE), None, progress=False)["series"]
+    return run(load_scene("two-phase", KILL_SCENE), None, progress=False).series
 
 
 @settings(max_examples=3, deadline=None, database=None)

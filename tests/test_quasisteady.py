@@ -9,7 +9,7 @@ import pytest
 from femcell.cli import main
 from femcell.config.scene import load_scene
 from femcell.coupling.model import Model
-from femcell.stepping.stepper import Stepper
+from femcell.stepping.engine import Stepper
 from femcell.studies.quasisteady import FluxStudy, max_flux, pressure_branch, quasi_steady_model
 
 COARSE = ["numerics.h_surface=0.2"]

@@ -19,8 +19,8 @@ from femcell.cli import main
 from femcell.config.scene import load_scene, parse_override
 from femcell.io.results import load_checkpoint, load_run
 from femcell.io.rundir import RunDirError, check_resume, scene_hash
+from femcell.simulation import Simulation, run
 from femcell.stepping.observers import RunObserver
-from femcell.stepping.stepper import run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # A coarse, short two-phase run (about 40 steps) with frequent checkpoints.
@@ -46,11 +46,11 @@ class StopAfter(RunObserver):
     def __init__(self, steps: int, crash: bool = False):
         self.steps, self.crash = steps, crash
 
-    def on_start(self, stepper) -> None:
-        self.stepper = stepper
+    def on_start(self, start) -> None:
+        self.start = start
 
     def stop_requested(self) -> str | None:
-        if self.stepper.steps < self.steps:
+        if self.start.accepted_steps() < self.steps:
             return None
         if self.crash:
             raise Crash
@@ -65,7 +65,7 @@ def quick_scene(*extra: str):
 @pytest.fixture(scope="module")
 def reference():
     """The uninterrupted quick run, in memory."""
-    return run(quick_scene(), None, progress=False)["series"]
+    return run(quick_scene(), None, progress=False).series
 
 
 def assert_same_series(out_dir, reference, rtol=1e-10):
@@ -147,8 +147,8 @@ def test_finished_run_resumes_to_itself(tmp_path, capsys):
         err = capsys.readouterr().err
         assert "already finished (escaped" in err and "nothing to do" in err
     assert files_of(out) == before
-    again = run(load_scene(out / "scene.toml"), out, progress=False, resume=True)
-    assert again["already_finished"] and again["outcome"] == "escaped"
+    again = Simulation(load_scene(out / "scene.toml"), out, progress=False, resume=True)
+    assert again.already_finished and again.run().outcome == "escaped"
     assert files_of(out) == before
 
 

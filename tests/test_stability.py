@@ -13,9 +13,10 @@ import pytest
 
 from femcell.config.scene import load_scene
 from femcell.io.output import RunWriter
-from femcell.io.results import load_checkpoint, load_run
+from femcell.io.results import load_checkpoint
+from femcell.simulation import run
+from femcell.stepping.engine import EVENT_TOL
 from femcell.stepping.pinch import PINCH_GAP, PINCH_REACH, PinchWatch
-from femcell.stepping.stepper import EVENT_TOL, run
 from femcell.studies.travelling import strip_for, wave_branch, wave_solution
 
 COARSE = ["numerics.h_surface=0.2"]
@@ -26,9 +27,8 @@ JUMP_VOLUME_TOL = 5e-3
 
 
 def run_case(out, scene: str, *overrides: str) -> dict:
-    summary = run(load_scene(scene, [*COARSE, *overrides]), out, progress=False)
-    summary["diagnostics"] = load_run(out).diagnostics
-    return summary
+    result = run(load_scene(scene, [*COARSE, *overrides]), out, progress=False)
+    return {**result.summary, "series": result.series, "diagnostics": result.diagnostics}
 
 
 def check_run(summary: dict, outcome: str, volume_tol: float = VOLUME_TOL) -> None:
@@ -52,7 +52,7 @@ def test_choke_lands_on_the_floor_with_a_loose_tolerance(tmp_path):
 def test_an_event_crossed_too_far_is_reported(tmp_path, monkeypatch):
     """The warning when no shorter step lands on the criterion (here: landing switched off)
     names the event and by how much its threshold was crossed; it used to be silent."""
-    import femcell.stepping.stepper as stepper
+    import femcell.stepping.engine as stepper
 
     monkeypatch.setattr(stepper, "LANDING_TRIES", 0)
     summary = run_case(tmp_path, "choke", "numerics.step_tol=0.1")
@@ -200,7 +200,7 @@ def test_pinch_watch_round_trips_through_a_checkpoint(tmp_path):
     steps = list(full.rows)  # (t, R, Rdot, b, r) of six closing steps
     watch = PinchWatch(scene, r)
     watch.rows.extend(steps[:3])  # checkpointed three steps before the failure
-    writer = RunWriter(tmp_path, None, scene.to_dict(), r, True)
+    writer = RunWriter(tmp_path, None, scene, r, True)
     writer.checkpoint({"t": 0.125, **watch.checkpoint()})
     resumed, old = PinchWatch(scene, r), PinchWatch(scene, r)
     resumed.restore(load_checkpoint(tmp_path))
@@ -239,6 +239,6 @@ def test_tight_step_tolerance_converges_at_the_round_off_floor(tmp_path):
         load_scene("choke", ["bubble.Rinit=11", "numerics.step_tol=2e-5", "stopping.t_end=0.01"]),
         tmp_path,
         progress=False,
-    )
+    ).summary
     assert summary["outcome"] == "t_end", summary["message"]
     assert summary["t_final"] == pytest.approx(0.01)

@@ -12,11 +12,12 @@ from femcell.config.scene import Output, load_scene
 from femcell.coupling.model import Model
 from femcell.coupling.predictor import deviation, extrapolate
 from femcell.io.results import load_run
+from femcell.simulation import run
 from femcell.stepping.control import StepControl, StepRejected
+from femcell.stepping.engine import Stepper
 from femcell.stepping.events import EventDetector
 from femcell.stepping.observers import RunObserver
 from femcell.stepping.schedule import OutputSchedule
-from femcell.stepping.stepper import Stepper, run
 
 COARSE = ["numerics.h_surface=0.2"]
 
@@ -117,7 +118,7 @@ def test_newton_failure_is_reported_and_no_nan_written(tmp_path):
     scene = load_scene(
         "single-phase", [*COARSE, "numerics.snes_max_it=1", "numerics.max_retries=2"]
     )
-    summary = run(scene, tmp_path, progress=False)
+    summary = run(scene, tmp_path, progress=False).summary
     assert summary["outcome"] == "failed"
     assert "DIVERGED_MAX_IT" in summary["message"]
     saved = json.loads((tmp_path / "summary.json").read_text())
@@ -128,7 +129,7 @@ def test_newton_failure_is_reported_and_no_nan_written(tmp_path):
 
 def test_run_writes_the_output_contract(tmp_path):
     scene = load_scene("single-phase", [*COARSE, "stopping.t_end=0.05"])
-    summary = run(scene, tmp_path, progress=False)
+    summary = run(scene, tmp_path, progress=False).summary
     assert summary["outcome"] == "t_end"
     header = (tmp_path / "series.csv").read_text().splitlines()[0]
     assert header == "t,R,Rdot,p_b,Q,b_min,r_bmin"
@@ -152,12 +153,10 @@ def test_resume_continues_the_same_run(tmp_path):
         progress=False,
         resume=True,
     )
-    assert resumed["outcome"] == "t_end"
+    assert resumed.outcome == "t_end"
     t = load_run(tmp_path).series["t"]
     assert np.all(np.diff(t) > 0) and t[-1] == pytest.approx(0.2)
-    assert load_run(tmp_path).series["p_b"][-1] == pytest.approx(
-        full["series"]["p_b"][-1], rel=1e-3
-    )
+    assert load_run(tmp_path).series["p_b"][-1] == pytest.approx(full.series["p_b"][-1], rel=1e-3)
 
 
 # -- the pieces of the stepper, one by one ---------------------------------------------------
@@ -186,19 +185,19 @@ def test_step_control_constants_act_as_documented():
 
 def test_events_in_order_of_precedence():
     scene = load_scene("single-phase", ["stopping.steady_tol=1e-3", "stopping.t_end=1.0"])
-    ev = EventDetector(scene)
+    ev = EventDetector.for_scene(scene)
     b = np.ones(4)
     assert ev.detect(0.1, 0.0, b * 0.04, b, 0.1) == "choked"
     assert ev.STEADY_SPAN == 0.5  # below steady_tol over a span of time, not a step count
     for k in range(1, 5):  # steps of 0.1 from t = 0: still 0.1 short of the span at t = 0.4
         assert ev.detect(0.1 * k, 0.0, b, b + 1e-5, 0.1) is None
     assert ev.detect(0.5, 0.0, b, b + 1e-5, 0.1) == "steady"
-    long_step = EventDetector(scene)  # one step as long as the span suffices (BDF2's steps)
+    long_step = EventDetector.for_scene(scene)  # one step as long as the span (BDF2's steps)
     assert long_step.detect(0.6, 0.0, b, b + 1e-5, 0.5) == "steady"
-    assert EventDetector(scene).detect(0.6, 0.0, b, b + 1e-5, 0.49) is None
+    assert EventDetector.for_scene(scene).detect(0.6, 0.0, b, b + 1e-5, 0.49) is None
     assert ev.detect(0.6, 0.0, b, b + 1.0, 0.1) is None and ev.steady_count == 0
     assert ev.detect(1.0 - 1e-13, 0.0, b, b + 1.0, 0.1) == "t_end"
-    two = EventDetector(load_scene("two-phase"))
+    two = EventDetector.for_scene(load_scene("two-phase"))
     assert two.detect(0.1, 19.95, b, b, 0.1) == "escaped"
     assert two.detect(0.1, 10.0, b, b, 0.1) is None  # a moving front is never steady
 

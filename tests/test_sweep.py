@@ -12,7 +12,7 @@ import pytest
 
 from femcell.config.scene import load_scene
 from femcell.io.results import load_run
-from femcell.stepping.stepper import run
+from femcell.simulation import run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -55,8 +55,8 @@ def test_sweep_runs_each_variant_like_a_serial_run(tmp_path):
             None,
             progress=False,
         )
-        assert np.allclose(data.series["R"], serial["series"]["R"], rtol=1e-10)
-        assert float(row["b_min_final"]) == pytest.approx(serial["series"]["b_min"][-1])
+        assert np.allclose(data.series["R"], serial.series["R"], rtol=1e-10)
+        assert float(row["b_min_final"]) == pytest.approx(serial.series["b_min"][-1])
 
 
 def test_sweep_rejects_a_bad_value_before_running(tmp_path, capsys):

@@ -9,7 +9,7 @@ from femcell.config.scene import load_scene
 from femcell.coupling.model import Model, mesh_params
 from femcell.io.results import load_run
 from femcell.physics.front import BubbleClosure, InletClosure
-from femcell.stepping.stepper import run
+from femcell.simulation import run
 
 COARSE = ["numerics.h_surface=0.2"]
 
@@ -27,7 +27,7 @@ def rigid_errors(Q0: float) -> tuple[float, float]:
             "stopping.escape_gap=9.9",
         ],
     )
-    s = run(scene, None, progress=False)["series"]
+    s = run(scene, None, progress=False).series
     R, t, pb = s["R"], s["t"], s["p_b"]
     sel = (R > 2) & (R < 10)
     assert sel.sum() > 10 and R[-1] > 10
@@ -55,7 +55,7 @@ def test_gas_volume_with_films_is_conserved_every_step(tmp_path):
     incompressible slab; its discrete value comes from the quadrature of the singular forcing:
     ~1e-4 at h = 0.2, ~2e-6 at h = 0.1)."""
     scene = load_scene("two-phase-st", [*COARSE, "stopping.t_end=0.3"])
-    summary = run(scene, tmp_path, progress=False)
+    summary = run(scene, tmp_path, progress=False).summary
     data = load_run(tmp_path)
     assert summary["outcome"] == "t_end"
     d = data.diagnostics

@@ -149,8 +149,7 @@ def test_summary_json_holds_the_si_conversion(experiment, tmp_path):
     from femcell.io.output import RunWriter, StepRecord
     from femcell.io.results import load_run
 
-    scene = experiment.to_dict()
-    with RunWriter(tmp_path, MPI.COMM_WORLD, scene, np.linspace(0, 4, 5), True) as w:
+    with RunWriter(tmp_path, MPI.COMM_WORLD, experiment, np.linspace(0, 4, 5), True) as w:
         w.write_step(StepRecord(0.5, 1.0, 1.0, 2.0, 7.0, 0.9, 3.9, 0.1, 2, 0.0, 7.0))
         w.finish({"outcome": "escaped"})
     summary = load_run(tmp_path).summary

@@ -17,8 +17,11 @@ def register(sub) -> None:
 
 
 def cmd_export(args) -> int:
-    from ..io.export import export_run
+    from ..config.scene import SceneError
+    from ..io.run_result import load
 
-    for path in export_run(args.run, args.format, args.out, si=args.si):
+    if not (args.run / "series.csv").is_file():
+        raise SceneError(f"{str(args.run)!r} is not a run directory (no series.csv)")
+    for path in load(args.run).export(args.format, args.out, si=args.si):
         print(path)
     return 0

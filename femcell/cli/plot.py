@@ -20,11 +20,13 @@ def register(sub) -> None:
 
 def cmd_plot(args) -> int:
     from ..config.scene import SceneError
-    from ..io.plotting import save_run_animations, save_run_plots
+    from ..io.plotting import save_run_animations
+    from ..io.run_result import load
 
     if not args.run.is_dir():
         raise SceneError(f"{str(args.run)!r} is not a run directory")
-    for path in save_run_plots(args.run, slab=not args.no_slab):
+    what = ("series", "profiles") if args.no_slab else ("series", "profiles", "slab")
+    for path in load(args.run).plot(what):
         print(path)
     if args.animate:
         for path in save_run_animations(args.run, args.format, slab=not args.no_slab):

@@ -66,36 +66,49 @@ def _overrides(texts):
     return [parse_override(t) for t in texts]
 
 
-def _report(name: str, scene, summary: dict, out: Path, stop) -> int:
+def _report(name: str, result, ended_on_restore: bool, out: Path, stop) -> int:
     """The closing line: the answer on stdout, an interruption or failure on stderr; returns
     the exit status."""
-    from ..config.units import si_summary
-
-    si = si_summary({"scene": scene.to_dict(), "t_final": summary["t_final"]}).get("si")
-    seconds = f" ({si['t_final_s']:.4g} s)" if si else ""  # an SI scene: also in seconds
+    summary = result.summary
+    si = summary.get("si")  # an SI scene: the writer recorded t_final in seconds too
+    seconds = f" ({si['t_final_s']:.4g} s)" if si and "t_final_s" in si else ""
     where = f"at t = {summary['t_final']:.6g}{seconds} after {summary['steps']} steps"
-    if summary.get("ended_on_restore"):  # killed after its final checkpoint: only recorded
+    if ended_on_restore:  # killed after its final checkpoint: only recorded
         why = f": {summary['message']}" if summary.get("message") else ""
         print(
-            f"femcell run: {out} had already ended ({summary['outcome']} {where}{why}) when it"
+            f"femcell run: {out} had already ended ({result.outcome} {where}{why}) when it"
             " was stopped; outcome recorded, nothing computed",
             file=sys.stderr,
         )
-        return EXIT_FAILED if summary["outcome"] == "failed" else EXIT_OK
-    if summary["outcome"] == "interrupted":
+        return EXIT_FAILED if result.outcome == "failed" else EXIT_OK
+    if result.outcome == "interrupted":
         print(
             f"femcell run: {summary['message']} {where}; checkpoint written; continue with"
             f" `femcell run --out {out} --resume`",
             file=sys.stderr,
         )
         return stop.exit_status
-    if summary["outcome"] == "failed":
+    if result.outcome == "failed":
         print(f"femcell run: failed {where}: {summary['message']}", file=sys.stderr)
         return EXIT_FAILED
-    print(f"{name}: {summary['outcome']} {where}; results in {out}")
+    print(f"{name}: {result.outcome} {where}; results in {out}")
     if summary.get("message"):
         print(f"  {summary['message']}", file=sys.stderr)
     return EXIT_OK
+
+
+def _already_finished(out: Path, result, rank0: bool) -> int:
+    """A resumed run that had finished: nothing to do (a failure at a step fails again)."""
+    done = result.summary
+    failed = done["outcome"] == "failed"  # at a step: the same step would fail again
+    why = f": {done.get('message')}" if failed else ""
+    if rank0:
+        print(
+            f"femcell run: {out} already finished ({done['outcome']} at t ="
+            f" {done['t_final']:.6g} after {done['steps']} steps{why}); nothing to do",
+            file=sys.stderr,
+        )
+    return EXIT_FAILED if failed else EXIT_OK
 
 
 def _launcher_rank() -> int:
@@ -120,7 +133,7 @@ def _run_reduced(scene, out, quiet: bool) -> int:
 
 
 def cmd_run(args) -> int:
-    from ..io.rundir import check_out_dir, check_resume
+    from ..io.rundir import check_out_dir
 
     check_out_dir(args.out, args.resume, args.overwrite)
     scene = _scene(args)
@@ -129,29 +142,22 @@ def cmd_run(args) -> int:
     from mpi4py import MPI
 
     from ..io.output import OutputError
-
-    rank0 = MPI.COMM_WORLD.rank == 0
-    if args.resume:
-        done = check_resume(args.out, scene).finished  # a refusal here writes nothing
-        if done is not None:
-            failed = done["outcome"] == "failed"  # at a step: the same step would fail again
-            why = f": {done.get('message')}" if failed else ""
-            if rank0:
-                print(
-                    f"femcell run: {args.out} already finished ({done['outcome']} at t ="
-                    f" {done['t_final']:.6g} after {done['steps']} steps{why}); nothing to do",
-                    file=sys.stderr,
-                )
-            return EXIT_FAILED if failed else EXIT_OK
-
-    from ..stepping.stepper import run
+    from ..simulation import Simulation
     from .signals import SignalStop
 
+    rank0 = MPI.COMM_WORLD.rank == 0
     with SignalStop() as stop:
-        try:
-            summary = run(
-                scene, args.out, progress=not args.quiet, resume=args.resume, observers=[stop]
+        try:  # a refused resume (RunDirError) is raised before anything is built or written
+            sim = Simulation(
+                scene,
+                args.out,
+                progress=False if args.quiet else None,
+                resume=args.resume,
+                observers=[stop],
             )
+            if sim.already_finished:
+                return _already_finished(args.out, sim.result(), rank0)
+            result = sim.run()
         except OutputError as exc:
             if rank0:
                 print(f"femcell run: failed: {exc}", file=sys.stderr)
@@ -160,9 +166,10 @@ def cmd_run(args) -> int:
             if rank0:
                 print("femcell run: interrupted during set-up; no step taken", file=sys.stderr)
             return 128 + signal.SIGINT
-    code = _report(scene.name or str(args.scene), scene, summary, args.out, stop) if rank0 else 0
+    name = scene.name or str(args.scene)
+    code = _report(name, result, sim.ended_on_restore, args.out, stop) if rank0 else 0
     code = MPI.COMM_WORLD.bcast(code)
-    if args.plots and rank0 and summary["outcome"] != "failed":
+    if args.plots and rank0 and result.outcome != "failed":
         from ..io.plotting import save_run_plots
 
         for path in save_run_plots(args.out, slab=MPI.COMM_WORLD.size == 1):

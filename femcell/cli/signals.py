@@ -1,7 +1,7 @@
 """SIGINT and SIGTERM as a request to stop a run between steps (``femcell run``).
 
 While a :class:`SignalStop` is active, the first SIGINT or SIGTERM is only recorded; the
-stepper asks it between steps (:meth:`SignalStop.stop_requested`), ends the run after the
+step engine asks it between steps (:meth:`SignalStop.stop_requested`), ends the run after the
 current step with the outcome "interrupted" (a checkpoint written, the summary's message
 naming the signal), and the command exits with 128 + the signal number. A second signal exits
 at once: the rows written so far stay whole and a resume restarts from the last checkpoint.
@@ -42,8 +42,8 @@ class SignalStop(RunObserver):
             if signal.getsignal(s) != self._handle:
                 self._old.setdefault(s, signal.signal(s, self._handle))
 
-    def on_start(self, stepper) -> None:
-        self.comm = stepper.comm
+    def on_start(self, start) -> None:
+        self.comm = start.comm
         self._install()
 
     def stop_requested(self) -> str | None:

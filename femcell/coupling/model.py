@@ -25,7 +25,7 @@ from ..fem.mesh import DEFAULT_CACHE, MeshParams, create_mesh
 from ..fem.slab import Slab
 from ..physics.film import Film
 from ..physics.front import BubbleClosure, InletClosure, QuasiSteadyClosure, film_factor
-from ..physics.gas import injection_law
+from ..physics.gas import InjectionLaw, injection_law
 from ..physics.singular import RHO_MAX
 from ..physics.state import CoupledState, Scalars
 from .problem import CoupledProblem
@@ -91,7 +91,7 @@ def mesh_params(scene: Scene, band: tuple[float, float] | None = None) -> MeshPa
 
 @dataclass
 class Model:
-    """A scene's mesh, slab, film and coupled problem."""
+    """A scene's mesh, slab, film, coupled problem and injection law."""
 
     scene: Scene
     slab: Slab
@@ -101,6 +101,13 @@ class Model:
     #: (r0, r1) of the surface layer that follows the front, None: no band (the whole surface).
     band: tuple[float, float] | None = None
     cache_dir: object = DEFAULT_CACHE  # the mesh cache, for rebuilds on a moved band
+    #: The injection law, built once from the scene: it owns Q0, p_a and V0 (the closure, the
+    #: volume ledger and the events read them off it, not off the scene).
+    law: InjectionLaw | None = None
+
+    def __post_init__(self) -> None:
+        if self.law is None:
+            self.law = scene_law(self.scene)
 
     @classmethod
     def from_scene(
@@ -122,7 +129,8 @@ class Model:
         """
         timings = {}
         t0 = time.perf_counter()
-        closure = closure or default_closure(scene)
+        law = scene_law(scene)
+        closure = closure or default_closure(scene, law)
         if not front_band_width(scene):
             band = None
         elif band is None:  # around the front: the initial one, or a quasi-steady study's
@@ -157,18 +165,18 @@ class Model:
         )
         timings["compliance"] = slab.timings.compliance
         timings["problem"] = time.perf_counter() - t0
-        return cls(scene, slab, film, problem, timings, band, cache_dir)
+        return cls(scene, slab, film, problem, timings, band, cache_dir, law)
 
     # -- states -----------------------------------------------------------------------------
     def initial_state(self) -> CoupledState:
         """t = 0: undeformed slab (w = 0), so no pressure load yet (p = 0); R = Rinit."""
-        sc, N = self.scene, self.film.N
-        R = float(sc.bubble.Rinit if sc.two_phase else sc.cell.r_inlet)
-        s = Scalars(R=R, Q=float(sc.injection.Q0 if not sc.compressible else 0.0))
-        if sc.two_phase:
+        sc, N, law = self.scene, self.film.N, self.law
+        R = float(sc.bubble.Rinit if law.two_phase else sc.cell.r_inlet)
+        s = Scalars(R=R, Q=float(law.Q0 if not law.compressible else 0.0))
+        if law.two_phase:
             # a rigid-cell estimate of the initial front speed helps the first Newton solve
             omega = self.film.flux_weight(np.array([R]))[0]
-            s = s.replace(Rdot=float(sc.injection.Q0 / omega))
+            s = s.replace(Rdot=float(law.Q0 / omega))
         return CoupledState(t=0.0, p=np.zeros(N), scalars=s, w=np.zeros(N))
 
     def gap(self, state: CoupledState) -> np.ndarray:
@@ -212,9 +220,16 @@ class Model:
         return u, p
 
 
-def default_closure(scene: Scene):
-    law = injection_law(scene)
-    if not scene.two_phase:
+def scene_law(scene: Scene) -> InjectionLaw:
+    """The injection law of a scene (its ``[injection]`` section and resolved V0)."""
+    return injection_law(scene.injection, scene.V0)
+
+
+def default_closure(scene: Scene, law: InjectionLaw | None = None):
+    """The scene's closure at the inlet (single phase) or the front, with its injection law
+    (default: built from the scene)."""
+    law = scene_law(scene) if law is None else law
+    if not law.two_phase:
         return InletClosure(scene.cell.r_inlet, law)
     b = scene.bubble
     return BubbleClosure(b.Gamma, b.C, b.H, law)

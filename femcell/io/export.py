@@ -16,10 +16,14 @@ With ``si`` the coordinates are in metres (scale d), the displacement in metres 
 gap scale: the paper scales deflections with b0, not d) and the solid pressure in pascals
 (scale G b0/d); ``series_si.csv`` gets the run's series in SI units (columns named with their
 unit, e.g. ``t_s``, ``p_b_Pa``). ``si`` needs a run of a scene given in SI units.
+
+:func:`export_run` reads a run directory; :func:`export_fields` writes any stored fields (an
+in-memory run's final ones, :meth:`femcell.io.run_result.RunResult.export`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -27,9 +31,9 @@ import numpy as np
 from femcell.config.scene import SceneError
 from femcell.config.units import PhysicalParameters, si_series
 from femcell.io.fields import FieldGrid, FieldSeries
-from femcell.io.results import load_run, read_csv
+from femcell.io.results import load_summary, read_csv
 
-__all__ = ["FORMATS", "export_run"]
+__all__ = ["FORMATS", "export_fields", "export_run"]
 
 # meshio format name -> file extension (formats that store triangle6 with point data).
 FORMATS = {
@@ -42,11 +46,11 @@ FORMATS = {
 }
 
 
-def _physical(run_dir: Path) -> PhysicalParameters:
-    physical = load_run(run_dir).summary.get("scene", {}).get("physical")
+def _physical(scene: Mapping, where: str) -> PhysicalParameters:
+    physical = scene.get("physical")
     if not physical:
         raise SceneError(
-            f"{run_dir}: --si needs a run of a scene with a [physical] table (SI inputs)"
+            f"{where}: --si needs a run of a scene with a [physical] table (SI inputs)"
         )
     return PhysicalParameters(**{k: v for k, v in physical.items() if v is not None})
 
@@ -77,13 +81,11 @@ def _write_pvd(path: Path, entries: list[tuple[float, str]]) -> None:
     )
 
 
-def _export_fields(run_dir: Path, fmt: str, out: Path, phys) -> list[Path]:
+def _write_fields(
+    steps: Sequence[tuple[float, FieldGrid]], fmt: str, out: Path, phys
+) -> list[Path]:
     import meshio
 
-    source = run_dir / "fields.xdmf"
-    if not source.is_file():
-        raise SceneError(f"{source} is missing (a run writes it every few steps)")
-    steps = _read_series(source)
     time_scale = 1.0 if phys is None else phys.time_scale
     if fmt == "xdmf":  # femcell's own layout: one grid per time, one mesh per band (io/fields.py)
         path = out / "fields.xdmf"
@@ -107,8 +109,7 @@ def _export_fields(run_dir: Path, fmt: str, out: Path, phys) -> list[Path]:
     return written
 
 
-def _export_series(run_dir: Path, out: Path, phys: PhysicalParameters) -> Path:
-    columns = read_csv(run_dir / "series.csv")
+def _export_series(columns: Mapping[str, np.ndarray], out: Path, phys: PhysicalParameters) -> Path:
     converted = si_series(phys.si(), columns)
     path = out / "series_si.csv"
     names = [converted[name][0] for name in columns]
@@ -132,12 +133,52 @@ def export_run(
         The paths written.
     """
     run_dir = Path(run_dir)
-    if fmt not in FORMATS:
-        raise SceneError(f"--format {fmt!r}: must be one of {', '.join(FORMATS)}")
-    phys = _physical(run_dir) if si else None
+    _check_format(fmt)
+    scene = load_summary(run_dir).get("scene", {}) if si else {}
+    phys = _physical(scene, str(run_dir)) if si else None
     out = Path(out_dir) if out_dir is not None else run_dir / f"export-{fmt}{'-si' if si else ''}"
     out.mkdir(parents=True, exist_ok=True)
-    written = _export_fields(run_dir, fmt, out, phys)
+    source = run_dir / "fields.xdmf"
+    if not source.is_file():
+        raise SceneError(f"{source} is missing (a run writes it every few steps)")
+    written = _write_fields(_read_series(source), fmt, out, phys)
     if phys is not None:
-        written.append(_export_series(run_dir, out, phys))
+        written.append(_export_series(read_csv(run_dir / "series.csv"), out, phys))
     return written
+
+
+def export_fields(
+    steps: Sequence[tuple[float, FieldGrid]],
+    fmt: str,
+    out_dir: str | Path,
+    *,
+    scene: Mapping | None = None,
+    series: Mapping[str, np.ndarray] | None = None,
+    si: bool = False,
+) -> list[Path]:
+    """Write stored fields, (t, grid) pairs, in another format (see the module docstring).
+
+    Args:
+        steps: The fields, e.g. an in-memory run's final ones.
+        fmt: One of ``FORMATS``.
+        out_dir: Where to write.
+        scene: The run's scene dict (``Scene.to_dict()``); needed with ``si``.
+        series: The run's series; with ``si`` also written as ``series_si.csv``.
+        si: Convert to SI units.
+
+    Returns:
+        The paths written.
+    """
+    _check_format(fmt)
+    phys = _physical(scene or {}, "the run") if si else None
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = _write_fields(steps, fmt, out, phys)
+    if phys is not None and series is not None:
+        written.append(_export_series(series, out, phys))
+    return written
+
+
+def _check_format(fmt: str) -> None:
+    if fmt not in FORMATS:
+        raise SceneError(f"--format {fmt!r}: must be one of {', '.join(FORMATS)}")

@@ -28,18 +28,15 @@ after it the writer writes nothing but the final summary.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import datetime
 import errno
 import io
 import json
 import math
-import os
-import sys
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -50,182 +47,39 @@ from mpi4py import MPI
 from femcell import __version__
 from femcell.config.scene import Scene
 from femcell.config.units import si_summary
+from femcell.io.durable import (
+    OutputError,
+    RowFiles,
+    ensure_space,
+    h5_errors,
+    overwrite_in_place,
+    replace_atomically,
+)
 from femcell.io.fields import append_run_fields, gather_fields, prune_run_fields, write_final_vtu
+from femcell.io.jsonio import to_json
 from femcell.io.results import SERIES_COLUMNS, complete_rows, load_checkpoint, read_csv
-from femcell.io.rundir import SCENE_FILE, canonical_toml, clear_run_dir, scene_hash
+from femcell.io.rundir import SCENE_FILE, RunScene, clear_run_dir
+from femcell.stepping.observers import Profile, StepRecord
 
 __all__ = [
     "DIAGNOSTICS_COLUMNS",
     "OUTCOMES",
-    "OutputError",
+    "OutputError",  # re-exported from femcell.io.durable
     "SERIES_COLUMNS",  # re-exported from femcell.io.results
-    "Profile",
+    "Profile",  # re-exported from femcell.stepping.observers
     "RunWriter",
-    "StepRecord",
+    "StepRecord",  # re-exported from femcell.stepping.observers
     "load_checkpoint",  # re-exported from femcell.io.results
-    "to_json",
+    "to_json",  # re-exported from femcell.io.jsonio
 ]
 
 DIAGNOSTICS_COLUMNS = ("t", "dt", "newton_its", "volume_error", "Q_out")
 OUTCOMES = ("escaped", "diverged", "choked", "pinched", "steady", "t_end", "interrupted", "failed")
 
 
-@dataclass(frozen=True)
-class StepRecord:
-    """One accepted time step: a row of ``series.csv`` and one of ``diagnostics.csv``."""
-
-    t: float
-    R: float
-    Rdot: float
-    p_b: float
-    Q: float
-    b_min: float
-    r_bmin: float
-    dt: float
-    newton_its: int
-    volume_error: float
-    Q_out: float
-    extra: Mapping[str, float] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class Profile:
-    """Film profiles on the bottom nodes at time ``t``; ``R`` and ``m`` only for two-phase runs."""
-
-    t: float
-    b: np.ndarray
-    p: np.ndarray
-    w: np.ndarray
-    R: float | None = None
-    m: np.ndarray | None = None
-
-
 def _finite(what: str, value: Any) -> None:
     if not np.all(np.isfinite(np.asarray(value, dtype=float))):
         raise ValueError(f"{what} is not finite: {value!r}")
-
-
-_INF = "\u0000femcell:inf:{}\u0000"  # placeholders that to_json turns into +-1e999
-
-
-def _jsonable(obj: Any) -> Any:
-    """Plain JSON types: numpy unwrapped, paths as strings, NaN as None, inf as a placeholder."""
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple | np.ndarray):
-        return [_jsonable(v) for v in obj]
-    obj = obj.item() if isinstance(obj, np.generic) else obj
-    if isinstance(obj, Path):
-        return str(obj)
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None if math.isnan(obj) else _INF.format("+" if obj > 0 else "-")
-    return obj
-
-
-def to_json(data: Any, indent: int | None = 2) -> str:
-    """Standard JSON that reads back to the same numbers: inf as ``1e999`` (see the module
-    docstring), NaN as ``null``."""
-    text = json.dumps(_jsonable(data), indent=indent, allow_nan=False)
-    for sign, literal in (("+", "1e999"), ("-", "-1e999")):
-        text = text.replace(json.dumps(_INF.format(sign)), literal)
-    return text
-
-
-class OutputError(OSError):
-    """Writing a result file failed (typically: no space left on device)."""
-
-    def __str__(self) -> str:
-        return str(self.strerror)
-
-
-def _output_error(path: Path, exc: BaseException) -> OutputError:
-    code = getattr(exc, "errno", None)
-    if code in (errno.ENOSPC, errno.EDQUOT) or "No space left" in str(exc):
-        return OutputError(errno.ENOSPC, f"no space left on device writing {path}")
-    return OutputError(code or errno.EIO, f"cannot write {path}: {exc}")
-
-
-def _ensure_space(path: Path, nbytes: int) -> None:
-    """Refuse an append that the file system has no room for (before HDF5 corrupts the file)."""
-    st = os.statvfs(path.parent)
-    free = st.f_bavail * st.f_frsize
-    if free < nbytes + 64 * 1024:
-        raise OutputError(
-            errno.ENOSPC,
-            f"no space left on device writing {path} ({free // 1024} KiB free,"
-            f" about {nbytes // 1024 + 64} KiB needed)",
-        )
-
-
-@contextlib.contextmanager
-def _h5_errors(path: Path):
-    """HDF5 write errors as OutputError; h5py reports a failed flush on close only as an
-    'Exception ignored' message (sys.unraisablehook), which this turns into the error."""
-    caught: list[BaseException] = []
-    hook = sys.unraisablehook
-    sys.unraisablehook = lambda u: caught.append(u.exc_value)
-    try:
-        yield
-    except OutputError:
-        raise
-    except (OSError, RuntimeError) as exc:
-        raise _output_error(path, exc) from None
-    finally:
-        sys.unraisablehook = hook
-    if caught:
-        raise _output_error(path, caught[0])
-
-
-def _replace_atomically(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise _output_error(path, exc) from None
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def _overwrite_in_place(path: Path, data: bytes) -> None:
-    """Overwrite an existing file's blocks (needs no free space when the file does not grow):
-    the last resort for the final summary on a full disk."""
-    try:
-        with open(path, "r+b") as fh:
-            fh.write(data)
-            fh.truncate()
-            fh.flush()
-            os.fsync(fh.fileno())
-    except OSError as exc:
-        raise _output_error(path, exc) from None
-
-
-class _RowFiles:
-    """Append handles on CSV files that add one whole row to each, or none at all."""
-
-    def __init__(self, paths: Sequence[Path]):
-        self.paths = list(paths)
-        self.fds = [os.open(p, os.O_WRONLY | os.O_APPEND) for p in self.paths]
-
-    def append(self, rows: Sequence[str]) -> None:
-        sizes = [os.fstat(fd).st_size for fd in self.fds]
-        for path, fd, row in zip(self.paths, self.fds, rows, strict=True):
-            data = row.encode()
-            try:
-                if os.write(fd, data) != len(data):  # a short write: the disk is full
-                    raise OSError(errno.ENOSPC, "short write")
-            except OSError as exc:
-                for fd_, size in zip(self.fds, sizes, strict=True):
-                    os.ftruncate(fd_, size)  # shrinking needs no space
-                raise _output_error(path, exc) from None
-
-    def close(self) -> None:
-        for fd in self.fds:
-            os.close(fd)
-        self.fds = []
 
 
 def _now() -> str:
@@ -240,9 +94,9 @@ def _start_csv(path: Path, columns: Sequence[str], t_resume: float | None) -> No
         csv.writer(buf, lineterminator="\n").writerows(
             [header, *(r for r in rows if float(r[0]) <= t_resume)]
         )
-        _replace_atomically(path, buf.getvalue().encode())
+        replace_atomically(path, buf.getvalue().encode())
     else:
-        _replace_atomically(path, (",".join(columns) + "\n").encode())
+        replace_atomically(path, (",".join(columns) + "\n").encode())
 
 
 class RunWriter:
@@ -256,7 +110,8 @@ class RunWriter:
     Args:
         out_dir: The run directory (created if missing).
         comm: The communicator of the run (None: COMM_WORLD).
-        scene_dict: The full non-dimensional scene, ``Scene.to_dict()``.
+        scene: The run's scene: a :class:`~femcell.config.scene.Scene`, or its
+            :class:`~femcell.io.rundir.RunScene` (the forms a run directory records, made once).
         r_nodes: Radii of the N bottom nodes the profiles live on.
         two_phase: Whether the run has a front (R, Rdot, m).
         diagnostics_extra: Names of extra ``diagnostics.csv`` columns (``StepRecord.extra``).
@@ -269,7 +124,7 @@ class RunWriter:
         self,
         out_dir: str | Path,
         comm: MPI.Comm | None,
-        scene_dict: dict,
+        scene: Scene | RunScene,
         r_nodes: np.ndarray,
         two_phase: bool,
         diagnostics_extra: Sequence[str] = (),
@@ -278,9 +133,12 @@ class RunWriter:
     ):
         self.dir = Path(out_dir)
         self.comm = MPI.COMM_WORLD if comm is None else comm
-        scene = Scene.from_dict(scene_dict)
-        self.scene = json.loads(to_json(scene_dict))
-        self.scene_toml, self.scene_hash = canonical_toml(scene), scene_hash(scene)
+        if isinstance(scene, Scene):
+            scene = RunScene.of(scene)
+        if not isinstance(scene, RunScene):
+            raise TypeError(f"scene must be a Scene or a RunScene, got {type(scene).__name__}")
+        self.scene = scene.data  # the JSON-ready dict of summary.json and profiles.h5
+        self.scene_toml, self.scene_hash = scene.toml, scene.hash
         self.r = np.array(r_nodes, dtype=float)
         if self.r.ndim != 1 or self.r.size < 2 or not np.all(np.isfinite(self.r)):
             raise ValueError(f"r_nodes must be a 1-D array of finite radii, got {self.r!r}")
@@ -292,7 +150,7 @@ class RunWriter:
             raise ValueError(f"diagnostics_extra: bad or duplicate column names {bad}")
         self.steps, self.t_last, self._fields_t = 0, None, None  # _fields_t: last XDMF time
         self._t0, self._started, self._finished = time.perf_counter(), _now(), False
-        self._files: _RowFiles | None = None
+        self._files: RowFiles | None = None
         self._broken: OutputError | None = None  # the first failed write: nothing more is tried
         if resume and t_resume is None and (self.dir / "checkpoint.npz").is_file():
             t_resume = load_checkpoint(self.dir).get("t")
@@ -341,15 +199,15 @@ class RunWriter:
             header = complete_rows(path, False)[0] if t_res is not None and path.is_file() else None
             if header is not None and tuple(header) != columns:
                 raise ValueError(f"{path}: header {header} does not match {list(columns)}")
-        _replace_atomically(self.dir / SCENE_FILE, self.scene_toml.encode())
+        replace_atomically(self.dir / SCENE_FILE, self.scene_toml.encode())
         self._open_profiles()
         for name, columns in csvs.items():
             _start_csv(self.dir / name, columns, t_res)
-        self._files = _RowFiles([self.dir / name for name in csvs])
+        self._files = RowFiles([self.dir / name for name in csvs])
         if t_res is not None:
             kept = read_csv(self.dir / "series.csv")["t"]
             self.steps, self.t_last = kept.size, (float(kept[-1]) if kept.size else None)
-            with _h5_errors(self.dir / "fields.h5"):
+            with h5_errors(self.dir / "fields.h5"):
                 self._fields_t = prune_run_fields(self.dir, t_res)  # field files: io/fields.py
         self._write_summary({"outcome": "running"})
 
@@ -357,7 +215,7 @@ class RunWriter:
         path = self.dir / "profiles.h5"
         names = ["t", "b", "p", "w"] + (["R", "m"] if self.two_phase else [])
         if self.t_resume is not None and path.is_file():
-            with _h5_errors(path), h5py.File(path, "a") as f:
+            with h5_errors(path), h5py.File(path, "a") as f:
                 if f["r"].shape != self.r.shape or not np.allclose(f["r"][:], self.r):
                     raise ValueError(
                         f"{path}: the stored profiles lie on {f['r'].shape[0]} film nodes, this"
@@ -373,7 +231,7 @@ class RunWriter:
                 f.attrs["scene"] = json.dumps(self.scene)
             return
         N, rows = self.r.size, max(1, min(64, 2**16 // self.r.size))  # chunks <= 512 KiB
-        with _h5_errors(path), h5py.File(path, "w") as f:
+        with h5_errors(path), h5py.File(path, "w") as f:
             f["r"] = self.r
             for name in names:
                 shape, chunks = ((0, N), (rows, N)) if name in "bpwm" else ((0,), (1024,))
@@ -391,11 +249,11 @@ class RunWriter:
         data.update(si_summary(data))  # SI scenes: scales, numbers and t_final in seconds
         path, text = self.dir / "summary.json", (to_json(data) + "\n").encode()
         try:
-            _replace_atomically(path, text)
+            replace_atomically(path, text)
         except OutputError:
             if not path.is_file():
                 raise
-            _overwrite_in_place(path, text)
+            overwrite_in_place(path, text)
 
     def write_step(self, rec: StepRecord) -> None:
         """Append one accepted step to ``series.csv`` and ``diagnostics.csv``.
@@ -449,9 +307,9 @@ class RunWriter:
         path = self.dir / "profiles.h5"
 
         def write() -> None:
-            with _h5_errors(path), h5py.File(path, "a") as f:
+            with h5_errors(path), h5py.File(path, "a") as f:
                 n = f["t"].shape[0]
-                _ensure_space(path, _new_chunk_bytes(f, values, n))
+                ensure_space(path, _new_chunk_bytes(f, values, n))
                 for name, value in values.items():
                     f[name].resize(n + 1, axis=0)
                     f[name][n] = value
@@ -465,8 +323,8 @@ class RunWriter:
 
         def guarded() -> None:
             nbytes = sum(a.nbytes for a in (grid.points, grid.cells, *grid.point_data().values()))
-            _ensure_space(self.dir / name, 2 * nbytes)
-            with _h5_errors(self.dir / name):
+            ensure_space(self.dir / name, 2 * nbytes)
+            with h5_errors(self.dir / name):
                 write()
 
         self._on_root(guarded)
@@ -517,7 +375,7 @@ class RunWriter:
         def write() -> None:
             buf = io.BytesIO()
             np.savez(buf, **arrays)
-            _replace_atomically(self.dir / "checkpoint.npz", buf.getvalue())
+            replace_atomically(self.dir / "checkpoint.npz", buf.getvalue())
             self._write_summary({"outcome": "running"})
 
         self._on_root(write)

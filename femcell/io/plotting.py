@@ -31,9 +31,13 @@ __all__ = [
     "plot_profiles",
     "plot_series",
     "plot_slab_field",
+    "save_plots",
     "save_run_animations",
     "save_run_plots",
 ]
+
+#: What :func:`save_plots` draws: the series, the gap and pressure profiles, the final slab.
+PLOTS = ("series", "profiles", "slab")
 
 LABELS = {
     "t": "$t$",
@@ -55,10 +59,18 @@ LABELS = {
 
 
 def _runs(runs) -> list[RunData]:
-    """RunData, run directories, or sequences of either, as a list of RunData."""
-    if isinstance(runs, RunData | str | Path):
+    """RunData, RunResults, run directories, or sequences of them, as a list of RunData."""
+    if isinstance(runs, RunData | str | Path) or hasattr(runs, "run_data"):
         runs = [runs]
-    return [run if isinstance(run, RunData) else load_run(run) for run in runs]
+    return [_run_data(run) for run in runs]
+
+
+def _run_data(run) -> RunData:
+    if isinstance(run, RunData):
+        return run
+    if hasattr(run, "run_data"):  # a RunResult (femcell.io.run_result)
+        return run.run_data()
+    return load_run(run)
 
 
 def _column(run: RunData, name: str) -> np.ndarray:
@@ -180,6 +192,11 @@ def _grid_from_functions(pv, u, p_s):
     grid = gather_fields(u, p_s)
     if grid is None:
         raise ValueError("plot_slab_field of Functions is serial; under MPI pass the run directory")
+    return _grid_from_fields(pv, grid)
+
+
+def _grid_from_fields(pv, grid):
+    """A :class:`~femcell.io.fields.FieldGrid` as a P2 UnstructuredGrid with its point data."""
     cells = np.hstack([np.full((grid.cells.shape[0], 1), 6), grid.cells]).ravel()
     types = np.full(grid.cells.shape[0], pv.CellType.QUADRATIC_TRIANGLE, dtype=np.uint8)
     out = pv.UnstructuredGrid(cells, types, grid.points)
@@ -251,7 +268,8 @@ def plot_slab_field(
 
     Args:
         source: A run directory (its ``fields_final.pvd``, or ``fields.xdmf`` when ``t`` is
-            given) or a pair (u, p_s) of dolfinx Functions (serial; under MPI each rank would
+            given), a :class:`~femcell.io.fields.FieldGrid` (e.g. an in-memory run's final
+            fields) or a pair (u, p_s) of dolfinx Functions (serial; under MPI each rank would
             render only its own part, so pass the directory instead).
         field: "displacement" (coloured by |u|) or "solid_pressure".
         t: For a directory: the time of the XDMF fields to show (nearest); None: the final state.
@@ -270,14 +288,19 @@ def plot_slab_field(
     import pyvista as pv
 
     pv.OFF_SCREEN = True
+    from femcell.io.fields import FieldGrid
+
     from_dir = isinstance(source, str | Path)
     if filename is None:
         filename = (Path(source) if from_dir else Path.cwd()) / f"slab_{field}.png"
     filename = Path(filename)
     with _vtk_quiet(pv):
-        grid = (
-            _grid_from_dir(pv, Path(source), t) if from_dir else _grid_from_functions(pv, *source)
-        )
+        if from_dir:
+            grid = _grid_from_dir(pv, Path(source), t)
+        elif isinstance(source, FieldGrid):
+            grid = _grid_from_fields(pv, source)
+        else:
+            grid = _grid_from_functions(pv, *source)
         when = "final state" if t is None and from_dir else ("" if t is None else f"t = {t:.4g}")
         fig = _slab_figure(pv, grid, field, when, None, warp, width)
     filename.parent.mkdir(parents=True, exist_ok=True)
@@ -433,28 +456,39 @@ def save_run_animations(out_dir: str | Path, fmt: str = "gif", slab: bool = True
 
 
 def save_run_plots(out_dir: str | Path, slab: bool = True, dpi: int = 150) -> list[Path]:
-    """Write the standard PNGs of a run into its directory.
-
-    ``series.png`` always; ``profiles_b.png`` and ``profiles_p.png`` if profiles were stored;
-    ``slab_displacement.png`` if ``slab`` and the final fields exist.
-
-    Args:
-        out_dir: The run directory.
-        slab: Also render the final slab displacement (imports pyvista).
-        dpi: Resolution of the matplotlib figures.
-
-    Returns:
-        The paths written.
-    """
+    """Write the standard PNGs of a run into its directory (:func:`save_plots`); the slab
+    (imports pyvista) only with ``slab`` and if the final fields exist. Returns the paths."""
     out_dir = Path(out_dir)
-    run = load_run(out_dir)
-    quantities = ("R", "p_b", "Q", "b_min") if run.two_phase else ("p_b", "Q", "b_min")
-    paths = [out_dir / "series.png"]
-    plot_series(run, quantities).savefig(paths[0], dpi=dpi)
-    if run.profiles and run.profiles["t"].size:
+    final = out_dir if (out_dir / "fields_final.pvd").is_file() else None
+    what = PLOTS if slab else PLOTS[:2]
+    return save_plots(load_run(out_dir), out_dir, what, dpi, final)
+
+
+def save_plots(
+    run: RunData,
+    out_dir: str | Path,
+    what: Sequence[str] = PLOTS,
+    dpi: int = 150,
+    slab_source=None,
+) -> list[Path]:
+    """Write the PNGs ``what`` (some of :data:`PLOTS`) asks for of ``run`` into ``out_dir``
+    (created if missing); returns their paths: ``series.png``; ``profiles_b.png`` and
+    ``profiles_p.png`` if profiles were stored; ``slab_displacement.png`` drawn from
+    ``slab_source`` (a run directory or a FieldGrid, :func:`plot_slab_field`) if given."""
+    unknown = sorted(set(what) - set(PLOTS))
+    if unknown:
+        raise ValueError(f"what = {unknown}: must be some of {', '.join(PLOTS)}")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    if "series" in what:
+        quantities = ("R", "p_b", "Q", "b_min") if run.two_phase else ("p_b", "Q", "b_min")
+        paths.append(out_dir / "series.png")
+        plot_series(run, quantities).savefig(paths[-1], dpi=dpi)
+    if "profiles" in what and run.profiles and run.profiles["t"].size:
         for q in ("b", "p"):
             paths.append(out_dir / f"profiles_{q}.png")
             plot_profiles(run, q).savefig(paths[-1], dpi=dpi)
-    if slab and (out_dir / "fields_final.pvd").is_file():
-        paths.append(plot_slab_field(out_dir, filename=out_dir / "slab_displacement.png"))
+    if "slab" in what and slab_source is not None:
+        paths.append(plot_slab_field(slab_source, filename=out_dir / "slab_displacement.png"))
     return paths

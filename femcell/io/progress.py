@@ -3,6 +3,8 @@
 * :class:`ProgressBar` observes accepted steps: on a terminal a tqdm bar of t against t_end with
   R (two-phase), b_min, the step size and tqdm's ETA; when stderr is not a terminal (a log file,
   a pipe, CI) one plain line every ``every_s`` seconds instead; nothing with ``quiet``.
+* :class:`ProgressPrinter`: what a run shows when stderr is not a terminal (a log, a notebook):
+  a header and then one line at most every few seconds.
 * :func:`quiet_compilers` keeps the form compiler's JIT chatter (``INFO:root: running build_ext``
   and the gcc command lines that setuptools logs while FFCx compiles a form) off stderr unless
   ``verbose``: ffcx installs a root logging handler and setuptools lowers the root level to
@@ -21,7 +23,9 @@ import sys
 import time
 from typing import IO, Any
 
-__all__ = ["ProgressBar", "quiet_compilers"]
+from ..stepping.observers import AcceptedStep, RunObserver, RunStart
+
+__all__ = ["ProgressBar", "ProgressPrinter", "quiet_compilers"]
 
 
 class _BelowWarning(logging.Filter):
@@ -128,18 +132,17 @@ class ProgressBar:
             self.stream.flush()
 
     # The run-observer protocol of femcell.stepping (every method optional there).
-    def on_start(self, stepper: Any) -> None:
+    def on_start(self, start: RunStart) -> None:
         """Before the first step: a header above the bar, and the bar at the start time (a
         resumed run starts where its checkpoint was)."""
         if self._bar is None:
             return
-        model, scene = stepper.model, stepper.scene
         self._bar.write(
-            f"femcell: {scene.name or 'scene'}: {model.slab.num_dofs} slab dofs,"
-            f" {model.film.N} film nodes",
+            f"femcell: {start.scene.name or 'scene'}: {start.slab_dofs} slab dofs,"
+            f" {start.film_nodes} film nodes",
             file=self.stream,
         )
-        self._bar.n = min(float(stepper.history[-1].t), self.t_end)
+        self._bar.n = min(float(start.t), self.t_end)
         self._bar.refresh()
 
     def on_step(self, step: Any) -> None:
@@ -168,3 +171,39 @@ class ProgressBar:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class ProgressPrinter(RunObserver):
+    """A header and then a progress line at most every ``every_s`` seconds (rank 0, stderr).
+
+    Args:
+        setup_s: Wall time of the set-up (mesh, slab, factorisation), for the header.
+    """
+
+    def __init__(self, setup_s: float, every_s: float = 2.0, stream=None):
+        self.setup_s, self.every_s = setup_s, every_s
+        self.stream = sys.stderr if stream is None else stream
+        self.last = 0.0
+
+    def on_start(self, start: RunStart) -> None:
+        self.active = start.comm.rank == 0
+        self.two_phase = start.two_phase
+        self.print(
+            f"femcell: {start.scene.name or 'scene'}: {start.slab_dofs} slab dofs, "
+            f"{start.film_nodes} film nodes, set-up {self.setup_s:.2f} s"
+        )
+
+    def on_step(self, step: AcceptedStep) -> None:
+        now = time.perf_counter()
+        if not (step.final or now - self.last > self.every_s):
+            return
+        self.last, rec = now, step.record
+        front = f" R={rec.R:.4g}" if self.two_phase else ""
+        self.print(
+            f"  step {step.index:5d}  t={rec.t:.5g}  dt={rec.dt:.2e}  b_min={rec.b_min:.4f}"
+            f"{front}  p_b={rec.p_b:.5g}  Q={rec.Q:.4g}  newton={rec.newton_its}"
+        )
+
+    def print(self, line: str) -> None:
+        if self.active:
+            print(line, file=self.stream, flush=True)

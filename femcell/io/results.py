@@ -28,6 +28,7 @@ __all__ = [
     "SERIES_COLUMNS",
     "complete_rows",
     "load_checkpoint",
+    "load_profiles",
     "load_run",
     "load_summary",
     "read_csv",
@@ -106,6 +107,17 @@ def load_summary(out_dir: str | Path) -> dict[str, Any]:
         raise ValueError(f"{path}: not valid JSON ({exc})") from None
 
 
+def load_profiles(out_dir: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """``profiles.h5`` of a run directory: its datasets by name and its attributes (``scene``
+    decoded); both empty if the file is missing. Works while the run is still writing.
+
+    Args:
+        out_dir: The run directory.
+    """
+    path = Path(out_dir) / "profiles.h5"
+    return _read_profiles(path) if path.is_file() else ({}, {})
+
+
 def _read_profiles(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     try:  # neither take nor wait for the lock of a writer that is still running
         f = h5py.File(path, "r", locking=False)
@@ -172,8 +184,8 @@ def load_run(out_dir: str | Path) -> RunData:
         out_dir: The run directory; it must hold at least ``series.csv``.
     """
     path = Path(out_dir)
-    diag, prof = path / "diagnostics.csv", path / "profiles.h5"
-    profiles, attrs = _read_profiles(prof) if prof.is_file() else ({}, {})
+    diag = path / "diagnostics.csv"
+    profiles, attrs = load_profiles(path)
     return RunData(
         path,
         read_csv(path / "series.csv"),

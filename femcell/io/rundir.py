@@ -25,13 +25,16 @@ Pure Python and numpy (no MPI, no dolfinx): the CLI checks a directory before an
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from femcell.config.scene import Scene, SceneError, load_scene, scene_to_toml
+from femcell.io.jsonio import to_json
 from femcell.io.results import load_checkpoint, load_summary
 
 __all__ = [
@@ -40,6 +43,7 @@ __all__ = [
     "SCENE_FILE",
     "ResumePoint",
     "RunDirError",
+    "RunScene",
     "canonical_toml",
     "check_out_dir",
     "check_resume",
@@ -77,8 +81,13 @@ class RunDirError(SceneError):
 
 def _flatten(scene: Scene) -> dict[str, Any]:
     """``section.key`` -> value of the resolved scene, in the scene's key order."""
+    return _flatten_dict(scene.to_dict(resolved=True))
+
+
+def _flatten_dict(resolved: Mapping[str, Any]) -> dict[str, Any]:
+    """``section.key`` -> value of a resolved scene dict, in its key order."""
     flat: dict[str, Any] = {}
-    for key, value in scene.to_dict(resolved=True).items():
+    for key, value in resolved.items():
         if isinstance(value, dict):
             flat.update({f"{key}.{k}": v for k, v in value.items()})
         else:
@@ -97,13 +106,44 @@ def canonical_toml(scene: Scene) -> str:
 
 def scene_hash(scene: Scene) -> str:
     """SHA-256 (hex) of the canonical TOML of the keys that decide the solution."""
+    return _hash(_flatten(scene))
+
+
+def _hash(flat: Mapping[str, Any]) -> str:
     kept = {
         k: dict(sorted(v.items())) if isinstance(v, dict) else v  # PETSc options: any order
-        for k, v in _flatten(scene).items()
+        for k, v in flat.items()
         if _decisive(k)
     }
     text = "\n".join(f"{k} = {v!r}" for k, v in kept.items())
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class RunScene:
+    """A run's scene in every form its directory records, made once from the scene.
+
+    Attributes:
+        scene: The scene with every default resolved (``h_rim``, ``V0``): what ``scene.toml``
+            reads back to.
+        toml: Its canonical TOML, ``scene.toml`` (:func:`canonical_toml`).
+        hash: The hash of its decisive keys, ``checkpoint.npz``'s ``scene_hash``
+            (:func:`scene_hash`).
+        data: Its JSON-ready dict, the ``scene`` of ``summary.json`` and ``profiles.h5``.
+    """
+
+    scene: Scene
+    toml: str
+    hash: str
+    data: dict[str, Any]
+
+    @classmethod
+    def of(cls, scene: Scene) -> RunScene:
+        """The forms of ``scene``, from one resolved dict of it."""
+        resolved = scene.to_dict(resolved=True)
+        canonical = Scene.from_dict(resolved)
+        data = json.loads(to_json(resolved))
+        return cls(canonical, scene_to_toml(canonical), _hash(_flatten_dict(resolved)), data)
 
 
 def first_difference(scene: Scene, stored: Scene) -> str | None:

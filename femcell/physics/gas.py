@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING
 from .integrator import Stencil, stencil_for
 
 if TYPE_CHECKING:
-    from femcell.config.scene import Scene
+    from femcell.config.scene import Injection
 
 __all__ = ["Bottle", "ImposedFlux", "InjectionLaw", "Step", "Syringe", "injection_law"]
 
@@ -87,10 +87,21 @@ class Step:
 
 
 class InjectionLaw(ABC):
-    """One injection law: its residual G(Q, p_b) and, if compressible, the gas volume."""
+    """One injection law: its residual G(Q, p_b) and, if compressible, the gas volume.
+
+    The law owns the injection's parameters (``Q0``; ``p_a`` and ``V0`` if compressible): the
+    coupled model builds it once from the scene (:func:`injection_law`) and hands it to whatever
+    needs them (the volume ledger, the events, the choke criteria).
+    """
 
     name: str
+    Q0: float
     compressible: bool = False
+
+    @property
+    def two_phase(self) -> bool:
+        """Whether gas displaces the liquid (every law except single-phase)."""
+        return self.name != "single-phase"
 
     @abstractmethod
     def residual(self, Q: float, p_b: float, step: Step) -> tuple[float, float, float]:
@@ -126,7 +137,8 @@ class ImposedFlux(InjectionLaw):
 
     Attributes:
         Q0: Imposed flux (>= 0).
-        name: ``"single-phase"`` or ``"incompressible"`` (for reports only).
+        name: ``"single-phase"`` or ``"incompressible"`` (the latter has a front:
+            :attr:`InjectionLaw.two_phase`).
     """
 
     Q0: float
@@ -257,20 +269,22 @@ def _check_Q0(Q0: float) -> None:
         raise ValueError(f"injection.Q0 = {Q0!r}: must be >= 0 and finite")
 
 
-def injection_law(scene: Scene) -> InjectionLaw:
-    """The injection law a scene asks for.
+def injection_law(injection: Injection, V0: float | None = None) -> InjectionLaw:
+    """The injection law a scene's ``[injection]`` section asks for.
 
     Args:
-        scene: The scene; its ``injection`` section and, for the default V0, its cell and bubble.
+        injection: The section (``scene.injection``).
+        V0: The resolved sealed gas volume of a compressible law (``scene.V0``: the section's,
+            else the cell's or the initial bubble's volume); the incompressible laws ignore it.
 
     Returns:
         :class:`ImposedFlux` (single-phase, incompressible), :class:`Syringe` or :class:`Bottle`.
     """
-    inj = scene.injection
+    inj = injection
     if inj.law in ("single-phase", "incompressible"):
         return ImposedFlux(inj.Q0, name=inj.law)
     if inj.law == "syringe":
-        return Syringe(inj.Q0, inj.p_a, scene.V0)
+        return Syringe(inj.Q0, inj.p_a, V0)
     if inj.law == "bottle":
-        return Bottle(inj.Q0, inj.p_a, scene.V0)
+        return Bottle(inj.Q0, inj.p_a, V0)
     raise ValueError(f"injection.law = {inj.law!r}: no injection law of that name")

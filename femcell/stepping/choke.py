@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config.scene import Scene
+from ..config.scene import Stopping
+from ..physics.gas import InjectionLaw
 
 __all__ = ["CollapseWatch", "flux_diverging", "watched_by_collapse"]
 
@@ -59,8 +60,8 @@ class CollapseWatch:
     log_b: list[float] = field(default_factory=list)
 
     @classmethod
-    def from_scene(cls, scene: Scene) -> CollapseWatch:
-        st = scene.stopping
+    def from_stopping(cls, st: Stopping) -> CollapseWatch:
+        """The watch of a scene's ``[stopping]`` section."""
         return cls(st.b_choke, st.b_floor, st.collapse_ratio)
 
     def falls(self) -> tuple[float, float]:
@@ -86,7 +87,7 @@ class CollapseWatch:
         return None
 
 
-def watched_by_collapse(scene: Scene, b_min: float) -> bool:
+def watched_by_collapse(law: InjectionLaw, b_choke: float, b_min: float) -> bool:
     """Whether b_min is in the collapse watch's hands: compressible gas and b_min < b_choke.
 
     There the step control leaves b_min out of its error estimate
@@ -94,14 +95,26 @@ def watched_by_collapse(scene: Scene, b_min: float) -> bool:
     corner elements from the clamped rim and hops between their nodes, so its extrapolation
     error measures those hops (it limited every step of the Fig. 9 syringe run at Q0 = 3 Rout,
     675 steps), not the time error of what the run reports; R, p_b, Q, the deflection and the
-    pressure keep theirs, and whether the gap closes is the watch's trend and the floor."""
-    return scene.compressible and b_min < scene.stopping.b_choke
+    pressure keep theirs, and whether the gap closes is the watch's trend and the floor.
+
+    Args:
+        law: The run's injection law.
+        b_choke: ``stopping.b_choke``.
+        b_min: The smallest gap.
+    """
+    return law.compressible and b_min < b_choke
 
 
-def flux_diverging(scene: Scene, R: float, Q: float, p_b: float) -> bool:
-    """Whether the flux diverges at the rim: Q > diverge_factor Q0, p_b > 0, near the rim."""
-    st = scene.stopping
-    near_rim = scene.cell.Rout - R < st.diverge_gap
-    return (
-        scene.compressible and near_rim and p_b > 0 and Q > st.diverge_factor * scene.injection.Q0
-    )
+def flux_diverging(
+    law: InjectionLaw, st: Stopping, Rout: float, R: float, Q: float, p_b: float
+) -> bool:
+    """Whether the flux diverges at the rim: Q > diverge_factor Q0, p_b > 0, near the rim.
+
+    Args:
+        law: The run's injection law (only a compressible one lets Q differ from Q0).
+        st: The scene's ``[stopping]`` section.
+        Rout: The cell's radius.
+        R, Q, p_b: The front, the flux and the bubble pressure.
+    """
+    near_rim = Rout - R < st.diverge_gap
+    return law.compressible and near_rim and p_b > 0 and Q > st.diverge_factor * law.Q0

@@ -97,7 +97,7 @@ def _largest_deviation(model: Model, state: CoupledState, previous, dev) -> floa
 
     parts = [rms(dev(state.w, *(s.w for s in previous)))]
     bmin, *bmin_prev = (model.gap(s).min() for s in (state, *previous))
-    if not watched_by_collapse(model.scene, bmin):
+    if not watched_by_collapse(model.law, model.scene.stopping.b_choke, bmin):
         parts.append(abs(dev(bmin, *bmin_prev)) / bmin)
     liquid = r >= max(s.R for s in (state, *previous))
     p_scale = max(np.max(np.abs(state.p)), _UNIT)

@@ -32,7 +32,8 @@ import math
 
 import numpy as np
 
-from ..config.scene import Scene
+from ..config.scene import Scene, Stopping
+from ..physics.gas import InjectionLaw, injection_law
 from .choke import CollapseWatch, flux_diverging
 
 __all__ = ["EVENT_TOL", "EventDetector"]
@@ -43,7 +44,13 @@ EVENT_TOL = 0.01
 
 class EventDetector:
     """Which event, if any, the latest accepted step triggers (keeps the steady-step count and,
-    for compressible gas, the collapse watch)."""
+    for compressible gas, the collapse watch).
+
+    Args:
+        stopping: The scene's ``[stopping]`` section.
+        law: The run's injection law (two-phase or not, compressible or not, Q0).
+        Rout: The cell's radius.
+    """
 
     #: A run is "steady" once max |db/dt| stayed below ``stopping.steady_tol`` over this time
     #: (from the start of the first step below it): 5 steps at the default dt_max = 0.1.
@@ -53,15 +60,20 @@ class EventDetector:
     #: t counts as t_end within this relative rounding (t is a sum of step sizes).
     T_END_RTOL = 1e-12
 
-    def __init__(self, scene: Scene):
-        self.scene = scene
-        self.stopping = scene.stopping
-        self.two_phase = scene.two_phase
-        self.Rout = scene.cell.Rout
+    def __init__(self, stopping: Stopping, law: InjectionLaw, Rout: float):
+        self.stopping, self.law = stopping, law
+        self.two_phase = law.two_phase
+        self.Rout = Rout
         self.steady_count = 0  # steps in the current stretch below steady_tol
         self.steady_since = math.nan  # when that stretch began
-        self.collapse = CollapseWatch.from_scene(scene) if scene.compressible else None
+        self.collapse = CollapseWatch.from_stopping(stopping) if law.compressible else None
         self.note = ""
+
+    @classmethod
+    def for_scene(cls, scene: Scene) -> EventDetector:
+        """The detector of a scene (its law built from the scene; a run's engine passes its
+        model's law instead)."""
+        return cls(scene.stopping, injection_law(scene.injection, scene.V0), scene.cell.Rout)
 
     def thresholds(
         self, R: float, b: np.ndarray, Q: float = 0.0, p_b: float = 0.0
@@ -87,7 +99,7 @@ class EventDetector:
         rim = (self.Rout - float(R)) / st.diverge_gap
         if Q <= 0 or p_b <= 0:
             return max(rim, 1.0), 1.0
-        return max(rim, st.diverge_factor * self.scene.injection.Q0 / Q), 1.0
+        return max(rim, st.diverge_factor * self.law.Q0 / Q), 1.0
 
     def checkpoint(self) -> dict[str, np.ndarray]:
         """The collapse watch's record (a resumed run goes on watching the same trend)."""
@@ -128,7 +140,7 @@ class EventDetector:
                 limit = f"below stopping.b_floor = {st.b_floor:g}" if why == "floor" else None
                 self.note = f"b_min = {b.min():.4g}: {limit or 'collapsing'}"
                 return "choked"
-            if flux_diverging(self.scene, R, Q, p_b):
+            if flux_diverging(self.law, st, self.Rout, R, Q, p_b):
                 self.note = f"Q = {Q:.4g} > {st.diverge_factor:g} Q0 at R = {R:.4g}"
                 return "diverged"
         if self.two_phase and self.Rout - R < st.escape_gap:

@@ -34,7 +34,7 @@ class VolumeLedger:
 
     def __init__(self, model: Model):
         self.model = model
-        self.scene = model.scene
+        self.law = model.law  # the injection's parameters (two-phase or not, Q0)
         self.m_nodes = np.zeros(model.film.N)  # residual films left behind the front
         self.film_volume = 0.0  # their volume, accumulated exactly as the front condition does
         self.gas_volume0: float | None = None
@@ -44,7 +44,7 @@ class VolumeLedger:
 
     def start(self, state: CoupledState) -> None:
         """Take the initial gas volume (two-phase; kept when restarting)."""
-        if self.scene.two_phase and self.gas_volume0 is None:
+        if self.law.two_phase and self.gas_volume0 is None:
             self.gas_volume0 = self.gas_volume(state)
 
     def gas_volume(self, state: CoupledState) -> float:
@@ -60,7 +60,7 @@ class VolumeLedger:
     ) -> None:
         """Films of thickness m stay on the walls the front swept from prev to state (a BDF2
         ``stencil`` with the state before prev, ``older``: as the front condition books them)."""
-        if not self.scene.two_phase:
+        if not self.law.two_phase:
             return
         R0, R1 = prev.R, state.R
         film = self.model.film
@@ -100,7 +100,7 @@ class VolumeLedger:
         state before prev, ``older``, integrates as the step did)."""
         model = self.model
         bdf2 = stencil is not None and stencil.order == 2
-        if self.scene.two_phase:
+        if self.law.two_phase:
             book = model.film.book_gap_volume  # the injection law's flux is Q + d Psi/dt
             if bdf2:
                 injected = stencil.combine([self.injected, self.injected_prev])
@@ -128,7 +128,7 @@ class VolumeLedger:
             dV = (
                 model.enclosed_gap_volume(state, Rout) - model.enclosed_gap_volume(prev, Rout)
             ) / dt
-        Q0 = self.scene.injection.Q0
+        Q0 = self.law.Q0
         return (Q0 - Q_out - dV) / max(Q0, _TINY)
 
     def volume_defect(self, state: CoupledState) -> float:

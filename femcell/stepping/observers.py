@@ -1,34 +1,71 @@
-"""What watches a run: the stepper reports to observers, which write results and progress.
+"""What watches a run: the protocol between the step engine and its observers, and what they are
+told. The observers themselves (the result writers, the progress lines, the signal handler) live
+with what they do (:mod:`femcell.io.recorder`, :mod:`femcell.io.progress`,
+:mod:`femcell.cli.signals`); :class:`femcell.simulation.Simulation` wires them.
 
 :class:`RunObserver` is the protocol (every method optional, the base class does nothing):
 
-* ``on_start(stepper)``: before the first step (after a restart, too);
+* ``on_start(start)``: before the first step (after a restart, too), with a :class:`RunStart`;
 * ``on_step(step)``: after each accepted step, with an :class:`AcceptedStep`;
 * ``stop_requested()``: asked between steps; an observer that returns an outcome (for instance
   after an interrupt) ends the run after the current step, which is then the final one, and
   its ``stop_reason`` becomes the summary's message;
 * ``on_finish(summary)``: once, with the run's summary (also after a failed run).
 
-:class:`ResultsRecorder` writes a result directory through :class:`~femcell.io.output.RunWriter`
-on the schedule of :mod:`femcell.stepping.schedule`; :class:`ProgressPrinter` prints a progress
-line every few seconds.
+An observer that cannot go on (a result file that cannot be written) raises
+:class:`ObserverFailure`: the run ends at once with the outcome "failed" and its message.
 """
 
 from __future__ import annotations
 
-import sys
-import time
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from ..io.output import OutputError, Profile, RunWriter, StepRecord
-from ..physics.state import CoupledState
-from .schedule import OutputSchedule
+if TYPE_CHECKING:  # annotations only: the protocol imports nothing (io.progress stays instant)
+    import numpy as np
 
-if TYPE_CHECKING:
-    from .stepper import Stepper
+    from ..config.scene import Scene
+    from ..physics.state import CoupledState
 
-__all__ = ["AcceptedStep", "ProgressPrinter", "ResultsRecorder", "RunObserver"]
+__all__ = [
+    "AcceptedStep",
+    "ObserverFailure",
+    "Profile",
+    "RunObserver",
+    "RunStart",
+    "StepRecord",
+]
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One accepted time step: a row of ``series.csv`` and one of ``diagnostics.csv``."""
+
+    t: float
+    R: float
+    Rdot: float
+    p_b: float
+    Q: float
+    b_min: float
+    r_bmin: float
+    dt: float
+    newton_its: int
+    volume_error: float
+    Q_out: float
+    extra: Mapping[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Film profiles on the bottom nodes at time ``t``; ``R`` and ``m`` only for two-phase runs."""
+
+    t: float
+    b: np.ndarray
+    p: np.ndarray
+    w: np.ndarray
+    R: float | None = None
+    m: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -52,12 +89,58 @@ class AcceptedStep:
         return self.outcome is not None
 
 
+@dataclass(frozen=True)
+class RunStart:
+    """What an observer is told when a run starts: read-only facts, and accessors that answer
+    for the run's latest accepted state (they follow the slab through front-band rebuilds).
+
+    Attributes:
+        scene: The run's scene.
+        comm: The run's MPI communicator.
+        r: Radii of the film nodes (where the profiles live).
+        slab_dofs: Degrees of freedom of the slab at the start.
+        film_nodes: Number of film nodes.
+        t: The time the run starts from (a resumed run: its checkpoint's).
+        accepted_steps: () -> the accepted steps so far, counting those before a restart (and,
+            asked in ``stop_requested``, the step just accepted).
+        slab_fields: () -> (u, p_s), the slab's displacement and solid pressure Functions of
+            the latest accepted state (collective over ``comm``).
+        profile: state -> :class:`Profile` of that state (films deposited so far included).
+        checkpoint: () -> the restart state of the run now (what ``checkpoint.npz`` holds).
+        failure_checkpoint: () -> at the end, the restart state that records the step failure
+            that ended the run; None when no step failed, or when the run only recorded an end
+            it restored (its checkpoint has it already).
+    """
+
+    scene: Scene
+    comm: Any
+    r: np.ndarray
+    slab_dofs: int
+    film_nodes: int
+    t: float
+    accepted_steps: Callable[[], int]
+    slab_fields: Callable[[], tuple[Any, Any]]
+    profile: Callable[[CoupledState], Profile]
+    checkpoint: Callable[[], dict]
+    failure_checkpoint: Callable[[], dict | None]
+
+    @property
+    def two_phase(self) -> bool:
+        """Whether the run has a front (R, Rdot, deposited films)."""
+        return self.scene.two_phase
+
+
+class ObserverFailure(Exception):
+    """An observer cannot go on (e.g. a result file cannot be written): the run ends at once
+    with the outcome "failed" and this message (:class:`femcell.io.output.OutputError`)."""
+
+
 class RunObserver:
     """Base of the observers of a run; see the module docstring."""
 
     stop_reason: str = ""  # why stop_requested() asked to stop (the summary's message)
 
-    def on_start(self, stepper: Stepper) -> None:
+    def on_start(self, start: RunStart) -> None:
         """Before the first step."""
 
     def on_step(self, step: AcceptedStep) -> None:
@@ -69,91 +152,3 @@ class RunObserver:
 
     def on_finish(self, summary: dict[str, Any]) -> None:
         """Once at the end, with the run's summary."""
-
-
-class ResultsRecorder(RunObserver):
-    """Writes every step, and profiles, fields and checkpoints when due, into a RunWriter."""
-
-    def __init__(self, writer: RunWriter):
-        self.writer = writer
-        self.stepper: Stepper | None = None
-        self.steps_written = 0
-
-    def on_start(self, stepper: Stepper) -> None:
-        self.stepper = stepper
-        self.schedule = OutputSchedule(stepper.scene.output)
-
-    def on_step(self, step: AcceptedStep) -> None:
-        w, stepper, due = self.writer, self.stepper, self.schedule
-        model, state, final = stepper.model, step.state, step.final
-        w.write_step(step.record)
-        self.steps_written += 1
-        if due.profile(step.index, final):
-            w.write_profile(self.profile(state))
-        # The fields on the current slab mesh: a moved front band writes its new mesh into the
-        # series (io/fields.py keeps one mesh per band).
-        if due.fields(step.index, final):
-            w.write_fields(state.t, *model.slab_fields(stepper.X))
-        if final:  # before the final checkpoint: if they fail, a resume redoes the last steps
-            u, p = model.slab_fields(stepper.X)
-            w.write_fields(state.t, u, p)
-            w.write_final_fields(u, p, state.t)
-        if due.checkpoint(step.index, final):
-            w.checkpoint(stepper.checkpoint_state())
-
-    def profile(self, state: CoupledState) -> Profile:
-        model, ledger = self.stepper.model, self.stepper.ledger
-        kw = {}
-        if self.stepper.scene.two_phase:
-            kw = dict(R=state.R, m=ledger.m_nodes.copy())
-        b = model.gap(state)
-        return Profile(t=state.t, b=b, p=model.pressure(state), w=model.gap(state) - 1.0, **kw)
-
-    def on_finish(self, summary: dict[str, Any]) -> None:
-        """After a step failure ("failed" or "pinched") a checkpoint of the last good state that
-        records the failure (a resume ends there instead of failing the step again), unless this
-        run only recorded a restored end; then the summary."""
-        stepper = self.stepper
-        if stepper.failure is not None and not stepper.ended_on_restore and not self.writer.broken:
-            try:
-                self.writer.checkpoint(stepper.checkpoint_state())
-            except OutputError:  # e.g. a full disk: the summary below is still tried
-                pass
-        self.writer.finish(summary)
-
-
-class ProgressPrinter(RunObserver):
-    """A header and then a progress line at most every ``every_s`` seconds (rank 0, stderr).
-
-    Args:
-        setup_s: Wall time of the set-up (mesh, slab, factorisation), for the header.
-    """
-
-    def __init__(self, setup_s: float, every_s: float = 2.0, stream=None):
-        self.setup_s, self.every_s = setup_s, every_s
-        self.stream = sys.stderr if stream is None else stream
-        self.last = 0.0
-
-    def on_start(self, stepper: Stepper) -> None:
-        self.active = stepper.comm.rank == 0
-        self.two_phase = stepper.scene.two_phase
-        model = stepper.model
-        self.print(
-            f"femcell: {stepper.scene.name or 'scene'}: {model.slab.num_dofs} slab dofs, "
-            f"{model.film.N} film nodes, set-up {self.setup_s:.2f} s"
-        )
-
-    def on_step(self, step: AcceptedStep) -> None:
-        now = time.perf_counter()
-        if not (step.final or now - self.last > self.every_s):
-            return
-        self.last, rec = now, step.record
-        front = f" R={rec.R:.4g}" if self.two_phase else ""
-        self.print(
-            f"  step {step.index:5d}  t={rec.t:.5g}  dt={rec.dt:.2e}  b_min={rec.b_min:.4f}"
-            f"{front}  p_b={rec.p_b:.5g}  Q={rec.Q:.4g}  newton={rec.newton_its}"
-        )
-
-    def print(self, line: str) -> None:
-        if self.active:
-            print(line, file=self.stream, flush=True)

@@ -471,7 +471,7 @@ def run_reduced(
     bulge = bulge or bulge_table(quiet=quiet)
     p = ReducedParams(scene.cell.Rout, b.Rinit, b.H, scene.stopping.t_end)
     t0 = time.perf_counter()
-    rows = reduced_series(front, bulge, injection_law(scene), p, dR=dR)
+    rows = reduced_series(front, bulge, injection_law(scene.injection, scene.V0), p, dR=dR)
     wall = time.perf_counter() - t0
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

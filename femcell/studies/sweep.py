@@ -43,7 +43,7 @@ def run_variant(scene_dict: dict, out_dir: str, resume: bool = False) -> dict:
     """Run one variant serially (on a pool worker); returns its sweep row.
 
     ``resume``: continue the run in ``out_dir`` from its checkpoint (see
-    :func:`femcell.stepping.stepper.run`).
+    :func:`femcell.simulation.run`).
     """
     import petsc4py
     from mpi4py import MPI
@@ -55,13 +55,13 @@ def run_variant(scene_dict: dict, out_dir: str, resume: bool = False) -> dict:
 
     from ..config.scene import Scene
     from ..io.progress import quiet_compilers
-    from ..stepping.stepper import run
+    from ..simulation import run
 
     quiet_compilers()  # a worker never runs the command line's main(): keep its JIT log quiet
     t0 = time.perf_counter()
     scene = Scene.from_dict(scene_dict)
-    summary = run(scene, out_dir, comm=MPI.COMM_SELF, progress=False, resume=resume)
-    s = summary["series"]
+    result = run(scene, out_dir, comm=MPI.COMM_SELF, progress=False, resume=resume)
+    summary, s = result.summary, result.series
     return dict(
         outcome=summary["outcome"],
         t_final=summary["t_final"],

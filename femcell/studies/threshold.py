@@ -19,7 +19,7 @@ from mpi4py import MPI
 
 from ..config.scene import Scene
 from ..coupling.model import Model
-from ..stepping.stepper import Stepper
+from ..stepping.engine import Stepper
 
 __all__ = ["Trial", "ThresholdResult", "single_phase_outcome", "choking_threshold"]
 

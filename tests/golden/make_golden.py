@@ -5,7 +5,7 @@ Run once, before a refactor, from the repository root:
     .venv/bin/python tests/golden/make_golden.py [scene ...]
     .venv/bin/python tests/golden/make_golden.py --bdf2 [scene ...]
 
-Each ``<scene>.csv`` holds the in-memory series of ``femcell.run(scene, None)`` (every accepted
+Each ``<scene>.csv`` holds the in-memory series of ``femcell.run(scene)`` (every accepted
 step: t, R, Rdot, p_b, Q, b_min, r_bmin, dt, its) in full precision, under backward Euler.
 ``bdf2/<scene>.csv`` holds the same for a few scenes under BDF2, the default integrator
 (:data:`BDF2_SCENES`). ``tests/test_golden.py`` reruns the scenes and compares to 1e-8
@@ -41,8 +41,10 @@ BDF2_SCENES = ("single-phase", "two-phase", "choke", "near-choke")
 
 def golden_series(name: str, integrator: str = "be") -> tuple[dict[str, np.ndarray], dict]:
     scene = femcell.load_scene(name, (*OVERRIDES, f"numerics.integrator='{integrator}'"))
-    summary = femcell.run(scene, None, progress=False)
-    return {k: np.asarray(summary["series"][k], dtype=float) for k in COLUMNS}, summary
+    result = femcell.run(scene, None, progress=False)
+    d = result.diagnostics
+    columns = {**result.series, "dt": d["dt"], "its": d["newton_its"]}
+    return {k: np.asarray(columns[k], dtype=float) for k in COLUMNS}, result.summary
 
 
 def main(names, integrator: str = "be") -> None:

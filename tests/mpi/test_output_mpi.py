@@ -8,7 +8,7 @@ import pytest
 from mpi4py import MPI
 from replicated import COMM
 from scipy.spatial import cKDTree
-from test_output import EXTRA, nodal_values, profile, records, scene_dict, xdmf_times
+from test_output import EXTRA, nodal_values, profile, records, writer_scene, xdmf_times
 
 from femcell.fem.mesh import MeshParams, create_mesh
 from femcell.fem.slab import Slab
@@ -26,7 +26,7 @@ def slab_fields(comm):
 
 def write(out, r, u, p_s) -> list:
     recs = records(4, True)
-    with RunWriter(out, COMM, scene_dict(True), r, True, EXTRA) as w:
+    with RunWriter(out, COMM, writer_scene(True), r, True, EXTRA) as w:
         for rec in recs:
             w.write_step(rec)
             w.write_profile(profile(rec, r, True))

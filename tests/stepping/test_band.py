@@ -27,8 +27,9 @@ from femcell.fem.mesh import _REVISION, MeshParams, create_mesh
 from femcell.io.fields import FieldGrid, FieldSeries, append_run_fields, mesh_name
 from femcell.io.results import load_checkpoint, load_run
 from femcell.physics.singular import RHO_MAX
+from femcell.simulation import run
+from femcell.stepping.band import LINE_ROUND_OFF
 from femcell.stepping.observers import RunObserver
-from femcell.stepping.stepper import LINE_ROUND_OFF, run
 
 # Coarse and short: the front runs from 0.5 to about 3.6, the width-3 band moves twice.
 COARSE = ["numerics.h_surface=0.2", "stopping.t_end=0.4"]
@@ -145,25 +146,46 @@ def test_bad_front_band_is_one_line_naming_the_key(value):
 
 
 # -- runs -----------------------------------------------------------------------------------
-class BandLog(RunObserver):
-    """The number of band rebuilds after each accepted step."""
+class BandLog(RunObserver, logging.Handler):
+    """The number of band rebuilds after each accepted step, counted from the band's log
+    lines (an observer is told the start and the steps, not the engine's internals)."""
 
-    def on_start(self, stepper) -> None:
-        self.stepper, self.rebuilds = stepper, []
+    logger = logging.getLogger("femcell.stepping.band")
+
+    def __init__(self):
+        logging.Handler.__init__(self, logging.INFO)
+        self.moves, self.rebuilds = 0, []
+
+    def emit(self, record) -> None:
+        self.moves += "band moved to" in record.getMessage()
+
+    def on_start(self, start) -> None:
+        self.level = self.logger.level
+        self.logger.setLevel(logging.INFO)
+        self.logger.addHandler(self)
 
     def on_step(self, step) -> None:
-        self.rebuilds.append(self.stepper.band_rebuilds)
+        self.rebuilds.append(self.moves)
+
+    def on_finish(self, summary) -> None:
+        self.logger.removeHandler(self)
+        self.logger.setLevel(self.level)
+
+
+def as_dict(result) -> dict:
+    """A run's summary with its series (what the old femcell.run returned)."""
+    return {**result.summary, "series": result.series}
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     cache = tmp_path_factory.mktemp("meshes")
     whole_layer = load_scene("two-phase-st", [*COARSE, "numerics.front_band='off'"])
-    whole = run(whole_layer, None, progress=False, cache_dir=cache)
+    whole = as_dict(run(whole_layer, None, progress=False, cache_dir=cache))
     log = BandLog()
     out = tmp_path_factory.mktemp("band") / "run"
     scene = load_scene("two-phase-st", [*COARSE, BAND, "output.checkpoint_every=1"])
-    band = run(scene, out, progress=False, cache_dir=cache, observers=[log])
+    band = as_dict(run(scene, out, progress=False, cache_dir=cache, observers=[log]))
     return dict(whole=whole, band=band, log=log.rebuilds, out=out, cache=cache, scene=scene)
 
 
@@ -191,8 +213,8 @@ def test_band_summary_and_checkpoint(runs):
 
 def test_band_moves_are_logged_at_info_only(caplog):
     scene = load_scene("two-phase-st", ["numerics.h_surface=0.2", "stopping.t_end=0.15", BAND])
-    with caplog.at_level(logging.INFO, logger="femcell.stepping.stepper"):
-        summary = run(scene, None, progress=False)
+    with caplog.at_level(logging.INFO, logger="femcell.stepping.band"):
+        summary = run(scene, None, progress=False).summary
     moves = [r for r in caplog.records if "band moved to" in r.getMessage()]
     assert len(moves) == summary["front_band"]["rebuilds"] >= 1
     assert all(r.levelno == logging.INFO for r in moves)
@@ -204,11 +226,11 @@ class StopAfter(RunObserver):
     def __init__(self, steps: int):
         self.steps = steps
 
-    def on_start(self, stepper) -> None:
-        self.stepper = stepper
+    def on_start(self, start) -> None:
+        self.start = start
 
     def stop_requested(self) -> str | None:
-        if self.stepper.steps < self.steps:
+        if self.start.accepted_steps() < self.steps:
             return None
         self.stop_reason = "interrupted by the test"
         return "interrupted"
@@ -271,7 +293,7 @@ def test_resume_across_a_band_move_is_bit_identical(runs, tmp_path, where):
     stop = first if where == "before_move" else (first + 1 + second) // 2
     out = tmp_path / "run"
     kw = dict(progress=False, cache_dir=runs["cache"])
-    assert run(runs["scene"], out, observers=[StopAfter(stop)], **kw)["outcome"] == "interrupted"
+    assert run(runs["scene"], out, observers=[StopAfter(stop)], **kw).outcome == "interrupted"
     ck = load_checkpoint(out)
     assert int(ck["band_rebuilds"]) == (0 if where == "before_move" else 1)
     t_stop = FieldSeries(out / "fields.xdmf").times()[-1]
@@ -283,7 +305,7 @@ def test_resume_across_a_band_move_is_bit_identical(runs, tmp_path, where):
         last.points + [1.0, 0.0, 0.0], last.cells, last.displacement, last.solid_pressure
     )
     append_run_fields(out, t_stop + 1e-3, moved)
-    resumed = run(runs["scene"], out, resume=True, **kw)
+    resumed = as_dict(run(runs["scene"], out, resume=True, **kw))
     assert resumed["outcome"] == "t_end"
     assert resumed["front_band"]["rebuilds"] == runs["band"]["front_band"]["rebuilds"]
     a, b = load_run(out).series, load_run(runs["out"]).series
