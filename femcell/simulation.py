@@ -32,7 +32,7 @@ from .io.environment import blas_info, limit_blas_threads
 from .io.progress import ProgressBar, ProgressPrinter
 from .io.recorder import MemoryRecorder, ResultsRecorder
 from .io.results import read_csv
-from .io.run_result import RunResult, load
+from .io.run_result import RunResult, read_result
 from .io.rundir import ResumePoint, RunScene, check_resume
 from .physics.state import Scalars
 from .stepping.engine import SERIES, EngineResult, Stepper
@@ -112,9 +112,10 @@ class Simulation:
         self._ended: EngineResult | None = None
         point = check_resume(self.out, scene) if resume else None  # once, before any write
         if point is not None and point.finished is not None:
-            self.already_finished, self.engine = True, None
+            self.already_finished, self.engine, self.result_scene = True, None, None
             return
         self.run_scene = RunScene.of(scene)
+        self.result_scene = self.run_scene.scene  # the scene as run: what RunResult.scene is
         self.engine = self._build(point, list(observers), progress, cache_dir)
 
     def _build(
@@ -229,7 +230,7 @@ class Simulation:
         """The results so far: the run directory's (:func:`femcell.io.run_result.load`), or
         those kept in memory; complete once the run has ended."""
         if self.out is not None:
-            return load(self.out)
+            return read_result(self.out, self.result_scene)
         memory, ended = self.memory, self._ended
         if ended is not None:
             summary = ended.summary
@@ -237,7 +238,7 @@ class Simulation:
             engine = self.engine
             summary = dict(outcome="running", t_final=engine.history[-1].t, steps=engine.steps)
         return RunResult(
-            self.run_scene.scene,
+            self.result_scene,
             summary,
             memory.series(),
             memory.diagnostics(),

@@ -165,7 +165,9 @@ def test_compressible_slab_changes_the_gap_volume(slabs20):
 def golden_run(name: str, *extra: str) -> dict:
     """A run with the golden settings, under backward Euler as the stored series."""
     scene = load_scene(name, [*OVERRIDES, "numerics.integrator='be'", *extra])
-    return run(scene, None, progress=False).series
+    result = run(scene, None, progress=False)
+    d = result.diagnostics
+    return {**result.series, "dt": d["dt"], "its": d["newton_its"]}  # the golden columns
 
 
 def test_nu_one_half_reproduces_the_golden_series():

@@ -1,1 +1,2 @@
-"""Output: the run directory (writer and reader) and plots."""
+"""Output: the run directory (writer and reader), the observers that keep a run's results,
+RunResult, plots and export."""

@@ -23,7 +23,10 @@ replaced atomically (``summary.json`` is overwritten in place if the disk is too
 copy). A write that fails raises :class:`OutputError` ("no space left on device writing ...");
 after it the writer writes nothing but the final summary.
 
-``load_checkpoint`` is re-exported from :mod:`femcell.io.results` for the stepper's resume.
+The safe writes themselves are :mod:`femcell.io.durable`'s; what the writer is given per step
+(:class:`StepRecord`, :class:`Profile`) is the step engine's (:mod:`femcell.stepping.observers`),
+written by the observer of :mod:`femcell.io.recorder`. ``load_checkpoint``, ``StepRecord``,
+``Profile``, ``OutputError`` and ``to_json`` are re-exported here.
 """
 
 from __future__ import annotations

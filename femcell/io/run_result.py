@@ -30,7 +30,7 @@ from .fields import FieldGrid, FieldSeries
 from .jsonio import to_json
 from .results import RunData, load_profiles, load_summary, read_csv
 
-__all__ = ["Profiles", "RunResult", "load"]
+__all__ = ["Profiles", "RunResult", "load", "read_result"]
 
 
 @dataclass(frozen=True)
@@ -265,13 +265,19 @@ def load(run_dir: str | Path) -> RunResult:
     Raises:
         FileNotFoundError: ``run_dir`` holds no ``series.csv``.
     """
+    return read_result(run_dir)
+
+
+def read_result(run_dir: str | Path, scene: Scene | None = None) -> RunResult:
+    """:func:`load`, with the run's scene given by a caller that has it (the run that wrote
+    the directory: nothing to rebuild from ``summary.json``)."""
     path = Path(run_dir)
     if not (path / "series.csv").is_file():
         raise FileNotFoundError(f"{path}: not a run directory (no series.csv)")
     summary = load_summary(path)
     diag = path / "diagnostics.csv"
     return RunResult(
-        _scene_of(path, summary),
+        _scene_of(path, summary) if scene is None else scene,
         summary,
         read_csv(path / "series.csv"),
         read_csv(diag) if diag.is_file() else {},

@@ -141,9 +141,9 @@ class RunScene:
     def of(cls, scene: Scene) -> RunScene:
         """The forms of ``scene``, from one resolved dict of it."""
         resolved = scene.to_dict(resolved=True)
+        digest = _hash(_flatten_dict(resolved))
         canonical = Scene.from_dict(resolved)
-        data = json.loads(to_json(resolved))
-        return cls(canonical, scene_to_toml(canonical), _hash(_flatten_dict(resolved)), data)
+        return cls(canonical, scene_to_toml(canonical), digest, json.loads(to_json(resolved)))
 
 
 def first_difference(scene: Scene, stored: Scene) -> str | None:

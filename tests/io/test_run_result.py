@@ -140,3 +140,17 @@ def test_load_of_a_running_or_missing_run(tmp_path, pair):
     assert running.outcome == "running" and running.series["t"].size == 3
     assert running.scene == disk.scene and running.diagnostics == {}
     assert "running" in repr(running) and str(partial) in repr(running)
+
+
+def test_reading_results_needs_no_mpi_or_dolfinx():
+    """femcell.load and RunResult stay light: analysis and plotting of a run directory import
+    neither MPI nor dolfinx."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, femcell; femcell.load; import femcell.io.run_result;"
+        "print(*(m in sys.modules for m in ('mpi4py', 'dolfinx', 'petsc4py')))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False", "False"]
