@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.coupling.model import Model
 from femcell.stepping.stepper import Stepper
 

@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.physics.gas import injection_law
 from femcell.studies.reduced import ReducedParams, bulge_table, front_table, reduced_series
 

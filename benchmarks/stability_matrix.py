@@ -76,7 +76,7 @@ def run_wave_case(name: str) -> dict:
 
 
 def run_case(name: str, h: float, out_root: Path) -> dict:
-    from femcell.config.scene import load_scene
+    from femcell.config.toml_io import load_scene
     from femcell.io.results import load_run
     from femcell.stepping.stepper import run
 

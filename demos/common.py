@@ -17,7 +17,7 @@ import matplotlib
 
 matplotlib.use("Agg")  # no display needed; set before pyplot is imported anywhere
 
-from femcell.config.scene import load_scene  # noqa: E402
+from femcell.config.toml_io import load_scene  # noqa: E402
 from femcell.io.progress import quiet_compilers  # noqa: E402
 from femcell.io.results import RunData, load_run  # noqa: E402
 

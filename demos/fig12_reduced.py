@@ -38,7 +38,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from common import add_set_option  # noqa: E402
 
-from femcell.config.scene import load_scene  # noqa: E402
+from femcell.config.toml_io import load_scene  # noqa: E402
 from femcell.studies.reduced import bulge_table, front_table, infer_flux, run_reduced  # noqa: E402
 
 GAMMA, H, C = 0.1, 0.01 * np.pi / 4, 1 / 12

@@ -29,7 +29,7 @@ from common import add_set_option, demo_parser, finish_args, run_scene, same_sce
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.io.plotting import plot_profiles
 from femcell.io.results import RunData, load_run
 

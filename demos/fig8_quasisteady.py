@@ -51,7 +51,7 @@ import numpy as np
 from common import add_set_option, demo_parser, finish_args
 from matplotlib.lines import Line2D
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.io.results import RunData, load_run
 from femcell.studies.quasisteady import FluxStudy
 

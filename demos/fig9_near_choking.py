@@ -47,7 +47,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from common import add_set_option  # noqa: E402
 
-from femcell.config.scene import Scene, load_scene  # noqa: E402
+from femcell.config.scene import Scene  # noqa: E402
+from femcell.config.toml_io import load_scene  # noqa: E402
 from femcell.io.results import RunData, load_run  # noqa: E402
 from femcell.stepping.stepper import run  # noqa: E402
 from femcell.studies.quasisteady import FluxStudy  # noqa: E402

@@ -22,11 +22,11 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     "Scene": "config.scene",
-    "SceneError": "config.scene",
+    "SceneError": "config.validation",
     "PhysicalParameters": "config.units",
-    "load_scene": "config.scene",
-    "scene_from_physical": "config.units",
-    "bundled_scenes": "config.scene",
+    "load_scene": "config.toml_io",
+    "scene_from_physical": "config.scene",
+    "bundled_scenes": "config.toml_io",
     "run": "stepping.stepper",
     "RunObserver": "stepping.observers",
     "choking_threshold": "studies.threshold",

@@ -14,7 +14,9 @@ import meshio
 import numpy as np
 import pytest
 
-from femcell.config.scene import FRONT_BAND_DEFAULT, SceneError, load_scene
+from femcell.config.schema import FRONT_BAND_DEFAULT
+from femcell.config.toml_io import load_scene
+from femcell.config.validation import SceneError
 from femcell.coupling.model import (
     BAND_QUANTUM,
     Model,

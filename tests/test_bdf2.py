@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from test_film import dense_jw, uniform_line
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.coupling.predictor import quadratic_deviation, quadratic_weights
 from femcell.physics.film import Film
 from femcell.physics.front import BubbleClosure
@@ -282,7 +282,8 @@ def test_bdf2_run_resumes_exactly(tmp_path):
 
 
 def test_bdf2_presets_lift_the_dt_max_cap_and_explicit_keys_win():
-    from femcell.config.scene import BDF2_PRESETS, DT_UNCAPPED, PRESETS, Scene
+    from femcell.config.scene import Scene
+    from femcell.config.schema import BDF2_PRESETS, DT_UNCAPPED, PRESETS
 
     be = load_scene("two-phase", ["numerics.integrator='be'"]).numerics
     assert be.dt_max == 0.1  # backward Euler keeps its numbers

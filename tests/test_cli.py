@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from femcell.cli import main
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 
 
 def test_run_writes_results(tmp_path, capsys):

@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from femcell.config.scene import Scene, load_scene
+from femcell.config.scene import Scene
+from femcell.config.toml_io import load_scene
 from femcell.physics.compressibility import compressibility_number
 from femcell.physics.state import CoupledState, Scalars
 from femcell.stepping.choke import CollapseWatch, flux_diverging, watched_by_collapse

@@ -29,7 +29,7 @@ import numpy as np
 import pytest
 
 from femcell.cli import main
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.io.output import RunWriter
 from femcell.io.results import load_run
 from femcell.stepping.events import EventDetector

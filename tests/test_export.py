@@ -7,7 +7,7 @@ import pytest
 from mpi4py import MPI
 
 from femcell.cli import main
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.io.fields import FieldSeries, append_run_fields, gather_fields
 from femcell.io.output import RunWriter, StepRecord
 

@@ -7,7 +7,7 @@ import random
 
 import pytest
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.physics.gas import Bottle, ImposedFlux, InjectionLaw, Step, Syringe, injection_law
 
 LAWS = [

@@ -18,7 +18,8 @@ import ufl
 from dolfinx.mesh import compute_midpoints, exterior_facet_indices
 from mpi4py import MPI
 
-from femcell.config.scene import Cell, Numerics, SceneError, default_h_rim
+from femcell.config.schema import Cell, Numerics, default_h_rim
+from femcell.config.validation import SceneError
 from femcell.fem import compat
 from femcell.fem.mesh import (
     AXIS,

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 import scipy.special as ss
 
-from femcell.config.scene import SceneError, load_scene
+from femcell.config.toml_io import load_scene
+from femcell.config.validation import SceneError
 from femcell.coupling.model import Model
 from femcell.fem.analytic import (
     compressible_layer_transfer,

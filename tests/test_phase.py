@@ -16,7 +16,8 @@ import sys
 import numpy as np
 import pytest
 
-from femcell.config.scene import SceneError, load_scene
+from femcell.config.toml_io import load_scene
+from femcell.config.validation import SceneError
 from femcell.io.results import load_run
 from femcell.io.rundir import RunDirError, canonical_toml
 from femcell.studies.phase import (

@@ -19,17 +19,9 @@ from hypothesis import strategies as st
 from test_resume import Crash, StopAfter
 
 from femcell.cli import main
-from femcell.config.scene import (
-    Bubble,
-    Cell,
-    Injection,
-    Numerics,
-    Output,
-    Scene,
-    Stopping,
-    load_scene,
-    scene_to_toml,
-)
+from femcell.config.scene import Scene
+from femcell.config.schema import Bubble, Cell, Injection, Numerics, Output, Stopping
+from femcell.config.toml_io import load_scene, scene_to_toml
 from femcell.io.output import to_json
 from femcell.io.results import load_run
 from femcell.stepping.stepper import run

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from femcell.cli import main
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.coupling.model import Model
 from femcell.stepping.stepper import Stepper
 from femcell.studies.quasisteady import FluxStudy, max_flux, pressure_branch, quasi_steady_model

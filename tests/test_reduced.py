@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.io.output import SERIES_COLUMNS
 from femcell.physics.gas import Bottle, ImposedFlux, Step, Syringe
 from femcell.studies.reduced import (
@@ -177,7 +177,7 @@ def test_reduced_run_needs_no_mpi(tmp_path):
 import sys
 import numpy as np
 import femcell.cli, femcell.cli.run
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.studies.reduced import BulgeTable, FrontTable, run_reduced
 Rdot = np.linspace(-5.0, 200.0, 400)
 front = FrontTable(0.0, 0.0, Rdot, Rdot.copy(), np.zeros_like(Rdot), np.ones_like(Rdot))

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from femcell.cli import main
-from femcell.config.scene import load_scene, parse_override
+from femcell.config.toml_io import load_scene, parse_override
 from femcell.io.results import load_checkpoint, load_run
 from femcell.io.rundir import RunDirError, check_resume, scene_hash
 from femcell.stepping.observers import RunObserver

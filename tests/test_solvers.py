@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.coupling.model import Model
 from femcell.coupling.problem import ConvergenceFailure, CoupledProblem
 from femcell.coupling.solvers import (

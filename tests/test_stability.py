@@ -11,7 +11,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.io.output import RunWriter
 from femcell.io.results import load_checkpoint, load_run
 from femcell.stepping.pinch import PINCH_GAP, PINCH_REACH, PinchWatch

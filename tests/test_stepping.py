@@ -8,7 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from femcell.config.scene import Output, load_scene
+from femcell.config.schema import Output
+from femcell.config.toml_io import load_scene
 from femcell.coupling.model import Model
 from femcell.coupling.predictor import deviation, extrapolate
 from femcell.io.results import load_run

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.io.results import load_run
 from femcell.stepping.stepper import run
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 import femcell.studies.threshold as threshold
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 
 
 def test_bisection_brackets_a_known_threshold(monkeypatch):

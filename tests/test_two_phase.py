@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.coupling.model import Model, mesh_params
 from femcell.io.results import load_run
 from femcell.physics.front import BubbleClosure, InletClosure

@@ -2,7 +2,7 @@
 
 Every command validates its input before any solver starts, so a bad scene or option ends in a
 one-line error naming the field, never in a traceback from PETSc. Exit status: 0 success, 2 bad
-input (a :class:`~femcell.config.scene.SceneError`, raised before any solver starts), 1 a run
+input (a :class:`~femcell.config.validation.SceneError`, raised before any solver starts), 1 a run
 that failed (any other error, or a run whose outcome is "failed"), reported with its message;
 ``FEMCELL_DEBUG=1`` shows the traceback instead. Results go to ``--out``; progress goes to
 stderr; machine-readable answers (threshold) go to stdout as JSON.
@@ -45,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns its exit status (see the module docstring)."""
-    from ..config.scene import SceneError
+    from ..config.validation import SceneError
 
     args = build_parser().parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)

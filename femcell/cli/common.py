@@ -20,6 +20,6 @@ def cell_overrides(args) -> list[str]:
 
 
 def scene_from_args(args):
-    from ..config.scene import load_scene
+    from ..config.toml_io import load_scene
 
     return load_scene(args.scene, args.set or ())

@@ -16,7 +16,7 @@ def register(sub) -> None:
 
 
 def _parameters(args, series: Path) -> tuple[float, float]:
-    from ..config.scene import SceneError
+    from ..config.validation import SceneError
 
     summary = series.with_name("summary.json")
     bubble = (
@@ -34,7 +34,7 @@ def _parameters(args, series: Path) -> tuple[float, float]:
 
 
 def cmd_infer_flux(args) -> int:
-    from ..config.scene import SceneError
+    from ..config.validation import SceneError
 
     series = args.run / "series.csv" if args.run.is_dir() else args.run
     if not series.is_file():

@@ -87,7 +87,7 @@ class _Progress:
 def check_args(args):
     """Everything checkable before a worker starts: the axes, every grid point's scene, the
     option values, finished runs of another scene in --out."""
-    from ..config.scene import SceneError
+    from ..config.validation import SceneError
     from ..studies.phase import parse_axis, read_point
 
     if args.workers < 1:
@@ -127,7 +127,7 @@ def check_args(args):
 def _confirm_step_tol(text: str | None, scene) -> tuple[float | None, str]:
     """--confirm-step-tol: (the tolerance, default CONFIRM_STEP_TOL, ""), or (None, why) for
     off or when the scene's own step_tol is no larger."""
-    from ..config.scene import SceneError
+    from ..config.validation import SceneError
     from ..studies.phase_confirm import CONFIRM_STEP_TOL, why_not_confirmed
 
     if text is not None and text.strip().lower() == "off":

@@ -19,7 +19,7 @@ def register(sub) -> None:
 
 
 def cmd_plot(args) -> int:
-    from ..config.scene import SceneError
+    from ..config.validation import SceneError
     from ..io.plotting import save_run_animations, save_run_plots
 
     if not args.run.is_dir():

@@ -7,7 +7,7 @@ import json
 import math
 from pathlib import Path
 
-from ..config.scene import SceneError
+from ..config.validation import SceneError
 from .common import add_set, cell_overrides
 
 
@@ -71,7 +71,7 @@ def target_bracket(Rout: float) -> tuple[float, float]:
 def cmd_quasisteady(args) -> int:
     from mpi4py import MPI
 
-    from ..config.scene import load_scene
+    from ..config.toml_io import load_scene
     from ..studies.quasisteady import boundary_gap, max_flux
 
     scene = load_scene(args.scene, cell_overrides(args))

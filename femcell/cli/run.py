@@ -49,7 +49,8 @@ def register(sub) -> None:
 
 
 def _scene(args):
-    from ..config.scene import SceneError, load_scene
+    from ..config.toml_io import load_scene
+    from ..config.validation import SceneError
     from ..io.rundir import stored_scene
 
     if args.scene is not None:
@@ -61,7 +62,7 @@ def _scene(args):
 
 
 def _overrides(texts):
-    from ..config.scene import parse_override
+    from ..config.toml_io import parse_override
 
     return [parse_override(t) for t in texts]
 

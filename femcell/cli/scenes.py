@@ -17,7 +17,7 @@ def register(sub) -> None:
 
 
 def cmd_scenes(args) -> int:
-    from ..config.scene import bundled_scenes, load_scene
+    from ..config.toml_io import bundled_scenes, load_scene
 
     for name in bundled_scenes():
         print(f"{name:16s} {load_scene(name).description}")
@@ -26,7 +26,7 @@ def cmd_scenes(args) -> int:
 
 def derived_lines(scene) -> list[str]:
     """The derived numbers of a scene as TOML comment lines (the output stays valid TOML)."""
-    from ..config.units import derived_numbers
+    from ..config.derived import derived_numbers
 
     d = derived_numbers(scene)
     ratio, limit = d["Q0_over_Rout"], d["choking_threshold_Q0_over_Rout"]
@@ -46,11 +46,27 @@ def derived_lines(scene) -> list[str]:
             f"# pressure scale G b0/d = {d['pressure_scale_Pa']:.4g} Pa,"
             f" flux scale 2 pi G b0^4/(12 mu d) = {d['flux_scale_ml_per_min']:.4g} ml/min"
         )
+        lines += si_number_lines(d["nondimensional"])
     return lines
 
 
+# How `femcell show` names the non-dimensional numbers of an SI scene (C is the film's, not the
+# compressibility number of the line above it).
+_SI_LABELS = {"C": "film parameter C"}
+
+
+def si_number_lines(numbers: dict[str, float | None]) -> list[str]:
+    """The non-dimensional numbers an SI scene converts to, as TOML comments, three a line."""
+    items = [
+        f"{_SI_LABELS.get(name, name)} = {'none' if value is None else f'{value:.6g}'}"
+        for name, value in numbers.items()
+    ]
+    rows = [", ".join(items[i : i + 3]) for i in range(0, len(items), 3)]
+    return ["# [physical] converts to the non-dimensional numbers", *(f"#   {r}" for r in rows)]
+
+
 def cmd_show(args) -> int:
-    from ..config.scene import scene_to_toml
+    from ..config.toml_io import scene_to_toml
 
     scene = scene_from_args(args)
     print("\n".join(derived_lines(scene)))

@@ -21,7 +21,7 @@ def register(sub) -> None:
 
 
 def cmd_sweep(args) -> int:
-    from ..config.scene import parse_override
+    from ..config.toml_io import parse_override
     from ..studies.sweep import in_pool, relaunch_under_mpirun, sweep
 
     scene = scene_from_args(args)

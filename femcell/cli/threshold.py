@@ -24,7 +24,7 @@ def register(sub) -> None:
 def cmd_threshold(args) -> int:
     from mpi4py import MPI
 
-    from ..config.scene import load_scene
+    from ..config.toml_io import load_scene
     from ..studies.threshold import choking_threshold
 
     overrides = ["injection.law='single-phase'", *cell_overrides(args)]

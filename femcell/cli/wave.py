@@ -22,7 +22,7 @@ def register(sub) -> None:
 
 
 def parse_sweep(text: str) -> tuple[float, float, int]:
-    from ..config.scene import SceneError
+    from ..config.validation import SceneError
 
     try:
         a, b, n = text.split(":")
@@ -37,7 +37,7 @@ def parse_sweep(text: str) -> tuple[float, float, int]:
 
 
 def _check(args):
-    from ..config.scene import SceneError
+    from ..config.validation import SceneError
 
     if (args.Rdot is None) == (args.sweep is None):
         raise SceneError("wave: give either --Rdot V or --sweep A:B:N")
@@ -54,7 +54,7 @@ def _check(args):
 def _strip(tw, fastest: float, speed: str, C: float, refine: float):
     """The strip for these options; one the mesh refuses (its lengths grow with the fastest
     speed, its sizes shrink with --refine) is bad input, said in the user's options."""
-    from ..config.scene import SceneError
+    from ..config.validation import SceneError
 
     try:
         return tw.strip_for(fastest, C, refine=refine)

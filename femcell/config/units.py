@@ -12,10 +12,10 @@ A scene file may give a ``[physical]`` table instead of the non-dimensional valu
     Q0 = "450 ml/min"      # a number alone is read in SI units (m^3/s)
     ...
 
-:func:`physical_scene_from_dict` turns such a mapping into a :class:`PhysicalScene`: a
-:class:`~femcell.config.scene.Scene` that remembers its SI inputs, writes them back to TOML in
-the units they were given, and accepts ``physical.KEY`` overrides. :func:`si_summary` is the
-conversion a run writes into ``summary.json``.
+:class:`PhysicalParameters` reads such a table and converts it to the non-dimensional numbers;
+the scene that remembers its SI inputs is :class:`femcell.config.scene.PhysicalScene` (this
+module knows no scene, so that the scene can import it). :func:`si_summary` is the conversion a
+run writes into ``summary.json``, :func:`si_series` the one of an SI export.
 """
 
 from __future__ import annotations
@@ -27,19 +27,15 @@ from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field
 from typing import Any
 
-from .scene import Scene, SceneError, check_table
+from .validation import KeyInfo, SceneError, check_table, with_attributes
 
 __all__ = [
-    "CHOKING_Q_OVER_ROUT",
     "DERIVED_KEYS",
-    "derived_numbers",
+    "UNITS",
     "PhysicalParameters",
-    "PhysicalScene",
-    "compressibility_number",
+    "known_units",
     "nondimensional",
     "parse_quantity",
-    "physical_scene_from_dict",
-    "scene_from_physical",
     "si_series",
     "si_summary",
 ]
@@ -59,6 +55,13 @@ UNITS: dict[str, dict[str, float]] = {
     "time": {"s": 1.0, "ms": 1e-3, "min": 60.0, "h": 3600.0},
 }
 _NUMBER = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?inf)\s*(.*?)\s*\Z")
+
+
+def known_units(dimension: str) -> str:
+    """The units of ``dimension`` as messages list them (the fluxes by example: there are 48)."""
+    if dimension == "flux":
+        return "e.g. m^3/s, ml/min, l/h, ul/s"
+    return ", ".join(UNITS[dimension])
 
 
 def parse_quantity(where: str, value: Any, dimension: str) -> float:
@@ -82,7 +85,7 @@ def parse_quantity(where: str, value: Any, dimension: str) -> float:
     number, unit = float(match.group(1)), match.group(2)
     units = UNITS[dimension]
     if unit and unit not in units:
-        known = ", ".join(units) if dimension != "flux" else "e.g. m^3/s, ml/min, l/h, ul/s"
+        known = known_units(dimension)
         raise SceneError(f"{where} = {value!r}: unknown {dimension} unit {unit!r}; use {known}")
     return number * (units[unit] if unit else 1.0)
 
@@ -98,26 +101,25 @@ class PhysicalParameters:
 
     Every field may be given as an SI number or a string with a unit ("450 ml/min"); it is
     stored in SI. ``given`` keeps the original text, so a scene is written back as it was read.
-
-    Attributes:
-        Rout: Slab radius [m]. b0: relaxed gap [m]. d: slab thickness [m].
-        G: shear modulus [Pa]. mu: liquid viscosity [Pa s]. gamma: surface tension [N/m].
-        Q0: nominal injection rate [m^3/s]. p_a: atmospheric pressure [Pa].
-        Rinit: initial bubble radius [m] (None: d/2). V0: initial gas volume [m^3] (None:
-        the law's default). t_end: final time [s] (None: the scene's ``stopping.t_end``).
     """
 
-    Rout: float = _quantity("length")
-    b0: float = _quantity("length")
-    d: float = _quantity("length")
-    G: float = _quantity("pressure")
-    mu: float = _quantity("viscosity")
-    gamma: float = _quantity("tension")
-    Q0: float = _quantity("flux", positive=False)
-    p_a: float = _quantity("pressure", 101325.0, allow_inf=True)
-    Rinit: float | None = _quantity("length", None, optional=True)
-    V0: float | None = _quantity("volume", None, optional=True)
-    t_end: float | None = _quantity("time", None, optional=True)
+    Rout: float = _quantity("length", doc="Slab radius [m].")
+    b0: float = _quantity("length", doc="Relaxed gap between the slab and the base [m].")
+    d: float = _quantity("length", doc="Slab thickness [m], the unit of length.")
+    G: float = _quantity("pressure", doc="Shear modulus of the slab [Pa].")
+    mu: float = _quantity("viscosity", doc="Viscosity of the liquid [Pa s].")
+    gamma: float = _quantity("tension", doc="Surface tension of the gas-liquid interface [N/m].")
+    Q0: float = _quantity("flux", positive=False, doc="Nominal injection rate [m^3/s].")
+    p_a: float = _quantity("pressure", 101325.0, allow_inf=True, doc="Atmospheric pressure [Pa].")
+    Rinit: float | None = _quantity(
+        "length", None, optional=True, doc="Initial bubble radius [m]; none: d/2."
+    )
+    V0: float | None = _quantity(
+        "volume", None, optional=True, doc="Initial gas volume [m^3]; none: the law's default."
+    )
+    t_end: float | None = _quantity(
+        "time", None, optional=True, doc="Final time [s]; none: the scene's stopping.t_end."
+    )
     given: Mapping[str, str] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -154,6 +156,25 @@ class PhysicalParameters:
         if missing:
             raise SceneError(f"[physical] needs {', '.join(f'physical.{k}' for k in missing)}")
         return cls(**values)
+
+    @classmethod
+    def describe(cls) -> list[KeyInfo]:
+        """One :class:`~femcell.config.validation.KeyInfo` per key of a ``[physical]`` table."""
+        rows = []
+        for f in dataclasses.fields(cls):
+            if "dimension" not in f.metadata:
+                continue
+            meta = f.metadata
+            allowed = "> 0" if meta["positive"] else ">= 0"
+            allowed += " (inf allowed)" if meta.get("allow_inf") else ""
+            allowed += "; or none" if meta.get("optional") else ""
+            allowed += "; required" if f.default is MISSING else ""
+            allowed += f"; an SI number or '<number> <unit>' ({known_units(meta['dimension'])})"
+            default = None if f.default is MISSING else f.default
+            rows.append(
+                KeyInfo("physical", f.name, meta["dimension"], default, allowed, meta["doc"])
+            )
+        return rows
 
     def to_mapping(self) -> dict[str, Any]:
         """The table as given: original strings where there were any, SI numbers otherwise."""
@@ -237,6 +258,10 @@ class PhysicalParameters:
         return {k: v for k, v in values.items() if v is not None}
 
 
+PhysicalParameters.__doc__ = with_attributes(
+    PhysicalParameters.__doc__, [(row.key, row.doc) for row in PhysicalParameters.describe()]
+)
+
 # The scene keys a [physical] table determines, and the non-dimensional number each one takes.
 DERIVED_KEYS = {
     "cell.Rout": "Rout",
@@ -254,142 +279,6 @@ DERIVED_KEYS = {
 def nondimensional(phys: PhysicalParameters) -> dict[str, float | None]:
     """Function form of :meth:`PhysicalParameters.nondimensional`."""
     return phys.nondimensional()
-
-
-def compressibility_number(scene: Scene) -> float | None:
-    """C = 4 Q0 V0 / (Rout^2 p_a) of a compressible scene (None otherwise): the relative gas
-    compression per unit bubble pressure over the time Rout^2 / (2 Q0) the bubble takes to fill
-    the cell, measuring how far the injected flux departs from Q0."""
-    if not scene.compressible:
-        return None
-    i = scene.injection
-    return 4 * i.Q0 * scene.V0 / (scene.cell.Rout**2 * i.p_a)
-
-
-# The single-phase choking threshold Q0/Rout measured by femcell (README, "Verification": h = 0.1
-# and 0.05 by bisection on time-dependent runs at Rout = 20; the paper quotes about 1.4).
-CHOKING_Q_OVER_ROUT = 1.3656
-
-
-def derived_numbers(scene: Scene) -> dict[str, Any]:
-    """The numbers that say what a scene will do, beyond its inputs.
-
-    Returns:
-        ``Q0_over_Rout`` and the single-phase threshold it compares with; for compressible
-        scenes ``V0`` and the compressibility number ``compressibility``; for SI scenes the
-        time, pressure and flux scales and ``t_end_s``.
-    """
-    out: dict[str, Any] = {
-        "Q0_over_Rout": scene.injection.Q0 / scene.cell.Rout,
-        "choking_threshold_Q0_over_Rout": CHOKING_Q_OVER_ROUT,
-    }
-    if scene.compressible:
-        out.update(V0=scene.V0, compressibility=compressibility_number(scene))
-    physical = getattr(scene, "physical", None)
-    if isinstance(physical, PhysicalParameters):
-        scales = physical.scales()
-        out.update(
-            time_scale_s=scales["time_s"],
-            pressure_scale_Pa=scales["pressure_Pa"],
-            flux_scale_ml_per_min=scales["flux_m3_per_s"] * 6e7,
-            t_end_s=scene.stopping.t_end * scales["time_s"],
-        )
-    return out
-
-
-@dataclass(frozen=True)
-class PhysicalScene(Scene):
-    """A scene given in SI units: the non-dimensional values follow from ``physical``.
-
-    ``replace`` takes ``physical.KEY`` overrides (values as in the table: "300 ml/min");
-    overriding a key that the physical table determines (``injection.Q0``) is refused, naming
-    the physical key to change instead.
-    """
-
-    physical: PhysicalParameters | None = None
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if not isinstance(self.physical, PhysicalParameters):
-            raise SceneError(f"physical = {self.physical!r}: must be a PhysicalParameters")
-
-    def _raw(self, resolved: bool) -> dict[str, Any]:
-        d = super()._raw(resolved)
-        if not resolved:  # the table alone stands for the values it determines
-            for dotted in self.physical.scene_values():
-                section, key = dotted.split(".")
-                d[section].pop(key, None)
-        d["physical"] = self.physical.si() if resolved else self.physical.to_mapping()
-        return d
-
-    def replace(self, overrides: Mapping[str, Any]) -> Scene:
-        d, determined = self._raw(resolved=False), self.physical.scene_values()
-        for dotted, value in overrides.items():
-            section, sep, key = dotted.strip().replace("__", ".", 1).partition(".")
-            if not sep:
-                d[section] = value  # name or description; Scene.from_dict rejects the rest
-            elif f"{section}.{key}" in determined:
-                raise SceneError(
-                    f"{dotted} is set by the scene's [physical] table;"
-                    f" override physical.{DERIVED_KEYS[f'{section}.{key}']} instead"
-                )
-            else:
-                d.setdefault(section, {})[key] = value
-        return Scene.from_dict(d)
-
-
-def physical_scene_from_dict(d: Mapping[str, Any]) -> PhysicalScene:
-    """The scene of a mapping holding a ``[physical]`` table (``Scene.from_dict`` calls this).
-
-    Raises:
-        SceneError: A bad physical value, or a section that also sets a value the table
-            determines (``cell.Rout`` beside ``physical.Rout``).
-    """
-    d = dict(d)
-    table = d.pop("physical")
-    phys = PhysicalParameters.from_mapping(table)
-    sections = {k: dict(v) if isinstance(v, Mapping) else v for k, v in d.items()}
-    for dotted, value in phys.scene_values().items():
-        section, key = dotted.split(".")
-        given = sections.setdefault(section, {})
-        if not isinstance(given, dict):
-            continue  # Scene.from_dict reports the bad section
-        old = given.get(key)
-        if old is not None and not math.isclose(float(old), value, rel_tol=1e-12):
-            raise SceneError(
-                f"{dotted} = {old!r} is set by [physical] (physical.{DERIVED_KEYS[dotted]});"
-                " give one or the other"
-            )
-        given[key] = value
-    scene = Scene.from_dict(sections)
-    values = {f.name: getattr(scene, f.name) for f in dataclasses.fields(Scene)}
-    return PhysicalScene(**values, physical=phys)
-
-
-def scene_from_physical(
-    phys: PhysicalParameters, law: str = "syringe", **section_overrides: Any
-) -> Scene:
-    """A scene for the given SI parameters (Python counterpart of a ``[physical]`` table).
-
-    Args:
-        phys: The dimensional parameters.
-        law: Injection law.
-        **section_overrides: Further settings: a section name mapped to a dict of its keys
-            (``numerics={"solver": "lu"}``), ``name`` / ``description``, or ``section__key``.
-
-    Returns:
-        The validated :class:`PhysicalScene`.
-    """
-    d: dict[str, Any] = {"injection": {"law": law}, "physical": phys.to_mapping()}
-    for key, value in section_overrides.items():
-        if isinstance(value, Mapping):
-            d.setdefault(key, {}).update(value)
-        elif "__" in key:
-            section, name = key.split("__", 1)
-            d.setdefault(section, {})[name] = value
-        else:
-            d[key] = value
-    return physical_scene_from_dict(d)
 
 
 # Non-dimensional series columns and the scale (a PhysicalParameters property) of each.

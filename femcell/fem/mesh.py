@@ -27,16 +27,8 @@ import numpy as np
 from dolfinx.mesh import Mesh, compute_midpoints
 from mpi4py import MPI
 
-from femcell.config.scene import (
-    Cell,
-    Numerics,
-    SceneError,
-    Spec,
-    check_value,
-    default_h_rim,
-    setting_like,
-    validate_fields,
-)
+from femcell.config.schema import Cell, Numerics, default_h_rim
+from femcell.config.validation import SceneError, Spec, check_value, setting_like, validate_fields
 
 __all__ = [
     "AXIS",
@@ -77,9 +69,9 @@ class MeshParams:
     """Size controls of the slab mesh (non-dimensional, slab thickness 1).
 
     ``Rout``, ``h_surface``, ``growth``, ``h_max`` and ``h_rim`` take their defaults and ranges
-    from the scene's ``cell.Rout`` and ``numerics`` (:mod:`femcell.config.scene`); use
+    from the scene's ``cell.Rout`` and ``numerics`` (:mod:`femcell.config.schema`); use
     :meth:`from_scene` to build the parameters a scene asks for. Bad values raise
-    :class:`~femcell.config.scene.SceneError` naming ``MeshParams.field``.
+    :class:`~femcell.config.validation.SceneError` naming ``MeshParams.field``.
 
     Attributes:
         Rout: Slab radius (as ``cell.Rout``).
@@ -87,7 +79,7 @@ class MeshParams:
         growth: Size ratio of neighbouring elements away from the refined lines.
         h_max: Largest element size.
         h_rim: Size on the bottom within 1 of the rim; default
-            :func:`~femcell.config.scene.default_h_rim` (h_surface / 4); <= h_surface.
+            :func:`~femcell.config.schema.default_h_rim` (h_surface / 4); <= h_surface.
         h_corner: Size at the clamped rim corner (Rout, 0), graded geometrically away from it:
             the elastic field is singular there and a closing bulge is pinned next to it;
             default h_rim / 10; 0 < h_corner <= h_rim.
@@ -163,7 +155,7 @@ class MeshParams:
 
     @property
     def rim_size(self) -> float:
-        """The effective ``h_rim`` (default :func:`~femcell.config.scene.default_h_rim`)."""
+        """The effective ``h_rim`` (default :func:`~femcell.config.schema.default_h_rim`)."""
         return default_h_rim(self.h_surface) if self.h_rim is None else self.h_rim
 
     @property

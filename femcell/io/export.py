@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from femcell.config.scene import SceneError
 from femcell.config.units import PhysicalParameters, si_series
+from femcell.config.validation import SceneError
 from femcell.io.fields import FieldGrid, FieldSeries
 from femcell.io.results import load_run, read_csv
 

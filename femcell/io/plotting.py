@@ -22,7 +22,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
-from femcell.config.scene import SceneError
+from femcell.config.validation import SceneError
 from femcell.io.results import RunData, load_run
 
 __all__ = [

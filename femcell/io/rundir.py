@@ -31,7 +31,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from femcell.config.scene import Scene, SceneError, load_scene, scene_to_toml
+from femcell.config.scene import Scene
+from femcell.config.toml_io import load_scene, scene_to_toml
+from femcell.config.validation import SceneError
 from femcell.io.results import load_checkpoint, load_summary
 
 __all__ = [

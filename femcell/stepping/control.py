@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..config.scene import Numerics
+from ..config.schema import Numerics
 
 __all__ = ["StepControl", "StepFailure", "StepRejected"]
 

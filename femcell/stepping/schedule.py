@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..config.scene import Output
+from ..config.schema import Output
 
 __all__ = ["OutputSchedule"]
 

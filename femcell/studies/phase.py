@@ -36,7 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config.scene import Scene, SceneError, parse_override
+from ..config.scene import Scene
+from ..config.toml_io import parse_override
+from ..config.validation import SceneError
 from ..io.results import load_summary, read_csv
 from ..io.rundir import (
     FINISHED,

@@ -27,7 +27,8 @@ import json
 import math
 from pathlib import Path
 
-from ..config.scene import SceneError, parse_override
+from ..config.toml_io import parse_override
+from ..config.validation import SceneError
 from ..io.phase_plot import boundary_links
 from .phase import INVALID, PhaseResult, scene_errors_lines
 

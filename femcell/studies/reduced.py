@@ -36,7 +36,9 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from ..config.scene import Scene, SceneError, load_scene
+from ..config.scene import Scene
+from ..config.toml_io import load_scene
+from ..config.validation import SceneError
 from ..io.progress import ProgressBar
 from ..io.results import SERIES_COLUMNS
 from ..physics.gas import Step, injection_law

@@ -7,7 +7,7 @@ import pytest
 from mpi4py import MPI
 from replicated import COMM, same_on_every_rank
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.stepping.stepper import run
 
 KEYS = ("t", "R", "p_b", "b_min")

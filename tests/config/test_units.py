@@ -1,21 +1,28 @@
-"""SI scenes: the [physical] table, its units, the conversion and the TOML round trip."""
+"""SI inputs: the [physical] table's units, the scales and non-dimensional numbers, and the SI
+conversion of a run's summary and series."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import tomllib
 
 import numpy as np
 import pytest
 
-from femcell.config.scene import Scene, load_scene, save_scene, scene_to_toml
+from femcell.config.derived import compressibility_number
+from femcell.config.scene import PhysicalScene
+from femcell.config.toml_io import load_scene
 from femcell.config.units import (
     PhysicalParameters,
-    PhysicalScene,
-    compressibility_number,
+    nondimensional,
     parse_quantity,
     si_series,
     si_summary,
+)
+
+# The paper's preliminary experiment (fig:exp), SI units.
+EXPERIMENT = PhysicalParameters(
+    Rout=60e-3, b0=2e-3, d=15e-3, G=1.36e3, mu=0.72, gamma=63e-3, Q0=450e-6 / 60
 )
 
 
@@ -77,38 +84,34 @@ def test_bad_quantities_name_the_key():
         PhysicalParameters(Rout=1, b0="-2 mm", d=1, G=1, mu=1, gamma=1, Q0=1)
 
 
-def test_physical_scene_toml_round_trip(experiment, tmp_path):
-    text = scene_to_toml(experiment)
-    table = tomllib.loads(text)["physical"]
-    assert table["Q0"] == "450 ml/min" and table["Rout"] == "60 mm"  # written as given
-    assert "Rout" not in tomllib.loads(text)["cell"]  # derived values are not repeated
-    again = load_scene(save_scene(experiment, tmp_path / "exp.toml"))
-    assert again == experiment and isinstance(again, PhysicalScene)
-    assert scene_to_toml(again) == text
-    # the resolved dict (as in summary.json) rebuilds the same scene values
-    rebuilt = Scene.from_dict(experiment.to_dict())
-    assert rebuilt.physical == experiment.physical and rebuilt.cell == experiment.cell
+def test_nondimensional_numbers_of_the_preliminary_experiment():
+    nd = nondimensional(EXPERIMENT)
+    assert nd["Rout"] == pytest.approx(4.0, rel=1e-12)
+    assert nd["Q0"] == pytest.approx(7.11, rel=5e-3)
+    assert nd["Gamma"] == pytest.approx(0.174, rel=5e-3)
+    assert nd["C"] == pytest.approx(0.064, rel=5e-3)
+    assert nd["p_a"] == pytest.approx(559, rel=5e-3)
+    assert nd["Rinit"] == 0.5 and nd["V0"] is None
+    ratio = EXPERIMENT.b0 / EXPERIMENT.d
+    assert nd["Gamma"] == pytest.approx(ratio / (12 * nd["C"]), rel=1e-12)
+    assert nd["Gamma"] == pytest.approx(4 / math.pi / ratio * nd["H"], rel=1e-12)
 
 
-def test_physical_overrides_and_conflicts(experiment, tmp_path):
-    s = experiment.replace({"physical.Q0": "300 ml/min", "numerics.h_surface": 0.2})
-    assert s.injection.Q0 == pytest.approx(experiment.injection.Q0 * 300 / 450, rel=1e-12)
-    assert s.numerics.h_surface == 0.2 and s.physical.given["Q0"] == "300 ml/min"
-    assert load_scene("experiment", ["physical.Q0='300 ml/min'"]) == s.replace(
-        {"numerics.h_surface": 0.1}
-    )
-    with pytest.raises(ValueError, match=r"injection.Q0 is set by .*override physical.Q0"):
-        experiment.replace({"injection.Q0": 3.0})
-    path = tmp_path / "both.toml"
-    path.write_text(scene_to_toml(experiment) + "\n")
-    text = path.read_text().replace("[cell]\n", "[cell]\nRout = 5.0\n")
-    path.write_text(text)
-    with pytest.raises(ValueError, match=r"cell.Rout = 5.0 is set by \[physical\]"):
-        load_scene(path)
-    with pytest.raises(ValueError, match=r"unknown key\(s\) physical.nu"):
-        load_scene("experiment", ["physical.nu=0.495"])
-    with pytest.raises(ValueError, match=r"\[physical\] needs physical.b0"):
-        Scene.from_dict({"physical": {"Rout": 1, "d": 1, "G": 1, "mu": 1, "gamma": 1, "Q0": 1}})
+def test_scales_are_consistent():
+    p = EXPERIMENT
+    assert p.length_scale == p.d and p.gap_scale == p.b0
+    assert p.pressure_scale == pytest.approx(p.G * p.b0 / p.d)
+    assert p.time_scale == pytest.approx(12 * p.mu * p.d**3 / (p.G * p.b0**3))
+    # A flux times a time is a volume, and the volume scale is 2 pi b0 d^2.
+    assert p.flux_scale * p.time_scale == pytest.approx(p.volume_scale, rel=1e-12)
+    assert p.Q0 / p.flux_scale == pytest.approx(p.nondimensional()["Q0"], rel=1e-12)
+
+
+def test_physical_parameters_are_validated():
+    with pytest.raises(ValueError, match="physical.b0 = -0.002: must be > 0"):
+        dataclasses.replace(EXPERIMENT, b0=-2e-3)
+    with pytest.raises(TypeError):
+        PhysicalParameters(Rout=1.0)  # the SI quantities have no defaults
 
 
 def test_si_summary_and_series(experiment):
@@ -126,21 +129,6 @@ def test_si_summary_and_series(experiment):
     out = si_series(d["scene"]["physical"], cols)
     assert out["t"][0] == "t_s" and out["t"][1][1] == pytest.approx(phys.time_scale)
     assert out["Q"][0] == "Q_m3_per_s" and np.allclose(out["Q"][1], 7.5e-6, rtol=1e-12)
-
-
-def test_show_prints_the_derived_numbers_as_toml_comments(capsys, tmp_path):
-    from femcell.cli import main
-
-    assert main(["show", "experiment"]) == 0
-    text = capsys.readouterr().out
-    assert "# Q0/Rout = 1.777, above the single-phase choking threshold 1.3656" in text
-    assert "# compressibility C = 4 Q0 V0/(Rout^2 p_a) = 0.02545 (V0 = 8)" in text
-    assert "# time scale 12 mu d^3/(G b0^3) = 2.68 s, t_end = 60 s" in text
-    (tmp_path / "e.toml").write_text(text)
-    assert load_scene(tmp_path / "e.toml") == load_scene("experiment")  # still valid TOML
-    assert main(["show", "single-phase"]) == 0
-    text = capsys.readouterr().out
-    assert "Q0/Rout = 1, below" in text and "compressibility" not in text and "scale" not in text
 
 
 def test_summary_json_holds_the_si_conversion(experiment, tmp_path):
