@@ -48,7 +48,8 @@ import numpy as np  # noqa: E402
 from common import add_set_option  # noqa: E402
 
 from femcell import run  # noqa: E402
-from femcell.config.scene import Scene, load_scene  # noqa: E402
+from femcell.config.scene import Scene  # noqa: E402
+from femcell.config.toml_io import load_scene  # noqa: E402
 from femcell.io.results import RunData, load_run  # noqa: E402
 from femcell.studies.quasisteady import FluxStudy  # noqa: E402
 

@@ -17,7 +17,7 @@ import pytest
 import femcell
 import femcell.simulation as simulation
 from femcell.cli import main
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.io.rundir import RunDirError
 from femcell.simulation import Simulation, StepReport
 from femcell.stepping.observers import RunObserver

@@ -11,7 +11,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.io.output import RunWriter
 from femcell.io.results import load_checkpoint
 from femcell.simulation import run

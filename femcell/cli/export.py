@@ -17,7 +17,7 @@ def register(sub) -> None:
 
 
 def cmd_export(args) -> int:
-    from ..config.scene import SceneError
+    from ..config.validation import SceneError
     from ..io.run_result import load
 
     if not (args.run / "series.csv").is_file():

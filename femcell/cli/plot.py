@@ -19,7 +19,7 @@ def register(sub) -> None:
 
 
 def cmd_plot(args) -> int:
-    from ..config.scene import SceneError
+    from ..config.validation import SceneError
     from ..io.plotting import save_run_animations
     from ..io.run_result import load
 

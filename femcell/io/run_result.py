@@ -249,7 +249,7 @@ def _scene_of(run_dir: Path, summary: Mapping[str, Any]) -> Scene | None:
         return Scene.from_dict(summary["scene"])
     path = run_dir / "scene.toml"
     if path.is_file():
-        from ..config.scene import load_scene
+        from ..config.toml_io import load_scene
 
         return load_scene(path)
     return None

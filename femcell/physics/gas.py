@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING
 from .integrator import Stencil, stencil_for
 
 if TYPE_CHECKING:
-    from femcell.config.scene import Injection
+    from femcell.config.schema import Injection
 
 __all__ = ["Bottle", "ImposedFlux", "InjectionLaw", "Step", "Syringe", "injection_law"]
 

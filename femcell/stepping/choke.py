@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config.scene import Stopping
+from ..config.schema import Stopping
 from ..physics.gas import InjectionLaw
 
 __all__ = ["CollapseWatch", "flux_diverging", "watched_by_collapse"]

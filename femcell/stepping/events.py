@@ -32,7 +32,8 @@ import math
 
 import numpy as np
 
-from ..config.scene import Scene, Stopping
+from ..config.scene import Scene
+from ..config.schema import Stopping
 from ..physics.gas import InjectionLaw, injection_law
 from .choke import CollapseWatch, flux_diverging
 

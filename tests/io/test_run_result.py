@@ -10,7 +10,8 @@ import pytest
 
 import femcell
 from femcell.cli import main
-from femcell.config.scene import Scene, load_scene
+from femcell.config.scene import Scene
+from femcell.config.toml_io import load_scene
 from femcell.io.fields import FieldSeries
 from femcell.io.run_result import Profiles, RunResult, load
 

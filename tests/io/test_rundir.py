@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.io.jsonio import to_json
 from femcell.io.rundir import RunScene, canonical_toml, scene_hash
 

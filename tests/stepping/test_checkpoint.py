@@ -8,7 +8,7 @@ import io
 import numpy as np
 import pytest
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.coupling.model import Model
 from femcell.stepping import checkpoint
 from femcell.stepping.engine import Stepper

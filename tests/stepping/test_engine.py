@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.coupling.model import Model
 from femcell.stepping.engine import Stepper
 from femcell.stepping.observers import ObserverFailure, RunObserver, RunStart

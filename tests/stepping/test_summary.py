@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.stepping.summary import EngineResult, final_state, run_summary
 
 SERIES = dict(
