@@ -28,7 +28,9 @@ from mpi4py import MPI
 
 from .config.scene import Scene
 from .coupling.model import Model
+from .fem.mesh import DEFAULT_CACHE
 from .io.environment import blas_info, limit_blas_threads
+from .io.output import RunWriter
 from .io.progress import ProgressBar, ProgressPrinter
 from .io.recorder import MemoryRecorder, ResultsRecorder
 from .io.results import read_csv
@@ -122,8 +124,6 @@ class Simulation:
         self, point: ResumePoint | None, observers: list, progress: bool | None, cache_dir
     ) -> Stepper:
         """The model, the observers and the started (or restored) engine."""
-        from .fem.mesh import DEFAULT_CACHE
-
         comm = self.comm
         if comm.size > 1:  # the solver parallelises with MPI: one BLAS thread per rank
             limit_blas_threads(1)
@@ -153,9 +153,7 @@ class Simulation:
             engine.series = kept_series(self.out)  # so the summary covers the whole run
         return engine
 
-    def _writer(self, model: Model, resume: bool, t_resume: float | None):
-        from .io.output import RunWriter
-
+    def _writer(self, model: Model, resume: bool, t_resume: float | None) -> RunWriter:
         return RunWriter(
             self.out,
             self.comm,
