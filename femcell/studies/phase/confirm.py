@@ -33,17 +33,22 @@ edge confirmed in an earlier round whose ends a later round changed to agree is 
 
 from __future__ import annotations
 
-from collections.abc import Generator
+from collections.abc import Callable, Generator
 
-from ..io.rundir import FINISHED
-from .phase import Boundary, PhaseResult, disagreeing_edges, line_edges
+from ...config.scene import Scene, SceneError
+from ...io.rundir import FINISHED
+from .boundary import Boundary
+from .result import PhaseResult, disagreeing_edges, line_edges
 
 __all__ = [
     "CONFIRM_STEP_TOL",
     "why_not_confirmed",
+    "confirm_tolerance",
     "confirm_boundary",
+    "confirmation_line",
     "tight_bracket",
     "edges_to_confirm",
+    "Ensure",
 ]
 
 #: The step tolerance at which BDF2 decides the Fig. 7 near miss (11, 29) as converged runs do
@@ -51,7 +56,7 @@ __all__ = [
 CONFIRM_STEP_TOL = 5e-5
 
 
-def why_not_confirmed(scene, step_tol: float | None) -> str:
+def why_not_confirmed(scene: Scene, step_tol: float | None) -> str:
     """Why a diagram of ``scene`` is not confirmed at ``step_tol`` ("": it is)."""
     if step_tol is None:
         return "boundary not confirmed: --confirm-step-tol off"
@@ -62,6 +67,29 @@ def why_not_confirmed(scene, step_tol: float | None) -> str:
         )
     return ""
 
+
+def confirm_tolerance(text: str | None, scene: Scene) -> tuple[float | None, str]:
+    """``--confirm-step-tol``: (the tolerance, default :data:`CONFIRM_STEP_TOL`, ""), or
+    (None, why) for "off" or when the scene's own step_tol is no larger.
+
+    Raises:
+        SceneError: not a number > 0 (or "off").
+    """
+    if text is not None and text.strip().lower() == "off":
+        return None, why_not_confirmed(scene, None)
+    try:
+        tol = CONFIRM_STEP_TOL if text is None else float(text)
+    except ValueError:
+        raise SceneError(f"--confirm-step-tol {text!r}: expected a number or 'off'") from None
+    if not 0 < tol < float("inf"):
+        raise SceneError(f"--confirm-step-tol {text}: must be > 0 and finite (or 'off')")
+    why = why_not_confirmed(scene, tol)
+    return (None, why) if why else (tol, "")
+
+
+# Rows for points ``(points, kind, level, step_tol)``: read where finished, else run
+# (:meth:`femcell.studies.phase.study.PointRuns.ensure`).
+Ensure = Callable[[list[tuple[float, float]], str, int, float | None], None]
 
 # A search asks for the outcomes at a list of values along its edge and is sent them back.
 Search = Generator[list[float], list[str], tuple[Boundary | None, str]]
@@ -101,14 +129,14 @@ def tight_bracket(start: Boundary, width: float, new: bool = False) -> Search:
     return b, b.confirm
 
 
-def _advance(study, searches: dict, step_tol: float, after_batch) -> dict:
+def _advance(res: PhaseResult, ensure: Ensure, searches: dict, step_tol: float, after_batch):
     """Drive the searches together, one batch of runs per step; returns key -> result."""
-    res, done, level = study.result, {}, 0
+    done, level = {}, 0
     asks = {key: next(search) for key, (_, search) in searches.items()}
     while asks:
         level += 1
         wanted = [searches[k][0].point(v) for k, values in asks.items() for v in values]
-        study.ensure(list(dict.fromkeys(wanted)), "confirm", level, step_tol)
+        ensure(list(dict.fromkeys(wanted)), "confirm", level, step_tol)
         after_batch(res)
         following = {}
         for key, values in asks.items():
@@ -132,10 +160,12 @@ def edges_to_confirm(res: PhaseResult) -> tuple[list[Boundary], list[Boundary]]:
     return disagreeing_edges(res), lines
 
 
-def confirm_boundary(study, step_tol: float, refine: int, after_batch) -> None:
+def confirm_boundary(
+    res: PhaseResult, ensure: Ensure, step_tol: float, refine: int, after_batch
+) -> None:
     """Confirm every boundary bracket at ``step_tol`` and find the edges it moved onto (module
-    docstring); replaces the result's boundaries with the confirmed ones."""
-    res = study.result
+    docstring); replaces the result's boundaries with the confirmed ones. ``ensure`` runs the
+    points asked for (:data:`Ensure`), ``after_batch(res)`` is called after each batch."""
     res.confirm_step_tol = step_tol
     coarse = {e.edge: e for e in [*res.boundaries, *res.line_boundaries]}
     found: dict = {}
@@ -149,7 +179,9 @@ def confirm_boundary(study, step_tol: float, refine: int, after_batch) -> None:
             start = coarse.get(key, edge)
             search = tight_bracket(start, _edge_width(start, refine), new=key not in coarse)
             searches[key] = (start, search)
-        for key, (bracket, status) in _advance(study, searches, step_tol, after_batch).items():
+        for key, (bracket, status) in _advance(
+            res, ensure, searches, step_tol, after_batch
+        ).items():
             found[key] = bracket
             res.confirm_log.append(dict(edge=key, status=status, was=_bracket_of(coarse.get(key))))
     grid, lines = edges_to_confirm(res)
@@ -171,3 +203,15 @@ def _kept(found: dict, edges: list[Boundary], step_tol: float) -> list[Boundary]
             b.step_tol = step_tol
             out.append(b)
     return out
+
+
+def confirmation_line(result: PhaseResult) -> str:
+    """How the confirmation went: its runs and what it did to the brackets."""
+    counts: dict[str, int] = {}
+    for entry in result.confirm_log:
+        counts[entry["status"]] = counts.get(entry["status"], 0) + 1
+    said = ", ".join(f"{n} {status}" for status, n in counts.items())
+    return (
+        f"boundary confirmed at step_tol {result.confirm_step_tol:g}:"
+        f" {len(result.confirm_rows)} runs; brackets {said or 'none'}"
+    )

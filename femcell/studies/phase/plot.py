@@ -7,7 +7,8 @@ step tolerance), the refined boundary drawn as a black line (in each grid cell, 
 between the boundary points found on its edges, each with the bracket that bisection left),
 and, when given, the quasi-steady choking boundary as a dash-dotted line.
 
-Reads only the plain rows and boundary points (no MPI, no dolfinx).
+:func:`plot_phase` reads only the plain rows and boundary points (no MPI, no dolfinx);
+:func:`draw_diagram` draws a :class:`~femcell.studies.phase.PhaseResult` with them.
 """
 
 from __future__ import annotations
@@ -17,7 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_phase", "boundary_links", "boundary_segments", "OUTCOME_COLOURS"]
+from ...config.scene import Scene
+from .links import boundary_segments, cells, crossings, junction
+from .result import PhaseResult
+
+__all__ = ["plot_phase", "draw_diagram", "OUTCOME_COLOURS"]
 
 OUTCOME_COLOURS = {
     "choked": "#d62728",
@@ -31,64 +36,6 @@ OUTCOME_COLOURS = {
 }
 
 
-def _crossings(points: Sequence[dict], x0, x1, y0, y1) -> list[tuple[int, dict]]:
-    """The boundary points on the edges of one grid cell, as (edge, point) in the order
-    round the cell (edges 0 bottom, 1 right, 2 top, 3 left; counter-clockwise along each)."""
-    on = []
-    for p in points:
-        if p["along"] == "x" and p["fixed"] in (y0, y1) and x0 < p["x"] < x1:
-            edge = 0 if p["fixed"] == y0 else 2
-        elif p["along"] == "y" and p["fixed"] in (x0, x1) and y0 < p["y"] < y1:
-            edge = 1 if p["fixed"] == x1 else 3
-        else:
-            continue
-        # position along the edge, counter-clockwise
-        t = {0: p["x"], 1: p["y"], 2: -p["x"], 3: -p["y"]}[edge]
-        on.append((edge, t, p))
-    on.sort(key=lambda e: e[:2])
-    return [(edge, p) for edge, _, p in on]
-
-
-def _cells(xs, ys):
-    xs, ys = np.asarray(xs, float), np.asarray(ys, float)
-    for i in range(xs.size - 1):
-        for j in range(ys.size - 1):
-            yield i, j, xs[i], xs[i + 1], ys[j], ys[j + 1]
-
-
-def _junction(on) -> tuple[float, float]:
-    """Where a cell's boundary lines meet: the mean of its boundary points."""
-    return (float(np.mean([p["x"] for _, p in on])), float(np.mean([p["y"] for _, p in on])))
-
-
-def boundary_links(xs: Sequence[float], ys: Sequence[float], points: Sequence[dict]):
-    """The refined boundary as links between boundary points, cell by cell: a list of
-    ``((x0, x1, y0, y1), a, b)``, the cell and the two ends of one straight piece.
-
-    ``points``: dicts with ``x``, ``y`` (the boundary point) and ``along`` ("x": on a
-    horizontal edge at y = ``fixed``; "y": on a vertical one at x = ``fixed``). A cell with two
-    crossed edges gets the link between them; with three (three outcomes meet) or four (a
-    saddle), a link from each to their mean (a dict with ``x``, ``y``, ``along`` None and
-    ``of``, the points it is the mean of), where the regions meet.
-    """
-    links = []
-    for *_, x0, x1, y0, y1 in _cells(xs, ys):
-        cell = (float(x0), float(x1), float(y0), float(y1))
-        on = _crossings(points, x0, x1, y0, y1)
-        if len(on) == 2:
-            links.append((cell, on[0][1], on[1][1]))
-        elif len(on) > 2:
-            cx, cy = _junction(on)
-            centre = dict(x=cx, y=cy, along=None, of=[p for _, p in on])
-            links += [(cell, p, centre) for _, p in on]
-    return links
-
-
-def boundary_segments(xs: Sequence[float], ys: Sequence[float], points: Sequence[dict]):
-    """Line segments ((x, y), (x, y)) of :func:`boundary_links`: the refined boundary drawn."""
-    return [((a["x"], a["y"]), (b["x"], b["y"])) for _, a, b in boundary_links(xs, ys, points)]
-
-
 def _cell_pieces(corners, on):
     """Split a cell (corners counter-clockwise from bottom left, each (x, y, outcome)) along
     its boundary lines (:func:`boundary_segments`): one polygon between each two neighbouring
@@ -98,7 +45,7 @@ def _cell_pieces(corners, on):
         ring.append((c[0], c[1], c[2]))
         ring += [(p["x"], p["y"], None) for edge, p in on if edge == k]
     cut = [i for i, v in enumerate(ring) if v[2] is None]
-    centre = _junction(on)
+    centre = junction(on)
     out = []
     for a, b in zip(cut, [*cut[1:], cut[0] + len(ring)], strict=True):
         piece = [ring[i % len(ring)] for i in range(a, b + 1)]
@@ -117,9 +64,9 @@ def _regions(ax, rows: Sequence[dict], boundary, xs, ys) -> None:
     outcome = {(r["x"], r["y"]): r["outcome"] for r in rows if r["kind"] != "confirm"}
     # a corner run again at the confirmation's tolerance counts with that outcome
     outcome |= {(r["x"], r["y"]): r["outcome"] for r in rows if r["kind"] == "confirm"}
-    for _, _, x0, x1, y0, y1 in _cells(xs, ys):
+    for _, _, x0, x1, y0, y1 in cells(xs, ys):
         corners = [(x, y, outcome[(x, y)]) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))]
-        on = _crossings(boundary, x0, x1, y0, y1)
+        on = crossings(boundary, x0, x1, y0, y1)
         xm, ym = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
         if len({c[2] for c in corners}) == 1:
             pieces = [([(x0, y0), (x1, y0), (x1, y1), (x0, y1)], corners[0][2])]
@@ -256,3 +203,30 @@ def plot_phase(
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)
+
+
+def draw_diagram(result: PhaseResult, scene: Scene, path: str | Path, quasisteady=None) -> Path:
+    """``phase.png`` of a diagram: every run (the confirmation's as small squares), the
+    boundary, the quasi-steady boundary if given ((x, y) points), titled with the scene, the
+    run counts and the step tolerances."""
+    x, y = result.x, result.y
+    rows = [dict(r, x=p[0], y=p[1]) for p, r in result.rows.items()]
+    ran = sum(r["outcome"] != "invalid" for r in rows)
+    confirm = [dict(r, x=p[0], y=p[1], kind="confirm") for p, r in result.confirm_rows.items()]
+    tol = scene.numerics.step_tol
+    title = f"{scene.name}: {ran} runs at step_tol {tol:g}, {len(rows) - ran} invalid points,"
+    title += f" h_surface = {scene.numerics.h_surface:g}"
+    if result.confirm_step_tol is not None:
+        title += f"\nboundary confirmed by {len(confirm)} runs at step_tol"
+        title += f" {result.confirm_step_tol:g}"
+    return plot_phase(
+        rows + confirm,
+        [e.as_point() for e in result.boundaries],
+        x.values,
+        y.values,
+        (x.key, y.key),
+        path,
+        quasisteady=quasisteady,
+        line_boundary=[e.as_point() for e in result.line_boundaries],
+        title=title,
+    )
