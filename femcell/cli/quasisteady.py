@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 from pathlib import Path
 
@@ -35,15 +33,6 @@ def register(sub) -> None:
     q.set_defaults(func=cmd_quasisteady)
 
 
-def write_branch(path: Path, branch, Rout: float) -> None:
-    a = branch.arrays()
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["p_b", "Q", "Q_over_Rout", "b_min", "r_bmin"])
-        for row in zip(a["p_b"], a["Q"], a["Q"] / Rout, a["b_min"], a["r_bmin"]):
-            w.writerow([repr(float(v)) for v in row])
-
-
 def check_args(args, Rout: float) -> None:
     """The options in the user's words (``--gap``, not the front radius R = Rout - gap)."""
     if (args.gap is None) == (args.target is None):
@@ -72,18 +61,17 @@ def cmd_quasisteady(args) -> int:
     from mpi4py import MPI
 
     from ..config.scene import load_scene
-    from ..studies.quasisteady import boundary_gap, max_flux
+    from ..studies.quasisteady import boundary_gap, max_flux, write_branch_csv
 
     scene = load_scene(args.scene, cell_overrides(args))
     check_args(args, scene.cell.Rout)
     if args.target is not None:
         lo, hi = target_bracket(scene.cell.Rout)
-        out = boundary_gap(scene, args.target, lo=lo, hi=hi, rtol=args.rtol)
+        result = boundary_gap(scene, args.target, lo=lo, hi=hi, rtol=args.rtol)
     else:
-        res = max_flux(scene, args.gap)
-        out = res.to_dict()
+        result = max_flux(scene, args.gap)
         if args.branch is not None and MPI.COMM_WORLD.rank == 0:
-            write_branch(args.branch, res.branch, args.Rout)
+            write_branch_csv(args.branch, result.branch, args.Rout)
     if MPI.COMM_WORLD.rank == 0:
-        print(json.dumps(out, indent=2))
+        print(result.to_json())
     return 0

@@ -35,6 +35,6 @@ def cmd_sweep(args) -> int:
         with open(args.out / "sweep.csv", newline="") as fh:
             failed = [row["value"] for row in csv.DictReader(fh) if row["outcome"] == "failed"]
         return EXIT_FAILED if failed else EXIT_OK
-    rows = sweep(scene, args.param, values, args.out, workers=args.workers)
-    print(f"{len(rows)} variants; table in {args.out / 'sweep.csv'}", file=sys.stderr)
+    result = sweep(scene, args.param, values, args.out, workers=args.workers)
+    print(f"{len(result.rows)} variants; table in {result.table}", file=sys.stderr)
     return 0  # a non-zero exit here would make mpi4py.futures abort the whole job

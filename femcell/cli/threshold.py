@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 from .common import add_set, cell_overrides
 
 
@@ -33,10 +31,5 @@ def cmd_threshold(args) -> int:
         scene, lo=args.lo, hi=args.hi, rtol=args.rtol, verbose=not args.quiet
     )
     if MPI.COMM_WORLD.rank == 0:
-        out = result.as_dict()
-        out["h_surface"] = scene.numerics.h_surface
-        out["step_tol"] = scene.numerics.step_tol
-        if not args.trials:
-            out.pop("trials")
-        print(json.dumps(out, indent=None if args.compact else 2))
+        print(result.to_json(trials=args.trials, indent=None if args.compact else 2))
     return 0

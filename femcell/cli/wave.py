@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -78,23 +77,13 @@ def cmd_wave(args) -> int:
     )
     params = _strip(tw, fastest, speed, args.C, args.refine)
     if sweep is None:
-        sol = tw.wave_solution(args.Rdot, args.Gamma, args.C, params)
-        print(json.dumps(tw.wave_summary(sol), indent=2))
-        solutions = [sol]
+        wave = tw.travelling_wave(tw.WaveParams(args.Gamma, args.C), args.Rdot, strip=params)
+        print(wave.to_json())
+        solutions = [wave.solution]
     else:
-        speeds = np.linspace(*sweep)
-        branch = tw.wave_branch(speeds, args.Gamma, args.C, params=params)
-        path = tw.write_branch_csv(args.out or Path("wave-branch.csv"), branch)
-        print(
-            json.dumps(
-                {
-                    "branch": str(path),
-                    "solutions": len(branch.solutions),
-                    "critical": branch.critical,
-                },
-                indent=2,
-            )
-        )
+        out = args.out or Path("wave-branch.csv")
+        branch = tw.wave_branch(np.linspace(*sweep), args.Gamma, args.C, params=params, out=out)
+        print(branch.to_json())
         solutions = branch.solutions
     if args.profiles is not None:
         tw.write_profiles_csv(args.profiles, solutions)

@@ -9,14 +9,19 @@ conditions.
 
 :func:`pressure_branch` continues the solution in p_b from 0 upwards (natural continuation
 with step control: the step grows while Newton is easy, and is halved when it fails), until the
-gap nearly closes, Q saturating on the way. :func:`max_flux` reads the largest Q off that
-branch: the quasi-steady estimate of the largest flux the cell sustains with the bubble at R.
+gap nearly closes, Q saturating on the way (:func:`quasi_steady_branch`: the same from a scene
+and a gap). :func:`max_flux` reads the largest Q off that branch: the quasi-steady estimate of
+the largest flux the cell sustains with the bubble at R. :func:`boundary_gap` finds the gap at
+which that largest flux is a given one.
 """
 
 from __future__ import annotations
 
+import csv
+import json
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
@@ -28,19 +33,33 @@ from ..coupling.problem import ConvergenceFailure
 from ..physics.state import CoupledState, Scalars
 
 __all__ = [
-    "Branch",
+    "QuasiSteadyBranch",
     "MaxFlux",
+    "BoundaryGap",
     "FluxStudy",
     "quasi_steady_model",
     "pressure_branch",
+    "quasi_steady_branch",
     "max_flux",
     "boundary_gap",
+    "write_branch_csv",
 ]
 
+_COLUMNS = ("p_b", "Q", "b_min", "r_bmin")
 
-@dataclass
-class Branch:
-    """Quasi-steady solutions at fixed R along increasing bubble pressure."""
+
+@dataclass(frozen=True)
+class QuasiSteadyBranch:
+    """Quasi-steady solutions at fixed R along increasing bubble pressure.
+
+    Attributes:
+        R: the front position.
+        p_b, Q, b_min, r_bmin: one entry per converged solution: the bubble pressure, the
+            flux, the smallest gap and where it is.
+        profiles: (p_b, b, p) of each solution, if kept.
+        r: the radii of the profiles.
+        stop: why the continuation ended.
+    """
 
     R: float
     p_b: list = field(default_factory=list)
@@ -48,11 +67,20 @@ class Branch:
     b_min: list = field(default_factory=list)
     r_bmin: list = field(default_factory=list)
     profiles: list = field(default_factory=list)  # (p_b, b, p) if kept
-    r: np.ndarray | None = None
+    r: np.ndarray | None = field(default=None, repr=False, compare=False)
     stop: str = ""
 
     def arrays(self) -> dict:
-        return {k: np.array(getattr(self, k)) for k in ("p_b", "Q", "b_min", "r_bmin")}
+        """p_b, Q, b_min, r_bmin as numpy arrays."""
+        return {k: np.array(getattr(self, k)) for k in _COLUMNS}
+
+    def to_dict(self) -> dict:
+        """R, stop and the columns (lists of floats), JSON-ready; without the profiles."""
+        columns = {k: [float(v) for v in getattr(self, k)] for k in _COLUMNS}
+        return dict(R=float(self.R), stop=self.stop, **columns)
+
+    def to_json(self, indent: int | None = 2) -> str:
+        return json.dumps(self.to_dict(), indent=indent)
 
 
 def quasi_steady_model(scene: Scene, R: float, comm=MPI.COMM_WORLD, slab=None) -> Model:
@@ -115,7 +143,7 @@ class _Continuation:
         self.last_step, self.p_b, self.state = target - self.p_b, target, state
 
 
-def _predictor_error(branch: Branch, p: float, Q: float, b_min: float) -> float:
+def _predictor_error(branch: QuasiSteadyBranch, p: float, Q: float, b_min: float) -> float:
     """Distance of (Q/|Q|, b_min) at p from the line through the last two branch points (from
     the last point alone, for the second)."""
     if len(branch.Q) == 1:
@@ -136,7 +164,7 @@ def pressure_branch(
     max_change: float = 0.01,
     keep_profiles: bool = False,
     max_solves: int = 600,
-) -> Branch:
+) -> QuasiSteadyBranch:
     """Continue the quasi-steady solution from p_b ~ 0 until b_min < b_stop (or p_b_max).
 
     Step control on the predictor: a step is accepted if Newton converges and b_min and Q/Q
@@ -146,7 +174,7 @@ def pressure_branch(
     x1.2 after a hard Newton solve); a rejected one is halved (down to 1e-4 dp0).
     """
     film = model.film
-    branch = Branch(R=film.closure.R, r=film.line.r.copy())
+    branch = QuasiSteadyBranch(R=film.closure.R, r=film.line.r.copy())
     cont = _Continuation(model, dp0)
     dp = dp0
     for _ in range(max_solves):
@@ -162,8 +190,7 @@ def pressure_branch(
         except (ConvergenceFailure, FloatingPointError) as exc:
             dp *= 0.5
             if dp < 1e-4 * dp0:
-                branch.stop = f"continuation failed at p_b = {cont.p_b:.6g}: {exc}"
-                return branch
+                return replace(branch, stop=f"continuation failed at p_b = {cont.p_b:.6g}: {exc}")
             continue
         cont.accept(target, new)
         i = int(np.argmin(b))
@@ -174,17 +201,16 @@ def pressure_branch(
         if keep_profiles:
             branch.profiles.append((target, b.copy(), model.pressure(new).copy()))
         if b[i] < b_stop:
-            branch.stop = f"b_min < {b_stop}"
-            return branch
+            return replace(branch, stop=f"b_min < {b_stop}")
         if target >= p_b_max:
-            branch.stop = f"p_b >= {p_b_max}"
-            return branch
+            return replace(branch, stop=f"p_b >= {p_b_max}")
         dp = min((1.5 if its <= 4 else 1.2) * dp, dp_max, p_b_max - target)
-    branch.stop = "too many solves"
-    return branch
+    return replace(branch, stop="too many solves")
 
 
-def _refine_maximum(model: Model, branch: Branch, rtol: float = 1e-4) -> tuple[float, float, float]:
+def _refine_maximum(
+    model: Model, branch: QuasiSteadyBranch, rtol: float = 1e-4
+) -> tuple[float, float, float]:
     """Golden-section search of Q(p_b) around the branch's largest sample: (Q, p_b, b_min)."""
     a = branch.arrays()
     k = int(np.argmax(a["Q"]))
@@ -232,11 +258,41 @@ class MaxFlux:
     stop: str  # why the branch ended
     wall_s: float
     h_surface: float
-    branch: Branch = field(repr=False, compare=False)
+    branch: QuasiSteadyBranch = field(repr=False, compare=False)
 
     def to_dict(self) -> dict:
         """The numbers (JSON-ready), without the branch."""
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "branch"}
+
+    def to_json(self, indent: int | None = 2) -> str:
+        """:meth:`to_dict` as JSON (what ``femcell quasisteady --gap`` prints)."""
+        return json.dumps(self.to_dict(), indent=indent)
+
+
+@dataclass(frozen=True)
+class BoundaryGap:
+    """The gap Rout - R at which the largest quasi-steady flux Q_max/Rout is ``Q_over_Rout``
+    (the middle of ``bracket``), of a cell of ``geometry``."""
+
+    Rout: float
+    Q_over_Rout: float
+    gap: float
+    bracket: tuple[float, float]
+    geometry: str
+
+    def to_dict(self) -> dict:
+        """The numbers, JSON-ready."""
+        return dict(
+            Rout=self.Rout,
+            Q_over_Rout=self.Q_over_Rout,
+            gap=self.gap,
+            bracket=list(self.bracket),
+            geometry=self.geometry,
+        )
+
+    def to_json(self, indent: int | None = 2) -> str:
+        """:meth:`to_dict` as JSON (what ``femcell quasisteady --target`` prints)."""
+        return json.dumps(self.to_dict(), indent=indent)
 
 
 class FluxStudy:
@@ -281,6 +337,15 @@ class FluxStudy:
         )
 
 
+def quasi_steady_branch(
+    scene: Scene, gap: float, comm=MPI.COMM_WORLD, **branch_kw
+) -> QuasiSteadyBranch:
+    """The quasi-steady solutions of ``scene``'s cell with the front at R = Rout - gap, along
+    increasing bubble pressure (:func:`pressure_branch`, whose options ``branch_kw`` are)."""
+    model = quasi_steady_model(scene, scene.cell.Rout - gap, comm)
+    return pressure_branch(model, **branch_kw)
+
+
 def max_flux(scene: Scene, gap: float, comm=MPI.COMM_WORLD, **branch_kw) -> MaxFlux:
     """The largest quasi-steady Q with the front at R = Rout - gap (one gap; several gaps of
     one scene share their mesh through :class:`FluxStudy`)."""
@@ -295,9 +360,14 @@ def boundary_gap(
     rtol: float = 5e-3,
     comm=MPI.COMM_WORLD,
     **branch_kw,
-) -> dict:
-    """The gap Rout - R at which Q_max/Rout equals ``Q_over_Rout`` (bisection: Q_max grows
-    as the bubble nears the rim, so a smaller gap sustains more)."""
+) -> BoundaryGap:
+    """The gap Rout - R at which Q_max/Rout equals ``Q_over_Rout`` (bisection between the gaps
+    ``lo`` and ``hi`` to ``rtol``: Q_max grows as the bubble nears the rim, so a smaller gap
+    sustains more).
+
+    Raises:
+        ValueError: ``Q_over_Rout`` is not between Q_max/Rout at ``hi`` and at ``lo``.
+    """
     study = FluxStudy(scene, comm)
 
     def q(g):
@@ -315,10 +385,21 @@ def boundary_gap(
             lo = mid
         else:
             hi = mid
-    return dict(
+    return BoundaryGap(
         Rout=scene.cell.Rout,
         Q_over_Rout=Q_over_Rout,
         gap=0.5 * (lo + hi),
-        bracket=[lo, hi],
+        bracket=(lo, hi),
         geometry=scene.cell.geometry,
     )
+
+
+def write_branch_csv(path: str | Path, branch: QuasiSteadyBranch, Rout: float) -> Path:
+    """The continuation as CSV: p_b, Q, Q_over_Rout, b_min, r_bmin (every digit)."""
+    a = branch.arrays()
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["p_b", "Q", "Q_over_Rout", "b_min", "r_bmin"])
+        for row in zip(a["p_b"], a["Q"], a["Q"] / Rout, a["b_min"], a["r_bmin"]):
+            w.writerow([repr(float(v)) for v in row])
+    return Path(path)

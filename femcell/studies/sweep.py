@@ -6,21 +6,26 @@ value, each serially on its own worker (MPI.COMM_SELF), in ``DIR/<key>=<value>/`
 over the run, final R, steps, wall time) as the variants finish. The pool is mpi4py.futures,
 which scales past one machine under ``mpirun``; started from a plain shell the command
 relaunches itself as ``mpirun -n WORKERS+1 python -m mpi4py.futures femcell/__main__.py sweep``.
+:func:`sweep` returns a :class:`SweepResult`: the rows of sweep.csv, in the order of the values.
 """
 
 from __future__ import annotations
 
 import csv
+import json
 import os
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = [
+    "SweepResult",
     "run_variant",
     "run_on_pool",
     "sweep",
+    "in_pool",
     "relaunch_under_mpirun",
     "SWEEP_COLUMNS",
 ]
@@ -37,6 +42,35 @@ SWEEP_COLUMNS = (
     "dir",
 )
 _POOL_ENV = "FEMCELL_IN_MPI_POOL"
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """The variants of one sweep: the swept key, its values, one row per variant.
+
+    Attributes:
+        param: the swept ``section.key``.
+        values: its values, in the order given.
+        rows: one dict per value (in that order): :data:`SWEEP_COLUMNS`, ``param`` and the
+            run's ``message`` (empty unless it failed).
+        table: sweep.csv.
+    """
+
+    param: str
+    values: tuple
+    rows: tuple[dict, ...]
+    table: Path
+
+    def column(self, name: str) -> list:
+        """One column of the rows (``outcome``, ``t_final``, ``b_min_min``, ...)."""
+        return [row[name] for row in self.rows]
+
+    def to_dict(self) -> dict:
+        """``param``, ``table`` and ``rows``, JSON-ready."""
+        return dict(param=self.param, table=str(self.table), rows=[dict(r) for r in self.rows])
+
+    def to_json(self, indent: int | None = 2) -> str:
+        return json.dumps(self.to_dict(), indent=indent)
 
 
 def run_variant(scene_dict: dict, out_dir: str, resume: bool = False) -> dict:
@@ -88,10 +122,21 @@ def _label(key: str, value) -> str:
     return f"{key.split('.')[-1]}={value}"
 
 
-def sweep(scene, key: str, values, out_dir, workers: int | None = None, log=sys.stderr):
-    """Run ``scene`` with ``key`` set to each of ``values``; returns the rows (value order).
+def sweep(
+    scene, key: str, values, out_dir, workers: int | None = None, log=sys.stderr
+) -> SweepResult:
+    """Run ``scene`` with ``key`` set to each of ``values``, each variant in
+    ``out_dir/<key>=<value>/``, the rows in ``out_dir/sweep.csv`` as they finish.
 
     Must be called where mpi4py.futures can provide workers (see the module docstring).
+
+    Args:
+        scene: the scene the variants change.
+        key: the swept ``section.key``.
+        values: its values (every variant is validated before anything runs).
+        out_dir: the sweep directory.
+        workers: pool workers (None: what mpi4py.futures offers).
+        log: where each finished variant is said.
     """
     from mpi4py.futures import MPIPoolExecutor
 
@@ -120,7 +165,7 @@ def sweep(scene, key: str, values, out_dir, workers: int | None = None, log=sys.
                 file=log,
                 flush=True,
             )
-    return [rows[v] for v in values]
+    return SweepResult(key, tuple(values), tuple(rows[v] for v in values), table)
 
 
 def in_pool() -> bool:

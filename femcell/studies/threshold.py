@@ -11,9 +11,10 @@ Every run reuses the same factored slab (the slab does not depend on Q0).
 
 from __future__ import annotations
 
+import json
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass
 
 from mpi4py import MPI
 
@@ -26,6 +27,8 @@ __all__ = ["Trial", "ThresholdResult", "single_phase_outcome", "choking_threshol
 
 @dataclass(frozen=True)
 class Trial:
+    """One run of the search: its flux, how it ended, when, its last b_min, its cost."""
+
     Q0: float
     outcome: str  # "choked" or "steady"
     t: float
@@ -34,23 +37,51 @@ class Trial:
     wall_s: float
 
 
-@dataclass
+@dataclass(frozen=True)
 class ThresholdResult:
+    """The critical flux Q0_crit of one cell and the runs that bracketed it.
+
+    Attributes:
+        Rout: the cell's outer radius.
+        Q0_crit: the middle of the final bracket.
+        bracket: (a steady Q0, a choking Q0), (hi - lo) / hi < rtol.
+        trials: every run, in the order run.
+        h_surface, step_tol: the resolution of the runs (the scene's numerics).
+        method: how the threshold was found.
+    """
+
     Rout: float
     Q0_crit: float
     bracket: tuple[float, float]
-    trials: list[Trial] = field(default_factory=list)
+    trials: tuple[Trial, ...] = ()
+    h_surface: float | None = None
+    step_tol: float | None = None
     method: str = "bisection on time-dependent runs (choked vs settled steady state)"
 
-    def as_dict(self) -> dict:
-        return dict(
+    @property
+    def Q0_crit_over_Rout(self) -> float:
+        return self.Q0_crit / self.Rout
+
+    def to_dict(self, trials: bool = True) -> dict:
+        """The numbers, JSON-ready (``trials``: with every run)."""
+        out = dict(
             Rout=self.Rout,
             Q0_crit=self.Q0_crit,
-            Q0_crit_over_Rout=self.Q0_crit / self.Rout,
+            Q0_crit_over_Rout=self.Q0_crit_over_Rout,
             bracket=list(self.bracket),
             method=self.method,
-            trials=[t.__dict__ for t in self.trials],
+            trials=[asdict(t) for t in self.trials],
+            h_surface=self.h_surface,
+            step_tol=self.step_tol,
         )
+        if not trials:
+            del out["trials"]
+        return out
+
+    def to_json(self, trials: bool = True, indent: int | None = 2) -> str:
+        """:meth:`to_dict` as JSON (what ``femcell threshold`` prints; ``indent`` None: one
+        line)."""
+        return json.dumps(self.to_dict(trials), indent=indent)
 
 
 def single_phase_outcome(
@@ -122,4 +153,7 @@ def choking_threshold(
             hi = mid
         else:
             lo = mid
-    return ThresholdResult(Rout, 0.5 * (lo + hi), (lo, hi), trials)
+    numerics = scene.numerics
+    return ThresholdResult(
+        Rout, 0.5 * (lo + hi), (lo, hi), tuple(trials), numerics.h_surface, numerics.step_tol
+    )

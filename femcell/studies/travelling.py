@@ -15,28 +15,38 @@ guess) outwards in both directions, halving the step where Newton fails. On the 
 the gap behind the front closes: b_min falls linearly with Rdot and Newton stops converging as
 b_min -> 0. The critical speed is bracketed by bisection between the last converged and the
 first failed Rdot, and also estimated by extrapolating b_min(Rdot) linearly to zero.
+
+The study's results: :func:`travelling_wave` gives one solution as a :class:`WaveResult`,
+:func:`wave_branch` a continued branch as a :class:`WaveBranch`; each has ``to_json()``, what
+``femcell wave`` prints.
 """
 
 from __future__ import annotations
 
 import csv
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..config.scene import Scene
 from ..fem.strip import StripParams
 from ..physics.front import film_factor
 from ..physics.travelling import StripOperator, TravellingWave, WaveSolution, WaveSolveError
 
 __all__ = [
-    "Branch",
+    "WaveParams",
+    "WaveResult",
+    "WaveBranch",
     "BRANCH_COLUMNS",
     "critical_retreat_speed",
     "decay_length",
     "gap_minimum",
     "strip_for",
+    "travelling_wave",
     "wave_branch",
+    "wave_params",
     "wave_summary",
     "wave_solution",
     "wave_solver",
@@ -74,6 +84,112 @@ def gap_minimum(sol: WaveSolution, tol: float = GAP_DIP_TOL) -> dict:
 def wave_summary(sol: WaveSolution) -> dict:
     """The solution's JSON scalars with ``x_bmin`` taken from :func:`gap_minimum`."""
     return {**sol.summary(), **gap_minimum(sol)}
+
+
+@dataclass(frozen=True)
+class WaveParams:
+    """The front's surface-tension parameters: the static capillary parameter ``Gamma`` and
+    the film parameter ``C`` (capillary number Ca = C Rdot); a scene's ``bubble.Gamma`` and
+    ``bubble.C``."""
+
+    Gamma: float = 0.0
+    C: float = 0.0
+
+
+def wave_params(scene_or_params: Scene | WaveParams) -> WaveParams:
+    """The :class:`WaveParams` of a scene (its bubble's Gamma and C), or the ones given."""
+    if isinstance(scene_or_params, WaveParams):
+        return scene_or_params
+    if isinstance(scene_or_params, Scene):
+        return WaveParams(scene_or_params.bubble.Gamma, scene_or_params.bubble.C)
+    raise TypeError(f"expected a Scene or WaveParams, got {type(scene_or_params).__name__}")
+
+
+@dataclass(frozen=True)
+class WaveResult:
+    """One travelling-wave solution and where its gap is narrowest (:func:`gap_minimum`).
+
+    Attributes:
+        solution: the solver's solution; its scalars and profiles are properties here too
+            (``Rdot``, ``Gamma``, ``C``, ``q``, ``dp``, ``m``, ``iterations``, ``x``, ``b``,
+            ``p``).
+        b_min: the smallest gap.
+        x_bmin: where it is (None when the gap is nowhere narrower than far away).
+        b_min_where: "interior" or "far field".
+    """
+
+    solution: WaveSolution = field(repr=False)
+    b_min: float
+    x_bmin: float | None
+    b_min_where: str
+
+    @classmethod
+    def of(cls, solution: WaveSolution) -> WaveResult:
+        return cls(solution, **gap_minimum(solution))
+
+    @property
+    def Rdot(self) -> float:
+        return self.solution.Rdot
+
+    @property
+    def Gamma(self) -> float:
+        return self.solution.Gamma
+
+    @property
+    def C(self) -> float:
+        return self.solution.C
+
+    @property
+    def q(self) -> float:
+        return self.solution.q
+
+    @property
+    def dp(self) -> float:
+        return self.solution.dp
+
+    @property
+    def m(self) -> float:
+        return self.solution.m
+
+    @property
+    def iterations(self) -> int:
+        return self.solution.iterations
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.solution.x
+
+    @property
+    def b(self) -> np.ndarray:
+        return self.solution.b
+
+    @property
+    def p(self) -> np.ndarray:
+        return self.solution.p
+
+    def to_dict(self) -> dict:
+        """Rdot, Gamma, C, q, dp, m, b_min, x_bmin, iterations, b_min_where: JSON-ready."""
+        where = dict(b_min=self.b_min, x_bmin=self.x_bmin, b_min_where=self.b_min_where)
+        return {**self.solution.summary(), **where}
+
+    def to_json(self, indent: int | None = 2) -> str:
+        """:meth:`to_dict` as JSON (what ``femcell wave --Rdot`` prints)."""
+        return json.dumps(self.to_dict(), indent=indent)
+
+
+_SOLUTION_ATTRIBUTES = (
+    "Rdot",
+    "Gamma",
+    "C",
+    "q",
+    "dp",
+    "m",
+    "iterations",
+    "residual",
+    "x",
+    "b",
+    "p",
+)
 
 
 def decay_length(Rdot: float, C: float = 0.0) -> float:
@@ -158,17 +274,64 @@ def wave_solution(
     return sol
 
 
-@dataclass
-class Branch:
-    """Solutions along Rdot (sorted) and, if it was met, the critical retreat speed."""
+def travelling_wave(
+    scene_or_params: Scene | WaveParams,
+    Rdot: float,
+    *,
+    strip: StripParams | None = None,
+    refine: float = 1.0,
+    max_step: float = 2.0,
+) -> WaveResult:
+    """The travelling-wave front at the speed ``Rdot`` (:func:`wave_solution`).
+
+    Args:
+        scene_or_params: a scene (its bubble's Gamma and C) or :class:`WaveParams`.
+        Rdot: the front speed (negative: retreating).
+        strip: the strip; default :func:`strip_for` this speed at ``refine``.
+        refine: mesh refinement factor of the default strip.
+        max_step: the largest continuation step in Rdot from the static front.
+
+    Raises:
+        WaveSolveError: no solution (beyond the critical retreat speed, for example).
+    """
+    front = wave_params(scene_or_params)
+    strip = strip or strip_for(Rdot, front.C, refine=refine)
+    return WaveResult.of(wave_solution(Rdot, front.Gamma, front.C, strip, max_step))
+
+
+@dataclass(frozen=True)
+class WaveBranch:
+    """Solutions along Rdot (sorted) and, if it was met, the critical retreat speed.
+
+    Attributes:
+        Gamma, C: the front's parameters.
+        solutions: the solver's solutions, by increasing Rdot (the static front included).
+        critical: :func:`critical_retreat_speed`'s bracket and extrapolation, or None.
+        csv: the branch CSV written by :func:`wave_branch` (``out``), or None.
+    """
 
     Gamma: float
     C: float
     solutions: list[WaveSolution] = field(default_factory=list)
     critical: dict | None = None
+    csv: Path | None = None
 
     def column(self, name: str) -> np.ndarray:
+        """One scalar of every solution (``Rdot``, ``q``, ``dp``, ``b_min``, ...)."""
         return np.array([getattr(s, name) for s in self.solutions])
+
+    def results(self) -> list[WaveResult]:
+        """Every solution as a :class:`WaveResult`."""
+        return [WaveResult.of(s) for s in self.solutions]
+
+    def to_dict(self) -> dict:
+        """``branch`` (the CSV, or None), ``solutions`` (how many), ``critical``."""
+        csv_path = None if self.csv is None else str(self.csv)
+        return {"branch": csv_path, "solutions": len(self.solutions), "critical": self.critical}
+
+    def to_json(self, indent: int | None = 2) -> str:
+        """:meth:`to_dict` as JSON (what ``femcell wave --sweep`` prints)."""
+        return json.dumps(self.to_dict(), indent=indent)
 
 
 def wave_branch(
@@ -178,18 +341,20 @@ def wave_branch(
     params: StripParams | None = None,
     tol=1e-3,
     on_solution=None,
-) -> Branch:
+    out: str | Path | None = None,
+) -> WaveBranch:
     """Solutions at every requested Rdot reachable from 0; stops at the critical retreat speed.
 
     Requested speeds below the critical one are dropped; the critical speed (bracket and
-    extrapolation, see :func:`critical_retreat_speed`) is then recorded in ``Branch.critical``.
-    ``on_solution(solution)``, if given, is called as each requested speed (and the static
-    front) is solved, e.g. to show progress.
+    extrapolation, see :func:`critical_retreat_speed`) is then recorded in
+    ``WaveBranch.critical``. ``on_solution(solution)``, if given, is called as each requested
+    speed (and the static front) is solved, e.g. to show progress. With ``out`` the branch is
+    written there as CSV (:func:`write_branch_csv`; ``WaveBranch.csv``).
     """
     report = on_solution or (lambda solution: None)
     Rdots = np.unique(np.asarray(Rdots, dtype=float))
     solver = wave_solver(params or strip_for(float(Rdots.max(initial=0.0)), C))
-    branch = Branch(Gamma, C)
+    critical = None
     static, X0 = solver.solve(0.0, Gamma, C)
     report(static)
     found = {0.0: static}
@@ -201,12 +366,15 @@ def wave_branch(
             except WaveSolveError:
                 if target < 0:
                     b_min = found[Rdot].b_min
-                    branch.critical = critical_retreat_speed(solver, Rdot, X, Gamma, C, tol, b_min)
+                    critical = critical_retreat_speed(solver, Rdot, X, Gamma, C, tol, b_min)
                 break
             Rdot, found[float(target)] = float(target), sol
             report(sol)
-    branch.solutions = [found[r] for r in sorted(found)]  # the static front always included
-    return branch
+    solutions = [found[r] for r in sorted(found)]  # the static front always included
+    branch = WaveBranch(Gamma, C, solutions, critical)
+    if out is None:
+        return branch
+    return WaveBranch(Gamma, C, solutions, critical, write_branch_csv(out, branch))
 
 
 def critical_retreat_speed(solver, Rdot, X, Gamma, C, tol=1e-3, b_min=1.0) -> dict:
@@ -242,7 +410,7 @@ def critical_retreat_speed(solver, Rdot, X, Gamma, C, tol=1e-3, b_min=1.0) -> di
     }
 
 
-def write_branch_csv(path: str | Path, branch: Branch) -> Path:
+def write_branch_csv(path: str | Path, branch: WaveBranch) -> Path:
     """One row per solution: BRANCH_COLUMNS."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

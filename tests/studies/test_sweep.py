@@ -6,6 +6,7 @@ import csv
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from femcell.config.scene import load_scene
 from femcell.io.results import load_run
 from femcell.stepping.stepper import run
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.mpi
@@ -76,3 +77,18 @@ def test_sweep_rejects_a_bad_value_before_running(tmp_path, capsys):
     )
     assert code == 2 and "bubble.Rinit = 25" in capsys.readouterr().err
     assert not (tmp_path / "sweep.csv").exists()
+
+
+def test_sweep_result_rows_and_json(tmp_path):
+    from femcell.studies.sweep import SweepResult
+
+    rows = (dict(value=4.0, outcome="t_end", t_final=0.3), dict(value=12.0, outcome="choked"))
+    result = SweepResult("bubble.Rinit", (4.0, 12.0), rows, tmp_path / "sweep.csv")
+    assert result.column("outcome") == ["t_end", "choked"]
+    import json
+
+    assert json.loads(result.to_json()) == {
+        "param": "bubble.Rinit",
+        "table": str(tmp_path / "sweep.csv"),
+        "rows": [dict(r) for r in rows],
+    }

@@ -10,7 +10,14 @@ from femcell.cli import main
 from femcell.config.scene import load_scene
 from femcell.coupling.model import Model
 from femcell.stepping.stepper import Stepper
-from femcell.studies.quasisteady import FluxStudy, max_flux, pressure_branch, quasi_steady_model
+from femcell.studies.quasisteady import (
+    BoundaryGap,
+    FluxStudy,
+    max_flux,
+    pressure_branch,
+    quasi_steady_branch,
+    quasi_steady_model,
+)
 
 COARSE = ["numerics.h_surface=0.2"]
 
@@ -115,3 +122,29 @@ def test_quasisteady_command_prints_json(capsys):
     for key in ("Rout", "gap", "Q_max", "Q_max_over_Rout", "p_b_at_max"):
         assert key in out
     assert out["Q_max_over_Rout"] == pytest.approx(1.452, abs=0.002)
+
+
+def test_the_results_as_json(gap6):
+    """MaxFlux.to_json: its numbers without the branch; the branch's own to_json: R, stop
+    and the columns; quasi_steady_branch(scene, gap) is the branch max_flux continued."""
+    import json
+
+    out = json.loads(gap6.to_json())
+    assert out == json.loads(json.dumps(gap6.to_dict())) and "branch" not in out
+    assert (
+        out["R"] == 14.0 and out["Q_max"] == gap6.Q_max and out["solutions"] == len(gap6.branch.Q)
+    )
+    branch = json.loads(gap6.branch.to_json())
+    assert list(branch) == ["R", "stop", "p_b", "Q", "b_min", "r_bmin"]
+    assert branch["Q"] == list(gap6.branch.Q) and branch["stop"] == gap6.stop
+    again = quasi_steady_branch(load_scene("two-phase", COARSE), 6.0)
+    assert again.R == 14.0 and again.stop == gap6.branch.stop
+    assert np.allclose(again.Q, gap6.branch.Q, rtol=1e-12, atol=0)
+
+
+def test_boundary_gap_json():
+    gap = BoundaryGap(Rout=20.0, Q_over_Rout=1.45, gap=6.0, bracket=(5.9, 6.1), geometry="planar")
+    assert gap.to_json(indent=None) == (
+        '{"Rout": 20.0, "Q_over_Rout": 1.45, "gap": 6.0, "bracket": [5.9, 6.1],'
+        ' "geometry": "planar"}'
+    )

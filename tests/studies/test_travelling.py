@@ -7,19 +7,24 @@ import dataclasses
 import numpy as np
 import pytest
 
+from femcell.config.scene import load_scene
 from femcell.fem.analytic import layer_ramp_response, layer_step_response
 from femcell.fem.mesh import AXIS, RIM, TOP
 from femcell.fem.slab import Slab
 from femcell.fem.strip import StripParams, create_strip
+from femcell.physics import travelling
 from femcell.physics.front import film_factor
 from femcell.physics.travelling import StripOperator, TravellingWave, WaveSolveError
 from femcell.studies.travelling import (
+    WaveParams,
     decay_length,
     gap_minimum,
     strip_for,
+    travelling_wave,
     wave_branch,
     wave_solution,
     wave_solver,
+    wave_summary,
     write_branch_csv,
     write_profiles_csv,
 )
@@ -217,10 +222,25 @@ def test_mesh_convergence_with_films():
     assert abs(a.q - b.q) < 3e-6 and abs(a.dp - b.dp) < 3e-5
 
 
-def test_operator_rejects_front_off_vertex():
-    op = StripOperator(dataclasses.replace(COARSE, h_front=0.05, h_surface=0.1))
+@pytest.mark.parametrize("where", ["between two nodes", "on an element's midpoint"])
+def test_operator_rejects_front_off_vertex(monkeypatch, where):
+    """The strip mesh puts a bottom vertex (an even P2 node) at the front; a mesh shifted so
+    that the node nearest the front is off it, or is a midpoint node, is refused."""
+    params = dataclasses.replace(COARSE, h_front=0.05, h_surface=0.1)
+    op = StripOperator(params)
     assert op.x[op.k] == 0.0 and op.k % 2 == 0
     assert isinstance(TravellingWave(op).solve(0.0)[0].dp, float)
+    midpoint = op.x[op.k + 1]  # the midpoint node of the first element ahead of the front
+    shift = -0.3 * midpoint if where == "between two nodes" else -midpoint
+
+    def shifted_strip(p, comm):
+        strip = create_strip(p, comm)
+        strip.mesh.geometry.x[:, 0] += shift
+        return strip
+
+    monkeypatch.setattr(travelling, "create_strip", shifted_strip)
+    with pytest.raises(RuntimeError, match="no bottom vertex at the front"):
+        StripOperator(params)
 
 
 def test_cli_wave(tmp_path, capsys):
@@ -279,3 +299,30 @@ def test_gap_minimum_interior_or_far_field(coarse):
     assert gap_minimum(shallow)["x_bmin"] is None
     deep = dataclasses.replace(static, b=1 - 1e-3 * np.exp(-((static.x - 3.0) ** 2)))
     assert abs(gap_minimum(deep)["x_bmin"] - 3.0) < 0.1
+
+
+def test_wave_result_and_branch_as_json(coarse, tmp_path):
+    """travelling_wave: the solution at one speed as a WaveResult (a scene gives its bubble's
+    Gamma and C); its to_json is wave_summary's keys and values. wave_branch(out=...) writes
+    the CSV and names it in its to_json, with the count and the critical speed."""
+    import json
+
+    wave = travelling_wave(WaveParams(Gamma=0.5), 1.0, strip=COARSE)
+    sol = wave_solution(1.0, 0.5, 0.0, params=COARSE)
+    assert wave.to_dict() == wave_summary(sol) and list(wave.to_dict()) == list(wave_summary(sol))
+    assert json.loads(wave.to_json()) == json.loads(json.dumps(wave_summary(sol)))
+    assert (wave.Rdot, wave.Gamma, wave.q, wave.dp) == (1.0, 0.5, sol.q, sol.dp)
+    assert np.array_equal(wave.b, sol.b) and wave.b_min_where == "far field"
+    scene = load_scene("two-phase", ["bubble.Gamma=0.5"])
+    assert travelling_wave(scene, 1.0, strip=COARSE).to_dict() == wave.to_dict()
+    with pytest.raises(TypeError, match="Scene or WaveParams"):
+        travelling_wave({"Gamma": 0.5}, 1.0)
+    branch = wave_branch([-1.0, 1.0], Gamma=0.5, params=COARSE, out=tmp_path / "b.csv")
+    assert branch.csv == tmp_path / "b.csv" and branch.csv.is_file()
+    assert json.loads(branch.to_json()) == {
+        "branch": str(tmp_path / "b.csv"),
+        "solutions": 3,
+        "critical": None,
+    }
+    assert [r.dp for r in branch.results()] == list(branch.column("dp"))
+    assert wave_branch([1.0], Gamma=0.5, params=COARSE).to_dict()["branch"] is None
