@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import csv
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -107,89 +107,43 @@ def wave_params(scene_or_params: Scene | WaveParams) -> WaveParams:
 
 @dataclass(frozen=True)
 class WaveResult:
-    """One travelling-wave solution and where its gap is narrowest (:func:`gap_minimum`).
+    """One travelling-wave solution: its scalars (:meth:`WaveSolution.summary`) with the
+    narrowest gap as :func:`gap_minimum` finds it, and the solution itself (its profiles
+    ``x``, ``b``, ``p``).
 
     Attributes:
-        solution: the solver's solution; its scalars and profiles are properties here too
-            (``Rdot``, ``Gamma``, ``C``, ``q``, ``dp``, ``m``, ``iterations``, ``x``, ``b``,
-            ``p``).
+        Rdot, Gamma, C: the imposed front speed and the surface-tension parameters.
+        q, dp, m: the far-field flux, the additional pressure drop, the film thickness.
         b_min: the smallest gap.
         x_bmin: where it is (None when the gap is nowhere narrower than far away).
+        iterations: SNES iterations.
         b_min_where: "interior" or "far field".
+        solution: the solver's solution.
     """
 
-    solution: WaveSolution = field(repr=False)
+    Rdot: float
+    Gamma: float
+    C: float
+    q: float
+    dp: float
+    m: float
     b_min: float
     x_bmin: float | None
+    iterations: int
     b_min_where: str
+    solution: WaveSolution = field(repr=False, compare=False)
 
     @classmethod
     def of(cls, solution: WaveSolution) -> WaveResult:
-        return cls(solution, **gap_minimum(solution))
-
-    @property
-    def Rdot(self) -> float:
-        return self.solution.Rdot
-
-    @property
-    def Gamma(self) -> float:
-        return self.solution.Gamma
-
-    @property
-    def C(self) -> float:
-        return self.solution.C
-
-    @property
-    def q(self) -> float:
-        return self.solution.q
-
-    @property
-    def dp(self) -> float:
-        return self.solution.dp
-
-    @property
-    def m(self) -> float:
-        return self.solution.m
-
-    @property
-    def iterations(self) -> int:
-        return self.solution.iterations
-
-    @property
-    def x(self) -> np.ndarray:
-        return self.solution.x
-
-    @property
-    def b(self) -> np.ndarray:
-        return self.solution.b
-
-    @property
-    def p(self) -> np.ndarray:
-        return self.solution.p
+        return cls(**wave_summary(solution), solution=solution)
 
     def to_dict(self) -> dict:
-        """Rdot, Gamma, C, q, dp, m, b_min, x_bmin, iterations, b_min_where: JSON-ready."""
-        where = dict(b_min=self.b_min, x_bmin=self.x_bmin, b_min_where=self.b_min_where)
-        return {**self.solution.summary(), **where}
+        """The scalars (every field but the solution), JSON-ready."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "solution"}
 
     def to_json(self, indent: int | None = 2) -> str:
         """:meth:`to_dict` as JSON (what ``femcell wave --Rdot`` prints)."""
         return json.dumps(self.to_dict(), indent=indent)
-
-
-_SOLUTION_ATTRIBUTES = (
-    "Rdot",
-    "Gamma",
-    "C",
-    "q",
-    "dp",
-    "m",
-    "iterations",
-    "residual",
-    "x",
-    "b",
-    "p",
-)
 
 
 def decay_length(Rdot: float, C: float = 0.0) -> float:

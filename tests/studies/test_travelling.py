@@ -312,7 +312,7 @@ def test_wave_result_and_branch_as_json(coarse, tmp_path):
     assert wave.to_dict() == wave_summary(sol) and list(wave.to_dict()) == list(wave_summary(sol))
     assert json.loads(wave.to_json()) == json.loads(json.dumps(wave_summary(sol)))
     assert (wave.Rdot, wave.Gamma, wave.q, wave.dp) == (1.0, 0.5, sol.q, sol.dp)
-    assert np.array_equal(wave.b, sol.b) and wave.b_min_where == "far field"
+    assert np.array_equal(wave.solution.b, sol.b) and wave.b_min_where == "far field"
     scene = load_scene("two-phase", ["bubble.Gamma=0.5"])
     assert travelling_wave(scene, 1.0, strip=COARSE).to_dict() == wave.to_dict()
     with pytest.raises(TypeError, match="Scene or WaveParams"):
