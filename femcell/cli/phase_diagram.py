@@ -87,7 +87,7 @@ class _Progress:
 def check_args(args):
     """Everything checkable before a worker starts: the axes, every grid point's scene, the
     option values, finished runs of another scene in --out."""
-    from ..config.scene import SceneError
+    from ..config.validation import SceneError
     from ..studies.phase import (
         check_axes,
         confirm_tolerance,

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.fem.analytic import layer_ramp_response, layer_step_response
 from femcell.fem.mesh import AXIS, RIM, TOP
 from femcell.fem.slab import Slab

@@ -35,7 +35,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, Generator
 
-from ...config.scene import Scene, SceneError
+from ...config.scene import Scene
+from ...config.validation import SceneError
 from ...io.rundir import FINISHED
 from .boundary import Boundary
 from .result import PhaseResult, disagreeing_edges, line_edges

@@ -13,7 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...config.scene import Scene, SceneError, parse_override
+from ...config.scene import Scene
+from ...config.toml_io import parse_override
+from ...config.validation import SceneError
 
 __all__ = [
     "Axis",

@@ -27,7 +27,8 @@ import itertools
 import math
 from collections.abc import Iterable
 
-from ...config.scene import SceneError, parse_override
+from ...config.toml_io import parse_override
+from ...config.validation import SceneError
 from .boundary import Boundary
 from .links import boundary_links
 

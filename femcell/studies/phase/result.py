@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 
-from ...config.scene import SceneError
+from ...config.validation import SceneError
 from ...io.rundir import FINISHED
 from .boundary import Boundary
 from .grid import INVALID, Axis, invalid_lines

@@ -18,7 +18,8 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from ...config.scene import Scene, SceneError
+from ...config.scene import Scene
+from ...config.validation import SceneError
 from .boundary import Boundary
 from .confirm import confirm_boundary, why_not_confirmed
 from .grid import Axis, check_axes, grid_errors, grid_points, invalid_lines, scene_errors

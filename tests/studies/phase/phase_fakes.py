@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import os
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.io.rundir import canonical_toml
 from femcell.studies.phase import parse_axis, phase_diagram
 

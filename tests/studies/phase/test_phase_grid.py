@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from femcell.config.scene import SceneError
+from femcell.config.validation import SceneError
 from femcell.studies.phase import (
     parse_axis,
 )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from phase_fakes import SCENE, X
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 from femcell.studies.phase import (
     parse_axis,
     quasisteady_applies,

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from femcell.config.scene import load_scene
+from femcell.config.toml_io import load_scene
 
 
 def test_a_point_with_a_checkpoint_is_resumed_not_restarted(tmp_path):

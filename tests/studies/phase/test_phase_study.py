@@ -11,7 +11,7 @@ import os
 import pytest
 from phase_fakes import SCENE, FakeRunner, X, Y, choked, true_boundary
 
-from femcell.config.scene import SceneError
+from femcell.config.validation import SceneError
 from femcell.io.rundir import RunDirError
 from femcell.studies.phase import (
     parse_axis,
