@@ -1,4 +1,4 @@
-# femcell set-up and the two README commands: `make demo` and `make test`.
+# femcell set-up and the two README commands: `make demo` and `make test` (and `make docs`).
 # Both install whatever is missing (Debian packages, the venv, femcell in editable mode) and are
 # safe to run again: each step checks before it acts.
 
@@ -20,7 +20,10 @@ STAMP := $(VENV)/.femcell-installed
 APT_PACKAGES := python3-dolfinx python3-gmsh python3-meshio python3-petsc4py python3-mpi4py \
 	python3-numpy python3-scipy python3-h5py python3-matplotlib python3-venv python3-pip python3-tqdm \
 	openmpi-bin libopenblas0-pthread python3-threadpoolctl python3-hypothesis python3-pytest-xdist \
-	libgl1 libegl1 libxrender1
+	libgl1 libegl1 libxrender1 \
+	python3-sphinx python3-myst-parser furo libjs-mathjax
+# python3-sphinx, python3-myst-parser, furo (the theme) and libjs-mathjax build the book
+# (`make docs`; `make test` builds it once, tests/test_docs.py): all from Debian, no pip.
 # MPI as root (containers, CI) needs this; harmless otherwise.
 export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
@@ -30,7 +33,7 @@ export OMP_NUM_THREADS ?= 1
 export OPENBLAS_NUM_THREADS ?= 1
 
 .PHONY: setup apt blas demo test test-slow test-mpi bench lint clean test-debian12 \
-	test-debian13 clean-roots check-paraview gallery
+	test-debian13 clean-roots check-paraview gallery docs check-docs
 
 setup: $(STAMP)
 
@@ -108,12 +111,36 @@ check-paraview: setup
 	@test -f out/demo/fields_final.vtu || $(PY) -m femcell run single-phase --out out/demo --quiet
 	xvfb-run -a -n 47 -s "-screen 0 1920x1080x24" pvbatch tools/paraview_check.py out/demo out/demo/paraview_warp.png
 
-# The README's gallery pictures: every demo with --fast, a small copy in docs/gallery/.
+# The book's gallery pictures: every figure demo with --fast, a small copy in docs/gallery/
+# (GALLERY_ARGS: demo names and/or --reuse, e.g. `make gallery GALLERY_ARGS="fig10_travelling_wave"`).
 gallery: setup
-	$(PY) tools/gallery.py
+	$(PY) tools/gallery.py $(GALLERY_ARGS)
+
+# The book: docs/_build/html, warnings are errors (-W --keep-going), its build time printed.
+# Built by the project's interpreter so that the API reference can import femcell (lazily; no
+# solver runs). DOCS_ARGS: more sphinx-build options (e.g. -E to rebuild every page).
+DOCS_BUILD := docs/_build
+docs: setup
+	@start=$$EPOCHREALTIME; \
+	$(PY) -m sphinx -W --keep-going -b html -q -d $(DOCS_BUILD)/doctrees $(DOCS_ARGS) docs $(DOCS_BUILD)/html \
+	  && awk -v s="$$start" -v e="$$EPOCHREALTIME" -v d="$(DOCS_BUILD)" \
+	    'BEGIN { printf "docs: %s/html/index.html built in %.1f s\n", d, e - s }'
+
+# The built index and one gallery page in headless Chromium (Debian's chromium, installed if
+# missing); screenshots in docs/_build/screenshots/.
+CHROMIUM_PACKAGES := chromium
+check-docs: docs
+	@missing=""; for p in $(CHROMIUM_PACKAGES); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  SUDO=""; [ "$$(id -u)" -ne 0 ] && SUDO=sudo; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+	$(PY) tools/check_docs.py $(DOCS_BUILD)/html $(DOCS_BUILD)/screenshots
 
 clean:
-	rm -rf out .pytest_cache
+	rm -rf out .pytest_cache docs/_build
 
 # The Dockerfile's steps, the test suite and `make demo` on a fresh clone of HEAD inside a minimal
 # root of that release, built once with debootstrap (cached in .roots/; `make clean-roots`).

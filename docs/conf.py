@@ -66,6 +66,9 @@ MATHJAX_PARTS = (
 )
 mathjax_path = "mathjax/MathJax.js?config=TeX-AMS_CHTML"
 mathjax2_config = {"showMathMenu": False, "messageStyle": "none"}
+# MyST's own MathJax set-up is for MathJax 3 (it marks pages tex2jax_ignore and configures v3's
+# processHtmlClass); MathJax 2 finds Sphinx's \( \) and \[ \] spans by itself.
+myst_update_mathjax = False
 
 
 def _copy_mathjax(app, exception) -> None:

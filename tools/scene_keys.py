@@ -85,7 +85,11 @@ def value_text(value: Any) -> str:
         text = repr(value)
         return text if len(text) <= 8 else format(value, "g")
     if isinstance(value, Mapping):
-        return "{}" if not value else "{" + ", ".join(f"{k} = {value_text(v)}" for k, v in value.items()) + "}"
+        return (
+            "{}"
+            if not value
+            else "{" + ", ".join(f"{k} = {value_text(v)}" for k, v in value.items()) + "}"
+        )
     return repr(value)
 
 
@@ -94,7 +98,9 @@ def allowed_text(spec: Any, section: str) -> str:
     if spec.choices is not None:
         text = ", ".join(f'"{c}"' for c in spec.choices)
     else:
-        bounds = [f"{op} {b if not isinstance(b, str) else f'{section}.{b}'}" for op, b in spec.bounds()]
+        bounds = [
+            f"{op} {b if not isinstance(b, str) else f'{section}.{b}'}" for op, b in spec.bounds()
+        ]
         text = " and ".join(bounds) if bounds else "any"
         if spec.kind is float and not spec.allow_inf:
             text += " (finite)" if bounds else ", finite"
@@ -176,9 +182,15 @@ def keys_markdown() -> str:
     for row in key_rows():
         sections.setdefault(row.section, []).append(row)
     for section, rows in sections.items():
-        out += [f"### `[{section}]`", "", "| key | type | default | allowed | meaning |", "|---|---|---|---|---|"]
         out += [
-            f"| `{section}.{r.key}` | {r.kind} | `{_md(r.default)}` | {_md(r.allowed)} | {_md(r.meaning)} |"
+            f"### `[{section}]`",
+            "",
+            "| key | type | default | allowed | meaning |",
+            "|---|---|---|---|---|",
+        ]
+        out += [
+            f"| `{section}.{r.key}` | {r.kind} | `{_md(r.default)}` | {_md(r.allowed)}"
+            f" | {_md(r.meaning)} |"
             for r in rows
         ]
         out.append("")
@@ -219,7 +231,9 @@ def physical_markdown() -> str:
             accepted = ", ".join(f"`{u}`" for u in units.UNITS[dimension])
         default = f.default if f.default is not dataclasses.MISSING else None
         shown = "required" if f.default is dataclasses.MISSING else value_text(default)
-        out.append(f"| `physical.{f.name}` | {_md(meanings.get(f.name, ''))} | {accepted} | {shown} |")
+        out.append(
+            f"| `physical.{f.name}` | {_md(meanings.get(f.name, ''))} | {accepted} | {shown} |"
+        )
     return "\n".join(out) + "\n"
 
 
@@ -227,7 +241,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--part", choices=("keys", "presets", "physical"), default="keys")
     args = ap.parse_args(argv)
-    print({"keys": keys_markdown, "presets": presets_markdown, "physical": physical_markdown}[args.part]())
+    print(
+        {"keys": keys_markdown, "presets": presets_markdown, "physical": physical_markdown}[
+            args.part
+        ]()
+    )
     return 0
 
 

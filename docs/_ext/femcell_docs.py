@@ -4,7 +4,10 @@
   (``tools/results_tables.py``: the table, when/where/how it was measured).
 * ``{scene-keys}`` with ``:part: keys|presets|physical``: every scene key with its type, default
   and range (``tools/scene_keys.py``, from the scene schema).
+* ``{gallery-picture} NAME``: a demo's picture from ``docs/gallery/``, or a note that it is not
+  drawn yet.
 * ``{bundled-scenes}``: the bundled scenes and their descriptions.
+* ``{package-layout}``: every module of the package with its docstring's first sentence.
 * ``{cli-help}``: ``femcell --help`` and every command's ``--help``, from the CLI's own parser.
 * ``femcell-api`` (reST, inside ``{eval-rst}``): autodoc of every name in ``femcell.__all__``,
   grouped as in the agreed API; a name in no group lands under "Other", so nothing exported is
@@ -47,7 +50,14 @@ API_GROUPS = (
     ),
     (
         "Running",
-        ("Simulation", "run", "RunObserver", "AcceptedStep", "StepReport", "compressibility_number"),
+        (
+            "Simulation",
+            "run",
+            "RunObserver",
+            "AcceptedStep",
+            "StepReport",
+            "compressibility_number",
+        ),
     ),
     ("Results", ("RunResult", "Profiles", "load", "load_run", "save_run_plots")),
     (
@@ -75,7 +85,9 @@ API_GROUPS = (
 )
 
 
-def _parse_markdown(directive: SphinxDirective, text: str, titles: bool = False) -> list[nodes.Node]:
+def _parse_markdown(
+    directive: SphinxDirective, text: str, titles: bool = False
+) -> list[nodes.Node]:
     """``text`` parsed in the page's own parser (MyST Markdown on .md pages)."""
     container = nodes.container()
     directive.state.nested_parse(StringList(text.splitlines()), 0, container, match_titles=titles)
@@ -109,7 +121,11 @@ class SceneKeys(SphinxDirective):
         import scene_keys
 
         part = self.options.get("part", "keys")
-        for name in ("femcell/config/scene.py", "femcell/config/schema.py", "femcell/config/units.py"):
+        for name in (
+            "femcell/config/scene.py",
+            "femcell/config/schema.py",
+            "femcell/config/units.py",
+        ):
             if (ROOT / name).exists():
                 self.env.note_dependency(str(ROOT / name))
         render = {
@@ -118,6 +134,29 @@ class SceneKeys(SphinxDirective):
             "physical": scene_keys.physical_markdown,
         }[part]
         return _parse_markdown(self, render(), titles=part == "keys")
+
+
+class GalleryPicture(SphinxDirective):
+    """``{gallery-picture} NAME``: docs/gallery/NAME.png if ``make gallery`` has drawn it, else
+    a note saying how to draw it (a missing picture is a fact to show, not a broken build)."""
+
+    required_arguments = 1
+    option_spec = {"alt": directives.unchanged}
+
+    def run(self) -> list[nodes.Node]:
+        name = self.arguments[0]
+        picture = DOCS / "gallery" / f"{name}.png"
+        self.env.note_dependency(str(picture))
+        if picture.is_file():
+            alt = self.options.get("alt", name).replace('"', "'")
+            text = f'```{{image}} /gallery/{name}.png\n:alt: "{alt}"\n:width: 100%\n```'
+        else:
+            text = (
+                "```{note}\nThis picture is not in the gallery yet: `make gallery` (or "
+                f"`.venv/bin/python tools/gallery.py {name}`) runs the demo and puts it at "
+                f"`docs/gallery/{name}.png`.\n```"
+            )
+        return _parse_markdown(self, text)
 
 
 class BundledScenes(SphinxDirective):
@@ -131,6 +170,24 @@ class BundledScenes(SphinxDirective):
             self.env.note_dependency(str(ROOT / "femcell" / "scenes" / f"{name}.toml"))
             description = load_scene(name).description.replace("|", "\\|")
             rows.append(f"| `{name}` | {description} |")
+        return _parse_markdown(self, "\n".join(rows))
+
+
+class PackageLayout(SphinxDirective):
+    """``{package-layout}``: every module of femcell/ with the first line of its docstring,
+    read with ast (nothing imported), so the listing follows the package as it is."""
+
+    def run(self) -> list[nodes.Node]:
+        import ast
+
+        package = ROOT / "femcell"
+        rows = ["| module | what |", "|---|---|"]
+        for path in sorted(package.rglob("*.py")):
+            self.env.note_dependency(str(path))
+            doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+            first = " ".join(doc.strip().split("\n\n")[0].split()).replace("|", "\\|")
+            name = path.relative_to(ROOT).as_posix()
+            rows.append(f"| `{name}` | {first} |")
         return _parse_markdown(self, "\n".join(rows))
 
 
@@ -210,8 +267,9 @@ def setup(app):
     app.add_directive("scene-keys", SceneKeys)
     app.add_directive("cli-help", CliHelp)
     app.add_directive("bundled-scenes", BundledScenes)
+    app.add_directive("gallery-picture", GalleryPicture)
+    app.add_directive("package-layout", PackageLayout)
     app.add_directive("femcell-api", FemcellApi)
     app.add_role("paper-eq", paper_eq_role)
     app.connect("builder-inited", _quiet_import_femcell)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
-
