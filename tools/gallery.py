@@ -1,9 +1,11 @@
-"""The README's gallery: run every figure demo with --fast and keep a small copy of its picture.
+"""The book's gallery: run every figure demo with --fast and keep a small copy of its picture.
 
-    .venv/bin/python tools/gallery.py [--reuse] [DEMO ...]
+    .venv/bin/python tools/gallery.py [--reuse] [DEMO ...]      # make gallery GALLERY_ARGS=...
 
 Each demo writes ``out/gallery/<demo>/<demo>.png``; a copy at most 1400 pixels wide, quantised
-to 256 colours (plots have few), goes to ``docs/gallery/<demo>.png`` (well under 200 kB).
+to 256 colours (plots have few), goes to ``docs/gallery/<demo>.png`` (well under 200 kB), where
+the demo's gallery page (``docs/gallery/<demo>.md``, its ``{gallery-picture}``) shows it. A demo
+that fails stops the run: its picture is not replaced. Look at each picture before committing it.
 """
 
 from __future__ import annotations
