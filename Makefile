@@ -117,12 +117,14 @@ gallery: setup
 	$(PY) tools/gallery.py $(GALLERY_ARGS)
 
 # The book: docs/_build/html, warnings are errors (-W --keep-going), its build time printed.
-# Built by the project's interpreter so that the API reference can import femcell (lazily; no
-# solver runs). DOCS_ARGS: more sphinx-build options (e.g. -E to rebuild every page).
+# Built by the system interpreter: Sphinx, MyST and their markdown-it come from Debian as one
+# set (the venv holds a newer markdown-it that pyvista's CLI pulls in); docs/conf.py puts the
+# source tree first on sys.path, so the API reference imports this femcell (lazily; no solver
+# runs). DOCS_ARGS: more sphinx-build options (e.g. -E to rebuild every page).
 DOCS_BUILD := docs/_build
 docs: setup
 	@start=$$EPOCHREALTIME; \
-	$(PY) -m sphinx -W --keep-going -b html -q -d $(DOCS_BUILD)/doctrees $(DOCS_ARGS) docs $(DOCS_BUILD)/html \
+	$(SYSTEM_PYTHON) -m sphinx -W --keep-going -b html -q -d $(DOCS_BUILD)/doctrees $(DOCS_ARGS) docs $(DOCS_BUILD)/html \
 	  && awk -v s="$$start" -v e="$$EPOCHREALTIME" -v d="$(DOCS_BUILD)" \
 	    'BEGIN { printf "docs: %s/html/index.html built in %.1f s\n", d, e - s }'
 

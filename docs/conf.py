@@ -1,8 +1,9 @@
 """Sphinx configuration of the femcell book (``make docs``; MyST Markdown pages).
 
 Everything comes from Debian's packages (python3-sphinx, python3-myst-parser, furo,
-libjs-mathjax), installed by ``make setup``. The book is built by the project's interpreter
-(``.venv/bin/python -m sphinx``) so that the API reference can import femcell. Generated parts
+libjs-mathjax), installed by ``make setup``. The book is built by the system interpreter
+(``/usr/bin/python3 -m sphinx``: Debian's Sphinx, MyST and markdown-it as one set); the source
+tree goes first on ``sys.path`` below, so the API reference imports this femcell. Generated parts
 (the API reference, the scene keys, the command-line reference and every measurement table)
 come from ``docs/_ext/femcell_docs.py`` and the scripts in ``tools/``; nothing there runs a
 solver.

@@ -19,6 +19,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+# As `make docs` builds it: Debian's Sphinx stack in the system interpreter (the venv's newer
+# markdown-it, pulled in by pyvista, does not match Debian's MyST); conf.py imports this femcell.
+SYSTEM_PYTHON = "/usr/bin/python3"
 sys.path.insert(0, str(ROOT / "tools"))
 
 import paper_equations  # noqa: E402
@@ -29,7 +32,7 @@ import results_tables  # noqa: E402
 def book(tmp_path_factory) -> Path:
     """The book built once for this module: -W --keep-going, so any warning fails here."""
     out = tmp_path_factory.mktemp("book")
-    cmd = [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-b", "html", "-q"]
+    cmd = [SYSTEM_PYTHON, "-m", "sphinx", "-W", "--keep-going", "-b", "html", "-q"]
     cmd += ["-d", str(out / "doctrees"), str(ROOT / "docs"), str(out / "html")]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, f"sphinx-build failed:\n{proc.stderr[-6000:]}"
