@@ -109,7 +109,9 @@ class ResultsTable(SphinxDirective):
             text = results_tables.render(path, title="notitle" not in self.options)
         except results_tables.ResultsError as exc:
             raise self.error(str(exc)) from exc
-        return _parse_markdown(self, text)
+        box = nodes.container(classes=["femcell-results"])
+        box.extend(_parse_markdown(self, text))
+        return [box]
 
 
 class SceneKeys(SphinxDirective):
