@@ -13,7 +13,6 @@ import json
 import re
 import subprocess
 import sys
-from dataclasses import fields
 from pathlib import Path
 
 import pytest
@@ -26,6 +25,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 
 import paper_equations  # noqa: E402
 import results_tables  # noqa: E402
+import scene_keys  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -60,10 +60,10 @@ def test_every_exported_name_is_in_the_api_reference(book):
 
 
 def test_every_scene_key_is_in_the_keys_page(book):
-    from femcell.config.scene import SECTIONS
-
     html = (book / "guide" / "scene-keys.html").read_text()
-    keys = [f"{s}.{f.name}" for s, cls in SECTIONS.items() for f in fields(cls) if f.init]
+    keys = [f"{r.section}.{r.key}" if r.section else r.key for r in scene_keys.key_rows()]
+    sections = {r.section for r in scene_keys.key_rows()}
+    assert {"cell", "injection", "bubble", "numerics", "stopping", "output"} <= sections
     missing = [
         k
         for k in keys

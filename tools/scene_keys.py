@@ -139,33 +139,41 @@ def _introspected_rows() -> list[KeyRow]:
 
 
 def _described_rows(described: Iterable[Any]) -> list[KeyRow]:
-    """Rows from ``femcell.config.schema.describe_keys()`` (mappings or objects)."""
+    """Rows from ``femcell.config.schema.describe_keys()`` (``KeyInfo``: section, key, kind,
+    default, allowed, doc; a mapping with those keys works too)."""
     rows = []
     for item in described:
         get = item.get if isinstance(item, Mapping) else lambda k, d="", i=item: getattr(i, k, d)
-        section, _, key = str(get("key")).rpartition(".")
+        section, key = str(get("section", "")), str(get("key"))
+        if not section and "." in key:  # a dotted key without its section
+            section, _, key = key.rpartition(".")
         rows.append(
             KeyRow(
-                section=get("section", "") or section,
+                section=section,
                 key=key,
-                kind=str(get("kind", "") or get("type", "")),
+                kind=str(get("kind", "")),
                 default=value_text(get("default", None)),
-                allowed=str(get("allowed", "") or get("range", "")),
-                meaning=str(get("doc", "") or get("meaning", "") or get("help", "")),
+                allowed=str(get("allowed", "")),
+                meaning=str(get("doc", "")),
             )
         )
     return rows
 
 
-def key_rows() -> list[KeyRow]:
-    """Every scene key: from ``describe_keys()`` when the schema module has it."""
+def _describe_keys():
+    """``femcell.config.schema.describe_keys`` if femcell has it, else None."""
     try:
         schema = importlib.import_module("femcell.config.schema")
     except ModuleNotFoundError:
-        schema = None
-    if schema is not None and hasattr(schema, "describe_keys"):
-        return _described_rows(schema.describe_keys())
-    return _introspected_rows()
+        return None
+    return getattr(schema, "describe_keys", None)
+
+
+def key_rows() -> list[KeyRow]:
+    """Every scene key: from ``describe_keys()`` when the schema module has it (the
+    ``[physical]`` rows included), else from the section dataclasses (without them)."""
+    describe = _describe_keys()
+    return _described_rows(describe()) if describe else _introspected_rows()
 
 
 def _md(text: str) -> str:
@@ -183,13 +191,14 @@ def keys_markdown() -> str:
         sections.setdefault(row.section, []).append(row)
     for section, rows in sections.items():
         out += [
-            f"### `[{section}]`",
+            f"### `[{section}]`" if section else "### The top level",
             "",
             "| key | type | default | allowed | meaning |",
             "|---|---|---|---|---|",
         ]
+        prefix = f"{section}." if section else ""
         out += [
-            f"| `{section}.{r.key}` | {r.kind} | `{_md(r.default)}` | {_md(r.allowed)}"
+            f"| `{prefix}{r.key}` | {r.kind} | `{_md(r.default)}` | {_md(r.allowed)}"
             f" | {_md(r.meaning)} |"
             for r in rows
         ]
@@ -213,6 +222,16 @@ def presets_markdown() -> str:
 
 def physical_markdown() -> str:
     """The keys of a ``[physical]`` table (SI inputs), their units and defaults."""
+    describe = _describe_keys()
+    if describe:
+        rows = [r for r in _described_rows(describe()) if r.section == "physical"]
+        out = ["| key | kind | default | allowed | meaning |", "|---|---|---|---|---|"]
+        out += [
+            f"| `physical.{r.key}` | {r.kind} | `{_md(r.default)}` | {_md(r.allowed)}"
+            f" | {_md(r.meaning)} |"
+            for r in rows
+        ]
+        return "\n".join(out) + "\n"
     units = importlib.import_module("femcell.config.units")
     meanings = {}
     doc = " ".join((units.PhysicalParameters.__doc__ or "").split()).partition("Attributes:")[2]
