@@ -94,8 +94,8 @@ bench: setup
 	$(PY) benchmarks/bench_slab.py
 
 lint: setup
-	$(PY) -m ruff check femcell tests demos benchmarks
-	$(PY) -m ruff format --check femcell tests demos benchmarks
+	$(PY) -m ruff check femcell tests demos benchmarks tools docs
+	$(PY) -m ruff format --check femcell tests demos benchmarks tools docs
 
 # Not in CI: opens out/demo in ParaView (Debian's paraview; pvbatch, ParaView's Python, under a
 # virtual X server), warps the slab by its displacement, colours it by |u| and writes a PNG.

@@ -9,6 +9,8 @@
 * ``{bundled-scenes}``: the bundled scenes and their descriptions.
 * ``{package-layout}``: every module of the package with its docstring's first sentence.
 * ``{cli-help}``: ``femcell --help`` and every command's ``--help``, from the CLI's own parser.
+* ``{femcell-toctree}`` with ``:rest-of: FOLDER/``: a toctree that also lists the folder's
+  other pages, so a page added to the folder joins the book without an edit here.
 * ``femcell-api`` (reST, inside ``{eval-rst}``): autodoc of every name in ``femcell.__all__``,
   grouped as in the agreed API; a name in no group lands under "Other", so nothing exported is
   left out.
@@ -27,6 +29,7 @@ from pathlib import Path
 from docutils import nodes
 from docutils.parsers.rst import Directive, directives
 from docutils.statemachine import StringList
+from sphinx.directives.other import TocTree
 from sphinx.util.docutils import SphinxDirective
 
 DOCS = Path(__file__).resolve().parents[1]
@@ -233,6 +236,26 @@ class FemcellApi(Directive):
         return container.children
 
 
+class FolderTocTree(TocTree):
+    """``{femcell-toctree}``: a toctree whose ``:rest-of: guide/`` option appends, after the
+    entries listed, every other page in that folder (in name order), so a page another helper
+    adds is in the book at once and no toctree lists a missing page. Sphinx's own ``:glob:``
+    warns when a pattern matches nothing, which breaks the -W build once every page is listed."""
+
+    option_spec = {**TocTree.option_spec, "rest-of": directives.unchanged}
+
+    def parse_content(self, toctree):
+        result = super().parse_content(toctree)
+        prefix = self.options.get("rest-of")
+        if prefix:
+            listed = set(toctree["includefiles"])
+            for doc in sorted(self.env.found_docs):
+                if doc.startswith(prefix) and doc not in listed and doc != self.env.docname:
+                    toctree["entries"].append((None, doc))
+                    toctree["includefiles"].append(doc)
+        return result
+
+
 def _autodoc_lines(package, name: str) -> list[str]:
     """The autodoc directive for one exported name (class, function or module data)."""
     obj = getattr(package, name)
@@ -272,6 +295,7 @@ def setup(app):
     app.add_directive("gallery-picture", GalleryPicture)
     app.add_directive("package-layout", PackageLayout)
     app.add_directive("femcell-api", FemcellApi)
+    app.add_directive("femcell-toctree", FolderTocTree)
     app.add_role("paper-eq", paper_eq_role)
     app.connect("builder-inited", _quiet_import_femcell)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
