@@ -35,6 +35,8 @@ root_doc = "index"
 exclude_patterns = ["_build", "README.md"]
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
 myst_heading_anchors = 3
+# Straight quotes: the book quotes TOML values and code, where a curly quote is a typo.
+smartquotes = False
 # Headings are the link targets between pages; duplicate words in tables are not.
 suppress_warnings = ["myst.header"]
 

@@ -77,7 +77,7 @@ def test_every_command_has_its_help_in_the_cli_reference(book):
 
     parser = build_parser()
     sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
-    html = (book / "guide" / "cli.html").read_text()
+    html = (book / "cli.html").read_text()
     missing = [name for name in sub.choices if f'id="femcell-{name}"' not in html]
     assert not missing, f"commands without a help section: {missing}"
 

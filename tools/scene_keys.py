@@ -113,10 +113,9 @@ def allowed_text(spec: Any, section: str) -> str:
 
 def _introspected_rows() -> list[KeyRow]:
     """Rows from the section dataclasses, with the defaults a scene that names no key gets."""
-    scene_mod = importlib.import_module("femcell.config.scene")
-    default_scene = scene_mod.Scene()
+    default_scene = importlib.import_module("femcell").Scene()
     rows = []
-    for name, cls in scene_mod.SECTIONS.items():
+    for name, cls in _schema_module().SECTIONS.items():
         meanings = docstring_attributes(cls.__doc__ or "")
         given = getattr(default_scene, name).raw()
         resolved = getattr(default_scene, name)
@@ -206,10 +205,19 @@ def keys_markdown() -> str:
     return "\n".join(out)
 
 
+def _schema_module():
+    """Where the sections and presets live: ``femcell.config.schema`` (since the config split),
+    before it ``femcell.config.scene``."""
+    try:
+        return importlib.import_module("femcell.config.schema")
+    except ModuleNotFoundError:
+        return importlib.import_module("femcell.config.scene")
+
+
 def presets_markdown() -> str:
     """The presets of each integrator: the numerics keys each sets."""
-    scene_mod = importlib.import_module("femcell.config.scene")
-    tables = {"bdf2": scene_mod.BDF2_PRESETS, "be": scene_mod.PRESETS}
+    schema = _schema_module()
+    tables = {"bdf2": schema.BDF2_PRESETS, "be": schema.PRESETS}
     keys = sorted({k for t in tables.values() for p in t.values() for k in p})
     out = ["| integrator | preset | " + " | ".join(f"`{k}`" for k in keys) + " |"]
     out.append("|---|---|" + "---|" * len(keys))

@@ -126,13 +126,8 @@ class SceneKeys(SphinxDirective):
         import scene_keys
 
         part = self.options.get("part", "keys")
-        for name in (
-            "femcell/config/scene.py",
-            "femcell/config/schema.py",
-            "femcell/config/units.py",
-        ):
-            if (ROOT / name).exists():
-                self.env.note_dependency(str(ROOT / name))
+        for path in (ROOT / "femcell" / "config").glob("*.py"):
+            self.env.note_dependency(str(path))
         render = {
             "keys": scene_keys.keys_markdown,
             "presets": scene_keys.presets_markdown,
@@ -168,12 +163,12 @@ class BundledScenes(SphinxDirective):
     """``{bundled-scenes}``: the bundled scenes with their descriptions, from the scene files."""
 
     def run(self) -> list[nodes.Node]:
-        from femcell.config.scene import bundled_scenes, load_scene
+        import femcell
 
         rows = ["| scene | what |", "|---|---|"]
-        for name in bundled_scenes():
+        for name in femcell.bundled_scenes():
             self.env.note_dependency(str(ROOT / "femcell" / "scenes" / f"{name}.toml"))
-            description = load_scene(name).description.replace("|", "\\|")
+            description = femcell.load_scene(name).description.replace("|", "\\|")
             rows.append(f"| `{name}` | {description} |")
         return _parse_markdown(self, "\n".join(rows))
 
