@@ -76,9 +76,11 @@ def test_compiler_log_only_with_verbose(verbose):
         root.setLevel(logging.INFO)  # what setuptools does before every compilation
         logging.info("running build_ext")
         logging.warning("a real warning")
+        logging.getLogger("femcell.stepping").info("band moved to [1, 2]")
     finally:
         root.removeHandler(handler)
         root.setLevel(old)
         quiet_compilers(False)
     assert ("running build_ext" in stream.getvalue()) == verbose
     assert "a real warning" in stream.getvalue()
+    assert "band moved to" in stream.getvalue()  # femcell's own INFO records are never filtered

@@ -7,7 +7,10 @@
   and the gcc command lines that setuptools logs while FFCx compiles a form) off stderr unless
   ``verbose``: ffcx installs a root logging handler and setuptools lowers the root level to
   INFO for every compilation, so the level cannot be set once; a filter on the handlers drops
-  the records below WARNING instead. Warnings and errors still show.
+  the records below WARNING instead. Warnings and errors still show, and so do femcell's own
+  loggers (``femcell.*``) at whatever level they are set to: the filter stays on the handlers
+  for the life of the process (pytest's capture handlers among them), and must not silence
+  the INFO records a caller asked for with ``logging.getLogger("femcell...").setLevel``.
 
 Only rank 0 shows anything; the other ranks get a bar that does nothing.
 """
@@ -24,12 +27,15 @@ from typing import IO, Any
 __all__ = ["ProgressBar", "quiet_compilers"]
 
 
-class _BelowWarning(logging.Filter):
+class _CompilerChatter(logging.Filter):
+    """Drops records below WARNING unless they come from a femcell logger."""
+
     def filter(self, record: logging.LogRecord) -> bool:
-        return record.levelno >= logging.WARNING
+        ours = record.name == "femcell" or record.name.startswith("femcell.")
+        return ours or record.levelno >= logging.WARNING
 
 
-_FILTER = _BelowWarning()
+_FILTER = _CompilerChatter()
 
 
 def quiet_compilers(verbose: bool = False) -> None:
