@@ -1,9 +1,11 @@
 """What every figure demo shares: its command line, running (or reusing) a scene, quiet logs.
 
-Each demo is a literate script: a docstring saying which figure and which claims of the paper
-it checks, then its steps as functions in the order they run (set up, simulate, draw, check),
-and a short ``main`` that calls them. ``--fast`` runs every step on a coarse mesh (h = 0.2) and,
-for the sweeps, on the variants that decide the claims, so the test suite can run each demo.
+Each demo is a literate script (``# #`` / ``# ##`` comment headings and prose, as jupytext's
+light format renders them): a docstring saying which figure and which claims of the paper it
+checks, then its steps in the order they run (set up, simulate, draw, check), and a short
+``main`` that parses the arguments and calls them. ``--fast`` runs every step on a coarse mesh
+(h = 0.2) and, for the sweeps, on the variants that decide the claims, so the test suite can run
+each demo. The demos use only what ``femcell`` exports at the top level.
 """
 
 from __future__ import annotations
@@ -17,9 +19,8 @@ import matplotlib
 
 matplotlib.use("Agg")  # no display needed; set before pyplot is imported anywhere
 
-from femcell.config.toml_io import load_scene  # noqa: E402
-from femcell.io.progress import quiet_compilers  # noqa: E402
-from femcell.io.results import RunData, load_run  # noqa: E402
+import femcell  # noqa: E402
+from femcell import RunResult  # noqa: E402
 
 FINAL = ("escaped", "choked", "steady", "t_end")  # "failed" (or an interrupted run) is redone
 FAST_H = 0.2  # --fast: the resolution of the golden tests
@@ -54,7 +55,7 @@ def finish_args(ap: argparse.ArgumentParser, argv) -> argparse.Namespace:
     if args.h is None:
         args.h = FAST_H if args.fast else 0.1
     args.out.mkdir(parents=True, exist_ok=True)
-    quiet_compilers()
+    femcell.quiet_compilers()
     return args
 
 
@@ -74,17 +75,25 @@ def same_scene(run_dir: Path, scene) -> tuple[bool, str]:
     return True, old["outcome"]
 
 
-def run_scene(name: str, overrides, run_dir: Path, reuse: bool = False) -> RunData:
+def run_scene(name: str, overrides, run_dir: Path, reuse: bool = False) -> RunResult:
     """Run a bundled scene (with overrides) into run_dir, or reuse a finished run of it."""
-    from femcell import run
-
-    scene = load_scene(name, list(overrides))
+    scene = femcell.load_scene(name, list(overrides))
     if reuse:
         ok, why = same_scene(run_dir, scene)
         print(f"{name}: {'reusing' if ok else 'not reusing'} {run_dir} ({why})")
         if ok:
-            return load_run(run_dir)
+            return femcell.load(run_dir)
     t0 = time.perf_counter()
-    run(scene, run_dir, progress=False)
+    femcell.run(scene, run_dir, progress=False)
     print(f"{name}: {time.perf_counter() - t0:.1f} s")
-    return load_run(run_dir)
+    return femcell.load(run_dir)
+
+
+def run_label(result: RunResult) -> str:
+    """The run's scene name (the bundled scene's), else its directory's name."""
+    return result.scene.name or result.run_dir.name
+
+
+def profile_at(result: RunResult, t: float) -> int:
+    """Index of the stored profile nearest to time t."""
+    return int(abs(result.profiles().t - t).argmin())

@@ -1,3 +1,4 @@
+# # Paper Fig. 5(a, b, i): single-phase injection
 """Paper Fig. 5(a, b, i): single-phase injection, Q0 = Rout = 20.
 
 The claims checked (paper section 3.1): liquid injected at the centre inflates the gap at the
@@ -16,8 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from common import demo_parser, finish_args, run_scene
 
-from femcell.io.plotting import plot_profiles
-from femcell.io.results import RunData
+from femcell import RunResult, plot_profiles
 
 TIMES = (0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 3.0)
 
@@ -31,21 +31,21 @@ TIMES = (0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 3.0)
 INTEGRATOR = "numerics.integrator='be'"
 
 
-def simulate(h: float, out: Path, reuse: bool) -> RunData:
+def simulate(h: float, out: Path, reuse: bool) -> RunResult:
     return run_scene("single-phase", [f"numerics.h_surface={h}", INTEGRATOR], out / "run", reuse)
 
 
 # ## Step 2: draw the figure
 # (a) b(r, t) and (b) p(r, t) at several times, the rigid-cell pressure dotted; (i) b_min(t).
-def draw(data: RunData, png: Path) -> Path:
-    Q0, Rout = data.scene["injection"]["Q0"], data.scene["cell"]["Rout"]
+def draw(data: RunResult, png: Path) -> Path:
+    Q0, Rout = data.scene.injection.Q0, data.scene.cell.Rout
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.5))
     plot_profiles(data, "b", times=TIMES, ax=axes[0])
     axes[0].set_title("(a) gap b(r, t)")
     plot_profiles(data, "p", times=TIMES, ax=axes[1])
-    r = data.profiles["r"][1:]
+    r = data.profiles().r[1:]
     axes[1].plot(r, Q0 * np.log(Rout / r), "k:", label="rigid cell")
-    axes[1].set_ylim(0, 1.2 * data.profiles["p"].max())
+    axes[1].set_ylim(0, 1.2 * data.profiles().p.max())
     axes[1].legend(loc="upper right")
     axes[1].set_title("(b) pressure p(r, t)")
     s = data.series
@@ -58,10 +58,11 @@ def draw(data: RunData, png: Path) -> Path:
 
 
 # ## Step 3: check what the figure shows
-def check(data: RunData) -> None:
-    Q0, Rout = data.scene["injection"]["Q0"], data.scene["cell"]["Rout"]
+def check(data: RunResult) -> None:
+    Q0, Rout = data.scene.injection.Q0, data.scene.cell.Rout
     assert data.summary["outcome"] == "steady", data.summary["outcome"]
-    b, p, rr = data.profiles["b"][-1], data.profiles["p"][-1], data.profiles["r"]
+    stored = data.profiles()  # every stored profile; the last is the steady state
+    b, p, rr = stored.b[-1], stored.p[-1], stored.r
     s = data.series
     print(f"steady b_min = {s['b_min'][-1]:.4f} at r = {rr[np.argmin(b)]:.3f}; b(0) = {b[0]:.3f}")
     assert b[0] > 1.5, "the gap opens at the inlet"

@@ -1,3 +1,4 @@
+# # Paper Fig. 5(c-j): incompressible gas injection, with and without films
 """Paper Fig. 5(c-j): incompressible gas injection, Q0 = Rout = 20, with and without films.
 
 The claims checked (paper section 3.2): the bubble radius follows the rigid cell
@@ -22,46 +23,45 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
-from common import demo_parser, finish_args, run_scene
+from common import demo_parser, finish_args, profile_at, run_label, run_scene
 
-from femcell.fem.analytic import rigid_bubble_radius, rigid_pressure
-from femcell.io.plotting import plot_profiles
-from femcell.io.results import RunData, load_run
+import femcell
+from femcell import RunResult, plot_profiles, rigid_bubble_radius, rigid_pressure
 
 TIMES = (0.05, 0.25, 1.0, 2.5, 4.5, 7.0, 9.0)
 LABELS = {"two-phase": "no surface tension", "two-phase-st": "surface tension"}
 
 
-def _profile_near_R(data: RunData, R: float) -> int:
+def _profile_near_R(data: RunResult, R: float) -> int:
     """Index of the stored profile whose front is nearest R."""
-    return int(np.argmin(np.abs(data.profiles["R"] - R)))
+    return int(np.argmin(np.abs(data.profiles().R - R)))
 
 
 # ## Step 1: simulate
 # Both gas scenes run until the bubble escapes; the single-phase run (or --single-phase DIR) is
 # the comparison of panel (i).
-def simulate(args) -> tuple[RunData, RunData, RunData]:
+def simulate(args) -> tuple[RunResult, RunResult, RunResult]:
     h = [f"numerics.h_surface={args.h}"]
     nost, st = (run_scene(name, h, args.out / name, args.reuse) for name in LABELS)
     if args.single_phase is not None:
-        single = load_run(args.single_phase)
-        if single.two_phase:
+        single = femcell.load(args.single_phase)
+        if single.profiles().R is not None:
             raise SystemExit(f"--single-phase {args.single_phase}: not a single-phase run")
     else:
         single = run_scene("single-phase", h, args.out / "single-phase", args.reuse)
     return nost, st, single
 
 
-def _numbers(data: RunData) -> tuple[float, float, float]:
-    cell, bubble, inj = (data.scene[k] for k in ("cell", "bubble", "injection"))
-    return cell["Rout"], bubble["Rinit"], inj["Q0"]
+def _numbers(data: RunResult) -> tuple[float, float, float]:
+    scene = data.scene
+    return scene.cell.Rout, scene.bubble.Rinit, scene.injection.Q0
 
 
 # ## Step 2: draw the figure
 # (c, e) b(r, t) and (d, f) p(r, t) at several times (dotted: the front R(t); thin lines in
 # (e): the residual films), (g) R(t), (h) p_b(t), (i) b_min(t), (j) b_min against R, with the
 # rigid-cell R^2 = Rinit^2 + 2 Q0 t and p_b = Q0 ln(Rout/R) dotted.
-def draw(nost: RunData, st: RunData, single: RunData, png: Path) -> Path:
+def draw(nost: RunResult, st: RunResult, single: RunResult, png: Path) -> Path:
     runs = {"two-phase": nost, "two-phase-st": st}
     Rout, Rinit, Q0 = _numbers(nost)
     fig, axes = plt.subplots(2, 4, figsize=(22, 9), layout="constrained")
@@ -69,11 +69,11 @@ def draw(nost: RunData, st: RunData, single: RunData, png: Path) -> Path:
     for data, ax_b, ax_p, tag in ((nost, ax_c, ax_d, "cd"), (st, ax_e, ax_f, "ef")):
         plot_profiles(data, "b", times=TIMES, ax=ax_b)
         plot_profiles(data, "p", times=TIMES, ax=ax_p)
-        films = "; thin: films" if data.label == "two-phase-st" else ""
-        ax_b.set_title(f"({tag[0]}) gap b(r, t), {LABELS[data.label]} (dotted: front{films})")
-        ax_p.set_title(f"({tag[1]}) pressure p(r, t), {LABELS[data.label]}")
-    b_hi = max(d.profiles["b"].max() for d in runs.values())
-    p_hi = max(d.profiles["p"][d.profile_at(TIMES[1]) :].max() for d in runs.values())
+        films = "; thin: films" if run_label(data) == "two-phase-st" else ""
+        ax_b.set_title(f"({tag[0]}) gap b(r, t), {LABELS[run_label(data)]} (dotted: front{films})")
+        ax_p.set_title(f"({tag[1]}) pressure p(r, t), {LABELS[run_label(data)]}")
+    b_hi = max(d.profiles().b.max() for d in runs.values())
+    p_hi = max(d.profiles().p[profile_at(d, TIMES[1]) :].max() for d in runs.values())
     for ax in (ax_c, ax_e):
         ax.set_ylim(0, 1.05 * b_hi)
     for ax in (ax_d, ax_f):
@@ -83,7 +83,7 @@ def draw(nost: RunData, st: RunData, single: RunData, png: Path) -> Path:
     R_rigid = rigid_bubble_radius(t_rigid, Q0, Rinit)
     keep = R_rigid < Rout
     for data in runs.values():
-        s, label = data.series, LABELS[data.label]
+        s, label = data.series, LABELS[run_label(data)]
         ax_g.plot(s["t"], s["R"], label=label)
         ax_h.plot(s["t"], s["p_b"], label=label)
         ax_i.plot(s["t"], s["b_min"], label=label)
@@ -109,7 +109,7 @@ def draw(nost: RunData, st: RunData, single: RunData, png: Path) -> Path:
 
 # ## Step 3: check what the figure shows
 # The numbers are printed before the asserts, so a failing claim shows its context.
-def check_front(nost: RunData, st: RunData, single: RunData) -> None:
+def check_front(nost: RunResult, st: RunResult, single: RunResult) -> None:
     """R(t) against the rigid cell and the films; p_b against Q0 ln(Rout/R) and the jump."""
     runs = {"two-phase": nost, "two-phase-st": st}
     Rout, Rinit, Q0 = _numbers(nost)
@@ -142,7 +142,7 @@ def check_front(nost: RunData, st: RunData, single: RunData) -> None:
         p = data.series["p_b"]
         i = int(np.argmax(p))
         print(
-            f"p_b, {data.label}: {p[0]:.4g} -> max {p[i]:.4g} at t = {data.series['t'][i]:.3g}"
+            f"p_b, {run_label(data)}: {p[0]:.4g} -> max {p[i]:.4g} at t = {data.series['t'][i]:.3g}"
             f" (R = {data.series['R'][i]:.3g}) -> {p[-1]:.4g}"
         )
     rigid_n = rigid_pressure(sn["R"], Q0, Rout)
@@ -150,9 +150,9 @@ def check_front(nost: RunData, st: RunData, single: RunData) -> None:
     frac = np.sum(np.diff(sn["t"]) * above[1:]) / (sn["t"][-1] - sn["t"][0])
     upto = late & (sn["R"] <= Rout - 0.5)
     offset = (sn["p_b"] - rigid_n)[upto]
-    r1 = single.profiles["r"]
+    r1 = single.profiles().r
     mid = (r1 > 10) & (r1 < 16)
-    sp_offset = (single.profiles["p"][-1][mid] - rigid_pressure(r1[mid], Q0, Rout)).min()
+    sp_offset = (single.profiles().p[-1][mid] - rigid_pressure(r1[mid], Q0, Rout)).min()
     print(
         f"p_b, no ST, vs Q0 ln(Rout/R): above over {frac:.3f} of the run (below only for R <"
         f" {sn['R'][~above].max(initial=0):.3g}); offset for Rout/2 <= R <= Rout - 0.5 in"
@@ -166,7 +166,7 @@ def check_front(nost: RunData, st: RunData, single: RunData) -> None:
         f" at equal R in [{jump_R.min():.3g}, {jump_R.max():.3g}]"
     )
     for data in runs.values():
-        assert data.summary["outcome"] == "escaped", (data.label, data.summary["outcome"])
+        assert data.summary["outcome"] == "escaped", (run_label(data), data.summary["outcome"])
     # R follows the rigid cell closely on the scale of the figure. Not within 3 % at early
     # times: the gap around the small bubble inflates and holds a gas volume of O(1), which
     # is a large fraction of R^2 / 2 while R is small (converged in h and dt).
@@ -179,14 +179,14 @@ def check_front(nost: RunData, st: RunData, single: RunData) -> None:
     for data in runs.values():
         p = data.series["p_b"]
         i = int(np.argmax(p))
-        assert 0 < i < p.size - 1, f"{data.label}: p_b rises, then falls"
-        assert max(p[0], p[-1]) < 0.5 * p[i], f"{data.label}: p_b peaks well inside the run"
+        assert 0 < i < p.size - 1, f"{run_label(data)}: p_b rises, then falls"
+        assert max(p[0], p[-1]) < 0.5 * p[i], f"{run_label(data)}: p_b peaks well inside the run"
     assert frac > 0.75, f"p_b above Q0 ln(Rout/R) over most of the run ({frac:.3f})"
     assert 0 < offset.min() and offset.max() < sp_offset, "slightly above, bulge-limited"
     assert jump_t.min() > 0 and jump_R.min() > 0, "capillary jump: p_b larger with ST"
 
 
-def check_gap(nost: RunData, st: RunData, single: RunData) -> None:
+def check_gap(nost: RunResult, st: RunResult, single: RunResult) -> None:
     """b_min against the single-phase bulge, its recovery, and the gap around the front."""
     runs = {"two-phase": nost, "two-phase-st": st}
     Rout = _numbers(nost)[0]
@@ -194,27 +194,29 @@ def check_gap(nost: RunData, st: RunData, single: RunData) -> None:
     for data in runs.values():
         b = data.series["b_min"]
         j = int(np.argmin(b))
-        bmins[data.label] = (b[0], j, b[j], data.series["R"][j], b[-1], b.size)
+        name = run_label(data)
+        bmins[name] = (b[0], j, b[j], data.series["R"][j], b[-1], b.size)
         print(
-            f"b_min, {data.label}: {b[0]:.4f} -> min {b[j]:.4f} at t = {data.series['t'][j]:.3g}"
+            f"b_min, {name}: {b[0]:.4f} -> min {b[j]:.4f} at t = {data.series['t'][j]:.3g}"
             f" (R = {data.series['R'][j]:.3g}) -> {b[-1]:.4f}"
         )
     sp_bmin = single.series["b_min"][-1]
     print(f"b_min, single phase: final {sp_bmin:.4f} ({single.summary.get('outcome')})")
-    r = nost.profiles["r"]
+    r = nost.profiles().r
     front = {}
     for data in runs.values():
         k = _profile_near_R(data, 10.0)
-        R, b = data.profiles["R"][k], data.profiles["b"][k]
-        front[data.label] = (np.interp(R - 0.3, r, b), np.interp(R + 0.3, r, b))
+        R, b = data.profiles().R[k], data.profiles().b[k]
+        name = run_label(data)
+        front[name] = (np.interp(R - 0.3, r, b), np.interp(R + 0.3, r, b))
         print(
-            f"front, {data.label}: R = {R:.3f} (t = {data.profiles['t'][k]:.3g}):"
-            f" b(R - 0.3) = {front[data.label][0]:.4f}, b(R + 0.3) = {front[data.label][1]:.4f}"
+            f"front, {name}: R = {R:.3f} (t = {data.profiles().t[k]:.3g}):"
+            f" b(R - 0.3) = {front[name][0]:.4f}, b(R + 0.3) = {front[name][1]:.4f}"
         )
     k = _profile_near_R(nost, 15.0)
-    behind = (r > 2) & (r < nost.profiles["R"][k] - 3)
-    flat = np.abs(nost.profiles["b"][k][behind] - 1).max()
-    print(f"no ST, R = {nost.profiles['R'][k]:.3f}: max |b - 1| on 2 < r < R - 3 = {flat:.4f}")
+    behind = (r > 2) & (r < nost.profiles().R[k] - 3)
+    flat = np.abs(nost.profiles().b[k][behind] - 1).max()
+    print(f"no ST, R = {nost.profiles().R[k]:.3f}: max |b - 1| on 2 < r < R - 3 = {flat:.4f}")
 
     for label, (b0, j, bj, _, bend, n) in bmins.items():
         assert 0 < j < n - 1 and b0 > bj + 0.1, f"{label}: b_min first decreases"

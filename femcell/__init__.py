@@ -13,7 +13,8 @@ on first use). Everything a user script, a demo or a benchmark needs is here; de
   :func:`run` (``Simulation(scene, out, **kw).run()``), :func:`quiet_compilers` (keep the JIT's
   compiler chatter out of a script's log)
 * results: :class:`RunResult` (scene, outcome, summary, series, diagnostics, :class:`Profiles`,
-  slab fields, plots, export) from a run or from a run directory, :func:`load`
+  slab fields, plots, export) from a run or from a run directory, :func:`load`;
+  :func:`plot_profiles` and :func:`plot_series` draw one or several runs into your own axes
 * studies, each returning a typed result with ``to_json()``: :func:`choking_threshold` ->
   :class:`ThresholdResult`; :func:`max_flux` -> :class:`MaxFlux` (:class:`FluxStudy` for many
   gaps on one mesh) and :func:`quasi_steady_branch` -> :class:`QuasiSteadyBranch`;
@@ -58,6 +59,8 @@ _EXPORTS = {
     "RunResult": "io.run_result",
     "Profiles": "io.run_result",
     "load": "io.run_result",
+    "plot_profiles": "io.plotting",
+    "plot_series": "io.plotting",
     # studies
     "choking_threshold": "studies.threshold",
     "ThresholdResult": "studies.threshold",
