@@ -11,6 +11,7 @@ each demo. The demos use only what ``femcell`` exports at the top level.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import time
 from pathlib import Path
@@ -97,3 +98,26 @@ def run_label(result: RunResult) -> str:
 def profile_at(result: RunResult, t: float) -> int:
     """Index of the stored profile nearest to time t."""
     return int(abs(result.profiles().t - t).argmin())
+
+
+def write_wave_branches(path: Path, branches) -> Path:
+    """Travelling-wave branches as one CSV: a row per solution (its ``summary()``: Rdot, Gamma,
+    C, q, dp, m, b_min, x_bmin, iterations)."""
+    solutions = [s for branch in branches for s in branch.solutions]
+    with Path(path).open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(solutions[0].summary())
+        for s in solutions:
+            writer.writerow([repr(v) for v in s.summary().values()])
+    return Path(path)
+
+
+def write_wave_profiles(path: Path, solutions) -> Path:
+    """Travelling-wave profiles in long format: Rdot, x, b, p at every bottom node."""
+    with Path(path).open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(("Rdot", "x", "b", "p"))
+        for s in solutions:
+            for x, b, p in zip(s.x, s.b, s.p, strict=True):
+                writer.writerow([repr(float(v)) for v in (s.Rdot, x, b, p)])
+    return Path(path)

@@ -1,3 +1,4 @@
+# # Paper Fig. 10: travelling-wave fronts without films
 """Paper Fig. 10 (fig:tw): travelling-wave fronts without films (C = 0).
 
 The co-moving strip problem of :mod:`femcell.physics.travelling` is solved for imposed front
@@ -32,13 +33,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from common import write_wave_branches, write_wave_profiles  # noqa: E402
 
-from femcell.studies.travelling import (  # noqa: E402
-    strip_for,
-    wave_branch,
-    write_branch_csv,
-    write_profiles_csv,
-)
+from femcell import strip_for, wave_branch  # noqa: E402
 
 PROFILE_SPEEDS = (-5.0, -2.0, 0.0, 2.0, 5.0, 10.0, 20.0)
 
@@ -116,11 +113,11 @@ def main(argv=None):
     t0 = time.perf_counter()
     params, branches = compute(args.fast, args.refine)
     for Gamma, br in branches.items():
-        write_branch_csv(out / f"branch_G{Gamma:g}.csv", br)
+        write_wave_branches(out / f"branch_G{Gamma:g}.csv", [br])
     profiles = [
         s for s in branches[0.0].solutions + branches[1.0].solutions if s.Rdot in PROFILE_SPEEDS
     ]
-    write_profiles_csv(out / "profiles.csv", profiles)
+    write_wave_profiles(out / "profiles.csv", profiles)
     draw(branches, out / "fig10_travelling_wave.png")
     report = {
         "strip": {"L_minus": params.L_minus, "L_plus": params.L_plus, "h_front": params.h_front},

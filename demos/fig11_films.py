@@ -1,3 +1,4 @@
+# # Paper Fig. 11: travelling-wave fronts that leave residual films
 """Paper Fig. 11 (fig:twfilms): travelling-wave fronts that leave residual films (C > 0).
 
 Top row: the gap b(x) for C = 1, Gamma = 0.01 at Rdot = 1, 10, 100 with the two residual films
@@ -30,14 +31,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from common import write_wave_branches, write_wave_profiles  # noqa: E402
 
-from femcell.physics.front import film_factor  # noqa: E402
-from femcell.studies.travelling import (  # noqa: E402
-    BRANCH_COLUMNS,
-    strip_for,
-    wave_branch,
-    write_profiles_csv,
-)
+from femcell import film_factor, strip_for, wave_branch  # noqa: E402
 
 B0_OVER_D = 0.12
 
@@ -169,13 +165,9 @@ def main(argv=None):
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     branches, no_film = compute(args.fast)
-    with (args.out / "branches.csv").open("w") as fh:
-        fh.write(",".join(BRANCH_COLUMNS) + "\n")
-        for br in branches.values():
-            for s in br.solutions:
-                fh.write(",".join(repr(v) for v in s.summary().values()) + "\n")
+    write_wave_branches(args.out / "branches.csv", branches.values())
     ref = branches.get((1.0, 0.01))
-    write_profiles_csv(
+    write_wave_profiles(
         args.out / "profiles.csv", [s for s in ref.solutions if s.Rdot in (1, 10, 100)]
     )
     draw(branches, args.out / "fig11_films.png")

@@ -1,3 +1,4 @@
+# # Paper Fig. 12: the reduced travelling-wave model against full simulations
 """Paper Fig. 12 (fig:twapp): the reduced travelling-wave model against full simulations.
 
 Three cells Rout = 5, 10, 20 with Q0 = Rout, incompressible gas, Gamma = 0.1, H = 0.01 pi/4,
@@ -38,8 +39,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from common import add_set_option  # noqa: E402
 
-from femcell.config.toml_io import load_scene  # noqa: E402
-from femcell.studies.reduced import bulge_table, front_table, infer_flux, run_reduced  # noqa: E402
+from femcell import bulge_table, front_table, infer_flux, load_scene, run, run_reduced  # noqa: E402
 
 GAMMA, H, C = 0.1, 0.01 * np.pi / 4, 1 / 12
 
@@ -99,8 +99,6 @@ def full_run(scene, run_dir: Path) -> dict:
     if not reusable(scene, run_dir):
         if (run_dir / "summary.json").is_file():
             raise SystemExit(f"fig12: {run_dir} holds a run of another case: move it or --full")
-        from femcell import run
-
         print(f"fig12: full run into {run_dir} (minutes)", flush=True)
         run(scene, run_dir, progress=False)
     else:

@@ -47,10 +47,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from common import add_set_option  # noqa: E402
 
-from femcell import run  # noqa: E402
-from femcell.config.scene import Scene  # noqa: E402
-from femcell.config.toml_io import load_scene  # noqa: E402
-from femcell.io.results import RunData, load_run  # noqa: E402
+from femcell import RunResult, Scene, load, load_scene, run  # noqa: E402
 
 P_AS = (1000.0, 100.0, 10.0, 3.0)  # Fig. 6: four atmospheric pressures, both laws
 C_SWEEP = (0.2, 0.5, 1.0, 2.0, 5.0)  # compressibility numbers of the syringe sweep
@@ -86,7 +83,7 @@ def finished(run_dir: Path, scene) -> bool:
     return have == scene.to_dict() and old.get("outcome") in FINAL
 
 
-def run_once(name: str, sets: list[str], run_dir: Path, reuse: bool) -> RunData:
+def run_once(name: str, sets: list[str], run_dir: Path, reuse: bool) -> RunResult:
     scene = scene_for(name, sets)
     if not (reuse and finished(run_dir, scene)):
         t0 = time.perf_counter()
@@ -96,7 +93,7 @@ def run_once(name: str, sets: list[str], run_dir: Path, reuse: bool) -> RunData:
             f" ({time.perf_counter() - t0:.0f} s)",
             flush=True,
         )
-    return load_run(run_dir)
+    return load(run_dir)
 
 
 def p_a_of(C: float, Q0: float = 20.0, V0: float = 200.0, Rout: float = 20.0) -> float:
@@ -115,12 +112,12 @@ def p_a_of(C: float, Q0: float = 20.0, V0: float = 200.0, Rout: float = 20.0) ->
 
 
 # +
-def t_at_R(d: RunData, R: float) -> float:
+def t_at_R(d: RunResult, R: float) -> float:
     s = d.series
     return float(np.interp(R, s["R"], s["t"])) if s["R"][-1] >= R else float("nan")
 
 
-def facts(d: RunData) -> dict:
+def facts(d: RunResult) -> dict:
     s, m = d.series, d.summary
     i = int(np.argmax(s["p_b"]))
     return dict(
@@ -162,7 +159,7 @@ def report(title: str, runs: dict) -> None:
 
 
 # +
-def draw(runs: dict, incompressible: RunData, p_as, path: Path) -> None:
+def draw(runs: dict, incompressible: RunResult, p_as, path: Path) -> None:
     fig, axes = plt.subplots(4, 2, figsize=(12, 14), sharex="col", layout="constrained")
     cmap = plt.get_cmap("viridis")
     keys = ("R", "Q", "p_b", "b_min")
@@ -196,7 +193,7 @@ def draw(runs: dict, incompressible: RunData, p_as, path: Path) -> None:
 
 
 # +
-def check(runs: dict, incompressible: RunData, p_as, sweep: dict) -> None:
+def check(runs: dict, incompressible: RunResult, p_as, sweep: dict) -> None:
     inc = facts(incompressible)
     for law in LAWS:
         laws = [(p_a, runs[(law, p_a)]) for p_a in p_as if (law, p_a) in runs]

@@ -1,3 +1,4 @@
+# # Paper Fig. 7: the proximity of the bubble to the rim
 """Paper Fig. 7 (fig:choke): the proximity of the bubble to the rim, Q0 = 29 = 1.45 Rout.
 
 Incompressible gas injected just above the single-phase choking threshold (bundled ``choke``
@@ -25,13 +26,11 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
-from common import add_set_option, demo_parser, finish_args, run_scene, same_scene
+from common import add_set_option, demo_parser, finish_args, profile_at, run_scene, same_scene
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 
-from femcell.config.toml_io import load_scene
-from femcell.io.plotting import plot_profiles
-from femcell.io.results import RunData, load_run
+from femcell import RunResult, load, load_scene, plot_profiles
 
 RINITS = (8, 10, 11, 12, 14, 16, 17, 18)  # the paper's panels (d-g)
 FAST = {"no-st": (10, 11, 12), "st": (16, 17)}  # --fast: the variants either side of each edge
@@ -52,13 +51,13 @@ R_COLLAPSE = 19.0  # where the escaping b_min(R) curves of (e) are compared
 EDGE_STEP_TOL = "numerics.step_tol=5e-5"
 
 
-def _single(sets: list[str], run_dir: Path, reuse: bool) -> RunData:
+def _single(sets: list[str], run_dir: Path, reuse: bool) -> RunResult:
     """The single-phase Q0 = 29 run (in this process)."""
     return run_scene("single-phase", [*sets, "injection.Q0=29"], run_dir, reuse)
 
 
 def _sweep(sets: list[str], values, out: Path, reuse: bool, workers: int) -> dict:
-    """Run the choke scene for each Rinit (``femcell sweep``); returns {Rinit: RunData}."""
+    """Run the choke scene for each Rinit (``femcell sweep``); returns {Rinit: RunResult}."""
     dirs = {v: out / f"Rinit={v:g}" for v in values}
     todo = list(values)
     if reuse:
@@ -81,7 +80,7 @@ def _sweep(sets: list[str], values, out: Path, reuse: bool, workers: int) -> dic
         print(f"  sweep of {len(todo)} variants: {time.perf_counter() - t0:.1f} s")
         if proc.returncode not in (0, 3):  # 3: a variant failed (reported below)
             raise SystemExit(f"femcell sweep exited with {proc.returncode}: {' '.join(cmd)}")
-    return {v: load_run(d) for v, d in dirs.items()}
+    return {v: load(d) for v, d in dirs.items()}
 
 
 def _report(tag: str, runs: dict) -> None:
@@ -105,23 +104,23 @@ def _times(t0: float, t1: float) -> np.ndarray:
     return np.append(ts, t1)
 
 
-def _profiles(ax, data: RunData, times, title: str) -> Normalize:
+def _profiles(ax, data: RunResult, times, title: str) -> Normalize:
     """plot_profiles near the rim; returns the colour normalisation it used (time)."""
-    plot_profiles(data, "b", times=times, r_range=(R_LO, data.profiles["r"][-1]), ax=ax)
-    t = data.profiles["t"][[data.profile_at(ti) for ti in times]]
+    plot_profiles(data, "b", times=times, r_range=(R_LO, data.profiles().r[-1]), ax=ax)
+    t = data.profiles().t[[profile_at(data, ti) for ti in times]]
     ax.set_title(f"{title}, t = {t.min():.2f} ... {t.max():.2f}")
     return Normalize(t.min(), t.max() if t.max() > t.min() else t.min() + 1)
 
 
-def _b_at(data: RunData, t: float) -> tuple[np.ndarray, np.ndarray]:
+def _b_at(data: RunResult, t: float) -> tuple[np.ndarray, np.ndarray]:
     """(r, b) at time t, linear in time between the stored profiles."""
-    ts, b = data.profiles["t"], data.profiles["b"]
+    ts, b = data.profiles().t, data.profiles().b
     k = int(np.clip(np.searchsorted(ts, t), 1, ts.size - 1))
     w = float(np.clip((t - ts[k - 1]) / (ts[k] - ts[k - 1]), 0, 1))
-    return data.profiles["r"], (1 - w) * b[k - 1] + w * b[k]
+    return data.profiles().r, (1 - w) * b[k - 1] + w * b[k]
 
 
-def _bmin_at_R(data: RunData, R: float) -> float:
+def _bmin_at_R(data: RunResult, R: float) -> float:
     s = data.series
     return float(np.interp(R, s["R"], s["b_min"])) if s["R"][-1] >= R else float("nan")
 
@@ -130,7 +129,7 @@ def _bmin_at_R(data: RunData, R: float) -> float:
 # Two sweeps over Rinit (``femcell sweep``: two variants at a time), without and with surface
 # tension, and the single-phase run at the same Q0 = 29. --fast runs the variants either side
 # of each choke/escape boundary only.
-def simulate(args) -> tuple[RunData, dict, dict, RunData]:
+def simulate(args) -> tuple[RunResult, dict, dict, RunResult]:
     mesh = f"numerics.h_surface={args.h}"
     h = [mesh, EDGE_STEP_TOL, *args.set]
     values = FAST if args.fast else {"no-st": RINITS, "st": RINITS}
@@ -148,7 +147,7 @@ def simulate(args) -> tuple[RunData, dict, dict, RunData]:
 # R without (d, e) and with (f, g) surface tension, the initial radii marked with circles.
 def draw(small, nost: dict, st: dict, single, args) -> Path:
     r11 = nost[11]
-    Rout = small.scene["cell"]["Rout"]
+    Rout = small.scene.cell.Rout
     rinits = sorted({*nost, *st})
     fig = plt.figure(figsize=(22, 10), layout="constrained")
     top, bottom = fig.subfigures(2, 1, height_ratios=(1, 1.05))
@@ -159,8 +158,8 @@ def draw(small, nost: dict, st: dict, single, args) -> Path:
     times_a = _times(0.0, small.series["t"][-1])
     norm = _profiles(ax_a, small, times_a, "(a) b(r, t), Rinit = 0.5 (dashed: single phase)")
     colours = ScalarMappable(norm=norm, cmap="viridis")
-    t_a = small.profiles["t"][[small.profile_at(ti) for ti in times_a]]  # as drawn
-    for ti in t_a[t_a <= single.profiles["t"][-1]]:
+    t_a = small.profiles().t[[profile_at(small, ti) for ti in times_a]]  # as drawn
+    for ti in t_a[t_a <= single.profiles().t[-1]]:
         r1, b1 = _b_at(single, ti)
         ax_a.plot(r1, b1, "--", color=colours.to_rgba(ti), lw=1.0)
     # (b, c) Rinit = 11 split at the minimum of b_min.
@@ -240,9 +239,9 @@ def check_small_bubble(small, single) -> None:
     """(a): a small bubble (Rinit = 0.5) chokes the cell like the liquid alone, at t ~ 1.5."""
     t_sp = single.summary["t_final"]
     times_a = _times(0.0, small.series["t"][-1])
-    t_a = small.profiles["t"][[small.profile_at(ti) for ti in times_a]]  # as drawn
+    t_a = small.profiles().t[[profile_at(small, ti) for ti in times_a]]  # as drawn
     common = t_a[t_a < t_a[-1]]  # the drawn profiles but the last, at the choke
-    r2 = small.profiles["r"]
+    r2 = small.profiles().r
     rim = r2 >= R_LO
     dev = []
     for ti in common:
@@ -332,7 +331,7 @@ def main(argv=None) -> Path:
     png = draw(small, nost, st, single, args)
     failed = report(small, nost, st, single)
     check_small_bubble(small, single)
-    choked = check_outcomes(nost, st, small.scene["cell"]["Rout"])
+    choked = check_outcomes(nost, st, small.scene.cell.Rout)
     check_near_miss(nost, choked, args.boundary)
     print(f"wall time {time.perf_counter() - t_start:.1f} s")
     # Last, so that the checks above cover every variant that did finish.

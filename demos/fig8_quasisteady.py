@@ -1,3 +1,4 @@
+# # Paper Fig. 8: quasi-steady solutions and the choking boundary
 """Paper Fig. 8 (fig:chokesteady): quasi-steady solutions and the choking boundary, Rout = 20.
 
 The front is held at R = Rout - gap and the bubble pressure p_b is raised from ~0 until the gap
@@ -51,9 +52,7 @@ import numpy as np
 from common import add_set_option, demo_parser, finish_args
 from matplotlib.lines import Line2D
 
-from femcell.config.toml_io import load_scene
-from femcell.io.results import RunData, load_run
-from femcell.studies.quasisteady import FluxStudy
+from femcell import FluxStudy, RunResult, load, load_scene
 
 GAPS_BRANCH = (1, 2, 3, 4, 6, 8, 12, 19.5)  # panels (a, b)
 GAPS_TABLE = tuple(sorted({0.5, 1.5, 5, 7, 10, 14, 16, *GAPS_BRANCH}))  # panel (c)
@@ -174,16 +173,16 @@ def _draw_qmax(ax, tables: dict, bounds: dict, colour: dict, label: bool, plan) 
     ax.grid(alpha=0.3)
 
 
-def _rinit11(path: Path, h: float) -> RunData:
+def _rinit11(path: Path, h: float) -> RunResult:
     """The time-dependent choke run with Rinit = 11 (Fig. 7b, c), checked."""
-    data = load_run(path)
+    data = load(path)
     sc, outcome = data.scene, data.summary.get("outcome")
-    name = str(sc.get("name", ""))
-    if not name.startswith("choke") or sc["bubble"]["Rinit"] != 11 or sc["bubble"]["Gamma"]:
+    name = str(sc.name or "") if sc is not None else ""
+    if not name.startswith("choke") or sc.bubble.Rinit != 11 or sc.bubble.Gamma:
         raise SystemExit(f"--rinit11 {path}: scene {name!r} is not choke with Rinit = 11, no ST")
     if outcome not in ("escaped", "choked", "t_end", "steady"):
         raise SystemExit(f"--rinit11 {path}: not a finished run (outcome {outcome!r})")
-    h_run = sc["numerics"]["h_surface"]
+    h_run = sc.numerics.h_surface
     if h_run != h:
         print(f"note: --rinit11 run has h_surface = {h_run:g}, this demo h = {h:g}")
     if not np.all(np.diff(data.series["R"]) > 0):

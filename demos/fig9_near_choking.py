@@ -47,11 +47,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from common import add_set_option  # noqa: E402
 
-from femcell import run  # noqa: E402
-from femcell.config.scene import Scene  # noqa: E402
-from femcell.config.toml_io import load_scene  # noqa: E402
-from femcell.io.results import RunData, load_run  # noqa: E402
-from femcell.studies.quasisteady import FluxStudy  # noqa: E402
+from femcell import FluxStudy, RunResult, Scene, load, load_scene, run  # noqa: E402
 
 RATIOS = (1.5, 2.0, 3.0)  # Q0 / Rout
 SCENES = {"syringe": "near-choke", "bottle": "near-choke-bottle"}
@@ -84,7 +80,7 @@ def finished(run_dir: Path, scene) -> bool:
     return have == scene.to_dict() and old.get("outcome") in FINAL
 
 
-def run_once(name: str, sets: list[str], run_dir: Path, reuse: bool) -> RunData:
+def run_once(name: str, sets: list[str], run_dir: Path, reuse: bool) -> RunResult:
     scene = load_scene(name, [*sets, "output.profiles_every=10", "output.fields_every=0"])
     if not (reuse and finished(run_dir, scene)):
         t0 = time.perf_counter()
@@ -94,7 +90,7 @@ def run_once(name: str, sets: list[str], run_dir: Path, reuse: bool) -> RunData:
             f" ({time.perf_counter() - t0:.0f} s)",
             flush=True,
         )
-    return load_run(run_dir)
+    return load(run_dir)
 
 
 # -
@@ -147,7 +143,7 @@ def quasi_steady(sets: list[str], gaps, cache: Path | None = None):
 
 
 # +
-def settled_from(d: RunData, R_qs, Q_qs) -> int:
+def settled_from(d: RunResult, R_qs, Q_qs) -> int:
     """The first step after the initial transient (see above)."""
     s = d.series
     falling = np.flatnonzero(np.diff(s["Q"]) < 0)
@@ -156,7 +152,7 @@ def settled_from(d: RunData, R_qs, Q_qs) -> int:
     return k + int(ok[0]) if ok.size else s["Q"].size
 
 
-def facts(d: RunData, R_qs, Q_qs) -> dict:
+def facts(d: RunResult, R_qs, Q_qs) -> dict:
     s, m = d.series, d.summary
     first = settled_from(d, R_qs, Q_qs)
     lo, hi = max(R_RANGE[0], R_qs[0]), min(R_RANGE[1], R_qs[-1])
