@@ -144,8 +144,7 @@ def worker(args: argparse.Namespace) -> None:
     from mpi4py import MPI
     from petsc4py import PETSc
 
-    from femcell.fem.mesh import MeshParams, create_mesh
-    from femcell.fem.slab import Slab
+    from femcell import MeshParams, Slab, create_mesh
 
     comm = MPI.COMM_WORLD
     h, factorization = args.h[0], args.factorization

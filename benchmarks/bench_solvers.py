@@ -15,9 +15,8 @@ import time
 
 import numpy as np
 
-from femcell.config.toml_io import load_scene
-from femcell.coupling.model import Model
-from femcell.stepping.engine import Stepper
+from femcell import Model, load_scene
+from femcell.stepping.engine import Stepper  # the step engine itself: internal
 
 
 def timed_run(scene):

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from femcell.io.results import load_run
+import femcell
 
 QUANTITIES = ("R", "p_b", "b_min")
 
@@ -48,7 +48,7 @@ def sweep(scene: str, param: str, values: list[str], out: Path, fixed: list[str]
         subprocess.run(cmd, check=True)
     with open(out / "sweep.csv", newline="") as fh:  # the sweep names the run directories
         dirs = {float(row["value"]): row["dir"] for row in csv.DictReader(fh)}
-    return [load_run(dirs[float(v)]) for v in values]
+    return [femcell.load(dirs[float(v)]) for v in values]
 
 
 def differences(runs) -> dict:

@@ -31,8 +31,8 @@ _DRIVER = r"""
 import json, resource, statistics, sys, time
 c0 = time.process_time()
 import femcell
-from femcell.coupling.model import Model
-from femcell.stepping.engine import Stepper
+from femcell import Model
+from femcell.stepping.engine import Stepper  # the step engine itself: internal
 scene = femcell.load_scene(sys.argv[1], json.loads(sys.argv[2]))
 model = Model.from_scene(scene, cache_dir=sys.argv[3])
 stepper = Stepper(model)

@@ -26,7 +26,6 @@ from pathlib import Path
 import numpy as np
 
 import femcell
-from femcell.io.results import load_run
 
 CASES = (
     "bdf2:5e-3:0.1",
@@ -52,7 +51,7 @@ def run_case(case: str, Rinit: float, extra: list[str]) -> dict:
     cpu0, t0 = time.process_time(), time.perf_counter()
     with tempfile.TemporaryDirectory() as out:
         summary = femcell.run(scene, out, progress=False).summary
-        series = load_run(out).series
+        series = femcell.load(out).series
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - t0
     k = int(np.argmin(series["b_min"]))
     return dict(

@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 import femcell
-from femcell.studies.threshold import single_phase_outcome
+from femcell.studies.threshold import single_phase_outcome  # one trial, slab reused: internal
 
 NUS = (0.5, 0.49, 0.45, 0.4)
 

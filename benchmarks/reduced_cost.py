@@ -22,9 +22,9 @@ import time
 
 import numpy as np
 
-from femcell.config.toml_io import load_scene
-from femcell.physics.gas import injection_law
-from femcell.studies.reduced import ReducedParams, bulge_table, front_table, reduced_series
+from femcell import bulge_table, front_table, load_scene
+from femcell.physics.gas import injection_law  # the reduced ODE alone, without its I/O: internal
+from femcell.studies.reduced import ReducedParams, reduced_series
 
 GAMMA, H, C = 0.1, 0.01 * np.pi / 4, 1 / 12
 FRONT = dict(Rdot_max=40.0, step=1.0, refine=0.5)

@@ -41,8 +41,8 @@ import json, sys, time
 t0 = time.perf_counter()
 c0 = time.process_time()
 import femcell
-from femcell.coupling.model import Model
-from femcell.stepping.engine import Stepper
+from femcell import Model
+from femcell.stepping.engine import Stepper  # the step engine itself: internal
 scene = femcell.load_scene(sys.argv[1], json.loads(sys.argv[2]))
 model = Model.from_scene(scene, cache_dir=sys.argv[3])
 if len(sys.argv) > 4:  # warm-up: mesh cached and forms compiled, nothing stepped

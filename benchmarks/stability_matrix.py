@@ -50,7 +50,7 @@ WAVE_SPEEDS = np.arange(-8.0, 0.5, 0.5)
 
 
 def run_wave_case(name: str) -> dict:
-    from femcell.studies.travelling import strip_for, wave_branch
+    from femcell import strip_for, wave_branch
 
     Gamma, what = WAVE_CASES[name]
     t0 = time.perf_counter()
@@ -76,9 +76,7 @@ def run_wave_case(name: str) -> dict:
 
 
 def run_case(name: str, h: float, out_root: Path) -> dict:
-    from femcell.config.toml_io import load_scene
-    from femcell.io.results import load_run
-    from femcell.simulation import run
+    from femcell import load, load_scene, run
 
     scene_name, overrides, what = CASES[name]
     scene = load_scene(scene_name, [*overrides, f"numerics.h_surface={h}"])
@@ -86,7 +84,7 @@ def run_case(name: str, h: float, out_root: Path) -> dict:
     t0 = time.perf_counter()
     summary = run(scene, out, progress=False).summary
     wall = time.perf_counter() - t0
-    data = load_run(out)
+    data = load(out)
     finite = all(np.all(np.isfinite(v)) for v in data.series.values())
     return dict(
         case=name,
@@ -109,33 +107,33 @@ def step_limits(run_dir: Path) -> dict:
     whose error estimate (femcell.stepping.error) was limited by each part, and the steps per
     film element the front crossed. The w part is recomputed from the full deflection b - 1
     (the estimate itself uses the finite-element part, without the analytic singular part)."""
-    from femcell.coupling.predictor import deviation
-    from femcell.io.results import load_run
+    from femcell import load
+    from femcell.coupling.predictor import deviation  # the stepper's own estimate: internal
 
-    data = load_run(run_dir)
-    P, s = data.profiles, data.series
-    r = P["r"]
+    data = load(run_dir)
+    P, s = data.profiles(), data.series
+    r = P.r
     weight = np.gradient(r) / r[-1]
     row = {t: i for i, t in enumerate(s["t"])}
     names = ("w", "b_min", "p", "R", "p_b", "Q")
     limits = []
-    for k in range(2, P["t"].size):
-        ks, ratio = (k, k - 1, k - 2), (P["t"][k] - P["t"][k - 1]) / (P["t"][k - 1] - P["t"][k - 2])
-        w = deviation(*(P["w"][j] for j in ks), ratio)
-        b_min = [P["b"][j].min() for j in ks]
-        p = [P["p"][j] for j in ks]
-        liquid = r >= P["R"][k]
+    for k in range(2, P.t.size):
+        ks, ratio = (k, k - 1, k - 2), (P.t[k] - P.t[k - 1]) / (P.t[k - 1] - P.t[k - 2])
+        w = deviation(*(P.w[j] for j in ks), ratio)
+        b_min = [P.b[j].min() for j in ks]
+        p = [P.p[j] for j in ks]
+        liquid = r >= P.R[k]
         parts = [
             np.sqrt(np.sum(weight * w * w)),
             abs(deviation(*b_min, ratio)) / b_min[0],
             np.sqrt(np.sum((weight * deviation(*p, ratio) ** 2)[liquid])) / max(abs(p[0]).max(), 1),
         ]
         for name in names[3:]:
-            x = [s[name][row[P["t"][j]]] for j in ks]
+            x = [s[name][row[P.t[j]]] for j in ks]
             parts.append(abs(deviation(*x, ratio)) / max(abs(x[0]), 1))
         limits.append(int(np.argmax(parts)))
     limits = np.array(limits)
-    spacing = float(np.median(np.diff(r[r < P["R"][-1]])))
+    spacing = float(np.median(np.diff(r[r < P.R[-1]])))
     steps_per_element = {}
     for lo, hi in ((0.5, 1.0), (1.0, 2.0), (2.0, 5.0), (5.0, 10.0), (10.0, 20.0)):
         inside = (s["R"][1:] > lo) & (s["R"][1:] <= hi)

@@ -22,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from femcell.io.results import load_run
-from femcell.studies.travelling import strip_for, wave_solver
+import femcell
+from femcell import strip_for
+from femcell.studies.travelling import wave_solver  # one solver continued along the run: internal
 
 
 def main(argv=None):
@@ -32,33 +33,33 @@ def main(argv=None):
     parser.add_argument("--R", type=float, nargs=2, default=(15.0, 25.0))
     parser.add_argument("--refine", type=float, default=1.0)
     args = parser.parse_args(argv)
-    run = load_run(args.run)
-    bubble, Rout = run.scene["bubble"], float(run.scene["cell"]["Rout"])
-    Gamma, C, H = float(bubble["Gamma"]), float(bubble["C"]), float(bubble["H"])
-    prof, series = run.profiles, run.series
-    Rdot_t = np.interp(prof["t"], series["t"], series["Rdot"])
-    Q_t = np.interp(prof["t"], series["t"], series["Q"])
-    pb_t = np.interp(prof["t"], series["t"], series["p_b"])
-    pick = np.flatnonzero((prof["R"] >= args.R[0]) & (prof["R"] <= args.R[1]))
+    run = femcell.load(args.run)
+    bubble, Rout = run.scene.bubble, float(run.scene.cell.Rout)
+    Gamma, C, H = float(bubble.Gamma), float(bubble.C), float(bubble.H)
+    prof, series = run.profiles(), run.series
+    Rdot_t = np.interp(prof.t, series["t"], series["Rdot"])
+    Q_t = np.interp(prof.t, series["t"], series["Q"])
+    pb_t = np.interp(prof.t, series["t"], series["p_b"])
+    pick = np.flatnonzero((prof.R >= args.R[0]) & (prof.R <= args.R[1]))
     solver = wave_solver(strip_for(float(Rdot_t[pick].max()), C, refine=args.refine))
     _, X = solver.solve(0.0, Gamma, C)
     rows = []
     Rdot_prev = 0.0
     for i in pick:
-        R, Rdot, Q, pb = prof["R"][i], Rdot_t[i], Q_t[i], pb_t[i]
+        R, Rdot, Q, pb = prof.R[i], Rdot_t[i], Q_t[i], pb_t[i]
         for r in np.linspace(Rdot_prev, Rdot, 4)[1:]:  # continuation from the last solution
             sol, X = solver.solve(r, Gamma, C, guess=X)
         Rdot_prev = Rdot
         r_m = 0.5 * (R + Rout)
-        p_m = np.interp(r_m, prof["r"], prof["p"][i])
+        p_m = np.interp(r_m, prof.r, prof.p[i])
         p_outer = Q * np.log(Rout / R) + (p_m - Q * np.log(Rout / r_m))
         dp_run = pb - H / R - p_outer
         x = np.linspace(-5, 5, 201)
-        b_run = np.interp(R + x, prof["r"], prof["b"][i])
+        b_run = np.interp(R + x, prof.r, prof.b[i])
         b_tw = np.interp(x, sol.x, sol.b)
         rows.append(
             dict(
-                t=prof["t"][i],
+                t=prof.t[i],
                 R=R,
                 Rdot=Rdot,
                 q_run=Q / R,
@@ -66,7 +67,7 @@ def main(argv=None):
                 dp_run=dp_run,
                 dp_tw=sol.dp,
                 gap_diff=float(np.max(np.abs(b_run - b_tw))),
-                b_front_run=float(np.interp(R, prof["r"], prof["b"][i])),
+                b_front_run=float(np.interp(R, prof.r, prof.b[i])),
                 b_front_tw=float(sol.b[solver.op.k]),
             )
         )

@@ -14,7 +14,7 @@ import argparse
 import dataclasses
 import time
 
-from femcell.studies.travelling import strip_for, wave_solution
+from femcell import WaveParams, strip_for, travelling_wave
 
 
 def main(argv=None):
@@ -41,7 +41,7 @@ def main(argv=None):
             solved = []
             for label, params in [*runs, ("2L", doubled)]:
                 t0 = time.perf_counter()
-                s = wave_solution(Rdot, Gamma, C, params=params)
+                s = travelling_wave(WaveParams(Gamma, C), Rdot, strip=params)
                 # refinements against the previous resolution, the doubling against the coarsest
                 ref = solved[0] if label == "2L" else (solved[-1] if solved else None)
                 dq = abs(s.q - ref.q) if ref else float("nan")

@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from femcell.studies.travelling import strip_for, wave_branch
+from femcell import strip_for, wave_branch
 
 
 def liquid_integral(sol) -> float:
