@@ -188,24 +188,16 @@ def test_bad_arguments_are_refused_before_anything_is_built(tmp_path):
     assert not (tmp_path / "none").exists()
 
 
-#: The README's script (the docs put it on the front page): a run in memory, its series and
-#: pictures through RunResult; then the same through femcell.load after a command-line run.
-README_SCRIPT = """\
-import subprocess, sys
-import femcell
+def readme_script() -> str:
+    """The README's Python quick start (its first ``python`` block, under "## Python"): a run in
+    memory, its series and pictures through RunResult; then the same through femcell.load after
+    a command-line run. The README is its one source: the test runs exactly what users read."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    start = text.index("```python\n", text.index("\n## Python")) + len("```python\n")
+    return text[start : text.index("```", start)]
 
-scene = femcell.load_scene("two-phase", ["numerics.h_surface=0.2", "stopping.t_end=0.2"])
-result = femcell.run(scene)                      # in memory: nothing is written
-print(result.outcome, result.series["t"][-1], result.series["R"][-1])
-print(result.profiles(t=0.1).b.min())            # the gap profile nearest t = 0.1
-result.plot(out="pictures")                      # series, profiles and the slab, as PNGs
 
-subprocess.run([sys.executable, "-m", "femcell", "run", "two-phase", "--out", "runs/tp",
-                "--set", "numerics.h_surface=0.2", "--set", "stopping.t_end=0.2"], check=True)
-run = femcell.load("runs/tp")                    # the same object, from the run directory
-print(run.outcome, run.series["t"][-1], run.series["R"][-1])
-run.plot(what="series")                          # runs/tp/series.png
-"""
+README_SCRIPT = readme_script()
 
 
 def test_the_readme_script_runs(tmp_path):

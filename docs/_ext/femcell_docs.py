@@ -49,20 +49,14 @@ API_GROUPS = (
             "bundled_scenes",
             "scene_from_physical",
             "PhysicalParameters",
+            "compressibility_number",
         ),
     ),
     (
         "Running",
-        (
-            "Simulation",
-            "run",
-            "RunObserver",
-            "AcceptedStep",
-            "StepReport",
-            "compressibility_number",
-        ),
+        ("Simulation", "run", "StepReport", "RunObserver", "AcceptedStep", "quiet_compilers"),
     ),
-    ("Results", ("RunResult", "Profiles", "load", "load_run", "save_run_plots")),
+    ("Results", ("RunResult", "Profiles", "load", "plot_profiles", "plot_series")),
     (
         "Studies",
         (
@@ -70,12 +64,15 @@ API_GROUPS = (
             "ThresholdResult",
             "max_flux",
             "MaxFlux",
+            "FluxStudy",
             "quasi_steady_branch",
             "QuasiSteadyBranch",
             "travelling_wave",
+            "WaveParams",
             "WaveResult",
             "wave_branch",
             "WaveBranch",
+            "strip_for",
             "phase_diagram",
             "PhaseResult",
             "sweep",
@@ -84,6 +81,11 @@ API_GROUPS = (
             "StabilityResult",
         ),
     ),
+    (
+        "The reduced model",
+        ("front_table", "FrontTable", "bulge_table", "BulgeTable", "run_reduced", "infer_flux"),
+    ),
+    ("Closed forms", ("rigid_pressure", "rigid_bubble_radius", "film_factor")),
     ("Slab", ("surface_deflection", "Slab", "MeshParams", "create_mesh", "Model")),
 )
 
