@@ -4,7 +4,8 @@ For each nu: the critical flux Q0_crit/Rout of the single-phase scene (bisection
 time-dependent runs, :func:`femcell.choking_threshold`) and the outcome and time of the
 ``choke`` scene (incompressible gas, Q0 = 29, Rout = 20), both with ``cell.nu = nu``. Wall
 times by time.perf_counter; the load average is recorded before and after (the machine is
-shared). Writes a JSON file and prints the README table.
+shared). Writes a JSON file (benchmarks/results/nu_threshold.json, the table of
+docs/verification/compressible.md) and prints it.
 
     nice .venv/bin/python benchmarks/nu_threshold.py --h-surface 0.2 --out out/nu_threshold.json
     nice .venv/bin/python benchmarks/nu_threshold.py --nu 0.49 --choke-t-end 30 --no-threshold

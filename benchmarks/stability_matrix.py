@@ -2,8 +2,9 @@
 
 For each case: the outcome, t_final, accepted steps, wall time (time.perf_counter around the
 whole run, set-up included), the smallest accepted step, the largest |volume_error| and whether
-any series value is not finite. The table goes to stdout as Markdown (README section "Stability
-at the extremes"); ``--json FILE`` also writes the rows.
+any series value is not finite. The table goes to stdout as Markdown; ``--json FILE`` also
+writes the rows (benchmarks/results/stability_matrix.json, shown in
+docs/verification/extremes.md).
 
     .venv/bin/python benchmarks/stability_matrix.py                 # every case, h_surface 0.2
     .venv/bin/python benchmarks/stability_matrix.py --cases c10,g20 --h 0.1

@@ -47,7 +47,7 @@ R_COLLAPSE = 19.0  # where the escaping b_min(R) curves of (e) are compared
 # escapes at its default but with a 5x too wide gap (0.32). The runs with surface tension keep
 # the default: their edge is no near miss (h = 0.2: 16 chokes at t = 1.701, 1.713 and 17
 # escapes with min b_min 0.145, 0.135 at step_tol 5e-3, 5e-5), and 5e-5 costs them 10x the
-# steps. benchmarks/fig7_edge.py measures all this (README, "BDF2 the default").
+# steps. benchmarks/fig7_edge.py measures all this (docs/verification/paper.md).
 EDGE_STEP_TOL = "numerics.step_tol=5e-5"
 
 

@@ -234,7 +234,7 @@ def test_met_asks_detect_again_without_counting_twice():
 
 
 # -- runs that end at a step failure: "pinched" and "failed" ---------------------------------
-# The cheapest pinch found (README "Stability at the extremes", C = 100 row, made small):
+# The cheapest pinch found (docs/verification/extremes.md, the C = 100 row, made small):
 # Rout = 3 chokes at the rim first, Rout = 5 pinches after about 80 steps. Checkpoints at
 # every step, so a copy of the directory after any step is what a kill -9 there leaves.
 PINCHING = [

@@ -1,7 +1,7 @@
 """The stability matrix: each extreme runs to a named outcome with its volume conserved and no
 NaN, and events land on their criterion. Fast cases run in the default suite, the rest are
-``slow``; the table of outcome, t_final, steps, wall time and smallest step is in the README
-("Stability at the extremes", from ``benchmarks/stability_matrix.py``).
+``slow``; the table of outcome, t_final, steps, wall time and smallest step is in the book
+(docs/verification/extremes.md, from ``benchmarks/stability_matrix.py``).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from femcell.studies.travelling import strip_for, wave_branch, wave_solution
 COARSE = ["numerics.h_surface=0.2"]
 VOLUME_TOL = 1e-8  # |volume_error|: the gas volume is conserved exactly over each step
 # With a large capillary jump the gas-volume error is the slab's discretisation error of the
-# singular forcing at the front (README "Stability at the extremes"): measured up to 3e-3
+# singular forcing at the front (docs/verification/extremes.md): measured up to 3e-3
 JUMP_VOLUME_TOL = 5e-3
 
 
@@ -123,7 +123,7 @@ def test_travelling_wave_retreat_limit_is_a_named_result():
     Rdot = -5 at Gamma = 0) ends with result "retreat_limit", a bracket no wider than its
     tolerance, the gap nearly closed at the last solution and no NaN. It used to return
     b_min_ok = nan (and an IndexError for the extrapolation) when no retreat faster than the
-    last continued speed converged. On a coarse strip (the README row uses the default one)."""
+    last continued speed converged. On a coarse strip (the docs/verification/extremes.md row uses the default one)."""
     strip = dataclasses.replace(strip_for(0.0), h_front=0.02, h_surface=0.05)
     branch = wave_branch(np.arange(-7.0, 0.5, 1.0), Gamma=0.0, params=strip, tol=1e-2)
     crit = branch.critical
@@ -221,7 +221,7 @@ def test_pinch_watch_round_trips_through_a_checkpoint(tmp_path):
 def test_travelling_wave_at_large_capillary_number_exists_nearly_shut():
     """Why C = 10 pinches: the travelling wave at the failed run's Gamma = 1, C = 10 and
     Rdot = 4.5 exists, but its gap is below b_choke within 0.02 of the front and stays narrow
-    (< 0.3) over the next 0.3, a structure far finer than a full run's film mesh (README)."""
+    (< 0.3) over the next 0.3, a structure far finer than a full run's film mesh (docs/verification/extremes.md)."""
     sol = wave_solution(4.5, 1.0, 10.0, params=strip_for(5.0, 10.0))
     assert np.all(np.isfinite(sol.b)) and sol.residual < 1e-8
     assert sol.b_min < 0.05 and 0 < sol.x_bmin < 0.02

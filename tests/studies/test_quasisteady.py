@@ -83,8 +83,8 @@ def test_quasi_steady_profiles_match_the_time_dependent_run():
     """Paper Fig. 7c: in the relaxing phase of the Rinit = 11 run (Q0 = 29) the gap near the
     rim is the quasi-steady one with the same R and p_b (measured: max |db| ~ 0.02). Under
     backward Euler, as demos/fig7_rinit_sweep.py: Rinit = 11 sits on the choke/escape edge
-    within the time-step error, and the default BDF2 steps choke it at R = 14.67 (README, "BDF2
-    the default"), before any relaxing phase."""
+    within the time-step error, and the default BDF2 steps choke it at R = 14.67
+    (docs/verification/paper.md, "The choking scenes"), before any relaxing phase."""
     scene = load_scene("choke", [*COARSE, "bubble.Rinit=11", "numerics.integrator='be'"])
     model = Model.from_scene(scene)
     stepper = Stepper(model)

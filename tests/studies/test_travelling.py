@@ -165,8 +165,9 @@ def test_dp_near_rest_and_branch_files(coarse, tmp_path):
     """Without films dp = 2 Gamma / b(0) - Rdot int_0^inf (1 - 1/b^2) dx (to the solver
     tolerance). At Gamma = 0 dp is largest at rest (the paper's Fig. 10c); at Gamma > 0 its
     slope at rest is positive (the static suction narrows the gap ahead:
-    benchmarks/tw_dp_rest.py, README), so the maximum sits at Rdot > 0 (measured 0.168 at
-    Gamma = 0.5), and dp falls below 2 Gamma beyond. Branch CSV round trip."""
+    benchmarks/tw_dp_rest.py, docs/verification/travelling-wave.md), so the maximum sits at
+    Rdot > 0 (measured 0.168 at Gamma = 0.5), and dp falls below 2 Gamma beyond. Branch CSV
+    round trip."""
     speeds = [-1.0, -0.5, 0.0, 0.5, 1.0]
     dp0 = wave_branch(speeds, Gamma=0.0, params=COARSE).column("dp")
     assert np.argmax(dp0) == 2 and np.all(np.diff(dp0[:3]) > 0) and np.all(np.diff(dp0[2:]) < 0)
@@ -215,7 +216,7 @@ def test_mesh_convergence():
 
 @pytest.mark.slow
 def test_mesh_convergence_with_films():
-    """The second (Gamma, C) case of the README's table: C = 1, Gamma = 0.01, Rdot = 5 at
+    """The second (Gamma, C) case of docs/verification/travelling-wave.md's mesh table: C = 1, Gamma = 0.01, Rdot = 5 at
     refine 0.5 and 1 (measured |dq| 5.2e-7, |ddp| 8.1e-6)."""
     a = wave_solution(5.0, 0.01, 1.0, params=strip_for(5.0, 1.0, refine=0.5))
     b = wave_solution(5.0, 0.01, 1.0, params=strip_for(5.0, 1.0, refine=1.0))
