@@ -48,6 +48,10 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
+# ## Step 1: the branches
+# One strip, sized for the fastest advance (``femcell.strip_for``), serves every speed; each
+# ``femcell.wave_branch`` continues from the static front in both directions. At Gamma = 0 the
+# retreating side goes past -5 so that the critical retreat speed is met and bracketed.
 def compute(fast: bool, refine: float = 1.0):
     """The three branches (Gamma = 0 down to the critical speed) on one strip."""
     Rdot_max = 5.0 if fast else 20.0
@@ -65,6 +69,8 @@ def compute(fast: bool, refine: float = 1.0):
     return params, branches
 
 
+# ## Step 2: draw the figure
+# (a, b) the gap b(x) at the profile speeds for Gamma = 0 and 1, (c) dp(Rdot) for each Gamma.
 def draw(branches, path: Path):
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     for ax, Gamma in zip(axes[:2], (0.0, 1.0), strict=True):
@@ -83,6 +89,10 @@ def draw(branches, path: Path):
     plt.close(fig)
 
 
+# ## Step 3: check what the figure shows
+# Without films q = Rdot; the static front has dp = 2 Gamma; dp falls away from rest; the gap
+# widens ahead of an advancing front and narrows behind a retreating one, which ends at a
+# critical speed just below -5 at Gamma = 0.
 def check(branches, fast: bool):
     for Gamma, br in branches.items():
         Rdot, q, dp = br.column("Rdot"), br.column("q"), br.column("dp")
@@ -106,6 +116,9 @@ def check(branches, fast: bool):
     assert -6.0 < crit["Rdot_extrapolated"] < -5.0 and crit["Rdot_ok"] < -5.0, crit
 
 
+# ## Running it
+# ``main`` writes the branches (``branch_G*.csv``), the profiles (``profiles.csv``), the picture
+# and ``summary.json``, then runs the checks.
 def main(argv=None):
     args = parse_args(argv)
     out = Path(args.out)

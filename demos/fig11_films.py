@@ -38,6 +38,9 @@ from femcell import film_factor, strip_for, wave_branch  # noqa: E402
 B0_OVER_D = 0.12
 
 
+# ## Step 1: the branches
+# Three (C, Gamma) pairs of one fluid (Gamma C = (b0/d) / 12), each on a strip sized for its
+# fastest speed, and the no-film front at Rdot = 10 to compare dp with.
 def pairs(fast: bool):
     Cs = (1.0,) if fast else (0.1, 1.0, 10.0)
     return [(C, B0_OVER_D / (12 * C)) for C in Cs]
@@ -58,6 +61,9 @@ def compute(fast: bool):
     return branches, no_film
 
 
+# ## Step 2: draw the figure
+# Top: b(x) at Rdot = 1, 10, 100 with the two films m/2 behind the front; bottom: q(Rdot) on
+# linear and log axes and dp(Rdot).
 def draw(branches, path: Path):
     fig = plt.figure(figsize=(15, 8))
     top = [fig.add_subplot(2, 3, i + 1) for i in range(3)]
@@ -90,6 +96,9 @@ def draw(branches, path: Path):
     plt.close(fig)
 
 
+# ## Step 3: check what the figure shows
+# q = (1 - m) Rdot with m = f1(C Rdot) b(0) (``femcell.film_factor``), q / Rdot falling with
+# Rdot, and a smaller |dp| with films than without.
 def front_gap(sol) -> float:
     return float(sol.b[np.argmin(np.abs(sol.x))])
 
@@ -157,6 +166,7 @@ def profile_report(branches) -> dict:
     return out
 
 
+# ## Running it
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fast", action="store_true")

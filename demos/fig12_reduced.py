@@ -56,6 +56,9 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
+# ## Step 1: the full runs
+# Each cell is the bundled ``two-phase-st`` scene at Q0 = Rout with the paper's Gamma, H and C,
+# run by ``femcell.run`` (or reused from ``--full``).
 def scene_for(Rout: float, h: float, t_end: float | None = None, extra=()):
     sets = [
         f"cell.Rout={Rout}",
@@ -108,6 +111,10 @@ def full_run(scene, run_dir: Path) -> dict:
     return {"series": series, "wall_s": summary.get("wall_s", summary.get("wall_time"))}
 
 
+# ## Step 2: the reduced model and the comparison
+# ``femcell.front_table`` (the travelling-wave branch at (Gamma, C)) and ``femcell.bulge_table``
+# (the rim bulge) feed ``femcell.run_reduced``; ``femcell.infer_flux`` reads Q back from the
+# full runs' R(t). Differences are taken over the middle half of the R range.
 def middle_half(R: np.ndarray) -> np.ndarray:
     lo, hi = R.min(), R.max()
     return (R >= lo + 0.25 * (hi - lo)) & (R <= lo + 0.75 * (hi - lo))
@@ -133,6 +140,7 @@ def compare(Rout, full, reduced_dir, front):
     }
 
 
+# ## Step 3: draw the figure
 def draw(results, path: Path):
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     for Rout, res in results.items():
@@ -155,6 +163,9 @@ def draw(results, path: Path):
     plt.close(fig)
 
 
+# ## Running it
+# ``main`` builds (or reads) the tables, runs every cell, writes ``comparison.json`` and the
+# picture, then checks.
 def main(argv=None):
     args = parse_args(argv)
     out = args.out
@@ -204,6 +215,7 @@ def main(argv=None):
     check(results, report, args.fast)
 
 
+# ## Step 4: check what the figure shows
 def check(results, report, fast: bool):
     for Rout, res in results.items():
         r = report[f"Rout={Rout:g}"]
