@@ -123,7 +123,8 @@ def test_travelling_wave_retreat_limit_is_a_named_result():
     Rdot = -5 at Gamma = 0) ends with result "retreat_limit", a bracket no wider than its
     tolerance, the gap nearly closed at the last solution and no NaN. It used to return
     b_min_ok = nan (and an IndexError for the extrapolation) when no retreat faster than the
-    last continued speed converged. On a coarse strip (the docs/verification/extremes.md row uses the default one)."""
+    last continued speed converged. On a coarse strip (the docs/verification/extremes.md row
+    uses the default one)."""
     strip = dataclasses.replace(strip_for(0.0), h_front=0.02, h_surface=0.05)
     branch = wave_branch(np.arange(-7.0, 0.5, 1.0), Gamma=0.0, params=strip, tol=1e-2)
     crit = branch.critical
@@ -221,7 +222,8 @@ def test_pinch_watch_round_trips_through_a_checkpoint(tmp_path):
 def test_travelling_wave_at_large_capillary_number_exists_nearly_shut():
     """Why C = 10 pinches: the travelling wave at the failed run's Gamma = 1, C = 10 and
     Rdot = 4.5 exists, but its gap is below b_choke within 0.02 of the front and stays narrow
-    (< 0.3) over the next 0.3, a structure far finer than a full run's film mesh (docs/verification/extremes.md)."""
+    (< 0.3) over the next 0.3, a structure far finer than a full run's film mesh
+    (docs/verification/extremes.md)."""
     sol = wave_solution(4.5, 1.0, 10.0, params=strip_for(5.0, 10.0))
     assert np.all(np.isfinite(sol.b)) and sol.residual < 1e-8
     assert sol.b_min < 0.05 and 0 < sol.x_bmin < 0.02

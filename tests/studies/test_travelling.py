@@ -216,8 +216,8 @@ def test_mesh_convergence():
 
 @pytest.mark.slow
 def test_mesh_convergence_with_films():
-    """The second (Gamma, C) case of docs/verification/travelling-wave.md's mesh table: C = 1, Gamma = 0.01, Rdot = 5 at
-    refine 0.5 and 1 (measured |dq| 5.2e-7, |ddp| 8.1e-6)."""
+    """The second (Gamma, C) case of docs/verification/travelling-wave.md's mesh table: C = 1,
+    Gamma = 0.01, Rdot = 5 at refine 0.5 and 1 (measured |dq| 5.2e-7, |ddp| 8.1e-6)."""
     a = wave_solution(5.0, 0.01, 1.0, params=strip_for(5.0, 1.0, refine=0.5))
     b = wave_solution(5.0, 0.01, 1.0, params=strip_for(5.0, 1.0, refine=1.0))
     assert abs(a.q - b.q) < 3e-6 and abs(a.dp - b.dp) < 3e-5
