@@ -176,7 +176,7 @@ def test_validation_names_the_field(field, kwargs):
 
 def test_validation_message_has_value_and_range():
     with pytest.raises(
-        SceneError, match=r"^MeshParams\.h_surface = 0\.75: must be > 0 and <= 0\.5$"
+        SceneError, match=r"^MeshParams\.h_surface = 0\.75: must be >= 0\.0001 and <= 0\.5$"
     ):
         MeshParams(Rout=4.0, h_surface=0.75)
     with pytest.raises(SceneError, match=r"h_rim = 0\.2: must be <= MeshParams\.h_surface = 0\.1$"):

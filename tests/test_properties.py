@@ -113,8 +113,9 @@ def valid_scenes(draw):
     Rout = draw(st.floats(1.5, 500))
     law = draw(st.sampled_from(["single-phase", "incompressible", "syringe", "bottle"]))
     escape_gap = draw(st.floats(1e-3, 0.4 * Rout))
-    h_max = draw(st.floats(0.01, 1.0))
-    h_surface = draw(st.floats(0.005, min(0.5, h_max)))
+    h_max = draw(st.floats(max(0.01, Rout / 2000), 1.0))
+    # at most ~2000 bottom edges: a mesh whose run fits in memory (femcell.fem.mesh_budget)
+    h_surface = draw(st.floats(max(0.005, Rout / 2000), min(0.5, h_max)))
     dt_min = draw(st.floats(1e-9, 1e-3))
     dt_max = draw(st.floats(dt_min, 10.0))
     d = {
@@ -139,7 +140,7 @@ def valid_scenes(draw):
         },
         "numerics": {
             "h_surface": h_surface,
-            "h_rim": draw(st.none() | st.floats(1e-4, h_surface)),
+            "h_rim": draw(st.none() | st.floats(min(2e-3, h_surface), h_surface)),
             "h_max": h_max,
             "growth": draw(st.floats(1.05, 3.0)),
             "dt_min": dt_min,

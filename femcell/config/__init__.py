@@ -2,8 +2,10 @@
 
 Modules, each importing only those listed before it: ``validation`` (the engine: field
 specifications, :class:`~femcell.config.validation.SceneError`), ``units`` (the SI
-``[physical]`` table and its conversion), ``schema`` (the sections and every key's range,
-default and meaning; ``describe_keys``), ``scene`` (the :class:`~femcell.config.scene.Scene`),
+``[physical]`` table and its conversion), ``presets`` and ``petsc_options`` (the numerics'
+presets and PETSc table), ``schema`` (the sections and every key's range, default and
+meaning; ``describe_keys``), ``scene`` (the :class:`~femcell.config.scene.Scene`; it asks
+:mod:`femcell.fem.mesh_budget`, pure Python, whether its mesh fits in memory),
 ``toml_io`` (TOML files, bundled scenes, overrides) and ``derived`` (what ``femcell show``
 adds).
 """

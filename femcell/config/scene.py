@@ -19,6 +19,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..fem.mesh_budget import check_scene
 from .schema import (
     SECTIONS,
     TOP_KEYS,
@@ -73,6 +74,12 @@ class Scene:
                     f"bubble.Rinit = {self.bubble.Rinit!r}: must be > 0 and"
                     f" < cell.Rout - stopping.escape_gap = {limit!r}"
                 )
+        if self.stopping.t_end < self.numerics.dt_min:
+            raise SceneError(
+                f"stopping.t_end = {self.stopping.t_end!r}: must be >= numerics.dt_min ="
+                f" {self.numerics.dt_min!r}"
+            )
+        check_scene(self)  # refuses a mesh too large for memory, before any work
 
     @property
     def two_phase(self) -> bool:

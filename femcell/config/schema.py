@@ -18,11 +18,19 @@ Pure Python (no dolfinx, PETSc or numpy), so that it imports instantly.
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+from .petsc_options import PETSC_DOC, PetscValue, check_petsc_options
+from .presets import (
+    BDF2_PRESETS,
+    DEFAULT_INTEGRATOR,
+    DT_UNCAPPED,
+    INTEGRATORS,
+    PRESET_TABLES,
+    PRESETS,
+)
 from .units import PhysicalParameters
 from .validation import KeyInfo, SceneError, Section, setting
 
@@ -56,32 +64,6 @@ __all__ = [
 GEOMETRIES = ("axisymmetric", "planar")
 LAWS = ("single-phase", "incompressible", "syringe", "bottle")
 SOLVERS = ("schur", "schur-kept", "schur-block", "lu")
-#: Time integrators (``numerics.integrator``, :mod:`femcell.physics.integrator`).
-INTEGRATORS = ("be", "bdf2")
-#: Accuracy presets (``numerics.preset``): the numerics keys each sets; keys given explicitly
-#: in the scene or on the command line override them. "default" is the plain defaults. The
-#: measured error and time of each are in the README ("Speed and accuracy") and
-#: benchmarks/speed_accuracy.py.
-PRESETS: dict[str, dict[str, Any]] = {
-    "fast": dict(h_surface=0.2, step_tol=2e-2, dt_max=0.5),
-    "default": {},
-    "accurate": dict(step_tol=1e-3),  # the time step dominates the error (README)
-}
-#: dt_max of a BDF2 run: longer than any run, i.e. no cap; the step is bounded by its error
-#: estimate (and t_end) alone. The events need none: choke and escape shorten the step that
-#: crosses them onto the threshold, and the steady test looks at the rate over one step.
-DT_UNCAPPED = 1e6
-#: The presets of ``numerics.integrator = "bdf2"`` (same keys; the README's speed-accuracy
-#: table shows what each reaches).
-BDF2_PRESETS: dict[str, dict[str, Any]] = {
-    "fast": dict(h_surface=0.2, step_tol=2e-2, dt_max=DT_UNCAPPED),
-    "default": dict(step_tol=5e-3, dt_max=DT_UNCAPPED),
-    "accurate": dict(step_tol=1e-3, dt_max=DT_UNCAPPED),
-}
-#: The integrator of a scene that names none: BDF2 reaches backward Euler's accuracy in far
-#: fewer steps (README "Speed and accuracy"); ``numerics.integrator = "be"`` keeps BE.
-DEFAULT_INTEGRATOR = "bdf2"
-_PRESET_TABLES = {"be": PRESETS, "bdf2": BDF2_PRESETS}
 #: ``numerics.front_band`` of a scene that names none (README "The front band"): width 8 saves
 #: 15-22% CPU on two-phase-st at the accuracy of the whole layer (benchmarks/front_band.py).
 FRONT_BAND_DEFAULT = 8.0
@@ -133,8 +115,9 @@ class Cell(Section):
     )
     r_inlet: float = setting(
         0.05,
-        gt=0,
+        ge=1e-4,
         rule="< 0.5 * cell.Rout",
+        below="it is the element size at the axis",
         doc="Needle radius for single-phase injection; the pressure is uniform inside it.",
     )
     nu: float = setting(
@@ -162,18 +145,27 @@ class Injection(Section):
         doc="'single-phase' (liquid), 'incompressible' (gas, Q = Q0), 'syringe' or 'bottle'"
         " (compressible isothermal gas).",
     )
-    Q0: float = setting(20.0, ge=0, doc="Nominal injection flux.")
+    Q0: float = setting(
+        20.0,
+        ge=0,
+        le=1e5,
+        above="a larger flux chokes any cell in its first step, beyond what Newton converges from",
+        doc="Nominal injection flux.",
+    )
     p_a: float = setting(
         math.inf,
-        gt=0,
+        ge=1e-6,
         allow_inf=True,
+        below="a smaller one compresses the gas to nothing",
         rule="finite for injection.law = 'syringe' or 'bottle'",
         doc="Atmospheric pressure; ignored by the incompressible laws.",
     )
     V0: float | None = setting(
         None,
         gt=0,
+        le=1e12,
         optional=True,
+        above="a larger volume is an incompressible gas: use injection.law = 'incompressible'",
         doc="Initial uncompressed gas volume; none: the cell volume (syringe) or the initial"
         " bubble volume (bottle). Ignored by the incompressible laws.",
     )
@@ -183,6 +175,9 @@ class Injection(Section):
             self._fail("p_a", f"must be finite for injection.law = {self.law!r}")
 
 
+_JUMP_WHY = "a larger pressure jump closes the gap at the front before the first step"
+
+
 @dataclass(frozen=True)
 class Bubble(Section):
     """The gas bubble and its front conditions (ignored for single-phase injection)."""
@@ -190,15 +185,32 @@ class Bubble(Section):
     _section: ClassVar[str] = "bubble"
     Rinit: float = setting(
         0.5,
-        gt=0,
+        ge=1e-3,
+        below="a smaller bubble lies inside the first film element",
         rule="< cell.Rout - stopping.escape_gap (gas laws)",
         doc="Initial bubble radius.",
     )
     Gamma: float = setting(
-        0.0, ge=0, doc="Static capillary pressure parameter (jump 2 Gamma (1 + f2) / b)."
+        0.0,
+        ge=0,
+        le=1e4,
+        above=_JUMP_WHY,
+        doc="Static capillary pressure parameter (jump 2 Gamma (1 + f2) / b).",
     )
-    C: float = setting(0.0, ge=0, doc="Capillary-number factor of the film, Ca = C * dR/dt.")
-    H: float = setting(0.0, ge=0, doc="Azimuthal curvature term H / R of the pressure jump.")
+    C: float = setting(
+        0.0,
+        ge=0,
+        le=100,
+        above="the film closure is fitted for Ca up to ~10, and NaNs follow far beyond",
+        doc="Capillary-number factor of the film, Ca = C * dR/dt.",
+    )
+    H: float = setting(
+        0.0,
+        ge=0,
+        le=1e2,
+        above=_JUMP_WHY,
+        doc="Azimuthal curvature term H / R of the pressure jump.",
+    )
 
 
 H_RIM_FRACTION = 0.25  # default h_rim / h_surface: the bulge at the clamped rim needs it
@@ -209,32 +221,9 @@ def default_h_rim(h_surface: float) -> float:
     return H_RIM_FRACTION * h_surface
 
 
-PetscValue = str | int | float | bool
-_PETSC_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
-_PETSC_DOC = (
-    "Further PETSc options (name without the leading '-' -> value), passed to the coupled"
-    " problem's SNES/KSP under its prefix."
-)
-
-
-def check_petsc_options(where: str, options: Any) -> dict[str, PetscValue]:
-    """``options`` as a plain dict of PETSc option names (without the leading ``-``) mapped to
-    scalars: strings, integers, finite floats or booleans."""
-    if not isinstance(options, Mapping):
-        raise SceneError(f"{where} = {options!r}: must be a table of PETSc options")
-    checked: dict[str, PetscValue] = {}
-    for name, value in options.items():
-        key = f"{where}.{name}"
-        if not isinstance(name, str) or not _PETSC_NAME.match(name):
-            raise SceneError(
-                f"{key}: not a PETSc option name (letters, digits and _, no leading '-')"
-            )
-        if not isinstance(value, (str, int, float, bool)):
-            raise SceneError(f"{key} = {value!r}: must be a string, number or true/false")
-        if isinstance(value, float) and not math.isfinite(value):
-            raise SceneError(f"{key} = {value!r}: must be finite")
-        checked[name] = value
-    return checked
+_MESH_WHY = "a finer size is beyond what gmsh meshes"
+_ROUNDOFF_WHY = "a smaller tolerance is below round-off"
+_ITERATION_WHY = "more only delays the failure it reports"
 
 
 @dataclass(frozen=True)
@@ -248,20 +237,27 @@ class Numerics(Section):
 
     _section: ClassVar[str] = "numerics"
     h_surface: float = setting(
-        0.1, gt=0, le=(0.5, "h_max"), doc="Element size along the slab bottom."
+        0.1,
+        ge=1e-4,
+        le=(0.5, "h_max"),
+        below=_MESH_WHY,
+        rule="a mesh whose run fits in memory (femcell.fem.mesh_budget)",
+        doc="Element size along the slab bottom.",
     )
     h_rim: float | None = setting(
         None,
-        gt=0,
+        ge=1e-5,
         le="h_surface",
+        below=_MESH_WHY,
         optional=True,
         doc="Element size at the rim; none: h_surface / 4 (the bulge next to the clamped rim"
         " narrows as the cell approaches choking).",
     )
     h_corner: float | None = setting(
         None,
-        gt=0,
+        ge=1e-7,
         optional=True,
+        below=_MESH_WHY,
         rule="<= numerics.h_rim",
         doc="Element size at the clamped rim corner (Rout, 0), graded geometrically away from"
         " it; none: h_rim / 10. A compressible gas near choking puts the constriction at"
@@ -275,14 +271,27 @@ class Numerics(Section):
     dt_initial: float = setting(
         1e-3, ge="dt_min", le="dt_max", doc="First time step of the adaptive stepper."
     )
-    dt_min: float = setting(1e-7, gt=0, doc="Smallest time step before the run gives up.")
+    dt_min: float = setting(
+        1e-7,
+        ge=1e-12,
+        below="a shorter step is lost to round-off in t",
+        doc="Smallest time step before the run gives up.",
+    )
     dt_max: float = setting(
         0.1,
         gt=0,
+        le=DT_UNCAPPED,
+        ge="dt_min",
         doc="Largest time step; the BDF2 presets leave it uncapped (1e6): the error estimate"
         " bounds the step.",
     )
-    step_tol: float = setting(5e-3, gt=0, doc="Target relative change / error per step.")
+    step_tol: float = setting(
+        5e-3,
+        ge=1e-8,
+        le=1e12,
+        below="round-off in the error estimate would reject every step",
+        doc="Target relative change / error per step (huge: every step dt_max).",
+    )
     solver: str = setting(
         "schur-kept",
         str,
@@ -303,14 +312,27 @@ class Numerics(Section):
     singular_subtraction: bool = setting(
         True, bool, doc="Subtract the local singular solution at the pressure jump."
     )
-    snes_rtol: float = setting(1e-9, gt=0, lt=1, doc="Newton relative tolerance.")
-    snes_atol: float = setting(1e-10, ge=0, doc="Newton absolute tolerance.")
-    snes_max_it: int = setting(12, int, ge=1, doc="Newton iteration limit per step.")
-    max_retries: int = setting(8, int, ge=0, doc="Step cuts before giving up.")
+    snes_rtol: float = setting(
+        1e-9, ge=1e-15, lt=1, below=_ROUNDOFF_WHY, doc="Newton relative tolerance."
+    )
+    snes_atol: float = setting(
+        1e-10,
+        ge=0,
+        le=1e-6,
+        above="a larger one accepts steps Newton has not solved",
+        doc="Newton absolute tolerance.",
+    )
+    snes_max_it: int = setting(
+        12, int, ge=1, le=1000, above=_ITERATION_WHY, doc="Newton iteration limit per step."
+    )
+    max_retries: int = setting(
+        8, int, ge=0, le=60, above=_ITERATION_WHY, doc="Step cuts before giving up."
+    )
     petsc: dict[str, PetscValue] = field(default_factory=dict)
     front_band: float = setting(
         FRONT_BAND_DEFAULT,
         ge=0,
+        le=1e3,
         rule=f'0 ("off") or >= {FRONT_BAND_MIN!r}',
         doc="Surface tension with singular subtraction only: width (slab thicknesses) of the"
         " band around the front where the slab mesh keeps its surface layer, rebuilt when the"
@@ -338,10 +360,10 @@ class Numerics(Section):
         preset = values.get("preset", "default")
         if preset not in PRESETS:
             raise SceneError(f"numerics.preset = {preset!r}: must be one of {tuple(PRESETS)}")
-        table = _PRESET_TABLES.get(values.get("integrator", DEFAULT_INTEGRATOR), PRESETS)
+        table = PRESET_TABLES.get(values.get("integrator", DEFAULT_INTEGRATOR), PRESETS)
         filled = {k: v for k, v in table[preset].items() if k not in values}
         section = super().from_mapping({**filled, **values})
-        preset_keys = {k for t in _PRESET_TABLES.values() for keys in t.values() for k in keys}
+        preset_keys = {k for t in PRESET_TABLES.values() for keys in t.values() for k in keys}
         object.__setattr__(section, "_not_given", frozenset(preset_keys - set(values)))
         return section
 
@@ -378,7 +400,7 @@ class Numerics(Section):
     def describe(cls) -> list[KeyInfo]:
         """The settings' rows, then one row for the ``[numerics.petsc]`` table."""
         allowed = "a string, integer, finite number or true/false; names of letters, digits, _"
-        petsc = KeyInfo("numerics.petsc", "OPTION", "PETSc option value", None, allowed, _PETSC_DOC)
+        petsc = KeyInfo("numerics.petsc", "OPTION", "PETSc option value", None, allowed, PETSC_DOC)
         return [*super().describe(), petsc]
 
 
@@ -387,7 +409,7 @@ class Stopping(Section):
     """When a run ends (paper section 2.3: escape and choke thresholds)."""
 
     _section: ClassVar[str] = "stopping"
-    t_end: float = setting(20.0, gt=0, doc="Final time.")
+    t_end: float = setting(20.0, gt=0, rule=">= numerics.dt_min", doc="Final time.")
     b_choke: float = setting(
         0.05,
         gt=0,
@@ -395,17 +417,24 @@ class Stopping(Section):
         doc="With an imposed flux (single phase, incompressible gas) the cell chokes when"
         " min b drops below this; with compressible gas it only starts the collapse watch.",
     )
-    escape_gap: float = setting(0.1, gt=0, doc="The bubble escapes when Rout - R drops below this.")
+    escape_gap: float = setting(
+        0.1,
+        ge=1e-3,
+        below="the front would have to pass the rim's finest elements",
+        doc="The bubble escapes when Rout - R drops below this.",
+    )
     steady_tol: float = setting(
         1e-4,
         ge=0,
+        le=1,
         doc="Outcome 'steady' once max |db/dt| stays below this (single-phase runs only: a"
         " moving front is never steady); 0 disables.",
     )
     b_floor: float = setting(
         1e-3,
-        gt=0,
+        ge=1e-6,
         lt=1,
+        below="no mesh resolves a thinner gap",
         le="b_choke",
         doc="Compressible gas: the cell chokes when min b drops below this, collapsing or not"
         " (the smallest gap the model and the rim mesh are trusted to resolve).",
@@ -413,6 +442,7 @@ class Stopping(Section):
     collapse_ratio: float = setting(
         2.0,
         gt=1,
+        le=1e6,
         doc="Compressible gas, min b below b_choke: the cell chokes when ln(min b) falls by at"
         " least ln 2, and by more than this times as much as in the equally long interval"
         " before (b_min accelerating towards zero in finite time).",
@@ -420,12 +450,14 @@ class Stopping(Section):
     diverge_factor: float = setting(
         2.0,
         gt=1,
+        le=1e6,
         doc="Compressible gas: the run ends 'diverged' when Q exceeds this times Q0 with"
         " p_b > 0 and Rout - R < diverge_gap.",
     )
     diverge_gap: float = setting(
         1.0,
         gt=0,
+        le=1e3,
         doc="Compressible gas: the distance Rout - R to the rim within which a flux above"
         " diverge_factor * Q0 ends the run 'diverged'.",
     )

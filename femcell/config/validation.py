@@ -14,6 +14,7 @@ the allowed range. Pure Python, no numpy or dolfinx.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping, Sequence
 from dataclasses import Field, dataclass, field, fields
 from typing import Any, ClassVar
@@ -28,6 +29,7 @@ __all__ = [
     "check_value",
     "setting",
     "setting_like",
+    "shown",
     "validate_fields",
     "with_attributes",
 ]
@@ -55,7 +57,9 @@ class Spec:
     A bound may name another field of the same section (``le="h_surface"``), and one operator
     may carry several bounds (``le=(0.5, "h_max")``); bounds naming fields are checked once
     every field has its type. ``rule`` states a further condition that the section (or the
-    scene) checks in code, in the words of its error message; ``doc`` says what the key means.
+    scene) checks in code, in the words of its error message; ``doc`` says what the key means;
+    ``below`` and ``above`` say what goes wrong beyond the lower and the upper bounds: an error
+    message on that side ends with it.
     """
 
     kind: type
@@ -68,6 +72,13 @@ class Spec:
     allow_inf: bool = False
     doc: str = ""
     rule: str = ""
+    below: str = ""
+    above: str = ""
+
+    def reason(self, op: str) -> str:
+        """`` (why)`` for a violated bound ``op``: ``below`` or ``above``, if given."""
+        why = self.below if op in (">", ">=") else self.above
+        return f" ({why})" if why else ""
 
     def bounds(self) -> list[tuple[str, Bound]]:
         """The (operator, bound) pairs that are set, in the order gt, ge, lt, le."""
@@ -135,7 +146,8 @@ def setting_like(section: type, name: str) -> Any:
 
 _KINDS = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
 _KIND_NAMES = {float: "number", int: "integer", bool: "boolean", str: "string"}
-_OPS = {">": float.__gt__, ">=": float.__ge__, "<": float.__lt__, "<=": float.__le__}
+# Python's comparisons (not float's): an integer too large for a float compares exactly.
+_OPS = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le}
 
 
 def _convert(value: Any, kind: type) -> Any:
@@ -146,11 +158,23 @@ def _convert(value: Any, kind: type) -> Any:
     """
     if isinstance(value, bool) or kind in (bool, str):  # (bool is a subclass of int)
         return value if type(value) is kind else None
-    if kind is float and isinstance(value, (int, float)):
-        return float(value)
+    if kind is float and isinstance(value, float):
+        return value
+    if kind is float and isinstance(value, int):
+        try:
+            return float(value)
+        except OverflowError:  # an integer beyond every float: infinite, refused as such
+            return math.copysign(math.inf, value)
     if kind is int and (isinstance(value, int) or isinstance(value, float) and value.is_integer()):
         return int(value)
     return None
+
+
+def shown(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` for a message, shortened to about ``limit`` characters (a value may be
+    a 400-digit integer or a long string)."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit // 2]}...{text[-limit // 4 :]}"
 
 
 def check_value(where: str, value: Any, spec: Spec) -> Any:
@@ -158,7 +182,7 @@ def check_value(where: str, value: Any, spec: Spec) -> Any:
     choices (bounds naming other fields are left to :func:`validate_fields`)."""
 
     def bad(why: str) -> SceneError:
-        return SceneError(f"{where} = {value!r}: {why}")
+        return SceneError(f"{where} = {shown(value)}: {why}")
 
     if spec.optional and (
         value is None or (isinstance(value, str) and value.strip().lower() in _NONE_WORDS)
@@ -175,8 +199,10 @@ def check_value(where: str, value: Any, spec: Spec) -> Any:
     if spec.choices is not None and value not in spec.choices:
         raise bad("must be one of " + ", ".join(repr(c) for c in spec.choices))
     numeric = [(op, b) for op, b in spec.bounds() if not isinstance(b, str)]
-    if any(not _OPS[op](float(value), float(b)) for op, b in numeric):
-        raise bad("must be " + " and ".join(f"{op} {b!r}" for op, b in numeric))
+    failed = [op for op, b in numeric if not _OPS[op](value, b)]
+    if failed:
+        why = spec.reason(failed[0])
+        raise bad("must be " + " and ".join(f"{op} {b!r}" for op, b in numeric) + why)
     return value
 
 
@@ -193,7 +219,7 @@ def validate_fields(obj: Any, prefix: str) -> None:
         for op, other in spec.bounds():
             if value is None or not isinstance(other, str) or getattr(obj, other) is None:
                 continue
-            if not _OPS[op](float(value), float(getattr(obj, other))):
+            if not _OPS[op](value, getattr(obj, other)):
                 raise SceneError(
                     f"{prefix}.{name} = {value!r}: must be {op} "
                     f"{prefix}.{other} = {getattr(obj, other)!r}"
@@ -226,6 +252,9 @@ def allowed_text(spec: Spec, section: str) -> str:
         text = text or _KINDS[spec.kind]
         if spec.allow_inf:
             text += " (inf allowed)"
+        whys = [f"{side}: {w}" for side, w in (("below", spec.below), ("above", spec.above)) if w]
+        if whys:
+            text += f" ({'; '.join(whys)})"
     if spec.rule:
         text += f"; {spec.rule}"
     return f"{text}; or none" if spec.optional else text

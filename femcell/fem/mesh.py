@@ -3,7 +3,8 @@
 The bottom z = 0 carries the film model and gets the finest elements, finer still next to the
 clamped rim corner (Rout, 0) where the bulge forms; sizes grow linearly with the distance from the
 refined set, h(d) = h_local + (growth - 1) d, so neighbouring elements differ by the factor
-``growth``, up to ``h_max``. Meshes are cached as ``slab-<key>.msh`` (binary MSH 4.1).
+``growth``, up to ``h_max``. Meshes are cached as ``slab-<key>.msh`` (binary MSH 4.1) in the
+user's cache directory.
 """
 
 from __future__ import annotations
@@ -27,8 +28,11 @@ import numpy as np
 from dolfinx.mesh import Mesh, compute_midpoints
 from mpi4py import MPI
 
+from femcell.config.cache import keep_bounded, user_cache_dir
 from femcell.config.schema import Cell, Numerics, default_h_rim
 from femcell.config.validation import SceneError, Spec, check_value, setting_like, validate_fields
+
+from .mesh_budget import check_budget, params_sizes
 
 __all__ = [
     "AXIS",
@@ -51,7 +55,8 @@ if _main and getattr(gmsh, "oldsig", None) and signal.getsignal(signal.SIGINT) =
 
 SLAB = 1  #: cell tag of the slab
 BOTTOM, TOP, RIM, AXIS = 1, 2, 3, 4  #: facet tags: z = 0, z = 1, r = Rout, r = 0
-DEFAULT_CACHE = Path(__file__).resolve().parents[2] / "meshes"
+# The user's cache (femcell.config.cache), resolved again at each use: stands for "the default".
+DEFAULT_CACHE = user_cache_dir("meshes")
 _REVISION = 2  # bump when build_gmsh_model changes, to invalidate cached meshes
 
 
@@ -330,8 +335,12 @@ def build_gmsh_model(params: MeshParams) -> None:
 
 def _cache_path(params: MeshParams, cache_dir: str | Path | None) -> Path | None:
     if cache_dir is DEFAULT_CACHE:
-        cache_dir = os.environ.get("FEMCELL_MESH_CACHE") or DEFAULT_CACHE
-    return None if cache_dir is None else Path(cache_dir) / f"slab-{params.key()}.msh"
+        cache_dir = os.environ.get("FEMCELL_MESH_CACHE") or user_cache_dir("meshes")
+    if cache_dir is None:
+        return None
+    path = Path(cache_dir) / f"slab-{params.key()}.msh"
+    keep_bounded(path, "slab-*")  # marks it used; the folder stays under its cap (LRU)
+    return path
 
 
 def _write_atomic(path: Path) -> None:
@@ -360,13 +369,21 @@ def create_mesh(
     Args:
         params: The mesh parameters.
         comm: The communicator of the dolfinx mesh.
-        cache_dir: Folder of cached ``slab-<key>.msh`` files (created if missing); the default is
-            the repository's ``meshes/``, or ``$FEMCELL_MESH_CACHE`` if set; None disables caching.
+        cache_dir: Folder of cached ``slab-<key>.msh`` files (created if missing, kept under a
+            size cap by least-recently-used eviction: :mod:`femcell.config.cache`); the
+            default is the user's cache (``$FEMCELL_CACHE_DIR/meshes``, else
+            ``$XDG_CACHE_HOME/femcell/meshes`` or ``~/.cache/femcell/meshes``), or
+            ``$FEMCELL_MESH_CACHE`` if set; None disables caching.
         rank: The rank of ``comm`` that runs gmsh.
 
     Returns:
         The distributed mesh with its cell and facet tags.
+
+    Raises:
+        SceneError: The mesh would not fit in memory (:mod:`femcell.fem.mesh_budget`),
+            refused before gmsh is called.
     """
+    check_budget(params_sizes(params))
     path = comm.bcast(_cache_path(params, cache_dir) if comm.rank == rank else None, root=rank)
     with _gmsh_session() if comm.rank == rank else nullcontext():
         error = None

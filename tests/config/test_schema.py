@@ -39,18 +39,18 @@ from femcell.config.validation import KeyInfo, SceneError
         (lambda: Injection(Q0=-1.0), "injection.Q0 = -1.0: must be >= 0"),
         (lambda: Cell(Rout=1.0), "cell.Rout = 1.0: must be > 1 and <= 500"),
         (lambda: Cell(Rout=501), "cell.Rout = 501.0: must be > 1 and <= 500"),
-        (lambda: Cell(r_inlet=0.0), "cell.r_inlet = 0.0: must be > 0"),
+        (lambda: Cell(r_inlet=0.0), "cell.r_inlet = 0.0: must be >= 0.0001"),
         (lambda: Cell(Rout=4.0, r_inlet=2.0), "cell.r_inlet = 2.0: must be < 0.5 * cell.Rout"),
         (lambda: Cell(geometry="sphere"), "cell.geometry = 'sphere': must be one of"),
         (lambda: Injection(law="pump"), "'single-phase', 'incompressible', 'syringe', 'bottle'"),
-        (lambda: Injection(p_a=0.0), "injection.p_a = 0.0: must be > 0"),
+        (lambda: Injection(p_a=0.0), "injection.p_a = 0.0: must be >= 1e-06"),
         (lambda: Injection(law="syringe"), "injection.p_a = inf: must be finite for"),
         (lambda: Injection(law="bottle", p_a=10, V0=0), "injection.V0 = 0.0: must be > 0"),
         (lambda: Injection(Q0="fast"), "injection.Q0 = 'fast': must be a number"),
         (lambda: Injection(Q0=True), "injection.Q0 = True: must be a number"),
         (lambda: Injection(Q0=math.nan), "injection.Q0 = nan: must be a number, not nan"),
         (lambda: Injection(Q0=math.inf), "injection.Q0 = inf: must be finite"),
-        (lambda: Bubble(Rinit=0), "bubble.Rinit = 0.0: must be > 0"),
+        (lambda: Bubble(Rinit=0), "bubble.Rinit = 0.0: must be >= 0.001"),
         (lambda: Bubble(Gamma=-0.1), "bubble.Gamma = -0.1: must be >= 0"),
         (lambda: Bubble(C=-1), "bubble.C = -1.0: must be >= 0"),
         (lambda: Bubble(H=-1), "bubble.H = -1.0: must be >= 0"),
@@ -71,7 +71,7 @@ from femcell.config.validation import KeyInfo, SceneError
         (lambda: Numerics(singular_subtraction=1), "must be true or false"),
         (lambda: Stopping(t_end=0), "stopping.t_end = 0.0: must be > 0"),
         (lambda: Stopping(b_choke=1.0), "stopping.b_choke = 1.0: must be > 0 and < 1"),
-        (lambda: Stopping(escape_gap=0), "stopping.escape_gap = 0.0: must be > 0"),
+        (lambda: Stopping(escape_gap=0), "stopping.escape_gap = 0.0: must be >= 0.001"),
         (lambda: Stopping(steady_tol=-1), "stopping.steady_tol = -1.0: must be >= 0"),
         (
             lambda: Stopping(b_choke=0.01, b_floor=0.02),
@@ -203,7 +203,10 @@ def test_describe_keys_defaults_are_what_a_scene_gets():
 def test_describe_keys_allowed_reads_like_the_errors():
     table = {row.dotted: row for row in describe_keys()}
     assert table["cell.Rout"].allowed == "> 1 and <= 500"
-    assert table["numerics.h_rim"].allowed == "> 0 and <= numerics.h_surface; or none"
+    assert table["numerics.h_rim"].allowed == (
+        ">= 1e-05 and <= numerics.h_surface (below: a finer size is beyond what gmsh meshes);"
+        " or none"
+    )
     assert table["injection.law"].allowed == (
         "one of 'single-phase', 'incompressible', 'syringe', 'bottle'"
     )
@@ -251,6 +254,8 @@ RULE_VIOLATIONS = {
     "bubble.Rinit": {"injection.law": "incompressible", "bubble.Rinit": 19.95},
     "numerics.h_corner": {"numerics.h_rim": 0.01, "numerics.h_corner": 0.02},
     "numerics.front_band": {"numerics.front_band": 2.0},
+    "numerics.h_surface": {"numerics.h_surface": 2e-4},  # a run needing ~2 TB: the mesh budget
+    "stopping.t_end": {"stopping.t_end": 1e-8},  # below numerics.dt_min = 1e-7
 }
 
 
