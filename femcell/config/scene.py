@@ -265,7 +265,13 @@ def physical_scene_from_dict(d: Mapping[str, Any]) -> PhysicalScene:
                 " give one or the other"
             )
         given[key] = value
-    scene = Scene.from_dict(sections)
+    try:
+        scene = Scene.from_dict(sections)
+    except SceneError as exc:  # a value the table determines: say so
+        derived = [k for k in phys.scene_values() if str(exc).startswith(f"{k} = ")]
+        if derived:
+            raise SceneError(f"{exc} ({derived[0]} follows from the [physical] table)") from None
+        raise
     values = {f.name: getattr(scene, f.name) for f in dataclasses.fields(Scene)}
     return PhysicalScene(**values, physical=phys)
 

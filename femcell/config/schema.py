@@ -115,9 +115,9 @@ class Cell(Section):
     )
     r_inlet: float = setting(
         0.05,
-        ge=1e-4,
+        ge=1e-6,
         rule="< 0.5 * cell.Rout",
-        below="it is the element size at the axis",
+        below="it sets the element size at the axis",
         doc="Needle radius for single-phase injection; the pressure is uniform inside it.",
     )
     nu: float = setting(
@@ -175,7 +175,7 @@ class Injection(Section):
             self._fail("p_a", f"must be finite for injection.law = {self.law!r}")
 
 
-_JUMP_WHY = "a larger pressure jump closes the gap at the front before the first step"
+_JUMP_WHY = "a larger pressure jump closes the gap at the front at once, or overflows"
 
 
 @dataclass(frozen=True)
@@ -201,7 +201,7 @@ class Bubble(Section):
         0.0,
         ge=0,
         le=100,
-        above="the film closure is fitted for Ca up to ~10, and NaNs follow far beyond",
+        above="the film closure is fitted for Ca of order 1; far beyond, the front overflows",
         doc="Capillary-number factor of the film, Ca = C * dR/dt.",
     )
     H: float = setting(
@@ -358,9 +358,10 @@ class Numerics(Section):
         if not isinstance(values, Mapping):
             return super().from_mapping(values)  # the generic error
         preset = values.get("preset", "default")
-        if preset not in PRESETS:
+        if not isinstance(preset, str) or preset not in PRESETS:
             raise SceneError(f"numerics.preset = {preset!r}: must be one of {tuple(PRESETS)}")
-        table = PRESET_TABLES.get(values.get("integrator", DEFAULT_INTEGRATOR), PRESETS)
+        integrator = values.get("integrator", DEFAULT_INTEGRATOR)  # checked with the section
+        table = PRESET_TABLES.get(integrator, PRESETS) if isinstance(integrator, str) else PRESETS
         filled = {k: v for k, v in table[preset].items() if k not in values}
         section = super().from_mapping({**filled, **values})
         preset_keys = {k for t in PRESET_TABLES.values() for keys in t.values() for k in keys}
@@ -419,8 +420,8 @@ class Stopping(Section):
     )
     escape_gap: float = setting(
         0.1,
-        ge=1e-3,
-        below="the front would have to pass the rim's finest elements",
+        ge=1e-6,
+        below="the front would meet the rim before it is seen to escape",
         doc="The bubble escapes when Rout - R drops below this.",
     )
     steady_tol: float = setting(

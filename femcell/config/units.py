@@ -54,6 +54,8 @@ UNITS: dict[str, dict[str, float]] = {
     "flux": {f"{v}/{t}": fv / ft for v, fv in _VOLUME.items() for t, ft in _PER.items()},
     "time": {"s": 1.0, "ms": 1e-3, "min": 60.0, "h": 3600.0},
 }
+# Magnitudes of an SI input that the conversion's powers (b0**4, d**3) hold in a float.
+_SI_LOWEST, _SI_HIGHEST = 1e-30, 1e30
 _NUMBER = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?inf)\s*(.*?)\s*\Z")
 
 
@@ -138,6 +140,11 @@ class PhysicalParameters:
             if (si <= 0) if meta["positive"] else (si < 0):
                 op = ">" if meta["positive"] else ">="
                 raise SceneError(f"{where} = {value!r}: must be {op} 0")
+            if si and math.isfinite(si) and not _SI_LOWEST <= si <= _SI_HIGHEST:
+                raise SceneError(
+                    f"{where} = {value!r}: must lie between {_SI_LOWEST:g} and {_SI_HIGHEST:g}"
+                    " in SI units (beyond, the scales' powers overflow)"
+                )
             object.__setattr__(self, f.name, si)
         object.__setattr__(self, "given", given)
 

@@ -39,7 +39,7 @@ from femcell.config.validation import KeyInfo, SceneError
         (lambda: Injection(Q0=-1.0), "injection.Q0 = -1.0: must be >= 0"),
         (lambda: Cell(Rout=1.0), "cell.Rout = 1.0: must be > 1 and <= 500"),
         (lambda: Cell(Rout=501), "cell.Rout = 501.0: must be > 1 and <= 500"),
-        (lambda: Cell(r_inlet=0.0), "cell.r_inlet = 0.0: must be >= 0.0001"),
+        (lambda: Cell(r_inlet=0.0), "cell.r_inlet = 0.0: must be >= 1e-06"),
         (lambda: Cell(Rout=4.0, r_inlet=2.0), "cell.r_inlet = 2.0: must be < 0.5 * cell.Rout"),
         (lambda: Cell(geometry="sphere"), "cell.geometry = 'sphere': must be one of"),
         (lambda: Injection(law="pump"), "'single-phase', 'incompressible', 'syringe', 'bottle'"),
@@ -71,7 +71,7 @@ from femcell.config.validation import KeyInfo, SceneError
         (lambda: Numerics(singular_subtraction=1), "must be true or false"),
         (lambda: Stopping(t_end=0), "stopping.t_end = 0.0: must be > 0"),
         (lambda: Stopping(b_choke=1.0), "stopping.b_choke = 1.0: must be > 0 and < 1"),
-        (lambda: Stopping(escape_gap=0), "stopping.escape_gap = 0.0: must be >= 0.001"),
+        (lambda: Stopping(escape_gap=0), "stopping.escape_gap = 0.0: must be >= 1e-06"),
         (lambda: Stopping(steady_tol=-1), "stopping.steady_tol = -1.0: must be >= 0"),
         (
             lambda: Stopping(b_choke=0.01, b_floor=0.02),
