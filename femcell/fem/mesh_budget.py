@@ -147,13 +147,13 @@ class _Refined:
 def _refined_sets(s: MeshSizes) -> list[_Refined]:
     R = s.Rout
     sets = []
-    if s.layer_band is None:
-        sets.append(_Refined(0.0, R, s.surface_layer, s.h_surface, 0, "h_surface"))
-    else:
-        sets.append(_Refined(0.0, R, 0.0, s.h_surface, 0, "h_surface"))
-        r0, r1 = s.layer_band
-        ends = (r0 > 0) + (r1 < R)
-        sets.append(_Refined(r0, r1, s.surface_layer, s.h_surface, ends, "h_surface"))
+    r0, r1 = (0.0, R) if s.layer_band is None else s.layer_band
+    # the bottom: with the surface layer over [r0, r1], without it on either side
+    sets.append(_Refined(r0, r1, s.surface_layer, s.h_surface, (r0 > 0) + (r1 < R), "h_surface"))
+    if r0 > 0:
+        sets.append(_Refined(0.0, r0, 0.0, s.h_surface, 1, "h_surface"))
+    if r1 < R:
+        sets.append(_Refined(r1, R, 0.0, s.h_surface, 1, "h_surface"))
     sets.append(_Refined(0.0, 0.0, 0.0, s.h_axis, 1, "h_axis"))
     sets.append(_Refined(max(R - 1.0, 0.0), R, 0.0, s.h_rim, 1, "h_rim"))
     sets.append(_Refined(R, R, 0.0, s.h_corner, 1, "h_corner"))
