@@ -2,7 +2,11 @@
 
 import sys
 
-from femcell.cli import main
+try:
+    from femcell.cli import main
+except KeyboardInterrupt:  # Ctrl-C while Python imports: one line, not a traceback
+    print("femcell: interrupted (SIGINT)", file=sys.stderr)
+    sys.exit(130)
 
 if __name__ == "__main__":  # mpi4py.futures workers import this file under another name
     sys.exit(main())

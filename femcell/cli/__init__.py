@@ -4,8 +4,11 @@ Every command validates its input before any solver starts, so a bad scene or op
 one-line error naming the field, never in a traceback from PETSc. Exit status: 0 success, 2 bad
 input (a :class:`~femcell.config.validation.SceneError`, raised before any solver starts), 1 a run
 that failed (any other error, or a run whose outcome is "failed"), reported with its message;
-``FEMCELL_DEBUG=1`` shows the traceback instead. Results go to ``--out``; progress goes to
-stderr; machine-readable answers (threshold) go to stdout as JSON.
+``FEMCELL_DEBUG=1`` shows the traceback instead. Ctrl-C (SIGINT) before a run has begun
+stepping ends the command with one line and status 130 (a run that steps stops between steps,
+see ``femcell run``); a reader that closes stdout early (``femcell show x | head -1``) ends it
+quietly with status 141 (128 + SIGPIPE), as Unix tools do. Results go to ``--out``; progress
+goes to stderr; machine-readable answers (threshold) go to stdout as JSON.
 
 Each command lives in a module of this package with a ``register(subparsers)`` function; adding
 a command is a new module and one entry in ``COMMANDS``.
@@ -16,6 +19,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 
 __all__ = ["main", "build_parser", "COMMANDS", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT"]
@@ -45,6 +49,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns its exit status (see the module docstring)."""
+    try:
+        code = _main(argv)
+        sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
+        return code
+    except KeyboardInterrupt:
+        if os.environ.get("FEMCELL_DEBUG"):
+            raise
+        print("femcell: interrupted (SIGINT)", file=sys.stderr)
+        return 128 + signal.SIGINT
+    except BrokenPipeError:
+        # the reader went away: say nothing (it asked for no more), and keep the interpreter
+        # from reporting the unflushed stdout at exit
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
+
+
+def _main(argv: list[str] | None) -> int:
     from ..config.validation import SceneError
 
     args = build_parser().parse_args(argv)
@@ -59,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"femcell {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        raise  # not a failure of the command: main ends it quietly
     except Exception as exc:  # the run itself failed: its message, without the traceback
         if os.environ.get("FEMCELL_DEBUG"):
             raise

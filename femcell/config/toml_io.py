@@ -94,6 +94,13 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise SceneError(f"scene file {str(path)!r} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"scene file {str(path)!r} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:  # TOML is UTF-8
+        raise SceneError(
+            f"scene file {str(path)!r} is not UTF-8 text (byte {exc.object[exc.start]:#04x} at"
+            f" offset {exc.start}); save it as UTF-8"
+        ) from None
+    except OSError as exc:  # a directory, no permission, an I/O error
+        raise SceneError(f"scene file {str(path)!r} cannot be read: {exc.strerror}") from None
 
 
 # TOML basic strings: escape quote, backslash and every control character.
