@@ -33,7 +33,7 @@ def test_bad_input_is_one_line_and_exit_code_2(tmp_path, capsys):
     code = main(["run", "single-phase", "--out", str(tmp_path), "--set", "injection.Q0=-1"])
     err = capsys.readouterr().err
     assert code == 2
-    assert err.strip() == "femcell run: error: injection.Q0 = -1.0: must be >= 0"
+    assert err.strip() == "femcell run: error: injection.Q0 = -1.0: must be >= 0 and <= 100000.0"
     assert not (tmp_path / "series.csv").exists()
     assert main(["run", "no-such-scene", "--out", str(tmp_path)]) == 2
     assert "bundled scenes" in capsys.readouterr().err
@@ -85,7 +85,7 @@ def test_bad_input_is_caught_before_any_solver_starts(tmp_path, capsys, monkeypa
     monkeypatch.setattr(stepper.Model, "from_scene", must_not_run)
     for bad, message in [
         ("numerics.growth=1", "numerics.growth = 1.0: must be > 1 and <= 3"),
-        ("numerics.h_surface=0.75", "numerics.h_surface = 0.75: must be > 0 and <= 0.5"),
+        ("numerics.h_surface=0.75", "numerics.h_surface = 0.75: must be >= 0.0001 and <= 0.5"),
         ("numerics.petsc.-ksp_type='cg'", "numerics.petsc.-ksp_type: not a PETSc option name"),
     ]:
         code = main(["run", "single-phase", "--out", str(tmp_path), "--set", bad])
