@@ -39,8 +39,25 @@ COMMANDS = (
 )
 
 
+class BadArguments(Exception):
+    """An argument argparse refused: ``prog`` and its message."""
+
+    def __init__(self, prog: str, message: str):
+        super().__init__(message)
+        self.prog = prog
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose refusals are one line (no usage block), like every other bad
+    input: ``femcell threshold: error: argument --rtol: must be a number > 0 and < 1, got
+    '0'`` (``--help`` shows the usage)."""
+
+    def error(self, message: str):
+        raise BadArguments(self.prog, message)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="femcell", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="femcell", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
         importlib.import_module(f".{name}", __name__).register(sub)
@@ -69,7 +86,11 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     from ..config.validation import SceneError
 
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except BadArguments as exc:
+        print(f"{exc.prog}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     args.argv = list(sys.argv[1:] if argv is None else argv)
     from ..io.progress import quiet_compilers
 
