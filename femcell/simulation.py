@@ -28,6 +28,7 @@ from mpi4py import MPI
 
 from .config.scene import Scene
 from .coupling.model import Model
+from .coupling.petsc_check import check_petsc_options
 from .fem.mesh import DEFAULT_CACHE
 from .io.environment import blas_info, limit_blas_threads
 from .io.output import RunWriter
@@ -88,8 +89,9 @@ class Simulation:
         cache_dir: The mesh cache (default: the user's cache, :mod:`femcell.fem.mesh`).
 
     Raises:
+        femcell.config.validation.SceneError: PETSc refuses an option of ``[numerics.petsc]``.
         femcell.io.rundir.RunDirError: The resume is refused (no run, another scene, no or a
-            corrupt checkpoint).
+            corrupt checkpoint, a record it cannot restore).
         femcell.io.output.OutputError: The run directory cannot be written.
     """
 
@@ -112,6 +114,7 @@ class Simulation:
         self.out = None if out is None else Path(out)
         self.already_finished, self._begun = False, False
         self._ended: EngineResult | None = None
+        check_petsc_options(scene.numerics.petsc)  # PETSc's own refusals: bad input, up front
         point = check_resume(self.out, scene) if resume else None  # once, before any write
         if point is not None and point.finished is not None:
             self.already_finished, self.engine, self.result_scene = True, None, None

@@ -70,3 +70,19 @@ def slab_fields():
 @pytest.fixture
 def rectangle_mesh():
     return rectangle
+
+
+def pytest_terminal_summary(terminalreporter):
+    """The inputs the property tests drew in this run (tests/robust/drawn.py), for the
+    reliability page's count (docs/guide/reliability.md)."""
+    counts = {}
+    for reports in terminalreporter.stats.values():
+        for report in reports:
+            for name, value in getattr(report, "user_properties", ()):
+                if name == "drawn_inputs":  # on the reports after the test's teardown
+                    counts[report.nodeid] = value
+    if counts:
+        terminalreporter.write_line(
+            f"property tests drew {sum(counts.values())} inputs: "
+            + ", ".join(f"{nodeid.rsplit('::', 1)[-1]} {n}" for nodeid, n in sorted(counts.items()))
+        )

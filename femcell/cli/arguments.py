@@ -10,6 +10,7 @@ folder must be creatable; a run directory must hold a run.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import tempfile
@@ -17,8 +18,10 @@ from pathlib import Path
 
 __all__ = [
     "count",
+    "csv_or_run",
     "finite",
     "fraction",
+    "like_key",
     "new_file",
     "nonnegative",
     "out_dir",
@@ -68,6 +71,30 @@ def fraction(text: str) -> float:
     if not 0 < value < 1:
         raise _bad(text, "a number > 0 and < 1")
     return value
+
+
+def like_key(dotted: str):
+    """A number in the range of the scene key ``dotted`` (``"bubble.Gamma"``): the option sets
+    that key (or stands for it), so it is refused where the scene would refuse it.
+
+    Returns:
+        The argument type (its message names the option's range as the scene's message does).
+    """
+    from ..config.schema import SECTIONS
+    from ..config.validation import SceneError, check_value
+
+    section, name = dotted.split(".")
+    spec = {f.name: f for f in dataclasses.fields(SECTIONS[section])}[name].metadata["spec"]
+
+    def parse(text: str) -> float:
+        value = finite(text)
+        try:
+            return float(check_value(dotted, value, spec))
+        except SceneError as exc:  # "bubble.Gamma = -1.0: must be >= 0 and <= 10000.0 (...)"
+            raise argparse.ArgumentTypeError(f"{exc} (as {dotted})") from None
+
+    parse.__name__ = f"like_{name}"
+    return parse
 
 
 def count(text: str) -> int:
@@ -133,6 +160,25 @@ def out_dir(text: str) -> Path:
         where = "is a file" if ancestor == path else f"lies under the file {ancestor}"
         raise argparse.ArgumentTypeError(f"{text!r} {where}; give a directory")
     _creatable_in(ancestor, text)
+    return path
+
+
+def csv_or_run(text: str) -> Path:
+    """A run directory, or a CSV file whose header names the columns ``t`` and ``R``."""
+    path = Path(text).expanduser()
+    if path.is_dir():
+        return run_dir(text)
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f"{text!r} does not exist (a run directory or a CSV)")
+    try:
+        with open(path, encoding="utf-8") as fh:
+            header = fh.readline().strip().split(",")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} is unreadable ({exc})") from None
+    if not {"t", "R"} <= set(header):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is neither a run directory nor a CSV with columns t and R"
+        )
     return path
 
 

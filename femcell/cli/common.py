@@ -23,3 +23,13 @@ def scene_from_args(args):
     from ..config.toml_io import load_scene
 
     return load_scene(args.scene, args.set or ())
+
+
+def runnable(scene):
+    """``scene``, once PETSc has accepted its ``[numerics.petsc]`` options (a
+    :class:`~femcell.config.validation.SceneError` naming the option otherwise): asked by the
+    commands that solve, before they build anything."""
+    from ..coupling.petsc_check import check_petsc_options
+
+    check_petsc_options(scene.numerics.petsc)
+    return scene

@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+from .arguments import out_dir, run_dir
 
 
 def register(sub) -> None:
     from ..io.export import FORMATS
 
     q = sub.add_parser("export", help="write a run's slab fields in another format (meshio)")
-    q.add_argument("run", type=Path, help="the run directory")
+    q.add_argument("run", type=run_dir, help="the run directory")
     q.add_argument("--format", required=True, choices=sorted(FORMATS), help="the file format")
     q.add_argument("--si", action="store_true", help="SI units; also series_si.csv")
-    q.add_argument("--out", type=Path, help="output directory (default RUN/export-FORMAT[-si])")
+    q.add_argument("--out", type=out_dir, help="output directory (default RUN/export-FORMAT[-si])")
     q.set_defaults(func=cmd_export)
 
 

@@ -5,13 +5,15 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .arguments import csv_or_run, like_key, new_file
+
 
 def register(sub) -> None:
     q = sub.add_parser("infer-flux", help="infer Q(t) from R(t) with the travelling-wave q_front")
-    q.add_argument("run", type=Path, help="a run directory (series.csv) or a t,R CSV file")
-    q.add_argument("--Gamma", type=float, help="default: the run's bubble.Gamma")
-    q.add_argument("--C", type=float, help="default: the run's bubble.C")
-    q.add_argument("--out", type=Path, help="default: inferred_flux.csv beside the series")
+    q.add_argument("run", type=csv_or_run, help="a run directory (series.csv) or a t,R CSV file")
+    q.add_argument("--Gamma", type=like_key("bubble.Gamma"), help="default: the run's bubble.Gamma")
+    q.add_argument("--C", type=like_key("bubble.C"), help="default: the run's bubble.C")
+    q.add_argument("--out", type=new_file, help="default: inferred_flux.csv beside the series")
     q.set_defaults(func=cmd_infer_flux)
 
 

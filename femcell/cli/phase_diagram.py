@@ -10,7 +10,8 @@ from pathlib import Path
 
 from ..io.progress import ProgressBar
 from . import EXIT_FAILED, EXIT_OK
-from .common import add_scene, scene_from_args
+from .arguments import out_dir, workers
+from .common import add_scene, runnable, scene_from_args
 
 
 def register(sub) -> None:
@@ -20,8 +21,8 @@ def register(sub) -> None:
     add_scene(q)
     q.add_argument("--x", required=True, metavar="KEY=a:b:n", help="x axis: n values a ... b")
     q.add_argument("--y", required=True, metavar="KEY=a:b:n", help="y axis: n values a ... b")
-    q.add_argument("--out", type=Path, default=Path("out/phase"), help="diagram directory")
-    q.add_argument("--workers", type=int, default=2, help="pool workers (default 2)")
+    q.add_argument("--out", type=out_dir, default="out/phase", help="diagram directory")
+    q.add_argument("--workers", type=workers, default=2, help="pool workers (default 2)")
     q.add_argument(
         "--refine", type=int, default=2, help="bisection levels per boundary edge (default 2)"
     )
@@ -101,7 +102,7 @@ def check_args(args):
         raise SceneError(f"--workers = {args.workers}: must be >= 1")
     if not 0 <= args.refine <= 20:
         raise SceneError(f"--refine = {args.refine}: must be >= 0 and <= 20")
-    scene = scene_from_args(args)
+    scene = runnable(scene_from_args(args))
     x, y = parse_axis(args.x, "--x"), parse_axis(args.y, "--y")
     check_axes(x, y)
     out = args.out

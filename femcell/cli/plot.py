@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+from .arguments import run_dir
 
 
 def register(sub) -> None:
     q = sub.add_parser("plot", help="write the standard PNG plots of a run directory")
-    q.add_argument("run", type=Path)
+    q.add_argument("run", type=run_dir, help="the run directory")
     q.add_argument("--no-slab", action="store_true", help="skip the slab field picture")
     q.add_argument(
         "--animate",

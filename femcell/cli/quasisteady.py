@@ -3,21 +3,21 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 from ..config.validation import SceneError
-from .common import add_set, cell_overrides
+from .arguments import fraction, like_key, new_file, positive
+from .common import add_set, cell_overrides, runnable
 
 
 def register(sub) -> None:
     q = sub.add_parser(
         "quasisteady", help="quasi-steady maximum flux with the bubble front fixed at Rout - gap"
     )
-    q.add_argument("--Rout", type=float, default=20.0)
-    q.add_argument("--gap", type=float, help="distance Rout - R of the front from the rim")
+    q.add_argument("--Rout", type=like_key("cell.Rout"), default=20.0)
+    q.add_argument("--gap", type=positive, help="distance Rout - R of the front from the rim")
     q.add_argument(
         "--target",
-        type=float,
+        type=positive,
         metavar="Q_OVER_ROUT",
         help="instead: find the gap at which Q_max/Rout equals this",
     )
@@ -27,8 +27,8 @@ def register(sub) -> None:
         default="two-phase",
         help="scene for the material and numerics (default two-phase)",
     )
-    q.add_argument("--branch", type=Path, help="write the p_b continuation to this CSV")
-    q.add_argument("--rtol", type=float, default=5e-3, help="gap tolerance for --target")
+    q.add_argument("--branch", type=new_file, help="write the p_b continuation to this CSV")
+    q.add_argument("--rtol", type=fraction, default=5e-3, help="gap tolerance for --target")
     add_set(q, "override a scene value, repeatable")
     q.set_defaults(func=cmd_quasisteady)
 
@@ -63,7 +63,7 @@ def cmd_quasisteady(args) -> int:
     from ..config.toml_io import load_scene
     from ..studies.quasisteady import boundary_gap, max_flux, write_branch_csv
 
-    scene = load_scene(args.scene, cell_overrides(args))
+    scene = runnable(load_scene(args.scene, cell_overrides(args)))
     check_args(args, scene.cell.Rout)
     if args.target is not None:
         lo, hi = target_bracket(scene.cell.Rout)

@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from . import EXIT_FAILED, EXIT_OK
+from .arguments import out_dir
 from .common import add_set
 
 
@@ -31,7 +32,7 @@ def register(sub) -> None:
         " default is the run's DIR/scene.toml",
     )
     add_set(q)
-    q.add_argument("--out", required=True, type=Path, help="result directory")
+    q.add_argument("--out", required=True, type=out_dir, help="result directory")
     q.add_argument("--resume", action="store_true", help="continue the run in DIR")
     q.add_argument("--overwrite", action="store_true", help="replace the run in DIR")
     q.add_argument("--plots", action="store_true", help="write PNG plots into DIR at the end")

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import csv
 import sys
-from pathlib import Path
 
 from . import EXIT_FAILED, EXIT_OK
-from .common import add_scene, scene_from_args
+from .arguments import out_dir, workers
+from .common import add_scene, runnable, scene_from_args
 
 
 def register(sub) -> None:
@@ -15,8 +15,8 @@ def register(sub) -> None:
     add_scene(q)
     q.add_argument("--param", required=True, metavar="SECTION.KEY", help="the swept parameter")
     q.add_argument("--values", required=True, metavar="V1,V2,...", help="comma-separated values")
-    q.add_argument("--out", required=True, type=Path, help="sweep directory")
-    q.add_argument("--workers", type=int, default=2, help="pool workers (default 2)")
+    q.add_argument("--out", required=True, type=out_dir, help="sweep directory")
+    q.add_argument("--workers", type=workers, default=2, help="pool workers (default 2)")
     q.set_defaults(func=cmd_sweep)
 
 
@@ -24,7 +24,7 @@ def cmd_sweep(args) -> int:
     from ..config.toml_io import parse_override
     from ..studies.sweep import in_pool, relaunch_under_mpirun, sweep
 
-    scene = scene_from_args(args)
+    scene = runnable(scene_from_args(args))
     values = [parse_override(f"{args.param}={v.strip()}")[1] for v in args.values.split(",")]
     for v in values:  # every variant must be a valid scene before any worker starts
         scene.replace({args.param: v})

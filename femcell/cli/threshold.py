@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-from .common import add_set, cell_overrides
+from .arguments import fraction, like_key
+from .common import add_set, cell_overrides, runnable
 
 
 def register(sub) -> None:
     q = sub.add_parser("threshold", help="single-phase critical Q0 above which the cell chokes")
-    q.add_argument("--Rout", type=float, required=True)
+    q.add_argument("--Rout", type=like_key("cell.Rout"), required=True)
     q.add_argument("--planar", action="store_true", help="the 2-D Cartesian cell")
-    q.add_argument("--lo", type=float, help="a steady Q0 (default Rout)")
-    q.add_argument("--hi", type=float, help="a choking Q0 (default 2 Rout)")
-    q.add_argument("--rtol", type=float, default=2e-3, help="relative bracket width")
+    q.add_argument("--lo", type=like_key("injection.Q0"), help="a steady Q0 (default Rout)")
+    q.add_argument("--hi", type=like_key("injection.Q0"), help="a choking Q0 (default 2 Rout)")
+    q.add_argument("--rtol", type=fraction, default=2e-3, help="relative bracket width")
     add_set(q, "override a numerics/stopping value, repeatable")
     q.add_argument("--trials", action="store_true", help="include every run in the JSON")
     q.add_argument("--compact", action="store_true", help="JSON on one line")
@@ -26,7 +27,7 @@ def cmd_threshold(args) -> int:
     from ..studies.threshold import choking_threshold
 
     overrides = ["injection.law='single-phase'", *cell_overrides(args)]
-    scene = load_scene("single-phase", overrides)
+    scene = runnable(load_scene("single-phase", overrides))
     result = choking_threshold(
         scene, lo=args.lo, hi=args.hi, rtol=args.rtol, verbose=not args.quiet
     )

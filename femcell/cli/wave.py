@@ -2,21 +2,34 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 from pathlib import Path
+
+from .arguments import finite, like_key, new_file, positive
+
+#: The finest strip the command builds (h_front = 0.01 / refine); finer ones are untested.
+MOST_REFINE = 16.0
+DEFAULT_BRANCH = "wave-branch.csv"
 
 
 def register(sub) -> None:
     q = sub.add_parser("wave", help="travelling-wave front: q, dp, m, b_min at an imposed Rdot")
-    q.add_argument("--Rdot", type=float, help="front speed")
+    q.add_argument("--Rdot", type=finite, help="front speed")
     q.add_argument(
         "--sweep", metavar="A:B:N", help="instead: N speeds from A to B (--sweep=-5:20:51)"
     )
-    q.add_argument("--Gamma", type=float, default=0.0, help="static capillary parameter")
-    q.add_argument("--C", type=float, default=0.0, help="film parameter (Ca = C Rdot)")
-    q.add_argument("--refine", type=float, default=1.0, help="mesh refinement factor")
-    q.add_argument("--out", type=Path, help="branch CSV (with --sweep; default wave-branch.csv)")
-    q.add_argument("--profiles", type=Path, help="write the b(x), p(x) profiles to this CSV")
+    q.add_argument(
+        "--Gamma", type=like_key("bubble.Gamma"), default=0.0, help="static capillary parameter"
+    )
+    q.add_argument(
+        "--C", type=like_key("bubble.C"), default=0.0, help="film parameter (Ca = C Rdot)"
+    )
+    q.add_argument("--refine", type=positive, default=1.0, help="mesh refinement factor")
+    q.add_argument(
+        "--out", type=new_file, help="branch CSV (with --sweep; default wave-branch.csv)"
+    )
+    q.add_argument("--profiles", type=new_file, help="write the b(x), p(x) profiles to this CSV")
     q.set_defaults(func=cmd_wave)
 
 
@@ -40,14 +53,16 @@ def _check(args):
 
     if (args.Rdot is None) == (args.sweep is None):
         raise SceneError("wave: give either --Rdot V or --sweep A:B:N")
-    given = {"--Rdot": args.Rdot, "--Gamma": args.Gamma, "--C": args.C, "--refine": args.refine}
-    for option, value in given.items():
-        if value is not None and not math.isfinite(value):
-            raise SceneError(f"wave: {option} = {value}: must be a finite number")
-    if args.Gamma < 0 or args.C < 0 or args.refine <= 0:
+    if args.refine > MOST_REFINE:  # the types checked the rest (finite, in the scene's ranges)
         raise SceneError(
-            f"wave: --Gamma = {args.Gamma}, --C = {args.C} must be >= 0 and --refine > 0"
+            f"wave: --refine = {args.refine:g}: must be > 0 and <= {MOST_REFINE:g} (the finest"
+            " strip the travelling-wave study is tested on)"
         )
+    if args.sweep is not None and args.out is None:  # the default branch CSV: writable here?
+        try:
+            new_file(DEFAULT_BRANCH)
+        except argparse.ArgumentTypeError as exc:
+            raise SceneError(f"wave: --out (default {DEFAULT_BRANCH}): {exc}") from None
 
 
 def _strip(tw, fastest: float, speed: str, C: float, refine: float):
@@ -81,7 +96,7 @@ def cmd_wave(args) -> int:
         print(wave.to_json())
         solutions = [wave.solution]
     else:
-        out = args.out or Path("wave-branch.csv")
+        out = args.out or Path(DEFAULT_BRANCH)
         branch = tw.wave_branch(np.linspace(*sweep), args.Gamma, args.C, params=params, out=out)
         print(branch.to_json())
         solutions = branch.solutions

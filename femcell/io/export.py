@@ -9,7 +9,7 @@ written
   time, no XInclude: meshio's own time-series writer puts the mesh in a grid of its own, which
   VTK's readers then show as a second block, and an XInclude of the 2003 namespace), or
 * as one file per stored time in any meshio format that takes quadratic triangles and point
-  data (``vtu``, ``vtk``, ``gmsh``, ``med``, ``ply`` ...), with a ParaView ``.pvd`` collection
+  data (``vtu``, ``vtk``, ``gmsh``, ``med``), with a ParaView ``.pvd`` collection
   beside ``vtu`` files so the times stay attached.
 
 With ``si`` the coordinates are in metres (scale d), the displacement in metres (scale b0, the
@@ -42,8 +42,7 @@ FORMATS = {
     "vtk": ".vtk",
     "gmsh": ".msh",
     "med": ".med",
-    "ply": ".ply",
-}
+}  # not ply: meshio writes no triangle6 cells and no vector field there (the fields are lost)
 
 
 def _physical(scene: Mapping, where: str) -> PhysicalParameters:

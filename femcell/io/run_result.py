@@ -199,7 +199,7 @@ class RunResult:
         directory's field series, an in-memory run's final fields.
 
         Args:
-            fmt: One of :data:`femcell.io.export.FORMATS` (xdmf, vtu, vtk, gmsh, med, ply).
+            fmt: One of :data:`femcell.io.export.FORMATS` (xdmf, vtu, vtk, gmsh, med).
             out: Where to write (default ``RUN/export-FMT[-si]``; an in-memory run needs one).
             si: SI units (a scene given in SI units), and ``series_si.csv``.
 

@@ -19,6 +19,7 @@ import contextlib
 import io
 from pathlib import Path
 
+import drawn
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -106,9 +107,9 @@ def option_values(action: argparse.Action) -> list[str] | None:
         return [*map(str, action.choices), "bogus"]
     if action.type in (float, int):
         return number_values(action.type)
-    if action.type is not None and action.type.__name__ in ("finite", "positive", "fraction",
-                                                            "nonnegative"):  # fmt: skip
-        return number_values(float)
+    name = getattr(action.type, "__name__", "")
+    if name in ("finite", "positive", "fraction", "nonnegative") or name.startswith("like_"):
+        return number_values(float)  # like_KEY: a number in the range of a scene key
     if action.type is not None and action.type.__name__ in ("count", "workers"):
         return number_values(int)
     if action.dest == "set":
@@ -248,17 +249,15 @@ def test_every_command_and_option_is_drawn():
     assert {"run", "threshold", "sweep", "wave", "plot", "export", "infer-flux"} <= set(COMMANDS)
 
 
-# On main at e72526e the studies' and the front door's commands check some arguments only once
-# their work began (femcell/cli/arguments.py has the types they take up): issue 25 stage 2.
-@pytest.mark.xfail(strict=True, reason="issue 25 stage 2: the commands' argument checks")
 @pytest.mark.usefixtures("stubs")
 @SETTINGS
 @given(data=st.data())
 def test_arguments_are_checked_before_any_work(stubs, tmp_path_factory, data):
-    drawn = data.draw(invocations())
+    drawn.count()
+    case = data.draw(invocations())
     root = tmp_path_factory.mktemp("case")
     make_places(root)
-    argv = [a.replace("@", str(root)) for a in drawn]
+    argv = [a.replace("@", str(root)) for a in case]
     stubs.clear()
     code, _, err = run_cli(argv)
     assert "Traceback" not in err, (argv, err)
@@ -266,6 +265,6 @@ def test_arguments_are_checked_before_any_work(stubs, tmp_path_factory, data):
     assert code in (0, 1, 2) or worked, (argv, code, err)
     if code == 2:
         assert len(err.strip().splitlines()) == 1 and not worked, (argv, err)
-    culprit = bad(drawn)
+    culprit = bad(case)
     if culprit is not None:
         assert code == 2 and not worked, (argv, culprit, code, err)

@@ -23,8 +23,8 @@ from run_records import assert_series_equal, record_problems, series_columns, sn
 
 from femcell.cli import main
 from femcell.config.toml_io import load_scene
+from femcell.simulation import run
 from femcell.stepping.observers import RunObserver
-from femcell.stepping.stepper import run
 
 # A coarse two-phase run to t_end = 0.05 (18 steps), stopped after step 10; checkpoints every
 # 4 steps, fields every 4 (so that every kind of file exists).
@@ -121,11 +121,11 @@ class Stop(RunObserver):
     def __init__(self, kill: bool):
         self.kill = kill
 
-    def on_start(self, stepper) -> None:
-        self.stepper = stepper
+    def on_start(self, start) -> None:
+        self.accepted_steps = start.accepted_steps
 
     def stop_requested(self) -> str | None:
-        if self.stepper.steps < STOP_AFTER:
+        if self.accepted_steps() < STOP_AFTER:
             return None
         if self.kill:
             raise Killed

@@ -25,6 +25,7 @@ import re
 import tomllib
 from dataclasses import fields
 
+import drawn
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from run_records import record_problems
@@ -42,7 +43,13 @@ VALIDATION = settings(
     database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
 )
-RUNS = settings(max_examples=6, deadline=None, derandomize=True, database=None)
+RUNS = settings(
+    max_examples=6,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],  # capsys: read per input
+)
 KEYS = [row for row in describe_keys() if row.section]  # name/description: any text is fine
 NON_DIMENSIONAL = [s for s in bundled_scenes() if "physical" not in load_scene(s).to_dict()]
 WRONG_TYPES = ["text", True, [1.0], {"a": 1}]
@@ -155,6 +162,7 @@ def shown_scene(text: str) -> Scene:
 @VALIDATION
 @given(overrides())
 def test_scene_values_across_and_beyond_every_range(case):
+    drawn.count()
     scene, chosen = case
     argv = ["show", scene]
     for dotted, value, _ in chosen:
@@ -180,6 +188,7 @@ PHYSICAL = {row.key: row for row in describe_keys() if row.section == "physical"
 )
 def test_physical_values_across_and_beyond_every_range(key, value):
     """The SI table of the experiment scene: any value gives 0 or a one-line 2."""
+    drawn.count()
     code, out, err = cli(["show", "experiment", "--set", f"physical.{key}={toml_value(value)}"])
     assert "Traceback" not in err and code in (0, 2), (code, err)
     if code == 2:
@@ -211,6 +220,7 @@ def tiny_runs(draw):
 @RUNS
 @given(tiny_runs())
 def test_tiny_runs_end_in_a_documented_status_with_a_true_record(tmp_path_factory, capsys, case):
+    drawn.count()
     scene, sets = case
     out = tmp_path_factory.mktemp("run") / "run"
     code = main(
