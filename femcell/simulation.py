@@ -31,12 +31,12 @@ from .coupling.model import Model
 from .coupling.petsc_check import check_petsc_options
 from .fem.mesh import DEFAULT_CACHE
 from .io.environment import blas_info, limit_blas_threads
-from .io.output import RunWriter
+from .io.output import DIAGNOSTICS_COLUMNS, SERIES_COLUMNS, RunWriter
 from .io.progress import ProgressBar, ProgressPrinter
 from .io.recorder import MemoryRecorder, ResultsRecorder
 from .io.results import read_csv
 from .io.run_result import RunResult, read_result
-from .io.rundir import ResumePoint, RunScene, check_resume
+from .io.rundir import KEPT_ROWS, ResumePoint, RunDirError, RunScene, check_resume
 from .physics.state import Scalars
 from .stepping.engine import SERIES, EngineResult, Stepper
 from .stepping.observers import RunObserver
@@ -45,6 +45,15 @@ __all__ = ["Simulation", "StepReport", "kept_series", "run"]
 
 #: The extra column of ``diagnostics.csv`` a run writes (the slab's volume defect).
 DIAGNOSTICS_EXTRA = ("volume_defect",)
+#: The header of each CSV file of a run directory (what a resume checks).
+CSV_COLUMNS = {
+    "series.csv": SERIES_COLUMNS,
+    "diagnostics.csv": (*DIAGNOSTICS_COLUMNS, *DIAGNOSTICS_EXTRA),
+}
+#: The checkpoint's entries that must have the shape a fresh engine on the same model gives
+#: them (the states and vectors: a shortened or missing one is a damaged checkpoint).
+_STATE_KEYS = tuple(f"{name}{suffix}" for name in ("t", "p", "scalars", "w", "X")
+                    for suffix in ("", "_prev", "_older")) + ("dt", "steps")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -115,13 +124,18 @@ class Simulation:
         self.already_finished, self._begun = False, False
         self._ended: EngineResult | None = None
         check_petsc_options(scene.numerics.petsc)  # PETSc's own refusals: bad input, up front
-        point = check_resume(self.out, scene) if resume else None  # once, before any write
+        point = check_resume(self.out, scene, CSV_COLUMNS) if resume else None  # before any write
         if point is not None and point.finished is not None:
             self.already_finished, self.engine, self.result_scene = True, None, None
             return
         self.run_scene = RunScene.of(scene)
         self.result_scene = self.run_scene.scene  # the scene as run: what RunResult.scene is
-        self.engine = self._build(point, list(observers), progress, cache_dir)
+        self.writer: RunWriter | None = None
+        try:
+            self.engine = self._build(point, list(observers), progress, cache_dir)
+        except KeyboardInterrupt as exc:  # a signal in set-up (femcell.cli.signals)
+            self._abandon(exc)
+            raise
 
     def _build(
         self, point: ResumePoint | None, observers: list, progress: bool | None, cache_dir
@@ -138,25 +152,29 @@ class Simulation:
         cache = DEFAULT_CACHE if cache_dir is None else cache_dir
         model = Model.from_scene(self.scene, comm, cache_dir=cache, band=band)
         setup = time.perf_counter() - t0
-        self.memory = None
-        if self.out is not None:
-            t_resume = None if ck is None else float(ck["t"])
-            writer = self._writer(model, ck is not None, t_resume)
-            watchers: list[RunObserver] = [ResultsRecorder(writer)]
-        else:
-            self.memory = MemoryRecorder(DIAGNOSTICS_EXTRA)
-            watchers = [self.memory]
+        watchers: list[RunObserver] = []
         if progress is not False:  # a bar on a terminal, else a line every few seconds
             bar = ProgressBar(self.scene.stopping.t_end, self.scene.two_phase, rank=comm.rank)
             watchers.append(bar if bar.terminal else ProgressPrinter(setup))
         engine = Stepper(model, [*watchers, *observers], environment={"blas": blas_info()})
         engine.start()
+        if ck is not None:  # restored before the writer touches a file: a refusal changes none
+            _restore(engine, ck, self.out)
+        self.memory = None
+        if self.out is not None:
+            writer = self.writer = self._writer(model, ck)
+            engine.observers.insert(0, ResultsRecorder(writer))  # the first told of each step
+        else:
+            self.memory = MemoryRecorder(DIAGNOSTICS_EXTRA)
+            engine.observers.insert(0, self.memory)
         if ck is not None:
-            engine.restore(ck)
             engine.series = kept_series(self.out)  # so the summary covers the whole run
         return engine
 
-    def _writer(self, model: Model, resume: bool, t_resume: float | None) -> RunWriter:
+    def _writer(self, model: Model, ck: dict | None) -> RunWriter:
+        """The run directory's writer; resuming from ``ck``, the CSVs are rewritten from the
+        checkpoint's copy of their rows (older checkpoints: cut back to its time)."""
+        kept = {} if ck is None else {n: ck[k] for n, k in KEPT_ROWS.items() if k in ck}
         return RunWriter(
             self.out,
             self.comm,
@@ -164,9 +182,18 @@ class Simulation:
             model.film.line.r,
             self.scene.two_phase,
             diagnostics_extra=DIAGNOSTICS_EXTRA,
-            resume=resume,
-            t_resume=t_resume,
+            resume=ck is not None,
+            t_resume=None if ck is None else float(ck["t"]),
+            kept_rows=kept,
         )
+
+    def _abandon(self, exc: KeyboardInterrupt) -> None:
+        """A signal stopped the set-up after the writer opened the run directory: record the
+        run as interrupted there (its rows and checkpoint are those it had: no step was taken),
+        not as running."""
+        if self.writer is not None:
+            why = f"interrupted by {exc or 'SIGINT'} during set-up; no step taken"
+            self.writer.finish({"outcome": "interrupted", "message": why})
 
     # -- driving the run ------------------------------------------------------------------------
     @property
@@ -198,7 +225,11 @@ class Simulation:
         engine = self.engine
         if not self._begun:
             self._begun = True
-            engine.begin()
+            try:
+                engine.begin()
+            except KeyboardInterrupt as exc:  # before the observers all knew the run started
+                self._abandon(exc)
+                raise
         if engine.outcome is None:
             engine.step()
         if engine.outcome is not None:
@@ -246,6 +277,28 @@ class Simulation:
             profiles=memory.profiles(),
             final_fields=memory.final_fields,
         )
+
+
+def _restore(engine: Stepper, ck: dict, out: Path) -> None:
+    """Put the checkpoint into the started engine, refusing (RunDirError, nothing written yet)
+    one that does not fit it: a state entry missing or of another shape than the engine's own
+    (a shortened array), or one the engine cannot take."""
+    own = engine.checkpoint_state()
+    where = out / "checkpoint.npz"
+    for key in _STATE_KEYS:
+        if key in own and key not in ck:
+            raise RunDirError(f"{where}: damaged ({key!r} missing); cannot resume")
+        if key in own and np.shape(ck[key]) != np.shape(own[key]):
+            raise RunDirError(
+                f"{where}: damaged ({key!r} has shape {np.shape(ck[key])}, this run's"
+                f" {np.shape(own[key])}); cannot resume"
+            )
+    try:
+        engine.restore(ck)
+    except (KeyError, ValueError, IndexError, TypeError) as exc:
+        raise RunDirError(
+            f"{where}: damaged ({type(exc).__name__}: {exc}); cannot resume"
+        ) from None
 
 
 def run(scene: Scene, out: str | Path | None = None, **kwargs) -> RunResult:

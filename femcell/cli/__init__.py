@@ -17,12 +17,21 @@ a command is a new module and one entry in ``COMMANDS``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import signal
 import sys
 
-__all__ = ["main", "build_parser", "COMMANDS", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT"]
+__all__ = [
+    "main",
+    "build_parser",
+    "COMMANDS",
+    "EXIT_OK",
+    "EXIT_FAILED",
+    "EXIT_BAD_INPUT",
+    "SetupInterrupted",
+]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 COMMANDS = (
@@ -37,6 +46,19 @@ COMMANDS = (
     "infer_flux",
     "phase_diagram",
 )
+
+
+class SetupInterrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM before a run steps (while femcell imports, checks or sets up);
+    ``signum`` says which. The command ends with one line and 128 + signum."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _interrupt(signum, frame):
+    raise SetupInterrupted(signum)
 
 
 class BadArguments(Exception):
@@ -66,21 +88,31 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns its exit status (see the module docstring)."""
+    # SIGTERM like Ctrl-C until a run takes the signals over (femcell.cli.signals): one line,
+    # not a silent death, while the imports and the checks run
+    previous = None
+    if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
+        with contextlib.suppress(ValueError):  # not the main thread: leave it
+            previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         code = _main(argv)
         sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
         return code
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         if os.environ.get("FEMCELL_DEBUG"):
             raise
-        print("femcell: interrupted (SIGINT)", file=sys.stderr)
-        return 128 + signal.SIGINT
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(f"femcell: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+        return 128 + signum
     except BrokenPipeError:
         # the reader went away: say nothing (it asked for no more), and keep the interpreter
         # from reporting the unflushed stdout at exit
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 128 + signal.SIGPIPE
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def _main(argv: list[str] | None) -> int:

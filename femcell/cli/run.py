@@ -7,9 +7,11 @@ refuses a scene that differs from it. A finished run resumes to itself (nothing 
 
 SIGINT and SIGTERM end the current step, write a checkpoint and the outcome "interrupted", and
 exit with 128 + the signal number (130, 143); a second signal exits at once (the rows written so
-far stay whole, a resume restarts from the last checkpoint). A run whose outcome is "failed"
-(no step size converges, or a write failed, e.g. a full disk) exits with 1, and so does its
-resume when the failure was at a step (recorded in the checkpoint: nothing is computed).
+far stay whole, the summary says "interrupted", a resume restarts from the last checkpoint). A
+signal during the set-up (before the first step) ends the command at once with one line. A run
+whose outcome is "failed" (no step size converges, or a write failed, e.g. a full disk) exits
+with 1, and so does its resume when the failure was at a step (recorded in the checkpoint:
+nothing is computed).
 """
 
 from __future__ import annotations
@@ -145,7 +147,7 @@ def cmd_run(args) -> int:
 
     from ..io.output import OutputError
     from ..simulation import Simulation
-    from .signals import SignalStop
+    from .signals import SignalStop, setup_line
 
     rank0 = MPI.COMM_WORLD.rank == 0
     with SignalStop() as stop:
@@ -159,15 +161,17 @@ def cmd_run(args) -> int:
             )
             if sim.already_finished:
                 return _already_finished(args.out, sim.result(), rank0)
+            stop.last_words = sim.writer.abandon  # a second signal: "interrupted", then exit
             result = sim.run()
         except OutputError as exc:
             if rank0:
                 print(f"femcell run: failed: {exc}", file=sys.stderr)
             return EXIT_FAILED
-        except KeyboardInterrupt:  # SIGINT while gmsh held the default handler (set-up)
+        except KeyboardInterrupt as exc:  # a signal in set-up (SetupInterrupted), or SIGINT
+            signum = getattr(exc, "signum", signal.SIGINT)  # while gmsh held SIGINT's default
             if rank0:
-                print("femcell run: interrupted during set-up; no step taken", file=sys.stderr)
-            return 128 + signal.SIGINT
+                print(setup_line(signum), file=sys.stderr)
+            return 128 + signum
     name = scene.name or str(args.scene)
     code = _report(name, result, sim.ended_on_restore, args.out, stop) if rank0 else 0
     code = MPI.COMM_WORLD.bcast(code)

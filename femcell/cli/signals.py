@@ -4,22 +4,41 @@ While a :class:`SignalStop` is active, the first SIGINT or SIGTERM is only recor
 step engine asks it between steps (:meth:`SignalStop.stop_requested`), ends the run after the
 current step with the outcome "interrupted" (a checkpoint written, the summary's message
 naming the signal), and the command exits with 128 + the signal number. A second signal exits
-at once: the rows written so far stay whole and a resume restarts from the last checkpoint.
+at once: the rows written so far stay whole, the summary says "interrupted" (through
+:attr:`SignalStop.last_words`) and a resume restarts from the last checkpoint.
+
+Before the run steps (the set-up: mesh, forms, solver; a resume's checks) a signal stops the
+command at once: the handler raises :class:`SetupInterrupted` (a ``KeyboardInterrupt``), which
+the command reports in one line with 128 + the signal number. The set-up writes nothing into
+the run directory until the model is built, and a long set-up sits in C code (gmsh, the form
+compiler) where Python runs no handler: a watcher thread woken by the signal itself
+(``signal.set_wakeup_fd``) ends the process with that line when the handler has not run
+within :data:`SETUP_GRACE_S`, so nothing half-written is left either way.
 """
 
 from __future__ import annotations
 
 import os
 import signal
+import socket
 import sys
+import threading
 
 from mpi4py import MPI
 
 from ..stepping.observers import RunObserver
+from . import SetupInterrupted
 
-__all__ = ["SignalStop"]
+__all__ = ["SETUP_GRACE_S", "SignalStop", "setup_line"]
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: How long the watcher lets Python's handler act on a signal in set-up before it ends the
+#: process itself (the main thread is then inside a long C call: nothing is being written).
+SETUP_GRACE_S = 1.0
+
+
+def setup_line(signum: int) -> str:
+    return f"femcell run: interrupted by {signal.Signals(signum).name} during set-up; no step taken"
 
 
 class SignalStop(RunObserver):
@@ -30,12 +49,61 @@ class SignalStop(RunObserver):
         self.received: signal.Signals | None = None
         self.comm = MPI.COMM_WORLD
         self._old: dict = {}
+        self.stepping = False  # set at the run's start: from then on a signal ends a step
+        self.last_words = None  # (message) -> None: what a second signal records before exiting
+        self._handled = threading.Event()
+        self._wakeup: tuple[socket.socket, socket.socket] | None = None
+        self._old_fd = -1
 
     def _handle(self, signum, frame) -> None:
+        self._handled.set()
+        if not self.stepping:
+            raise SetupInterrupted(signum)
         if self.received is not None:
-            print(f"femcell run: second {signal.Signals(signum).name}; exiting", file=sys.stderr)
+            name = signal.Signals(signum).name
+            if self.last_words is not None:  # the record says "interrupted", not "running"
+                self.last_words(
+                    f"stopped at once by a second {name} during a step; a resume restarts"
+                    " from the last checkpoint"
+                )
+            print(f"femcell run: second {name}; exiting", file=sys.stderr)
             os._exit(128 + signum)
         self.received = signal.Signals(signum)
+
+    def _watch(self, reader: socket.socket) -> None:
+        """The watcher thread: a signal in set-up that Python's handler does not take up in
+        time (the main thread is in C) ends the process with the set-up's line."""
+        while True:
+            try:
+                data = reader.recv(16)
+            except OSError:
+                return
+            if not data:
+                return
+            signum = data[-1]
+            if self.stepping or signum not in SIGNALS:
+                continue
+            if not self._handled.wait(SETUP_GRACE_S) and not self.stepping:
+                print(setup_line(signum), file=sys.stderr, flush=True)
+                os._exit(128 + signum)
+            self._handled.clear()
+
+    def _start_watcher(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return  # set_wakeup_fd is the main thread's only
+        reader, writer = socket.socketpair()
+        writer.setblocking(False)
+        self._old_fd = signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
+        self._wakeup = (reader, writer)
+        threading.Thread(target=self._watch, args=(reader,), daemon=True).start()
+
+    def _stop_watcher(self) -> None:
+        if self._wakeup is None:
+            return
+        signal.set_wakeup_fd(self._old_fd)
+        for sock in self._wakeup:
+            sock.close()
+        self._wakeup = None
 
     def _install(self) -> None:
         for s in SIGNALS:  # again at every step: gmsh resets SIGINT when imported and finalised
@@ -44,6 +112,7 @@ class SignalStop(RunObserver):
 
     def on_start(self, start) -> None:
         self.comm = start.comm
+        self.stepping = True
         self._install()
 
     def stop_requested(self) -> str | None:
@@ -64,8 +133,10 @@ class SignalStop(RunObserver):
     def __enter__(self) -> SignalStop:
         self._old = {}
         self._install()
+        self._start_watcher()
         return self
 
     def __exit__(self, *exc) -> None:
+        self._stop_watcher()
         for s, handler in self._old.items():
             signal.signal(s, handler)

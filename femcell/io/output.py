@@ -37,6 +37,7 @@ import errno
 import io
 import json
 import math
+import os
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import fields
@@ -61,7 +62,7 @@ from femcell.io.durable import (
 from femcell.io.fields import append_run_fields, gather_fields, prune_run_fields, write_final_vtu
 from femcell.io.jsonio import to_json
 from femcell.io.results import SERIES_COLUMNS, complete_rows, load_checkpoint, read_csv
-from femcell.io.rundir import SCENE_FILE, RunScene, clear_run_dir
+from femcell.io.rundir import KEPT_ROWS, SCENE_FILE, RunScene, clear_run_dir
 from femcell.stepping.observers import Profile, StepRecord
 
 __all__ = [
@@ -89,9 +90,24 @@ def _now() -> str:
     return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
 
 
-def _start_csv(path: Path, columns: Sequence[str], t_resume: float | None) -> None:
-    """A new CSV file with its header, or (resuming) the old one cut to whole rows <= t_resume."""
-    if t_resume is not None and path.is_file():
+def _row_text(values: Sequence[float], int_column: int | None = None) -> str:
+    """One CSV row as the writer writes it (``repr``: the floats round-trip exactly)."""
+    cells = [repr(float(v)) for v in values]
+    if int_column is not None:
+        cells[int_column] = str(int(values[int_column]))
+    return ",".join(cells) + "\n"
+
+
+def _start_csv(
+    path: Path, columns: Sequence[str], t_resume: float | None, kept: np.ndarray | None = None
+) -> None:
+    """A new CSV file with its header, or (resuming) the old one cut to whole rows <= t_resume,
+    or rewritten from ``kept`` (the checkpoint's copy of its rows)."""
+    if kept is not None:
+        its = columns.index("newton_its") if "newton_its" in columns else None
+        text = ",".join(columns) + "\n" + "".join(_row_text(row, its) for row in kept)
+        replace_atomically(path, text.encode())
+    elif t_resume is not None and path.is_file():
         header, rows = complete_rows(path)
         buf = io.StringIO()
         csv.writer(buf, lineterminator="\n").writerows(
@@ -121,6 +137,9 @@ class RunWriter:
         resume: Continue an earlier run's files: rows and profiles with t > t_resume are dropped,
             so are fields written after t_resume; new output is appended.
         t_resume: The checkpoint's time; default ``load_checkpoint(out_dir)["t"]``, else keep all.
+        kept_rows: Resuming: the checkpoint's copy of the rows up to it, by CSV file name
+            (``checkpoint.npz``'s ``rows_series`` and ``rows_diagnostics``); the CSVs are
+            rewritten from it (whatever the files hold), else cut back to ``t_resume``.
     """
 
     def __init__(
@@ -133,6 +152,7 @@ class RunWriter:
         diagnostics_extra: Sequence[str] = (),
         resume: bool = False,
         t_resume: float | None = None,
+        kept_rows: Mapping[str, np.ndarray] | None = None,
     ):
         self.dir = Path(out_dir)
         self.comm = MPI.COMM_WORLD if comm is None else comm
@@ -155,6 +175,8 @@ class RunWriter:
         self._t0, self._started, self._finished = time.perf_counter(), _now(), False
         self._files: RowFiles | None = None
         self._broken: OutputError | None = None  # the first failed write: nothing more is tried
+        self._kept = dict(kept_rows or {}) if resume else {}
+        self._rows: dict[str, list] = {"series.csv": [], "diagnostics.csv": []}  # as written
         if resume and t_resume is None and (self.dir / "checkpoint.npz").is_file():
             t_resume = load_checkpoint(self.dir).get("t")
         self.t_resume = (math.inf if t_resume is None else float(t_resume)) if resume else None
@@ -199,15 +221,27 @@ class RunWriter:
         }
         for name, columns in csvs.items():  # refuse a mismatched resume before changing a file
             path = self.dir / name
+            kept = self._kept.get(name)
+            if kept is not None and np.shape(kept)[1:] != (len(columns),):
+                raise ValueError(
+                    f"checkpoint's copy of {name} does not have {len(columns)} columns"
+                )
+            if kept is not None:
+                continue  # rewritten from the checkpoint: the file's header does not matter
             header = complete_rows(path, False)[0] if t_res is not None and path.is_file() else None
             if header is not None and tuple(header) != columns:
                 raise ValueError(f"{path}: header {header} does not match {list(columns)}")
         replace_atomically(self.dir / SCENE_FILE, self.scene_toml.encode())
         self._open_profiles()
         for name, columns in csvs.items():
-            _start_csv(self.dir / name, columns, t_res)
+            _start_csv(self.dir / name, columns, t_res, self._kept.get(name))
         self._files = RowFiles([self.dir / name for name in csvs])
+        self._csv_bytes = [(self.dir / name).stat().st_size for name in csvs]  # whole rows
         if t_res is not None:
+            for name, columns in csvs.items():  # the rows kept, as the next checkpoint copies
+                table = read_csv(self.dir / name)
+                self._rows[name] = [tuple(float(table[c][i]) for c in columns)
+                                    for i in range(table["t"].size)]  # fmt: skip
             kept = read_csv(self.dir / "series.csv")["t"]
             self.steps, self.t_last = kept.size, (float(kept[-1]) if kept.size else None)
             with h5_errors(self.dir / "fields.h5"):
@@ -285,7 +319,11 @@ class RunWriter:
 
         rows = (",".join(series) + "\n", ",".join(diag) + "\n")
         self._on_root(lambda: self._files.append(rows))  # a killed run keeps every row it accepted
+        if self.comm.rank == 0:
+            self._csv_bytes = [n + len(row.encode()) for n, row in zip(self._csv_bytes, rows)]
         self.steps, self.t_last = self.steps + 1, float(rec.t)
+        self._rows["series.csv"].append(tuple(float(v) for v in series))
+        self._rows["diagnostics.csv"].append(tuple(float(v) for v in diag))
 
     def write_profile(self, prof: Profile) -> None:
         """Append the film profiles at ``prof.t`` to ``profiles.h5``.
@@ -371,6 +409,10 @@ class RunWriter:
         """
         arrays = {str(k): np.asarray(v) for k, v in state.items()}
         arrays["scene_hash"] = np.asarray(self.scene_hash)
+        for name, key in KEPT_ROWS.items():  # a resume restores the CSVs from this copy
+            width = len(SERIES_COLUMNS) if name == "series.csv" else len(DIAGNOSTICS_COLUMNS)
+            width += 0 if name == "series.csv" else len(self.extra)
+            arrays[key] = np.array(self._rows[name], dtype=float).reshape(-1, width)
         for key, arr in arrays.items():
             if arr.dtype == object:
                 raise ValueError(f"checkpoint[{key!r}] = {state[key]!r}: not a numeric array")
@@ -403,6 +445,22 @@ class RunWriter:
 
         self._broken = None  # the final summary is still worth a try on a full disk
         self._on_root(write)
+
+    def abandon(self, message: str) -> None:
+        """The process ends at once (a second signal during a step): on rank 0, cut the CSVs
+        back to the rows counted (a pair of rows half-appended) and write the summary
+        "interrupted" with ``message``, so that the record is not left "running" and a resume
+        restarts from the last checkpoint. Never raises (the process is going anyway)."""
+        if self._finished or self.comm.rank != 0:
+            return
+        self._finished = True
+        try:
+            names = ("series.csv", "diagnostics.csv")
+            for name, size in zip(names, getattr(self, "_csv_bytes", ()), strict=False):
+                os.truncate(self.dir / name, size)
+            self._write_summary({"outcome": "interrupted", "message": message})
+        except Exception:  # noqa: BLE001 (last words: nothing is left to report to)
+            pass
 
     def __enter__(self) -> RunWriter:
         return self

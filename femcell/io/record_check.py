@@ -3,7 +3,8 @@
 A resume keeps every row, profile and slab snapshot up to the checkpoint and recomputes what
 came after. What came before cannot be recomputed, so it must be on disk, whole:
 
-* ``series.csv`` and ``diagnostics.csv``: their header, then exactly the checkpoint's number of
+* ``series.csv`` and ``diagnostics.csv`` (unless the checkpoint keeps a copy of their rows,
+  from which the resume rewrites them): their header, then exactly the checkpoint's number of
   steps as whole, finite rows, times increasing, the last at the checkpoint's time (rows after
   it, whole or not, are dropped by the resume);
 * ``profiles.h5``: readable, its datasets of one length, a profile at every step the output
@@ -116,6 +117,7 @@ def record_problem(
     columns: dict[str, Sequence[str]],
     profiles_every: int,
     fields_every: int,
+    kept_times: Sequence[float] = (),
 ) -> str | None:
     """What a resume from the checkpoint (after ``steps`` steps, at ``t_ck``) would lack.
 
@@ -126,6 +128,8 @@ def record_problem(
         columns: The header of each CSV file (``{"series.csv": (...), ...}``).
         profiles_every: ``output.profiles_every`` of the run's scene.
         fields_every: ``output.fields_every`` of the run's scene.
+        kept_times: The times of the steps up to the checkpoint as the checkpoint keeps them
+            (its copy of the series), for the profiles and fields when no CSV is checked.
 
     Returns:
         One line saying what is missing or damaged, or None when the record is whole.
@@ -137,5 +141,5 @@ def record_problem(
         if isinstance(found, str):
             return found
         times = times or found
-    times = times or []
+    times = times or [float(t) for t in kept_times]
     return _profiles(out, profiles_every, times) or _fields(out, fields_every, times)

@@ -33,10 +33,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from femcell.config.scene import Scene
 from femcell.config.toml_io import load_scene, scene_to_toml
 from femcell.config.validation import SceneError
 from femcell.io.jsonio import to_json
+from femcell.io.record_check import record_problem
 from femcell.io.results import load_checkpoint, load_summary
 
 __all__ = [
@@ -198,10 +201,22 @@ def stored_scene(out: Path) -> Scene:
     return load_scene(path)
 
 
+def _summary(out: Path) -> dict:
+    """``summary.json`` (empty if missing); a damaged one refuses the resume: it alone says
+    whether the run had finished."""
+    try:
+        return load_summary(out)
+    except (OSError, ValueError) as exc:
+        raise RunDirError(
+            f"{exc}; cannot tell whether the run had finished, so it cannot resume (start it"
+            " again with --overwrite)"
+        ) from None
+
+
 def finished_summary(out: Path, scene: Scene | None = None) -> dict | None:
     """The summary of a finished run in ``out`` (None while it is running, failed, interrupted,
     or ends at t_end and ``scene`` extends t_end)."""
-    summary = load_summary(out)
+    summary = _summary(out)
     if summary.get("outcome") not in FINISHED:
         return None
     if summary["outcome"] == "t_end" and scene is not None:
@@ -240,12 +255,53 @@ class ResumePoint:
     finished: dict[str, Any] | None = None
 
 
-def check_resume(out: Path, scene: Scene) -> ResumePoint:
+#: The checkpoint's copy of the rows up to it (``RunWriter.checkpoint``), by CSV file: a
+#: resume rewrites the CSVs from it, so a cut, damaged or deleted CSV is restored.
+KEPT_ROWS = {"series.csv": "rows_series", "diagnostics.csv": "rows_diagnostics"}
+
+
+def _check_record(out: Path, ck: dict[str, Any], stored: Scene, columns) -> None:
+    """Refuse a record the resume could not make whole: what came before the checkpoint must
+    be on disk (the profiles, the slab fields), or in the checkpoint (the CSV rows)."""
+    steps = int(ck.get("steps", -1))
+    if steps < 0:
+        raise RunDirError(f"{Path(out) / 'checkpoint.npz'}: not a femcell checkpoint (no steps)")
+    for name, key in KEPT_ROWS.items():
+        rows = ck.get(key)
+        if rows is None:
+            continue
+        if np.ndim(rows) != 2 or len(rows) != steps or (steps and rows[-1][0] != ck["t"]):
+            raise RunDirError(
+                f"{Path(out) / 'checkpoint.npz'}: its copy of {name} does not end at its"
+                f" step {steps}; cannot resume"
+            )
+    unkept = {n: c for n, c in (columns or {}).items() if KEPT_ROWS[n] not in ck}
+    out_ = stored.output
+    kept = ck.get(KEPT_ROWS["series.csv"])
+    times = () if kept is None else [row[0] for row in kept]
+    problem = record_problem(
+        out, steps, float(ck["t"]), unkept, out_.profiles_every, out_.fields_every, times
+    )
+    if problem is not None:
+        raise RunDirError(
+            f"{Path(out)}: {problem}, which a resume from the checkpoint cannot recompute;"
+            " cannot resume (start it again with --overwrite)"
+        )
+
+
+def check_resume(out: Path, scene: Scene, columns=None) -> ResumePoint:
     """Everything a resume needs, checked before any file is written.
 
+    Args:
+        out: The run directory.
+        scene: The scene to continue with.
+        columns: The header of each CSV file the run writes (``{"series.csv": (...), ...}``);
+            None: the CSV rows are not checked.
+
     Raises:
-        RunDirError: No run, ``scene`` differs from the run's, or (unless the run is finished)
-            no or a corrupt checkpoint.
+        RunDirError: No run, ``scene`` differs from the run's, a damaged ``summary.json``, or
+            (unless the run is finished) no or a corrupt checkpoint, or a record before the
+            checkpoint that is damaged and not kept in the checkpoint.
     """
     stored = stored_scene(out)
     diff = first_difference(scene, stored)
@@ -263,7 +319,8 @@ def check_resume(out: Path, scene: Scene) -> ResumePoint:
             f"{Path(out) / 'checkpoint.npz'}: written for another scene than"
             f" {Path(out) / SCENE_FILE} (scene_hash differs); cannot resume"
         )
-    summary = load_summary(out)
+    summary = _summary(out)
     if "end_outcome" in ck and summary.get("outcome") == ck["end_outcome"]:
         return ResumePoint(None, summary)  # failed at a step, and recorded so
+    _check_record(out, ck, stored, columns)
     return ResumePoint(ck)

@@ -58,53 +58,8 @@ LEFT = {
 }
 TEXT = (".csv", ".json", ".toml", ".xdmf", ".pvd")
 DAMAGES = ("delete", "empty", "cut", "garbage")
-# Not yet true on main (e72526e): the resume path (femcell/io, femcell/stepping) is being
-# restructured by the front-door branch; issue 25's second stage fixes these after it lands.
-NOT_YET = {
-    "interrupted-diagnostics.csv-cut",
-    "interrupted-diagnostics.csv-delete",
-    "interrupted-diagnostics.csv-empty",
-    "interrupted-diagnostics.csv-garbage",
-    "interrupted-fields.h5-cut",
-    "interrupted-fields.h5-empty",
-    "interrupted-fields_p1.h5-cut",
-    "interrupted-fields_p1.h5-empty",
-    "interrupted-profiles.h5-cut",
-    "interrupted-profiles.h5-empty",
-    "interrupted-series.csv-cut",
-    "interrupted-series.csv-delete",
-    "interrupted-series.csv-empty",
-    "interrupted-series.csv-garbage",
-    "interrupted-summary.json-cut",
-    "interrupted-summary.json-empty",
-    "interrupted-summary.json-garbage",
-    "killed-diagnostics.csv-delete",
-    "killed-diagnostics.csv-empty",
-    "killed-diagnostics.csv-garbage",
-    "killed-fields.h5-cut",
-    "killed-fields.h5-empty",
-    "killed-fields_p1.h5-cut",
-    "killed-fields_p1.h5-empty",
-    "killed-fields_p1.h5-garbage",
-    "killed-profiles.h5-cut",
-    "killed-profiles.h5-empty",
-    "killed-series.csv-delete",
-    "killed-series.csv-empty",
-    "killed-series.csv-garbage",
-    "killed-summary.json-cut",
-    "killed-summary.json-empty",
-    "killed-summary.json-garbage",
-}
 CASES = [
-    pytest.param(
-        kind,
-        name,
-        how,
-        id=f"{kind}-{name}-{how}",
-        marks=pytest.mark.xfail(strict=True, reason="issue 25 stage 2")
-        if f"{kind}-{name}-{how}" in NOT_YET
-        else (),
-    )
+    pytest.param(kind, name, how, id=f"{kind}-{name}-{how}")
     for kind, names in LEFT.items()
     for name in names
     for how in DAMAGES

@@ -1,0 +1,104 @@
+"""Signals before a run steps, and two signals in quick succession: one line, the documented
+status, promptly, and a record that tells the truth.
+
+Used to (main at d44bbec, /work/coord/robust/before_signals*.txt): SIGTERM during the imports
+killed femcell silently (-15); SIGTERM during a long set-up waited for the first step (13
+minutes with numerics.h_surface = 1e-3); two SIGTERMs 20 ms apart left summary.json "running".
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from run_records import record_problems
+
+ROOT = Path(__file__).resolve().parents[2]
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+QUICK = ["--set", "numerics.h_surface=0.4", "--set", "numerics.h_max=0.4",
+         "--set", "stopping.t_end=0.05", "--set", "output.checkpoint_every=4"]  # fmt: skip
+
+# A set-up that never ends: Model.from_scene replaced by a wait in Python or a loop in C (where
+# Python runs no signal handler), announced on stdout.
+SETUP = """
+import sys, time
+import femcell.coupling.model as model
+def endless(*args, **kwargs):
+    print("SETUP", flush=True)
+    {body}
+model.Model.from_scene = endless
+from femcell.cli import main
+sys.exit(main(["run", "two-phase", "--out", {out!r}, "--quiet"]))
+"""
+
+
+def stop_in_setup(tmp_path: Path, body: str) -> tuple[int, str, float]:
+    out = tmp_path / "run"
+    code = SETUP.format(body=body, out=str(out))
+    proc = subprocess.Popen([sys.executable, "-c", code], env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    assert proc.stdout.readline().strip() == "SETUP"
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    return proc.returncode, err, time.monotonic() - sent
+
+
+def test_sigterm_in_a_python_set_up_stops_at_once(tmp_path):
+    code, err, waited = stop_in_setup(tmp_path, "time.sleep(600)")
+    assert code == 143 and waited < 10, (code, waited, err)
+    assert err.strip() == "femcell run: interrupted by SIGTERM during set-up; no step taken"
+    assert not (tmp_path / "run" / "summary.json").exists()  # nothing was written
+
+
+def test_sigterm_in_a_set_up_inside_c_code_stops_at_once(tmp_path):
+    """libc's system() waits in C (retrying on the signal) with the GIL released, as gmsh's
+    meshing does (ctypes): no Python handler runs until it returns; the watcher thread ends the
+    process after the grace second."""
+    body = "import ctypes; ctypes.CDLL(None).system(b'sleep 20 >/dev/null 2>&1')"
+    code, err, waited = stop_in_setup(tmp_path, body)
+    assert code == 143 and waited < 10, (code, waited, err)
+    assert err.strip() == "femcell run: interrupted by SIGTERM during set-up; no step taken"
+    assert not (tmp_path / "run" / "summary.json").exists()
+
+
+def test_sigterm_while_importing_is_one_line(tmp_path):
+    code = (
+        "import os, signal, sys, threading, runpy\n"
+        f"sys.argv = ['femcell', 'run', 'two-phase', '--out', {str(tmp_path / 'o')!r}]\n"
+        "threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGTERM)).start()\n"
+        "runpy.run_module('femcell', run_name='__main__')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], env=ENV, capture_output=True, text=True)
+    assert proc.returncode == 143 and "Traceback" not in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_two_sigterms_20_ms_apart_leave_a_true_record(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "femcell", "run", "two-phase", *QUICK]
+    cmd += ["--out", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, env=ENV, stderr=subprocess.PIPE, text=True)
+    series = out / "series.csv"
+    while proc.poll() is None:
+        if series.is_file() and series.read_text().count("\n") > 6:
+            proc.send_signal(signal.SIGTERM)
+            time.sleep(0.02)
+            proc.send_signal(signal.SIGTERM)
+            break
+        time.sleep(0.005)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143 and "Traceback" not in err, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["outcome"] == "interrupted", summary
+    assert record_problems(out) == []
+    resumed = subprocess.run([*cmd[:4], "--out", str(out), "--resume", "--quiet"], env=ENV,
+                             capture_output=True, text=True)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    assert record_problems(out) == []
+    assert json.loads((out / "summary.json").read_text())["outcome"] == "t_end"
