@@ -138,7 +138,13 @@ def test_rows_are_whole_when_a_write_fails(tmp_path, monkeypatch):
     for name in ("series.csv", "diagnostics.csv"):
         assert (out / name).read_text().endswith("\n")
         assert read_csv(out / name)["t"].size == 3
-    assert json.loads((out / "summary.json").read_text())["outcome"] == "failed"
+    disk = json.loads((out / "summary.json").read_text())
+    assert disk["outcome"] == "failed"
+    # Used to: steps 4 and t_final of step 4, which the CSVs do not hold (issue 25)
+    series = read_csv(out / "series.csv")
+    assert disk["steps"] == 3 and disk["t_final"] == series["t"][-1]
+    assert disk["b_min_smallest"] == series["b_min"].min()
+    assert disk["p_b_final"] == series["p_b"][-1] and disk["R_final"] == series["R"][-1]
 
 
 def test_summary_is_written_in_place_on_a_full_disk(tmp_path, monkeypatch):

@@ -152,7 +152,9 @@ def test_checkpoint_round_trip(tmp_path, slab_fields):
     w.checkpoint(state)
     w.checkpoint({**state, "t": 2 / 3})  # replaced, not appended
     back = load_checkpoint(tmp_path)
-    assert back.keys() == {*state, "scene_hash"} and back["t"] == 2 / 3 and back["R"] == 0.7
+    kept = {"rows_series", "rows_diagnostics"}  # the copy of the CSV rows (none written yet)
+    assert back.keys() == {*state, "scene_hash", *kept} and back["t"] == 2 / 3 and back["R"] == 0.7
+    assert back["rows_series"].shape == (0, 7) and back["rows_diagnostics"].shape == (0, 5)
     assert isinstance(back["t"], float) and back["step"] == 12 and isinstance(back["step"], int)
     assert np.array_equal(back["x"], state["x"]) and back["ids"].dtype == state["ids"].dtype
     with pytest.raises(ValueError, match="numeric"):

@@ -224,6 +224,34 @@ def test_corrupt_checkpoint_is_one_line_naming_the_file(tmp_path, capsys, damage
     assert files_of(out) == before
 
 
+@pytest.mark.parametrize("damage", ["shortened p", "no X_prev", "no rows copy, series cut"])
+def test_checkpoint_that_does_not_fit_is_refused_touching_nothing(tmp_path, capsys, damage):
+    """Used to (issue 25): a checkpoint.npz with a shortened array or a missing key gave a
+    traceback and rewrote "interrupted" to "running". Now the one resume check refuses it
+    before a file is written (and a CSV cut before the checkpoint is refused when the
+    checkpoint keeps no copy of the rows, as older checkpoints do not)."""
+    out = tmp_path / "run"
+    run(quick_scene(), out, progress=False, observers=[StopAfter(10)])
+    ck = dict(load_checkpoint(out))
+    if damage == "shortened p":
+        ck["p"] = ck["p"][:-3]
+    elif damage == "no X_prev":
+        del ck["X_prev"]
+    else:
+        del ck["rows_series"], ck["rows_diagnostics"]
+        text = (out / "series.csv").read_text().splitlines(keepends=True)
+        (out / "series.csv").write_text("".join(text[:-1]))
+    np.savez(out / "checkpoint.npz", **ck)
+    before = files_of(out)
+    capsys.readouterr()
+    assert cli("--out", str(out), "--resume") == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert "cannot resume" in err, err
+    assert files_of(out) == before
+    assert load_run(out).summary["outcome"] == "interrupted"
+
+
 def test_resume_after_kill_9(tmp_path, reference):
     """Used to be untested: a run killed with SIGKILL (no clean stop, rows past the last
     checkpoint, summary "running") resumes to the uninterrupted series."""

@@ -430,13 +430,17 @@ class RunWriter:
 
         Args:
             summary: At least ``outcome`` (one of OUTCOMES); extra JSON-able keys are kept, and
-                given ``t_final``, ``steps``, ``wall_s`` override the writer's own.
+                given ``t_final``, ``steps``, ``wall_s`` override the writer's own, unless a
+                write failed: then the step count and the final values are those of the last
+                row written (what the files hold).
         """
         if self._finished:
             return
         if summary.get("outcome") not in OUTCOMES:
             raise ValueError(f"summary outcome = {summary.get('outcome')!r}: not in {OUTCOMES}")
         self._finished = True
+        if self._broken is not None:  # the files end before the run did: say what they hold
+            summary = {**summary, **self._as_written(summary)}
 
         def write() -> None:
             if self._files is not None:
@@ -445,6 +449,19 @@ class RunWriter:
 
         self._broken = None  # the final summary is still worth a try on a full disk
         self._on_root(write)
+
+    def _as_written(self, summary: Mapping[str, Any]) -> dict[str, Any]:
+        """The summary's step count and final values as of the last row written (a failed write
+        stopped the record before the run's last step)."""
+        rows = np.array(self._rows["series.csv"], dtype=float).reshape(-1, len(SERIES_COLUMNS))
+        fixed: dict[str, Any] = {"t_final": self.t_last, "steps": self.steps}
+        if self.steps:
+            col = dict(zip(SERIES_COLUMNS, rows.T, strict=True))
+            finals = {"R_final": "R", "Q_final": "Q", "p_b_final": "p_b", "b_min_final": "b_min"}
+            fixed.update({k: float(col[c][-1]) for k, c in finals.items() if k in summary})
+            if "b_min_smallest" in summary:
+                fixed["b_min_smallest"] = float(col["b_min"].min())
+        return fixed
 
     def abandon(self, message: str) -> None:
         """The process ends at once (a second signal during a step): on rank 0, cut the CSVs
