@@ -20,6 +20,7 @@ import argparse
 import contextlib
 import importlib
 import os
+import re
 import signal
 import sys
 
@@ -71,11 +72,19 @@ class BadArguments(Exception):
 
 class OneLineParser(argparse.ArgumentParser):
     """An argument parser whose refusals are one line (no usage block), like every other bad
-    input: ``femcell threshold: error: argument --rtol: must be a number > 0 and < 1, got
-    '0'`` (``--help`` shows the usage)."""
+    input: ``femcell threshold: error: --rtol = 0: must be a number > 0 and < 1`` (``--help``
+    shows the usage)."""
 
     def error(self, message: str):
+        checked = _CHECKED.match(message)  # an argument type's refusal (femcell.cli.arguments)
+        if checked:  # said as a scene key's is: "--rtol = 0: must be > 0 and < 1"
+            option, what, value = checked.groups()
+            message = f"{option} = {value}: must be {what}"
         raise BadArguments(self.prog, message)
+
+
+# "argument --rtol: must be a number > 0 and < 1, got '0'" (argparse's words around ours)
+_CHECKED = re.compile(r"^argument ([^:]+): must be (.*), got '(.*)'$", re.DOTALL)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -90,8 +90,13 @@ def like_key(dotted: str):
         value = finite(text)
         try:
             return float(check_value(dotted, value, spec))
-        except SceneError as exc:  # "bubble.Gamma = -1.0: must be >= 0 and <= 10000.0 (...)"
-            raise argparse.ArgumentTypeError(f"{exc} (as {dotted})") from None
+        except SceneError as exc:  # "bubble.Gamma = -1.0: must be >= 0 and <= 10000.0 (why)"
+            why = str(exc).split(": ", 1)[1].removeprefix("must be ")
+            bounds, _, reason = why.partition(" (")
+            reason = f" ({reason}" if reason else ""
+            raise argparse.ArgumentTypeError(
+                f"must be {bounds}, as {dotted}{reason}, got {text!r}"
+            ) from None
 
     parse.__name__ = f"like_{name}"
     return parse

@@ -31,7 +31,6 @@ written by the observer of :mod:`femcell.io.recorder`. ``load_checkpoint``, ``St
 
 from __future__ import annotations
 
-import csv
 import datetime
 import errno
 import io
@@ -51,6 +50,7 @@ from mpi4py import MPI
 from femcell import __version__
 from femcell.config.scene import Scene
 from femcell.config.units import si_summary
+from femcell.io.csv_rows import final_values, start_csv
 from femcell.io.durable import (
     OutputError,
     RowFiles,
@@ -88,34 +88,6 @@ def _finite(what: str, value: Any) -> None:
 
 def _now() -> str:
     return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-
-
-def _row_text(values: Sequence[float], int_column: int | None = None) -> str:
-    """One CSV row as the writer writes it (``repr``: the floats round-trip exactly)."""
-    cells = [repr(float(v)) for v in values]
-    if int_column is not None:
-        cells[int_column] = str(int(values[int_column]))
-    return ",".join(cells) + "\n"
-
-
-def _start_csv(
-    path: Path, columns: Sequence[str], t_resume: float | None, kept: np.ndarray | None = None
-) -> None:
-    """A new CSV file with its header, or (resuming) the old one cut to whole rows <= t_resume,
-    or rewritten from ``kept`` (the checkpoint's copy of its rows)."""
-    if kept is not None:
-        its = columns.index("newton_its") if "newton_its" in columns else None
-        text = ",".join(columns) + "\n" + "".join(_row_text(row, its) for row in kept)
-        replace_atomically(path, text.encode())
-    elif t_resume is not None and path.is_file():
-        header, rows = complete_rows(path)
-        buf = io.StringIO()
-        csv.writer(buf, lineterminator="\n").writerows(
-            [header, *(r for r in rows if float(r[0]) <= t_resume)]
-        )
-        replace_atomically(path, buf.getvalue().encode())
-    else:
-        replace_atomically(path, (",".join(columns) + "\n").encode())
 
 
 class RunWriter:
@@ -234,7 +206,7 @@ class RunWriter:
         replace_atomically(self.dir / SCENE_FILE, self.scene_toml.encode())
         self._open_profiles()
         for name, columns in csvs.items():
-            _start_csv(self.dir / name, columns, t_res, self._kept.get(name))
+            start_csv(self.dir / name, columns, t_res, self._kept.get(name))
         self._files = RowFiles([self.dir / name for name in csvs])
         self._csv_bytes = [(self.dir / name).stat().st_size for name in csvs]  # whole rows
         if t_res is not None:
@@ -453,15 +425,8 @@ class RunWriter:
     def _as_written(self, summary: Mapping[str, Any]) -> dict[str, Any]:
         """The summary's step count and final values as of the last row written (a failed write
         stopped the record before the run's last step)."""
-        rows = np.array(self._rows["series.csv"], dtype=float).reshape(-1, len(SERIES_COLUMNS))
-        fixed: dict[str, Any] = {"t_final": self.t_last, "steps": self.steps}
-        if self.steps:
-            col = dict(zip(SERIES_COLUMNS, rows.T, strict=True))
-            finals = {"R_final": "R", "Q_final": "Q", "p_b_final": "p_b", "b_min_final": "b_min"}
-            fixed.update({k: float(col[c][-1]) for k, c in finals.items() if k in summary})
-            if "b_min_smallest" in summary:
-                fixed["b_min_smallest"] = float(col["b_min"].min())
-        return fixed
+        fixed = {"t_final": self.t_last, "steps": self.steps}
+        return {**fixed, **final_values(self._rows["series.csv"], summary)}
 
     def abandon(self, message: str) -> None:
         """The process ends at once (a second signal during a step): on rank 0, cut the CSVs

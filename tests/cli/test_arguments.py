@@ -52,9 +52,11 @@ def test_unwritable_folder_is_refused():
         arguments.out_dir("/proc/femcell-out")
 
 
-def test_argparse_refusals_are_one_line(capsys):
+def test_argparse_refusals_are_one_line(tmp_path, capsys):
     """Used to: argparse printed its usage block before the error (three lines or more)."""
-    assert main(["export", "x", "--format", "stl"]) == 2
+    for name in arguments.RUN_MARKERS:  # a run directory, so that --format is what is refused
+        (tmp_path / name).write_text("")
+    assert main(["export", str(tmp_path), "--format", "stl"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("femcell export: error: argument --format: invalid choice: 'stl'")
     assert len(err.splitlines()) == 1
