@@ -79,7 +79,7 @@ class OneLineParser(argparse.ArgumentParser):
         checked = _CHECKED.match(message)  # an argument type's refusal (femcell.cli.arguments)
         if checked:  # said as a scene key's is: "--rtol = 0: must be > 0 and < 1"
             option, what, value = checked.groups()
-            message = f"{option} = {value}: must be {what}"
+            message = f"{option} = {value or repr(value)}: must be {what}"
         raise BadArguments(self.prog, message)
 
 

@@ -50,7 +50,7 @@ from mpi4py import MPI
 from femcell import __version__
 from femcell.config.scene import Scene
 from femcell.config.units import si_summary
-from femcell.io.csv_rows import final_values, start_csv
+from femcell.io.csv_rows import FINALS, final_values, start_csv
 from femcell.io.durable import (
     OutputError,
     RowFiles,
@@ -440,7 +440,9 @@ class RunWriter:
             names = ("series.csv", "diagnostics.csv")
             for name, size in zip(names, getattr(self, "_csv_bytes", ()), strict=False):
                 os.truncate(self.dir / name, size)
-            self._write_summary({"outcome": "interrupted", "message": message})
+            every = dict.fromkeys([*FINALS, "b_min_smallest"])  # as of the last row kept
+            finals = final_values(self._rows["series.csv"][: self.steps], every)
+            self._write_summary({"outcome": "interrupted", "message": message, **finals})
         except Exception:  # noqa: BLE001 (last words: nothing is left to report to)
             pass
 
