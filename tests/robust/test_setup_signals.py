@@ -45,8 +45,10 @@ def stop_in_setup(tmp_path: Path, body: str) -> tuple[int, str, float]:
     assert proc.stdout.readline().strip() == "SETUP"
     sent = time.monotonic()
     proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=60)  # the process itself (a child it left may hold the pipes a while)
+    waited = time.monotonic() - sent
     _, err = proc.communicate(timeout=60)
-    return proc.returncode, err, time.monotonic() - sent
+    return proc.returncode, err, waited
 
 
 def test_sigterm_in_a_python_set_up_stops_at_once(tmp_path):
@@ -60,7 +62,7 @@ def test_sigterm_in_a_set_up_inside_c_code_stops_at_once(tmp_path):
     """libc's system() waits in C (retrying on the signal) with the GIL released, as gmsh's
     meshing does (ctypes): no Python handler runs until it returns; the watcher thread ends the
     process after the grace second."""
-    body = "import ctypes; ctypes.CDLL(None).system(b'sleep 20 >/dev/null 2>&1')"
+    body = "import ctypes; ctypes.CDLL(None).system(b'exec >/dev/null 2>&1; sleep 20')"
     code, err, waited = stop_in_setup(tmp_path, body)
     assert code == 143 and waited < 10, (code, waited, err)
     assert err.strip() == "femcell run: interrupted by SIGTERM during set-up; no step taken"
