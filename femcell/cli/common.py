@@ -28,8 +28,13 @@ def scene_from_args(args):
 def runnable(scene):
     """``scene``, once PETSc has accepted its ``[numerics.petsc]`` options (a
     :class:`~femcell.config.validation.SceneError` naming the option otherwise): asked by the
-    commands that solve, before they build anything."""
-    from ..coupling.petsc_check import check_petsc_options
+    commands that solve, before they build anything. Not again inside a worker pool (its
+    parent asked before it launched the pool, whose ranks start PETSc on their own
+    COMM_SELF: PETSc started here would wait for the other ranks)."""
+    from ..studies.sweep import in_pool
 
-    check_petsc_options(scene.numerics.petsc)
+    if not in_pool():
+        from ..coupling.petsc_check import check_petsc_options
+
+        check_petsc_options(scene.numerics.petsc)
     return scene
