@@ -4,8 +4,11 @@ Every command validates its input before any solver starts, so a bad scene or op
 one-line error naming the field, never in a traceback from PETSc. Exit status: 0 success, 2 bad
 input (a :class:`~femcell.config.validation.SceneError`, raised before any solver starts), 1 a run
 that failed (any other error, or a run whose outcome is "failed"), reported with its message;
-``FEMCELL_DEBUG=1`` shows the traceback instead. Results go to ``--out``; progress goes to
-stderr; machine-readable answers (threshold) go to stdout as JSON.
+``FEMCELL_DEBUG=1`` shows the traceback instead. Ctrl-C (SIGINT) before a run has begun
+stepping ends the command with one line and status 130 (a run that steps stops between steps,
+see ``femcell run``); a reader that closes stdout early (``femcell show x | head -1``) ends it
+quietly with status 141 (128 + SIGPIPE), as Unix tools do. Results go to ``--out``; progress
+goes to stderr; machine-readable answers (threshold) go to stdout as JSON.
 
 Each command lives in a module of this package with a ``register(subparsers)`` function; adding
 a command is a new module and one entry in ``COMMANDS``.
@@ -14,11 +17,22 @@ a command is a new module and one entry in ``COMMANDS``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import re
+import signal
 import sys
 
-__all__ = ["main", "build_parser", "COMMANDS", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT"]
+__all__ = [
+    "main",
+    "build_parser",
+    "COMMANDS",
+    "EXIT_OK",
+    "EXIT_FAILED",
+    "EXIT_BAD_INPUT",
+    "SetupInterrupted",
+]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 COMMANDS = (
@@ -35,8 +49,46 @@ COMMANDS = (
 )
 
 
+class SetupInterrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM before a run steps (while femcell imports, checks or sets up);
+    ``signum`` says which. The command ends with one line and 128 + signum."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _interrupt(signum, frame):
+    raise SetupInterrupted(signum)
+
+
+class BadArguments(Exception):
+    """An argument argparse refused: ``prog`` and its message."""
+
+    def __init__(self, prog: str, message: str):
+        super().__init__(message)
+        self.prog = prog
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose refusals are one line (no usage block), like every other bad
+    input: ``femcell threshold: error: --rtol = 0: must be a number > 0 and < 1`` (``--help``
+    shows the usage)."""
+
+    def error(self, message: str):
+        checked = _CHECKED.match(message)  # an argument type's refusal (femcell.cli.arguments)
+        if checked:  # said as a scene key's is: "--rtol = 0: must be > 0 and < 1"
+            option, what, value = checked.groups()
+            message = f"{option} = {value or repr(value)}: must be {what}"
+        raise BadArguments(self.prog, message)
+
+
+# "argument --rtol: must be a number > 0 and < 1, got '0'" (argparse's words around ours)
+_CHECKED = re.compile(r"^argument ([^:]+): must be (.*), got '(.*)'$", re.DOTALL)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="femcell", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="femcell", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
         importlib.import_module(f".{name}", __name__).register(sub)
@@ -45,9 +97,41 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns its exit status (see the module docstring)."""
+    # SIGTERM like Ctrl-C until a run takes the signals over (femcell.cli.signals): one line,
+    # not a silent death, while the imports and the checks run
+    previous = None
+    if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
+        with contextlib.suppress(ValueError):  # not the main thread: leave it
+            previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        code = _main(argv)
+        sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
+        return code
+    except KeyboardInterrupt as exc:
+        if os.environ.get("FEMCELL_DEBUG"):
+            raise
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(f"femcell: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+        return 128 + signum
+    except BrokenPipeError:
+        # the reader went away: say nothing (it asked for no more), and keep the interpreter
+        # from reporting the unflushed stdout at exit
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: list[str] | None) -> int:
     from ..config.validation import SceneError
 
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except BadArguments as exc:
+        print(f"{exc.prog}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     args.argv = list(sys.argv[1:] if argv is None else argv)
     from ..io.progress import quiet_compilers
 
@@ -59,6 +143,8 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"femcell {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        raise  # not a failure of the command: main ends it quietly
     except Exception as exc:  # the run itself failed: its message, without the traceback
         if os.environ.get("FEMCELL_DEBUG"):
             raise

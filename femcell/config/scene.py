@@ -19,6 +19,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..fem.mesh_budget import check_scene
 from .schema import (
     SECTIONS,
     TOP_KEYS,
@@ -73,6 +74,12 @@ class Scene:
                     f"bubble.Rinit = {self.bubble.Rinit!r}: must be > 0 and"
                     f" < cell.Rout - stopping.escape_gap = {limit!r}"
                 )
+        if self.stopping.t_end < self.numerics.dt_min:
+            raise SceneError(
+                f"stopping.t_end = {self.stopping.t_end!r}: must be >= numerics.dt_min ="
+                f" {self.numerics.dt_min!r}"
+            )
+        check_scene(self)  # refuses a mesh too large for memory, before any work
 
     @property
     def two_phase(self) -> bool:
@@ -258,7 +265,13 @@ def physical_scene_from_dict(d: Mapping[str, Any]) -> PhysicalScene:
                 " give one or the other"
             )
         given[key] = value
-    scene = Scene.from_dict(sections)
+    try:
+        scene = Scene.from_dict(sections)
+    except SceneError as exc:  # a value the table determines: say so
+        derived = [k for k in phys.scene_values() if str(exc).startswith(f"{k} = ")]
+        if derived:
+            raise SceneError(f"{exc} ({derived[0]} follows from the [physical] table)") from None
+        raise
     values = {f.name: getattr(scene, f.name) for f in dataclasses.fields(Scene)}
     return PhysicalScene(**values, physical=phys)
 
