@@ -2,7 +2,12 @@
 
 * no function or method in ``femcell/`` is longer than :data:`MAX_FUNCTION_LINES` lines;
 * no module uses another module's leading-underscore names: neither ``from m import _name``
-  nor ``m._name`` on an imported femcell module (what two modules share is public).
+  nor ``m._name`` on an imported femcell module (what two modules share is public);
+* no module is longer than :data:`MAX_MODULE_LINES` lines;
+* no two modules import each other, directly or around a longer loop: the graph of every import
+  statement (at module level, inside functions and under ``if TYPE_CHECKING``, absolute or
+  relative, and ``importlib.import_module`` of a literal name) has no cycle. Data flow one way;
+  an import deferred into a function hides a cycle from Python, not from the design.
 
 Each test lists every offender in one message, so one run shows all that is left to do.
 """
@@ -15,6 +20,7 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "femcell"
 MAX_FUNCTION_LINES = 80
+MAX_MODULE_LINES = 500
 
 
 def modules() -> list[tuple[Path, ast.Module]]:
@@ -107,6 +113,140 @@ def private_uses() -> list[str]:
     return found
 
 
+def module_name(path: Path) -> str:
+    """The dotted name of the module in ``path`` (a package's ``__init__``: the package)."""
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def nearest_module(dotted: str) -> str | None:
+    """The femcell module that importing ``dotted`` names: itself, or the module ``dotted`` is
+    an attribute of (``femcell.fem.mesh.MeshParams`` -> ``femcell.fem.mesh``); None outside."""
+    while dotted:
+        if is_femcell_module(dotted):
+            return dotted
+        dotted = dotted.rpartition(".")[0]
+    return None
+
+
+def imported_names(path: Path, node: ast.AST) -> list[str]:
+    """The dotted names one syntax node imports (empty when it is not an import)."""
+    if isinstance(node, ast.Import):
+        return [a.name for a in node.names]
+    if isinstance(node, ast.ImportFrom):
+        source = resolve(path, node.module, node.level)
+        # ``from pkg import sub`` imports the submodule; ``from mod import name``, the module
+        return [
+            f"{source}.{a.name}" if is_femcell_module(f"{source}.{a.name}") else source
+            for a in node.names
+        ]
+    if (  # importlib.import_module("femcell.x") or ("..x", package) with a literal name
+        isinstance(node, ast.Call)
+        and isinstance(node.func, ast.Attribute)
+        and node.func.attr == "import_module"
+        and node.args
+        and isinstance(node.args[0], ast.Constant)
+        and isinstance(node.args[0].value, str)
+    ):
+        name = node.args[0].value
+        level = len(name) - len(name.lstrip("."))
+        return [resolve(path, name[level:] or None, level)] if level else [name]
+    return []
+
+
+def import_graph() -> dict[str, dict[str, int]]:
+    """Module -> {imported femcell module: line of the first import of it}, for every module."""
+    graph = {}
+    for path, tree in modules():
+        here = module_name(path)
+        edges = graph.setdefault(here, {})
+        for node in ast.walk(tree):
+            for name in imported_names(path, node):
+                target = nearest_module(name)
+                if target is not None and target != here:
+                    edges[target] = min(edges.get(target, node.lineno), node.lineno)
+    return graph
+
+
+def strongly_connected(graph: dict[str, dict[str, int]]) -> list[list[str]]:
+    """The groups of two or more modules that all reach each other (Tarjan, without recursion)."""
+    index, low, on_stack, stack, groups = {}, {}, set(), [], []
+    for root in sorted(graph):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, successors = work[-1]
+            for nxt in successors:
+                if nxt not in index:
+                    index[nxt] = low[nxt] = len(index)
+                    stack.append(nxt)
+                    on_stack.add(nxt)
+                    work.append((nxt, iter(sorted(graph.get(nxt, ())))))
+                    break
+                if nxt in on_stack:
+                    low[node] = min(low[node], index[nxt])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
+                if low[node] == index[node]:
+                    group = []
+                    while True:
+                        member = stack.pop()
+                        on_stack.discard(member)
+                        group.append(member)
+                        if member == node:
+                            break
+                    if len(group) > 1:
+                        groups.append(sorted(group))
+    return sorted(groups)
+
+
+def shortest_loop(graph: dict[str, dict[str, int]], group: list[str]) -> list[str]:
+    """A shortest import loop from the group's first module back to itself, inside the group."""
+    start, members = group[0], set(group)
+    came_from, frontier = {start: None}, [start]
+    while frontier:
+        following = []
+        for node in frontier:
+            for nxt in sorted(graph[node]):
+                if nxt == start:
+                    path = [node]
+                    while came_from[path[-1]] is not None:
+                        path.append(came_from[path[-1]])
+                    return [*reversed(path), start]
+                if nxt in members and nxt not in came_from:
+                    came_from[nxt] = node
+                    following.append(nxt)
+        frontier = following
+    raise AssertionError(f"{group} is not strongly connected")
+
+
+def import_cycles() -> list[str]:
+    """Each cycle of the import graph: its modules, then one loop through them, each step as
+    ``module:line`` (the line of that module that imports the next one)."""
+    graph = import_graph()
+    found = []
+    for group in strongly_connected(graph):
+        loop = shortest_loop(graph, group)
+        steps = [f"{a}:{graph[a][b]}" for a, b in zip(loop, loop[1:])]
+        found.append(f"{' <-> '.join(group)}: {' -> '.join([*steps, loop[-1]])}")
+    return found
+
+
+def long_modules() -> list[str]:
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        n = len(path.read_text().splitlines())
+        if n > MAX_MODULE_LINES:
+            found.append(f"{path.relative_to(PACKAGE.parent)} ({n})")
+    return found
+
+
 def test_no_function_longer_than_80_lines():
     offenders = long_functions()
     assert not offenders, (
@@ -120,6 +260,22 @@ def test_no_module_uses_another_modules_private_names():
     assert not offenders, (
         f"{len(offenders)} use(s) of another module's underscore names:\n  "
         + "\n  ".join(offenders)
+    )
+
+
+def test_no_module_longer_than_500_lines():
+    offenders = long_modules()
+    assert not offenders, (
+        f"{len(offenders)} module(s) longer than {MAX_MODULE_LINES} lines:\n  "
+        + "\n  ".join(offenders)
+    )
+
+
+def test_no_import_cycle():
+    cycles = import_cycles()
+    assert not cycles, (
+        f"{len(cycles)} import cycle(s) (modules that reach each other, then one loop):\n  "
+        + "\n  ".join(cycles)
     )
 
 
@@ -141,3 +297,40 @@ def test_the_checks_find_what_they_look_for(tmp_path, monkeypatch):
         "femcell/sub/b.py:4 uses femcell.sub.a._x",
         "femcell/sub/b.py:4 uses femcell.sub.a._x",
     ]
+
+
+def test_the_cycle_and_length_checks_find_what_they_look_for(tmp_path, monkeypatch):
+    """A loop of four modules (through a function-level import, a relative import of a name, an
+    absolute module import and a two-dot import under TYPE_CHECKING), a pair tied through
+    ``importlib.import_module`` and ``from . import``, a one-way import that is no cycle, and a
+    501-line module next to a 500-line one."""
+    assert "femcell.fem.mesh" in import_graph()["femcell.fem.slab"]  # the real package is read
+    pkg = tmp_path / "femcell"
+    files = {
+        "__init__.py": "",
+        "sub/__init__.py": "",
+        "sub/a.py": "def f():\n    from femcell.sub import b\n",
+        "sub/b.py": "import numpy\nfrom .c import thing\n",
+        "sub/c.py": "import femcell.other.d\nthing = 1\n",
+        "other/__init__.py": "",
+        "other/d.py": (
+            "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from ..sub.a import f\n"
+        ),
+        "e.py": "import importlib\n\nimportlib.import_module('femcell.f')\n",
+        "f.py": "from . import e\n",
+        "g.py": "from femcell.sub.a import f\nfrom femcell import sub\n",
+        "long.py": "x = 1\n" * 501,
+        "fits.py": "x = 1\n" * 500,
+    }
+    for name, text in files.items():
+        (pkg / name).parent.mkdir(parents=True, exist_ok=True)
+        (pkg / name).write_text(text)
+    monkeypatch.setattr(sys.modules[__name__], "PACKAGE", pkg)
+    assert import_graph()["femcell.g"] == {"femcell.sub.a": 1, "femcell.sub": 2}
+    assert import_cycles() == [
+        "femcell.e <-> femcell.f: femcell.e:3 -> femcell.f:1 -> femcell.e",
+        "femcell.other.d <-> femcell.sub.a <-> femcell.sub.b <-> femcell.sub.c: "
+        "femcell.other.d:3 -> femcell.sub.a:2 -> femcell.sub.b:2 -> femcell.sub.c:1 "
+        "-> femcell.other.d",
+    ]
+    assert long_modules() == ["femcell/long.py (501)"]
