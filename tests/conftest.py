@@ -8,6 +8,7 @@ a serial pytest does not collect them (``tests/test_mpi.py`` launches them inste
 from __future__ import annotations
 
 import os
+import sys
 
 # One BLAS thread, as `make test` (and every MPI rank) runs: a plain `pytest` on a 2-core machine
 # would otherwise let OpenBLAS split its kernels over two threads, whose different summation
@@ -27,6 +28,15 @@ from femcell.fem.mesh import AXIS, BOTTOM, RIM, TOP
 
 ROOT = Path(__file__).resolve().parents[1]
 collect_ignore = [] if MPI.COMM_WORLD.size > 1 else ["mpi"]
+
+# Test modules share helpers by importing one another by basename (test_bdf2 and test_nu use
+# tests/physics/test_film's, tests/mpi/test_output_mpi tests/io/test_output's). pytest puts a
+# test file's folder on sys.path only once it collects a file there, so a run of one file (or of
+# tests/mpi alone) would not find them: these folders are importable whatever a run collects.
+# Basenames are unique across the suite, so nothing is shadowed.
+for _folder in ("physics", "io"):
+    if str(ROOT / "tests" / _folder) not in sys.path:
+        sys.path.append(str(ROOT / "tests" / _folder))
 
 
 def rectangle(Rout: float, nr: int, nz: int, comm=MPI.COMM_WORLD):

@@ -33,7 +33,7 @@ from femcell.fem.mesh import (
     create_mesh,
 )
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PARAMS = MeshParams(Rout=4.0, h_surface=0.1, h_max=0.4)
 
 

@@ -25,9 +25,9 @@ import femcell
 HERE = Path(__file__).resolve().parent
 COLUMNS = ("t", "R", "Rdot", "p_b", "Q", "b_min", "r_bmin", "dt", "its")
 # The stored series were made with the Schur LU refactored every Newton iteration, the default
-# until "schur-kept" (which agrees to solver tolerance, tests/test_stepping.py, but the step
-# control and the round-off stopping test of Newton lift that above 1e-10 in Rdot, dt and the
-# iteration count of single steps): the golden runs name it, so the stored series stay the
+# until "schur-kept" (which agrees to solver tolerance, tests/stepping/test_stepping.py, but the
+# step control and the round-off stopping test of Newton lift that above 1e-10 in Rdot, dt and
+# the iteration count of single steps): the golden runs name it, so the stored series stay the
 # reference.
 OVERRIDES = ("numerics.h_surface=0.2", "numerics.solver='schur'")
 #: The integrator of each golden set and the folder of its files. The files in ``HERE`` are

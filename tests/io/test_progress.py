@@ -12,7 +12,7 @@ import pytest
 
 from femcell.io.progress import ProgressBar
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_bar_shows_t_against_t_end_and_the_step_numbers():
