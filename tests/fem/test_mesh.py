@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -198,6 +199,42 @@ def test_params_share_the_scene_defaults_and_ranges():
             MeshParams(Rout=4.0, **{key: value})
 
 
+def test_mesh_key_is_stable_and_tells_every_mesh_apart(monkeypatch):
+    """The cache key is 12 lowercase hex digits (it names the cached file); equal parameters give
+    it again in a fresh interpreter with another hash seed; each parameter the mesh depends on,
+    and the mesher's revision, changes it."""
+    from femcell.fem import mesh as mesh_module
+
+    key = PARAMS.key()
+    assert re.fullmatch(r"[0-9a-f]{12}", key), key
+    fields = dataclasses.asdict(PARAMS)
+    code = f"from femcell.fem.mesh import MeshParams; print(MeshParams(**{fields!r}).key())"
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PRTE_"))}
+    env.update(
+        PYTHONHASHSEED="4321", PYTHONPATH=os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")])
+    )
+    fresh = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert fresh.returncode == 0, fresh.stderr[-2000:]
+    assert fresh.stdout.split()[-1] == key
+    changes = [
+        {"Rout": 4.5},
+        {"h_surface": 0.09},
+        {"growth": 1.3},
+        {"h_max": 0.5},
+        {"h_rim": 0.02},
+        {"h_corner": 0.001},
+        {"h_axis": 0.05},
+        {"bottom_points": (1.0,)},
+        {"bands": ((0.0, 1.0, 0.02),)},
+        {"surface_layer": 0.1},
+        {"surface_layer": 0.1, "layer_band": (0.0, 2.0)},
+    ]
+    keys = {dataclasses.replace(PARAMS, **change).key() for change in changes}
+    assert len(keys | {key}) == len(changes) + 1
+    monkeypatch.setattr(mesh_module, "_REVISION", mesh_module._REVISION + 1)
+    assert PARAMS.key() not in keys | {key}
+
+
 def test_params_frozen_normalised_and_key():
     p = MeshParams(Rout=4, bottom_points=[3.0, 1.0, 3.0], bands=[(2, 3, 0.01), [0, 1, 0.02]])
     assert p.Rout == 4.0 and isinstance(p.Rout, float)
@@ -209,7 +246,7 @@ def test_params_frozen_normalised_and_key():
     assert p.key() == MeshParams(Rout=4.0, bottom_points=(1.0, 3.0), bands=p.bands).key()
     assert p.key() == dataclasses.replace(p, h_rim=0.025, h_axis=0.1).key()  # resolved defaults
     assert p.key() != dataclasses.replace(p, growth=1.3).key()
-    assert len(p.key()) == 12 and int(p.key(), 16) >= 0
+    assert re.fullmatch(r"[0-9a-f]{12}", p.key()), p.key()
 
 
 def test_cache_round_trip(tmp_path):
