@@ -299,6 +299,9 @@ class Cell(Section):
         r_inlet: Needle radius for single-phase injection; the pressure is uniform inside it.
         nu: Poisson's ratio of the slab; 0.5 (the paper's incompressible elastomer) or less
             (a compressible one, 0 <= nu <= 0.5).
+        rigid: A rigid cell (w = 0: no slab, no mesh; the classical Hele-Shaw cell), the
+            baseline of the azimuthal stability analysis (:mod:`femcell.stability`) and a fast
+            model of its own (:mod:`femcell.coupling.rigid`); axisymmetric only.
     """
 
     _section: ClassVar[str] = "cell"
@@ -306,10 +309,13 @@ class Cell(Section):
     geometry: str = setting("axisymmetric", str, choices=GEOMETRIES)
     r_inlet: float = setting(0.05, gt=0)
     nu: float = setting(0.5, ge=0, le=0.5)
+    rigid: bool = setting(False, bool)
 
     def _check(self) -> None:
         if self.r_inlet >= 0.5 * self.Rout:
             self._fail("r_inlet", f"must be < 0.5 * cell.Rout = {0.5 * self.Rout!r}")
+        if self.rigid and self.geometry != "axisymmetric":
+            self._fail("rigid", "a rigid cell is axisymmetric only (cell.geometry)")
 
 
 @dataclass(frozen=True)

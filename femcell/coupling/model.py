@@ -5,7 +5,10 @@ conditions, no singular subtraction, no gas law beyond Q = Q0); a two-phase scen
 surface tension gets no singular subtraction (its pressure has no jump); only compressible
 injection laws look at p_a. A compressible slab (``cell.nu`` < 1/2) books the change of the
 whole gap's volume in the injection law and carries the pressure step at the front without the
-singular subtraction (the subtracted local solution is the incompressible one).
+singular subtraction (the subtracted local solution is the incompressible one). A rigid cell
+(``cell.rigid``) is none of these: :meth:`Model.from_scene` hands it to
+:class:`femcell.coupling.rigid.RigidModel`, and the finite-element stack (dolfinx, gmsh) is
+imported only where a slab is built, so a rigid run never loads it.
 """
 
 from __future__ import annotations
@@ -14,29 +17,33 @@ import math
 import time
 from dataclasses import dataclass
 
-import dolfinx
+from typing import TYPE_CHECKING
+
 import numpy as np
 from mpi4py import MPI
 
 from ..config.scene import Scene
-from ..fem import compat
 from ..fem.line import p2_basis_derivative
-from ..fem.mesh import DEFAULT_CACHE, MeshParams, create_mesh
-from ..fem.slab import Slab
-from ..physics.film import Film
 from ..physics.front import BubbleClosure, InletClosure, QuasiSteadyClosure, film_factor
 from ..physics.gas import injection_law
-from ..physics.singular import RHO_MAX
 from ..physics.state import CoupledState, Scalars
-from .problem import CoupledProblem
+
+if TYPE_CHECKING:  # the finite-element stack: imported where a slab is built (module docstring)
+    from ..fem.mesh import MeshParams
+    from ..fem.slab import Slab
+    from ..physics.film import Film
+    from .problem import CoupledProblem
 
 __all__ = ["Model", "band_for", "band_moves", "front_band_width", "mesh_params"]
 
 #: Band ends are multiples of this (slab thicknesses), so that runs reuse cached band meshes.
 BAND_QUANTUM = 0.5
+#: The cut-off radius of the singular subtraction, femcell.physics.singular.RHO_MAX (that module
+#: loads dolfinx; tests/stability/test_rigid_cell.py checks the two agree).
+CUTOFF_RADIUS = 0.5
 #: Room kept behind the front in a new band: the cut-off zone and one quantum (fronts retreat
 #: too, and the zone must stay inside until the next rebuild).
-BAND_BEHIND = RHO_MAX + BAND_QUANTUM
+BAND_BEHIND = CUTOFF_RADIUS + BAND_QUANTUM
 #: A band is rebuilt once the front is within RHO_MAX + margin of one of its inner ends; the
 #: margin is at least this, and twice the last step's move (the next step may be as long).
 BAND_MARGIN = 0.25
@@ -68,7 +75,7 @@ def band_for(scene: Scene, R: float) -> tuple[float, float]:
 def band_moves(scene: Scene, band: tuple[float, float], R: float, dR: float) -> bool:
     """Whether the front at R, moved by dR in the last step, is too close to an inner end of
     ``band`` (an end at the axis or the rim never needs to move)."""
-    need = RHO_MAX + max(BAND_MARGIN, 2 * abs(dR))
+    need = CUTOFF_RADIUS + max(BAND_MARGIN, 2 * abs(dR))
     r0, r1 = band
     return (r0 > 0.0 and R - r0 < need) or (r1 < scene.cell.Rout and r1 - R < need)
 
@@ -76,6 +83,8 @@ def band_moves(scene: Scene, band: tuple[float, float], R: float, dR: float) -> 
 def mesh_params(scene: Scene, band: tuple[float, float] | None = None) -> MeshParams:
     """The slab mesh a scene asks for; ``band``: the surface layer only over r in that band
     (a scene with a front band, :func:`front_band_width`)."""
+    from ..fem.mesh import MeshParams
+
     num = scene.numerics
     extra = {}
     if not scene.two_phase:
@@ -84,7 +93,7 @@ def mesh_params(scene: Scene, band: tuple[float, float] | None = None) -> MeshPa
             bottom_points=(scene.cell.r_inlet,), h_axis=min(num.h_surface, scene.cell.r_inlet)
         )
     if has_jump(scene) and num.singular_subtraction:
-        extra.update(surface_layer=RHO_MAX)  # resolve the cut-off zone of the subtraction
+        extra.update(surface_layer=CUTOFF_RADIUS)  # resolve the cut-off zone of the subtraction
         extra.update(layer_band=band)
     return MeshParams.from_numerics(num, scene.cell.Rout, **extra)
 
@@ -100,14 +109,14 @@ class Model:
     setup_s: dict
     #: (r0, r1) of the surface layer that follows the front, None: no band (the whole surface).
     band: tuple[float, float] | None = None
-    cache_dir: object = DEFAULT_CACHE  # the mesh cache, for rebuilds on a moved band
+    cache_dir: object = "default"  # the mesh cache, for rebuilds on a moved band
 
     @classmethod
     def from_scene(
         cls,
         scene: Scene,
         comm: MPI.Comm = MPI.COMM_WORLD,
-        cache_dir=DEFAULT_CACHE,
+        cache_dir="default",
         closure=None,
         quasi_steady: bool = False,
         slab: Slab | None = None,
@@ -118,8 +127,22 @@ class Model:
         Passing the ``slab`` of an earlier model reuses its factorisation and compliance when
         the scene asks for the same mesh and geometry (parameter studies). A scene with a
         front band (:func:`front_band_width`) gets ``band``, default the band around the
-        initial front (:func:`band_for`); other scenes ignore it.
+        initial front (:func:`band_for`); other scenes ignore it. ``cache_dir`` "default" is
+        femcell.fem.mesh.DEFAULT_CACHE. A rigid cell (``cell.rigid``) gets its
+        :class:`~femcell.coupling.rigid.RigidModel` (no mesh, no slab).
         """
+        if scene.cell.rigid:
+            from .rigid import RigidModel
+
+            return RigidModel.from_scene(scene, comm)
+        from ..fem.mesh import DEFAULT_CACHE, create_mesh
+        from ..fem.slab import Slab
+        from ..physics.film import Film
+        from ..physics.singular import RHO_MAX
+        from .problem import CoupledProblem
+
+        if isinstance(cache_dir, str) and cache_dir == "default":
+            cache_dir = DEFAULT_CACHE
         timings = {}
         t0 = time.perf_counter()
         closure = closure or default_closure(scene)
@@ -200,6 +223,10 @@ class Model:
 
     def slab_fields(self, X):
         """(u, p_s) Functions of the slab for output, singular part included."""
+        import dolfinx
+
+        from ..fem import compat
+
         problem = self.problem
         x, y = problem.slab_part(X)
         u, p = self.slab.displacement(x)

@@ -17,8 +17,6 @@ table are set under the problem's options prefix while the SNES reads its option
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from petsc4py import PETSc
 
@@ -26,6 +24,7 @@ from ..fem.slab import Slab
 from ..physics.film import Film, FilmEvaluation
 from ..physics.singular import SingularForcing
 from ..physics.state import CoupledState
+from .convergence import ConvergenceFailure, SolveInfo
 from .solvers import SOLVERS, Linearisation, make_solver
 
 __all__ = ["CoupledProblem", "SolveInfo", "ConvergenceFailure"]
@@ -39,23 +38,6 @@ _REASONS = {
     for k in dir(PETSc.SNES.ConvergedReason)
     if not k.startswith("_")
 }
-
-
-class ConvergenceFailure(RuntimeError):
-    """Newton did not converge; ``reason`` is the PETSc converged reason name."""
-
-    def __init__(self, reason: str, iterations: int, detail: str = ""):
-        self.reason, self.iterations = reason, iterations
-        super().__init__(
-            f"SNES {reason} after {iterations} iterations{': ' + detail if detail else ''}"
-        )
-
-
-@dataclass
-class SolveInfo:
-    iterations: int
-    reason: str
-    residual_norm: float
 
 
 class CoupledProblem:

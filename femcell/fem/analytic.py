@@ -22,6 +22,20 @@ i.e. W'''(0) - 3 k^2 W'(0) = k^2. The surface deflection per unit load is W(0) =
 *transfer function* of the layer; for small k it tends to k^2/3, the long-wave law
 w = -(1/3) lap p.
 
+Azimuthal modes
+---------------
+In three dimensions the same separation holds with any horizontal Helmholtz eigenfunction
+phi(x, y), lap_H phi = -k^2 phi: u_z = W(z) phi, u_H = (U(z) / k) grad_H phi, p_s = P(z) phi.
+The three ODEs and four boundary conditions above are unchanged (only lap_H phi = -k^2 phi
+and div_H grad_H phi = lap_H phi enter), so the transfer function is the same for every
+eigenfunction. With phi = J_n(kr) cos(n theta) (the load of azimuthal mode n):
+
+    u_z = W(z) J_n(kr) cos(n theta),   u_r = U(z) J_n'(kr) cos(n theta),
+    u_theta = -U(z) n J_n(kr) / (kr) sin(n theta),
+
+and the deflection is W(0) J_n(kr) = layer_transfer(k) J_n(kr) for every n (n = 0 is the
+axisymmetric J0 load). :func:`layer_deflection` takes the mode.
+
 Compressible layer (Poisson ratio nu < 1/2)
 -------------------------------------------
 With -grad p_s + lap u + grad div u = 0 and p_s = -lambda div u, lambda = 2 nu / (1 - 2 nu), the
@@ -107,10 +121,14 @@ def layer_transfer(k: float | np.ndarray, nu: float = 0.5) -> np.ndarray:
     return out if out.size > 1 else out[0]
 
 
-def layer_deflection(r: np.ndarray, k: float, planar: bool = False, nu: float = 0.5) -> np.ndarray:
-    """Exact deflection of an infinite layer under p = J0(kr) (or cos(kr) if planar)."""
+def layer_deflection(
+    r: np.ndarray, k: float, planar: bool = False, nu: float = 0.5, mode: int = 0
+) -> np.ndarray:
+    """Exact deflection of an infinite layer under p = J_mode(kr) (the cos(mode theta)
+    amplitude; J0 by default), or cos(kr) if planar (module docstring: the same transfer
+    function for every mode)."""
     r = np.asarray(r, dtype=float)
-    shape = np.cos(k * r) if planar else scipy.special.j0(k * r)
+    shape = np.cos(k * r) if planar else scipy.special.jv(mode, k * r)
     return layer_transfer(k, nu) * shape
 
 

@@ -72,9 +72,12 @@ def lagrange_space(mesh, degree: int, shape: tuple[int, ...] = ()):
     return _function_space(mesh, _lagrange_element(mesh, degree, shape))
 
 
-def mixed_space(mesh, vector_degree: int = 2, scalar_degree: int = 1):
-    """The Taylor–Hood mixed space [P(vector_degree)]^2 x P(scalar_degree)."""
-    gdim = mesh.geometry.dim
+def mixed_space(
+    mesh, vector_degree: int = 2, scalar_degree: int = 1, components: int | None = None
+):
+    """The Taylor–Hood mixed space [P(vector_degree)]^c x P(scalar_degree), with c the
+    geometric dimension, or ``components`` (three for one azimuthal mode on the (r, z) mesh)."""
+    gdim = mesh.geometry.dim if components is None else components
     parts = [
         _lagrange_element(mesh, vector_degree, (gdim,)),
         _lagrange_element(mesh, scalar_degree),

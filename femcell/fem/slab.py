@@ -233,11 +233,11 @@ class Slab:
         self.comm = mesh.comm
         self.planar = planar
         self.timings = SlabTimings()
-        self.W = compat.mixed_space(mesh)
+        self.W = self._space(mesh)
         self.clamped, self.roller = tuple(clamped), tuple(roller)
-        self.bcs = clamped_bcs(self.W, facet_tags, self.clamped, self.roller)
+        self.bcs = self._boundary_conditions(self.W, facet_tags)
         t0 = time.perf_counter()
-        self.a = dolfinx.fem.form(bilinear_form(self.W, planar, quadrature_degree, self.nu))
+        self.a = dolfinx.fem.form(self._form(self.W, planar, quadrature_degree))
         self.A = dolfinx.fem.petsc.assemble_matrix(self.a, bcs=self.bcs)
         self.A.assemble()
         self.timings.assemble = time.perf_counter() - t0
@@ -248,6 +248,19 @@ class Slab:
         self.line = self._bottom.line
         self._compliance = None
         self._blocks: dict[int, tuple[PETSc.Mat, PETSc.Mat]] = {}  # dense RHS/solution, by width
+
+    # -- what a slab of another kind (femcell.fem.slab_mode: one azimuthal mode) overrides ----
+    def _space(self, mesh):
+        """The Taylor–Hood space of the slab's unknowns (u_r, u_z; p_s)."""
+        return compat.mixed_space(mesh)
+
+    def _boundary_conditions(self, W, facet_tags) -> list:
+        """The homogeneous Dirichlet conditions: clamped facets and rollers."""
+        return clamped_bcs(W, facet_tags, self.clamped, self.roller)
+
+    def _form(self, W, planar: bool, quadrature_degree: int):
+        """The bilinear form of the slab operator."""
+        return bilinear_form(W, planar, quadrature_degree, self.nu)
 
     # -- linear algebra ---------------------------------------------------------------------
     def _factor(self, factorization: str) -> PETSc.KSP:

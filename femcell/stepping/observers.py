@@ -92,12 +92,13 @@ class ResultsRecorder(RunObserver):
             w.write_profile(self.profile(state))
         # The fields on the current slab mesh: a moved front band writes its new mesh into the
         # series (io/fields.py keeps one mesh per band).
-        if due.fields(step.index, final):
-            w.write_fields(state.t, *model.slab_fields(stepper.X))
-        if final:  # before the final checkpoint: if they fail, a resume redoes the last steps
-            u, p = model.slab_fields(stepper.X)
-            w.write_fields(state.t, u, p)
-            w.write_final_fields(u, p, state.t)
+        # (a rigid cell has no slab: slab_fields is None and no field files are written)
+        fields = model.slab_fields(stepper.X) if due.fields(step.index, final) or final else None
+        if fields is not None and due.fields(step.index, final):
+            w.write_fields(state.t, *fields)
+        if fields is not None and final:  # before the final checkpoint: a resume redoes them
+            w.write_fields(state.t, *fields)
+            w.write_final_fields(*fields, state.t)
         if due.checkpoint(step.index, final):
             w.checkpoint(stepper.checkpoint_state())
 

@@ -43,7 +43,7 @@ from ..coupling.predictor import (
     extrapolate_vector_weighted,
     quadratic_weights,
 )
-from ..coupling.problem import ConvergenceFailure
+from ..coupling.convergence import ConvergenceFailure
 from ..io.environment import blas_info, limit_blas_threads
 from ..io.output import OutputError, RunWriter, StepRecord
 from ..io.progress import ProgressBar
@@ -621,8 +621,6 @@ def run(
         cache_dir: mesh cache (default: the repository's meshes/).
         observers: further observers of the run (after the writer and the progress lines).
     """
-    from ..fem.mesh import DEFAULT_CACHE
-
     if resume:
         point = check_resume(out_dir, scene)
         if point.finished is not None:
@@ -636,7 +634,7 @@ def run(
     if resume and "band" in point.checkpoint:
         band = tuple(float(r) for r in point.checkpoint["band"])
     model = Model.from_scene(
-        scene, comm, cache_dir=DEFAULT_CACHE if cache_dir is None else cache_dir, band=band
+        scene, comm, cache_dir="default" if cache_dir is None else cache_dir, band=band
     )
     setup = time.perf_counter() - t0
     watchers: list[RunObserver] = []
