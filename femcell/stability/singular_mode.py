@@ -75,4 +75,3 @@ class ModeSingularForcing(SingularForcing):
         extra_t = ((n / r) * chi * P - (2 * n / (r * r)) * chi * Ux - (n / r) * D0) * Vt
         uz0 = -x * (1 - ufl.ln(x * x + 1e-300)) / FOUR_PI
         return body + (extra_r + extra_z + extra_t) * r, bottom - n * chi * uz0 * Vt
-

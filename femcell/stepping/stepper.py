@@ -36,6 +36,7 @@ import numpy as np
 from mpi4py import MPI
 
 from ..config.scene import Scene
+from ..coupling.convergence import ConvergenceFailure
 from ..coupling.model import Model, band_for, band_moves
 from ..coupling.predictor import (
     extrapolate,
@@ -43,7 +44,6 @@ from ..coupling.predictor import (
     extrapolate_vector_weighted,
     quadratic_weights,
 )
-from ..coupling.convergence import ConvergenceFailure
 from ..io.environment import blas_info, limit_blas_threads
 from ..io.output import OutputError, RunWriter, StepRecord
 from ..io.progress import ProgressBar
