@@ -1,0 +1,85 @@
+"""The full model's frozen-base growth rates: the soft slab in mode n, linearised about states
+of a computed run (:mod:`femcell.stability.linearised`).
+
+Per mode n the slab is factored once on the base run's mesh (:class:`ModeSlab`), its
+compliance computed once, and the singular forcing's responses computed per front position;
+the operator is then assembled at every base state and its rightmost eigenvalue found
+(:func:`femcell.stability.eigen.rightmost`, started from the rigid cell's closed form).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..fem.slab_mode import ModeSlab
+from ..physics.gas import injection_law
+from .base import BaseState
+from .eigen import rightmost
+from .linearised import ModeOperator, SlabResponse, physical_indices
+from .rigid import rigid_growth_rate
+from .singular_mode import ModeSingularForcing
+
+__all__ = ["ModeResponses", "frozen_rate", "operator_for"]
+
+
+@dataclass
+class ModeResponses:
+    """The mode slabs of one base model, built (factored, compliance) once per n."""
+
+    model: object
+    responses: dict[int, SlabResponse] = field(default_factory=dict)
+
+    def __call__(self, n: int) -> SlabResponse | None:
+        """The slab response of mode n (None for a rigid model: w = 0)."""
+        if getattr(self.model.slab, "num_dofs", 0) == 0:
+            return None
+        if n not in self.responses:
+            self.responses[n] = self._build(n)
+        return self.responses[n]
+
+    def _build(self, n: int) -> SlabResponse:
+        slab, film = self.model.slab, self.model.film
+        mode = ModeSlab(slab.mesh, slab.facet_tags, n, mesh_params=slab.mesh_params)
+        singular = None
+        if film.subtract:
+            forcing = ModeSingularForcing(
+                mode.W, mode.facet_tags, mode.bcs, film.line.Rout, n, film.rho_max
+            )
+            singular = _SingularTraces(mode, forcing)
+        return SlabResponse.of(film, mode.compliance(), singular)
+
+
+class _SingularTraces:
+    """R -> (t_s, t_dR): the surface traces of the mode slab's response to the singular
+    forcing b_s(R) and its derivative db_s/dR (kept per front position)."""
+
+    def __init__(self, slab: ModeSlab, forcing: ModeSingularForcing):
+        self.slab, self.forcing, self.cache = slab, forcing, {}
+
+    def __call__(self, R: float) -> tuple[np.ndarray, np.ndarray]:
+        if R not in self.cache:
+            b, db = self.forcing.vectors(R)
+            slab = self.slab
+            self.cache[R] = (slab.trace(slab.solve(b)), slab.trace(slab.solve(db)))
+        return self.cache[R]
+
+
+def operator_for(scene, film, n: int, response) -> ModeOperator:
+    """The mode-n operator of a scene on the base model's film."""
+    b = scene.bubble
+    return ModeOperator(film, n, b.Gamma, b.C, b.H, injection_law(scene), response)
+
+
+def frozen_rate(scene, film, base: BaseState, n: int, response) -> tuple[complex, np.ndarray]:
+    """(sigma_n, eigenvector on the physical part) at one base state."""
+    op = operator_for(scene, film, n, response)
+    K, Nm = op.matrices(base)
+    keep = physical_indices(film, film.line.locate(base.R))
+    b = scene.bubble
+    estimate = float(
+        rigid_growth_rate(max(n, 1), base.R, base.Rdot, film.line.Rout, b.Gamma, b.C, b.H)
+    )
+    sigma, vector = rightmost(K[np.ix_(keep, keep)], -Nm[np.ix_(keep, keep)], estimate)
+    return sigma, vector
