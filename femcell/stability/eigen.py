@@ -47,7 +47,7 @@ def rightmost(K: np.ndarray, M: np.ndarray, estimate: float, tries: int = 6):
     for _ in range(tries):
         lu = scipy.linalg.lu_factor(K - shift * M)
         op = scipy.sparse.linalg.LinearOperator(
-            (n, n), matvec=lambda v: scipy.linalg.lu_solve(lu, M @ v), dtype=float
+            (n, n), matvec=lambda v, lu=lu: scipy.linalg.lu_solve(lu, M @ v), dtype=float
         )
         theta, vectors = scipy.sparse.linalg.eigs(op, k=NEAREST, which="LM", tol=1e-12)
         keep = np.abs(theta) > 1e-14
