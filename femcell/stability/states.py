@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config.scene import Scene, SceneError
+from ..config.scene import Scene
+from ..config.validation import SceneError
 from ..physics.state import CoupledState
 from ..stepping.observers import RunObserver
 from .base import BaseState, base_from_step
