@@ -148,6 +148,7 @@ class Cell(Section):
         False,
         bool,
         rule="axisymmetric cell.geometry",
+        quiet_default=True,
         doc="A rigid cell (w = 0: no slab, no mesh), the classical Hele-Shaw cell: the baseline"
         " of the azimuthal stability analysis (femcell stability) and a fast model of its own.",
     )

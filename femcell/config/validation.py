@@ -68,6 +68,9 @@ class Spec:
     allow_inf: bool = False
     doc: str = ""
     rule: str = ""
+    #: A key added after run directories were written (``cell.rigid``): left out of a scene's
+    #: dict, TOML and hash while at its default, so that those directories keep their scene.
+    quiet_default: bool = False
 
     def bounds(self) -> list[tuple[str, Bound]]:
         """The (operator, bound) pairs that are set, in the order gt, ge, lt, le."""
@@ -271,8 +274,16 @@ class Section:
         return cls(**values)
 
     def raw(self) -> dict[str, Any]:
-        """The keys and values as given (defaults that follow other fields unresolved)."""
-        return {k: getattr(self, k) for k in self.keys()}
+        """The keys and values as given (defaults that follow other fields unresolved; a
+        :attr:`Spec.quiet_default` key at its default left out)."""
+        quiet = {
+            f.name
+            for f in fields(self)
+            if f.metadata.get("spec") is not None
+            and f.metadata["spec"].quiet_default
+            and getattr(self, f.name) == f.default
+        }
+        return {k: getattr(self, k) for k in self.keys() if k not in quiet}
 
     @classmethod
     def describe(cls) -> list[KeyInfo]:
