@@ -30,7 +30,7 @@ import numpy as np
 
 from ..physics.front import film_factor, pressure_factor
 
-__all__ = ["outlet_factor", "rigid_amplification", "rigid_growth_rate"]
+__all__ = ["front_speed", "outlet_factor", "rigid_amplification", "rigid_growth_rate"]
 
 
 def outlet_factor(n, R, Rout) -> np.ndarray:
@@ -66,3 +66,17 @@ def rigid_amplification(n, R: float, R0: float, Rout: float) -> np.ndarray:
     n = np.asarray(n, dtype=float)
     rho, rho0 = R / Rout, R0 / Rout
     return (n - 1) * np.log(R / R0) - np.log((1 - rho ** (2 * n)) / (1 - rho0 ** (2 * n)))
+
+
+def front_speed(Q: float, R: float, C: float = 0.0) -> float:
+    """The rigid cell's front speed V: R (1 - f1(C V)) V = Q (Newton from V = Q / R)."""
+    V = Q / R
+    for _ in range(60):
+        f1, df1 = film_factor(C * V)
+        g = R * (1.0 - f1) * V - Q
+        slope = R * (1.0 - f1 - V * C * df1)
+        step = g / slope
+        V -= step
+        if abs(step) <= 1e-14 * max(1.0, abs(V)):
+            break
+    return V

@@ -2,9 +2,10 @@
 
 The scene is run (:class:`femcell.stepping.stepper.Stepper`) until its front passes the last
 radius asked for, every accepted state kept (:class:`StateRecorder`). The state at each
-requested radius R_i is then computed exactly there: one backward-Euler step from the last
-accepted state before it, its length found by the Illinois variant of regula falsi so that
-the front lands on R_i to 1e-10 (:func:`land_on`). Its rates come from that step
+requested radius R_i is then computed exactly there: one step from the last accepted state
+before it (BDF2 with the state before that, as the run steps; backward Euler for a BE run),
+its length found by the Illinois variant of regula falsi so that the front lands on R_i to
+1e-10 (:func:`land_on`). Its rates come from that step
 (:func:`femcell.stability.base.base_from_step`).
 
 A scene whose front band would move the slab mesh with the front (``numerics.front_band``)
@@ -24,7 +25,7 @@ from ..physics.state import CoupledState
 from ..stepping.observers import RunObserver
 from .base import BaseState, base_from_step
 
-__all__ = ["BaseRun", "StateRecorder", "analysis_scene", "land_on", "run_to"]
+__all__ = ["BaseRun", "StateRecorder", "analysis_scene", "check_radii", "land_on", "run_to"]
 
 #: Relative tolerance of the landing on a requested front radius.
 LANDING_TOL = 1e-10
@@ -70,12 +71,12 @@ class BaseRun:
     model: object
     states: list[CoupledState]
     outcome: str
-    landed: dict[float, tuple[CoupledState, CoupledState, float]] = field(default_factory=dict)
+    landed: dict[float, tuple] = field(default_factory=dict)  # R: (state, prev, dt, older)
 
     def base_at(self, R: float) -> BaseState:
         """The base state with its rates at the requested radius R."""
-        state, prev, dt = self.landed[R]
-        return base_from_step(self.model.film, state, prev, dt)
+        state, prev, dt, older = self.landed[R]
+        return base_from_step(self.model.film, state, prev, dt, older)
 
 
 def run_to(scene: Scene, radii, comm=None) -> BaseRun:
@@ -86,6 +87,7 @@ def run_to(scene: Scene, radii, comm=None) -> BaseRun:
     from ..stepping.stepper import Stepper
 
     radii = sorted(float(R) for R in radii)
+    bdf2 = scene.numerics.integrator == "bdf2"
     model = Model.from_scene(scene, MPI.COMM_WORLD if comm is None else comm)
     recorder = StateRecorder(model.initial_state(), radii[-1])
     stepper = Stepper(model, [recorder])
@@ -100,19 +102,21 @@ def run_to(scene: Scene, radii, comm=None) -> BaseRun:
                 f"stability: the base run ended ({result.outcome}: {result.message}) at"
                 f" R = {states[-1].R:.6g} before its front reached R = {R:g}"
             )
-        base.landed[R] = land_on(base.model, states[after - 1], states[after], R)
+        older = states[after - 2] if bdf2 and after >= 2 else None
+        base.landed[R] = land_on(base.model, states[after - 1], states[after], R, older)
     return base
 
 
-def land_on(model, prev: CoupledState, after: CoupledState, R: float):
-    """(state, prev, dt): the backward-Euler step from ``prev`` whose front lands on R, with
-    ``after`` (the accepted state past R) bracketing the step length."""
+def land_on(model, prev: CoupledState, after: CoupledState, R: float, older=None):
+    """(state, prev, dt, older): the step from ``prev`` (BDF2 with ``older``, else backward
+    Euler) whose front lands on R, with ``after`` (the accepted state past R) bracketing the
+    step length."""
     problem = model.problem
     X = problem.create_vector()
 
     def front(dt: float) -> tuple[float, CoupledState]:
         problem.vector_from(after if dt > 0.5 * (after.t - prev.t) else prev, X)
-        problem.solve(prev, dt, X)
+        problem.solve(prev, dt, X, older=older)
         state = problem.state_from(X, prev.t + dt)
         return state.R - R, state
 
@@ -127,7 +131,7 @@ def land_on(model, prev: CoupledState, after: CoupledState, R: float):
         dt = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
         f, state = front(dt)
         if abs(f) <= LANDING_TOL * R:
-            return state, prev, dt
+            return state, prev, dt, older
         if f > 0:
             hi, f_hi = dt, f
             f_lo = f_lo / 2 if side == -1 else f_lo
