@@ -33,11 +33,13 @@ _EXPORTS = {
     "compressibility_number": "physics.compressibility",
     "load_run": "io.results",
     "save_run_plots": "io.plotting",
-    "surface_deflection": "fem.slab",
+    "surface_deflection": "fem.slab_mode",
     "Slab": "fem.slab",
     "MeshParams": "fem.mesh",
     "create_mesh": "fem.mesh",
     "Model": "coupling.model",
+    "stability": "stability",
+    "StabilityResult": "stability.result",
 }
 
 __all__ = ["__version__", *_EXPORTS]

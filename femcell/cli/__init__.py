@@ -32,6 +32,7 @@ COMMANDS = (
     "wave",
     "infer_flux",
     "phase_diagram",
+    "stability",
 )
 
 
