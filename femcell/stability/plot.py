@@ -57,7 +57,7 @@ def plot_stability(results: dict[str, StabilityResult], path: str | Path, title:
         if result is None:
             continue
         style = _STYLE[model]
-        for i, R in enumerate(result.R):
+        for i in range(len(result.R)):
             ax.plot(result.n, result.sigma_of(i), color=colors[i], ls=style["ls"],
                     marker=style["marker"], ms=4)  # fmt: skip
         most, neutral = characteristic_modes(result)
