@@ -91,4 +91,6 @@ def test_a_rigid_run_imports_no_finite_elements(tmp_path):
                           cwd=ROOT, timeout=600)  # fmt: skip
     rc, loaded = json.loads(proc.stdout.strip().splitlines()[-1])
     assert rc == 0 and loaded == [], proc.stderr
-    assert (tmp_path / "r" / "series.csv").is_file() and not (tmp_path / "r" / "fields.xdmf").exists()
+    assert (tmp_path / "r" / "series.csv").is_file() and not (
+        tmp_path / "r" / "fields.xdmf"
+    ).exists()

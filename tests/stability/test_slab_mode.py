@@ -38,7 +38,9 @@ def bessel_error(slab: ModeSlab, n: int, k: float, r_max: float = 6.0) -> float:
 def test_the_transfer_function_is_the_same_for_every_mode():
     r = np.linspace(0, 5, 11)
     for n in (0, 1, 4):
-        assert np.allclose(layer_deflection(r, 1.3, mode=n), layer_transfer(1.3) * sps.jv(n, 1.3 * r))
+        assert np.allclose(
+            layer_deflection(r, 1.3, mode=n), layer_transfer(1.3) * sps.jv(n, 1.3 * r)
+        )
 
 
 def test_mode_zero_is_the_axisymmetric_slab(meshes):
