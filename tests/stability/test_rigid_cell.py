@@ -84,7 +84,8 @@ def test_a_rigid_run_imports_no_finite_elements(tmp_path):
     out = str(tmp_path / "r")
     code = (
         "import sys, json; from femcell.cli import main; "
-        f"rc = main(['run', 'two-phase', '--set', 'cell.rigid=true', '--out', {out!r}, '--quiet']); "
+        f"rc = main(['run', 'two-phase', '--set', 'cell.rigid=true', '--out', {out!r},"
+        " '--quiet']); "
         "print(json.dumps([rc, sorted(m for m in ('gmsh', 'dolfinx', 'ufl') if m in sys.modules)]))"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
