@@ -88,11 +88,12 @@ def cmd_stability(args) -> int:
 
 
 def _write(out: Path, scene, results) -> None:
-    from ..stability.plot import plot_stability
+    from ..stability.plot import closed_form_curves, plot_stability
     from ..stability.result import write_csv
 
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "stability.csv", [results[m] for m in MODEL_CHOICES])
     notes = {m: r.notes for m, r in results.items() if r.notes}
     (out / "stability_notes.json").write_text(json.dumps(notes, indent=1))
-    plot_stability(results, out / "stability.png", title=scene.name or "")
+    wide = closed_form_curves(results, scene)
+    plot_stability(results, out / "stability.png", title=scene.name or "", wide=wide)

@@ -86,17 +86,19 @@ def _rigid(scene, modes, radii, amplification, comm, refine) -> StabilityResult:
     base = _rigid_run(scene, radii, comm)
     fronts = [base.landed[R][0] for R in radii]
 
-    def rate(state):  # at the front's instantaneous speed (the run's Rdot is a difference)
-        V = front_speed(state.Q, state.R, b.C)
-        return rigid_growth_rate(modes, state.R, V, Rout, b.Gamma, b.C, b.H)
+    def speed(state):  # the front's instantaneous speed (the run's Rdot is a difference)
+        return front_speed(state.Q, state.R, b.C)
+
+    def rate(state):
+        return rigid_growth_rate(modes, state.R, speed(state), Rout, b.Gamma, b.C, b.H)
 
     sigma = [list(rate(s)) for s in fronts]
-    speeds = [front_speed(s.Q, s.R, b.C) for s in fronts]
+    speeds = [speed(s) for s in fronts]
     result = StabilityResult("rigid", radii, speeds, [s.t for s in fronts], modes, sigma)
     if amplification:
         path = _path(base, radii)
 
-        result.amplification = _quadrature(path, rate, radii)
+        result.amplification = _quadrature(path, rate, radii, speed)
     return result
 
 
@@ -112,20 +114,23 @@ def _path(base, radii):
     return path, marks
 
 
-def _quadrature(path_marks, rate, radii) -> list[list[float]]:
-    """ln amplification = int sigma dt along the path (trapezoid on the states with 32
-    interpolated points per step), at each radius."""
+def _quadrature(path_marks, rate, radii, speed) -> list[list[float]]:
+    """ln amplification = int sigma dt = int sigma / V dR along the path, V the front speed:
+    Simpson's rule in R on every step (Q interpolated linearly in R), at each radius."""
     from .amplification import interpolate
 
     path, marks = path_marks
-    points = [path[0]]
-    for a, b in zip(path[:-1], path[1:]):
-        points += [interpolate(a, b, a.t + (b.t - a.t) * k / 32) for k in range(1, 32)] + [b]
-    rates = np.array([rate(p) for p in points], dtype=float)
-    steps = 0.5 * (rates[1:] + rates[:-1]) * np.diff([p.t for p in points])[:, None]
-    cumulative = np.concatenate([np.zeros((1, rates.shape[1])), np.cumsum(steps, axis=0)])
-    index = [marks[i] * 32 for i in range(len(radii))]
-    return [list(cumulative[k]) for k in index]
+    total, out = 0.0, [np.zeros(len(rate(path[0])))]
+    for k, (a, b) in enumerate(zip(path[:-1], path[1:]), start=1):
+        R = np.linspace(a.R, b.R, 33)
+        states = [interpolate(a, b, a.t + (b.t - a.t) * (r - a.R) / (b.R - a.R)) for r in R]
+        values = np.array([rate(s) / speed(s) for s in states])
+        h = (b.R - a.R) / 32
+        total = total + h / 3 * (values[0] + values[-1] + 4 * values[1:-1:2].sum(axis=0)
+                                 + 2 * values[2:-1:2].sum(axis=0))  # fmt: skip
+        if k in marks:
+            out.append(total.copy())
+    return [list(x) for x in out]
 
 
 def _full(scene, modes, radii, amplification, comm, refine) -> StabilityResult:
@@ -199,16 +204,23 @@ def _reduced(scene, modes, radii, amplification, comm, refine) -> StabilityResul
     base = _rigid_run(scene, radii, comm)
     fronts = [base.landed[R][0] for R in radii]
     laws = front_laws(b.Gamma, b.C, [s.Q / s.R for s in fronts], refine=refine)
-    V, sigma, critical = [], [], []
+    V, sigma, critical, slopes = [], [], [], []
     for s in fronts:
         v = laws.speed(s.Q / s.R)
         q0, dq, ddp = laws.slopes(v)
         V.append(v)
+        slopes.append((q0, dq, ddp))
         sigma.append(reduced_growth_rate(modes, s.R, Rout, q0, dq, ddp, b.H))
         critical.append(well_posed(modes, s.R, Rout, dq, ddp)[1])
     t = [fronts[0].t + float(_time_between(laws, fronts[0], s)) for s in fronts]
     result = StabilityResult("reduced", radii, V, t, modes, sigma)
-    result.notes = {"critical_n": critical, "speeds": laws.V.tolist()}
+    result.notes = {
+        "critical_n": critical,  # n* ~ R q_front' / |dp_front'|: ill-posed above
+        "slopes": slopes,  # (q_front, q_front', dp_front') at each base speed
+        "law_speeds": laws.V.tolist(),
+        "law_q": laws.q.tolist(),
+        "law_dp": laws.dp.tolist(),
+    }
     if amplification:
         result.amplification = _reduced_amplification(laws, fronts, modes, Rout, b.H)
     return result
