@@ -45,8 +45,12 @@ def main() -> None:
         print(model, json.dumps(result.as_dict()["sigma"]), flush=True)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True, cwd=ROOT).stdout.strip()  # fmt: skip
-    out["meta"] = {"commit": commit, "date": time.strftime("%Y-%m-%d %H:%M"),
-                   "machine": platform.node(), "load": open("/proc/loadavg").read().split()[:3]}
+    out["meta"] = {
+        "commit": commit,
+        "date": time.strftime("%Y-%m-%d %H:%M"),
+        "machine": platform.node(),
+        "load": open("/proc/loadavg").read().split()[:3],
+    }
     args.out.write_text(json.dumps(out, indent=1))
 
 

@@ -246,7 +246,7 @@ class Slab:
         self.timings.factor = time.perf_counter() - t0
         self._bottom = _BottomDofs(self.W, facet_tags, planar)
         self.line = self._bottom.line
-        self._compliance = None
+        self._compliance, self._compliance_first = None, 0
         self._blocks: dict[int, tuple[PETSc.Mat, PETSc.Mat]] = {}  # dense RHS/solution, by width
 
     # -- what a slab of another kind (femcell.fem.slab_mode: one azimuthal mode) overrides ----
@@ -385,13 +385,15 @@ class Slab:
         """w at the bottom nodes for a bottom pressure given at the same nodes."""
         return self.trace(self.solve(self.pressure_rhs(p_nodes)))
 
-    def compliance(self, block: int = 32) -> np.ndarray:
+    def compliance(self, block: int = 32, first: int = 0) -> np.ndarray:
         """C = T A^-1 T^T (N x N, symmetric): w at node i per unit nodal load at node j.
 
         Computed once and kept: N back-substitutions, ``block`` right-hand sides at a time
-        (one MUMPS multi-RHS solve and one gather per block).
+        (one MUMPS multi-RHS solve and one gather per block). ``first``: only the columns of
+        the nodes from ``first`` on, the others left zero (for a caller that loads no node
+        before it: the azimuthal stability loads the liquid side of its smallest front only).
         """
-        if self._compliance is not None:
+        if self._compliance is not None and self._compliance_first <= first:
             return self._compliance
         t0 = time.perf_counter()
         bottom, N = self._bottom, self.line.num_nodes
@@ -400,7 +402,7 @@ class Slab:
         active = probe.getArray(readonly=True)[bottom.local] != 0.0
         F = self.ksp.getPC().getFactorMatrix()
         C = np.zeros((N, N))
-        for j0 in range(0, N, block):
+        for j0 in range(first, N, block):
             cols = np.arange(j0, min(j0 + block, N))
             B = self._dense_columns(cols.size)
             mine = active & (bottom.local_nodes >= cols[0]) & (bottom.local_nodes <= cols[-1])
@@ -412,7 +414,7 @@ class Slab:
                 C[np.ix_(nodes, cols)] = vals
             B.destroy()
             X.destroy()
-        self._compliance = C
+        self._compliance, self._compliance_first = C, first
         self.timings.compliance = time.perf_counter() - t0
         return C
 

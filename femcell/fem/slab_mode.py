@@ -26,8 +26,8 @@ turns the regularity conditions on the axis r = 0 into plain Dirichlet condition
   (u_x = U_r cos^2 - U_theta sin^2 independent of theta): U_+ = 0, U_z = 0, U_- free;
 * n >= 2: every component vanishes, U_+ = U_- = U_z = 0.
 
-Like :class:`~femcell.fem.slab.Slab` the operator is assembled and factored (MUMPS) once per
-(mesh, n); every map to the bottom line (loads, trace, compliance) is the axisymmetric slab's.
+Like :class:`~femcell.fem.slab.Slab` the operator is assembled and factored once per (mesh, n)
+(MUMPS LDL^T: the form is symmetric); every map to the bottom line (loads, trace, compliance) is the axisymmetric slab's.
 Only the incompressible slab (nu = 1/2) has modes here.
 """
 
@@ -109,7 +109,7 @@ class ModeSlab(Slab):
         self.n = int(n)
         super().__init__(
             mesh, facet_tags, planar=False, quadrature_degree=quadrature_degree,
-            mesh_params=mesh_params, clamped=(TOP, RIM), roller=(),
+            factorization="cholesky", mesh_params=mesh_params, clamped=(TOP, RIM), roller=(),
         )  # fmt: skip
 
     def _space(self, mesh):

@@ -137,7 +137,7 @@ def _full(scene, modes, radii, amplification, comm, refine) -> StabilityResult:
     from .full import ModeResponses, frozen_rate
 
     base = run_to(scene, radii, comm)
-    responses, film = ModeResponses(base.model), base.model.film
+    responses, film = ModeResponses(base.model, R_min=radii[0]), base.model.film
     fronts = [base.base_at(R) for R in radii]
     sigma, vectors = [], {}
     for i, front in enumerate(fronts):

@@ -29,6 +29,9 @@ class ModeResponses:
     """The mode slabs of one base model, built (factored, compliance) once per n."""
 
     model: object
+    #: the smallest front radius the responses serve: compliance columns for the liquid side
+    #: of its cut element on (None: every column)
+    R_min: float | None = None
     responses: dict[int, SlabResponse] = field(default_factory=dict)
 
     def __call__(self, n: int) -> SlabResponse | None:
@@ -48,7 +51,10 @@ class ModeResponses:
                 mode.W, mode.facet_tags, mode.bcs, film.line.Rout, n, film.rho_max
             )
             singular = _SingularTraces(mode, forcing)
-        return SlabResponse.of(film, mode.compliance(), singular)
+        if self.R_min is None:
+            return SlabResponse.of(film, mode.compliance(), singular)
+        first = 2 * film.line.locate(self.R_min)
+        return SlabResponse.of(film, mode.compliance(first=first), singular, _GasTraces(mode))
 
 
 class _SingularTraces:
@@ -63,6 +69,19 @@ class _SingularTraces:
             b, db = self.forcing.vectors(R)
             slab = self.slab
             self.cache[R] = (slab.trace(slab.solve(b)), slab.trace(slab.solve(db)))
+        return self.cache[R]
+
+
+class _GasTraces:
+    """(R, load) -> the surface trace of the mode slab's response to the gas side's load
+    vector (kept per front position)."""
+
+    def __init__(self, slab: ModeSlab):
+        self.slab, self.cache = slab, {}
+
+    def __call__(self, R: float, load: np.ndarray) -> np.ndarray:
+        if R not in self.cache:
+            self.cache[R] = self.slab.trace(self.slab.solve(self.slab.rhs(load)))
         return self.cache[R]
 
 

@@ -74,11 +74,14 @@ class SlabResponse:
     Phi: object
     PsiQ: np.ndarray
     singular: object = None
+    #: R -> trace of the response to the gas-side load vector (int_0^R phi_i r dr); None: C
+    #: has every column. With it C may hold only the columns of the liquid nodes.
+    gas: object = None
 
     @classmethod
-    def of(cls, film, C: np.ndarray, singular=None) -> SlabResponse:
+    def of(cls, film, C: np.ndarray, singular=None, gas=None) -> SlabResponse:
         PsiQ = psi_matrix(film)
-        return cls(C, film.Phi @ C, PsiQ @ C, film.Phi, PsiQ, singular)
+        return cls(C, film.Phi @ C, PsiQ @ C, film.Phi, PsiQ, singular, gas)
 
 
 def physical_indices(film, ec: int) -> np.ndarray:
@@ -128,9 +131,21 @@ class ModeOperator:
         Bq, Sq = np.zeros((nq_all, size)), np.zeros((nq_all, size))
         if self.response is not None:
             rsp, dload = self.response, film.dload(p, s)
+            if rsp.gas is not None:  # the gas side's columns by their own solve
+                gas_load = dload[:, self.ipb].toarray().ravel()
+                dload = dload.tolil()
+                dload[:, [self.ipb, self.idp]] = 0.0
+                dload = dload.tocsr()
             Wh = (dload.T @ rsp.C.T).T
             Bq = (dload.T @ rsp.PhiC.T).T
             Sq = (dload.T @ rsp.PsiC.T).T
+            if rsp.gas is not None:
+                t_gas = rsp.gas(s.R, gas_load)
+                sign = [(self.ipb, 1.0)] + ([(self.idp, -1.0)] if film.subtract else [])
+                for col, c in sign:
+                    Wh[:, col] += c * t_gas
+                    Bq[:, col] += c * (rsp.Phi @ t_gas)
+                    Sq[:, col] += c * (rsp.PsiQ @ t_gas)
             if rsp.singular is not None and s.dp != 0.0:
                 t_s, t_dR = rsp.singular(s.R)
                 for col, t in ((self.idp, t_s), (self.iR, s.dp * t_dR)):
