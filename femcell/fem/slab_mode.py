@@ -27,7 +27,8 @@ turns the regularity conditions on the axis r = 0 into plain Dirichlet condition
 * n >= 2: every component vanishes, U_+ = U_- = U_z = 0.
 
 Like :class:`~femcell.fem.slab.Slab` the operator is assembled and factored once per (mesh, n)
-(MUMPS LDL^T: the form is symmetric); every map to the bottom line (loads, trace, compliance) is the axisymmetric slab's.
+(MUMPS LDL^T: the form is symmetric); every map to the bottom line (loads, trace,
+compliance) is the axisymmetric slab's.
 Only the incompressible slab (nu = 1/2) has modes here.
 """
 
