@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..fem.line import EXACT_POINTS, p2_basis, p2_basis_derivative
+from ..fem.line import EXACT_POINTS, gauss_legendre, p2_basis, p2_basis_derivative
 from ..physics.front import film_factor, pressure_factor
 from ..physics.singular import (
     cutoff_radius,
@@ -30,7 +30,14 @@ from ..physics.singular import (
 )
 from ..physics.state import CoupledState, Scalars
 
-__all__ = ["BaseState", "FrontData", "SingularData", "base_from_step", "rigid_base"]
+__all__ = [
+    "BaseState",
+    "FrontData",
+    "SingularData",
+    "base_from_step",
+    "log_product_weights",
+    "rigid_base",
+]
 
 
 @dataclass(frozen=True)
@@ -154,3 +161,53 @@ class SingularData:
             dg = dg + drho * surface_shape_drho_c(x, rho_c)
             dS = dS + drho * film.singular_psi(r, R, rho_c, "drho")
         return cls(g=g, dg_dR=dg, S=S, dS_dR=dS)
+
+
+def _lagrange(nodes: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The Lagrange polynomials on ``nodes`` at the points x, shape (len(nodes), len(x))."""
+    out = np.ones((nodes.size, x.size))
+    for q, xq in enumerate(nodes):
+        for m, xm in enumerate(nodes):
+            if m != q:
+                out[q] *= (x - xm) / (xq - xm)
+    return out
+
+
+def log_product_weights(film, R: float, points: int = 16) -> dict:
+    """Product-integration weights of the log-singular slope of the moving singular part.
+
+    Moving the front moves the subtracted deflection dp g(r - R), whose slope g' ~ ln|r - R|
+    enters the film rows through the gap perturbation. At the film's four Gauss points a log
+    singularity is integrated badly, and how badly depends on where R falls in its element
+    (the growth rate then jitters with R). For each element the support of g meets, the
+    weights Omega[k, q] = int_e tau_k(xi) l_q(xi) (-g'(r - R)) dr (l_q the cubic Lagrange
+    polynomials on the Gauss points) integrate -g' times any cubic exactly; P[k, q] =
+    W_q tau_k(xi_q) (-g'(r_q - R)) is the point rule they replace.
+
+    Returns:
+        {element: (Omega, P)}, each (2, nq).
+    """
+    line = film.line
+    rho_c, _ = cutoff_radius(R, line.Rout, film.rho_max)
+    xi_q = film.xi
+    out = {}
+    t, wt = gauss_legendre(points, 0.0, 1.0)
+    for e in range(line.num_elements):
+        lo, h = line.vertices[e], line.sizes[e]
+        if lo > R + rho_c or lo + h < R - rho_c:
+            continue
+        xi_R = float(np.clip((R - lo) / h, 0.0, 1.0))
+        xs, ws = [], []
+        for length in (xi_R, 1.0 - xi_R):  # both sides, graded towards xi_R (x = t^2)
+            if length > 0:
+                side = -1.0 if length == xi_R else 1.0
+                xs.append(xi_R + side * length * t**2)
+                ws.append(2 * length * t * wt)
+        x, w = np.concatenate(xs), np.concatenate(ws) * h
+        slope = -surface_shape_derivative(lo + h * x - R, rho_c)
+        tau = np.array([np.ones_like(x), 2 * x - 1])
+        omega = np.einsum("kp,qp,p->kq", tau, _lagrange(xi_q, x), w * slope)
+        point = -surface_shape_derivative(film.rq[e] - R, rho_c)
+        P = film.wq[e][None, :] * film.tau * point[None, :]
+        out[e] = (omega, P)
+    return out

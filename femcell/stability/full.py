@@ -32,6 +32,8 @@ class ModeResponses:
     #: the smallest front radius the responses serve: compliance columns for the liquid side
     #: of its cut element on (None: every column)
     R_min: float | None = None
+    #: the singular forcing's R-derivative as the nonlinear solver's (see _SingularTraces)
+    exact_derivative: bool = False
     responses: dict[int, SlabResponse] = field(default_factory=dict)
 
     def __call__(self, n: int) -> SlabResponse | None:
@@ -50,7 +52,7 @@ class ModeResponses:
             forcing = ModeSingularForcing(
                 mode.W, mode.facet_tags, mode.bcs, film.line.Rout, n, film.rho_max
             )
-            singular = _SingularTraces(mode, forcing)
+            singular = _SingularTraces(mode, forcing, self.exact_derivative)
         if self.R_min is None:
             return SlabResponse.of(film, mode.compliance(), singular)
         first = 2 * film.line.locate(self.R_min)
@@ -59,16 +61,34 @@ class ModeResponses:
 
 class _SingularTraces:
     """R -> (t_s, t_dR): the surface traces of the mode slab's response to the singular
-    forcing b_s(R) and its derivative db_s/dR (kept per front position)."""
+    forcing b_s(R) and to its R-derivative (kept per front position).
 
-    def __init__(self, slab: ModeSlab, forcing: ModeSingularForcing):
-        self.slab, self.forcing, self.cache = slab, forcing, {}
+    The derivative of the assembled forcing (UFL's, ``exact=True``) is the exact derivative
+    of the discrete b_s(R), the one the nonlinear solver's Newton Jacobian uses; but b_s is
+    the quadrature of an integrand singular at the front, whose error jitters as the front
+    moves past the quadrature points, and its derivative with it: the growth rate with
+    surface tension then swings by a factor of two from one radius to the next at
+    h_surface 0.2 (20% at 0.1). By default the derivative is the central difference of the
+    response over one film element either side of R, which averages that jitter out and
+    keeps the slab's true dependence on R (docs/theory/stability.md section 4.3).
+    """
+
+    def __init__(self, slab: ModeSlab, forcing: ModeSingularForcing, exact: bool = False):
+        self.slab, self.forcing, self.exact, self.cache = slab, forcing, exact, {}
+
+    def response(self, R: float) -> np.ndarray:
+        return self.slab.trace(self.slab.solve(self.forcing.forcing(R)))
 
     def __call__(self, R: float) -> tuple[np.ndarray, np.ndarray]:
         if R not in self.cache:
-            b, db = self.forcing.vectors(R)
-            slab = self.slab
-            self.cache[R] = (slab.trace(slab.solve(b)), slab.trace(slab.solve(db)))
+            t_s = self.response(R)
+            if self.exact:
+                t_dR = self.slab.trace(self.slab.solve(self.forcing.derivative(R)))
+            else:
+                line = self.slab.line
+                step = float(line.sizes[line.locate(R)])
+                t_dR = (self.response(R + step) - self.response(R - step)) / (2 * step)
+            self.cache[R] = (t_s, t_dR)
         return self.cache[R]
 
 

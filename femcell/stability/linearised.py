@@ -43,7 +43,7 @@ import numpy as np
 
 from ..fem.line import EXACT_POINTS, gauss_legendre, p2_basis
 from ..physics.gas import ImposedFlux
-from .base import BaseState, FrontData, SingularData
+from .base import BaseState, FrontData, SingularData, log_product_weights
 
 __all__ = ["ModeOperator", "SlabResponse", "physical_indices", "psi_matrix"]
 
@@ -242,6 +242,10 @@ class ModeOperator:
         advect = frame * base.Rdot * film.omega_q.ravel()[:, None] * Bq  # U r b~
         flux = advect + self.n**2 * np.pad(Pq, ((0, 0), (0, 5)))
         rows = film.node_rows  # (E, 2)
+        if film.subtract and base.scalars.dp != 0.0:  # the front's log singularity, integrated
+            c = frame.reshape(b.shape) * base.Rdot / b**3 - 3 * base.sigma / (film.omega_q * b**4)
+            for e, (omega, P) in log_product_weights(film, base.R).items():
+                K[rows[e], self.iR] += base.scalars.dp * ((omega - P) @ c[e])
         for k in range(2):
             a1, a2 = A1[:, k, :], A2[:, k, :]
             block = np.einsum("eq,eqj->ej", a1, flux.reshape(E, nq, -1))

@@ -171,7 +171,8 @@ def test_mode_zero_step_is_the_derivative_of_the_nonlinear_step(small_soft, name
     older = {e: Ps[e] for e in Ps} if bdf2 else {e: None for e in Ps}
     Cs = {e: _step(problem, Bs[e], dt2, older[e]) for e in (eps, -eps)}
     dC = (vec(Cs[eps]) - vec(Cs[-eps])) / (2 * eps)
-    step = LinearStep(model, operator_for(scene, film, 0, ModeResponses(model)(0)))
+    responses = ModeResponses(model, exact_derivative=True)  # the solver's own derivative
+    step = LinearStep(model, operator_for(scene, film, 0, responses(0)))
     previous = [B, P] if bdf2 else [B]
     J_new, J_old = step.matrices(previous, _step(problem, B, dt2, P if bdf2 else None), dt2)
     x = np.linalg.solve(J_new, -sum(J @ d for J, d in zip(J_old, [dB, dP])))
