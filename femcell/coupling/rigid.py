@@ -33,7 +33,7 @@ from ..config.scene import Scene
 from ..fem.line import BottomLine
 from ..physics.closure import FrontValues
 from ..physics.front import BubbleClosure, InletClosure, film_factor
-from ..physics.gas import injection_law
+from ..physics.gas import InjectionLaw, injection_law
 from ..physics.state import CoupledState, Scalars, StateLayout, scalar_index
 from .convergence import ConvergenceFailure, SolveInfo
 
@@ -216,23 +216,27 @@ class RigidModel:
     slab: _NoSlab = field(default_factory=_NoSlab)
     band: tuple[float, float] | None = None
     cache_dir: object = None
+    #: The injection law (Q0, p_a, V0), as :class:`femcell.coupling.model.Model` has it.
+    law: InjectionLaw | None = None
 
     @classmethod
     def from_scene(cls, scene: Scene, comm: MPI.Comm = MPI.COMM_WORLD, **_ignored) -> RigidModel:
         """The rigid model of ``scene`` (its numerics.h_surface sets the output nodes)."""
         t0 = time.perf_counter()
-        closure = _closure(scene)
+        law = injection_law(scene.injection, scene.V0)
+        closure = _closure(scene, law)
         film = RigidFilm(rigid_line(scene.cell.Rout, scene.numerics.h_surface), closure)
         num = scene.numerics
         problem = RigidProblem(film, comm, num.snes_rtol, num.snes_atol, num.snes_max_it)
-        return cls(scene, film, problem, {"setup": time.perf_counter() - t0})
+        setup = {"setup": time.perf_counter() - t0}
+        return cls(scene, film, problem, setup, law=law)
 
     def initial_state(self) -> CoupledState:
         """t = 0: R = Rinit (or the needle radius), the rigid-cell front speed Q0 / R."""
-        sc = self.scene
-        R = float(sc.bubble.Rinit if sc.two_phase else sc.cell.r_inlet)
-        Q = float(sc.injection.Q0 if not sc.compressible else 0.0)
-        s = Scalars(R=R, Q=Q, Rdot=float(sc.injection.Q0 / R) if sc.two_phase else 0.0)
+        sc, law = self.scene, self.law
+        R = float(sc.bubble.Rinit if law.two_phase else sc.cell.r_inlet)
+        Q = float(law.Q0 if not law.compressible else 0.0)
+        s = Scalars(R=R, Q=Q, Rdot=float(law.Q0 / R) if law.two_phase else 0.0)
         return CoupledState(
             t=0.0, p=self.film.pressure_nodes(s), scalars=s, w=np.zeros(self.film.N)
         )
@@ -259,9 +263,8 @@ class RigidModel:
         return None
 
 
-def _closure(scene: Scene):
-    law = injection_law(scene)
-    if not scene.two_phase:
+def _closure(scene: Scene, law: InjectionLaw):
+    if not law.two_phase:
         return InletClosure(scene.cell.r_inlet, law)
     b = scene.bubble
     return BubbleClosure(b.Gamma, b.C, b.H, law)

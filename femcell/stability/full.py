@@ -108,7 +108,9 @@ class _GasTraces:
 def operator_for(scene, film, n: int, response) -> ModeOperator:
     """The mode-n operator of a scene on the base model's film."""
     b = scene.bubble
-    return ModeOperator(film, n, b.Gamma, b.C, b.H, injection_law(scene), response)
+    return ModeOperator(
+        film, n, b.Gamma, b.C, b.H, injection_law(scene.injection, scene.V0), response
+    )
 
 
 def frozen_rate(scene, film, base: BaseState, n: int, response) -> tuple[complex, np.ndarray]:

@@ -1,6 +1,6 @@
 """The base run: the axisymmetric states a stability analysis linearises about.
 
-The scene is run (:class:`femcell.stepping.stepper.Stepper`) until its front passes the last
+The scene is run (:class:`femcell.stepping.engine.Stepper`) until its front passes the last
 radius asked for, every accepted state kept (:class:`StateRecorder`). The state at each
 requested radius R_i is then computed exactly there: one step from the last accepted state
 before it (BDF2 with the state before that, as the run steps; backward Euler for a BE run),
@@ -84,7 +84,7 @@ def run_to(scene: Scene, radii, comm=None) -> BaseRun:
     from mpi4py import MPI
 
     from ..coupling.model import Model
-    from ..stepping.stepper import Stepper
+    from ..stepping.engine import Stepper
 
     radii = sorted(float(R) for R in radii)
     bdf2 = scene.numerics.integrator == "bdf2"

@@ -15,7 +15,7 @@ from femcell.coupling.model import CUTOFF_RADIUS, Model
 from femcell.coupling.rigid import RigidModel
 from femcell.physics.front import pressure_factor
 from femcell.physics.singular import RHO_MAX
-from femcell.stepping.stepper import run
+from femcell.simulation import run
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
 
@@ -30,18 +30,18 @@ def test_incompressible_rigid_cell_is_exact():
     """R^2 = Rinit^2 + 2 Q0 t and p_b = Q0 ln(Rout / R) at every step (no films, no
     capillarity), to the Newton tolerance (snes_rtol 1e-9)."""
     scene, result = rigid_series("two-phase")
-    s = result["series"]
-    assert result["outcome"] == "escaped" and result["steps"] > 20
+    s = result.series
+    assert result.outcome == "escaped" and result.summary["steps"] > 20
     Q0, Rout, R0 = scene.injection.Q0, scene.cell.Rout, scene.bubble.Rinit
     assert np.max(np.abs(s["R"] ** 2 - R0**2 - 2 * Q0 * s["t"]) / s["R"] ** 2) < 1e-8
     assert np.max(np.abs(s["p_b"] - Q0 * np.log(Rout / s["R"]))) < 1e-8 * Q0 * np.log(Rout / R0)
-    assert result["slab_dofs"] == 0 and np.all(s["b_min"] == 1.0)
+    assert result.summary["slab_dofs"] == 0 and np.all(s["b_min"] == 1.0)
 
 
 def test_capillary_jumps_add_to_the_rigid_pressure():
     """With Gamma and H (no films) p_b = Q0 ln(Rout / R) + 2 Gamma + H / R exactly."""
     scene, result = rigid_series("two-phase-st", "bubble.C=0")
-    s, b = result["series"], scene.bubble
+    s, b = result.series, scene.bubble
     expected = scene.injection.Q0 * np.log(scene.cell.Rout / s["R"]) + 2 * b.Gamma + b.H / s["R"]
     assert np.max(np.abs(s["p_b"] - expected)) < 1e-8 * np.max(expected)
     R0 = b.Rinit
@@ -52,7 +52,7 @@ def test_films_push_the_front_ahead_and_f2_raises_the_pressure():
     """With films the front runs ahead of the film-free R^2 law (q = (1 - f1) Rdot), and the
     bubble pressure carries the viscous correction f2 at the run's front speed."""
     scene, result = rigid_series("two-phase-st")
-    s, b = result["series"], scene.bubble
+    s, b = result.series, scene.bubble
     free = np.sqrt(b.Rinit**2 + 2 * scene.injection.Q0 * s["t"])
     assert np.all(s["R"][5:] > free[5:])
     f2 = np.array([pressure_factor(b.C * v)[0] for v in s["Rdot"]])
@@ -66,7 +66,7 @@ def test_compressible_rigid_run_conserves_gas(tmp_path):
     scene = load_scene("two-phase", ["cell.rigid=true", "injection.law='syringe'",
                                      "injection.p_a=50"])  # fmt: skip
     result = run(scene, tmp_path / "run", progress=False)
-    assert result["outcome"] == "escaped"
+    assert result.outcome == "escaped"
     diagnostics = np.genfromtxt(tmp_path / "run" / "diagnostics.csv", delimiter=",", names=True)
     assert np.max(np.abs(diagnostics["volume_error"])) < 1e-9
 

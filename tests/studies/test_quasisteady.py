@@ -9,7 +9,7 @@ import pytest
 from femcell.cli import main
 from femcell.config.toml_io import load_scene
 from femcell.coupling.model import Model
-from femcell.stepping.stepper import Stepper
+from femcell.stepping.engine import Stepper
 from femcell.studies.quasisteady import (
     BoundaryGap,
     FluxStudy,
