@@ -22,7 +22,11 @@ near the rim (R = 15 of 20) it instead damps the longest waves (n = 2) below the
 from __future__ import annotations
 
 import json
+import os
+import platform
+import subprocess
 import time
+from pathlib import Path
 
 from common import demo_parser, finish_args
 
@@ -96,11 +100,27 @@ def check(runs: dict) -> dict:
     return found
 
 
+def provenance(args) -> dict:
+    """When, where and from which commit the numbers come (benchmarks/results convention)."""
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                            text=True, cwd=Path(__file__).parent).stdout.strip()  # fmt: skip
+    return {
+        "commit": commit,
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "machine": platform.node(),
+        "cores": len(os.sched_getaffinity(0)),
+        "load": open("/proc/loadavg").read().split()[:3],
+        "h_surface": args.h,
+        "fast": bool(args.fast),
+    }
+
+
 def main(argv=None) -> None:
     ap = demo_parser(__doc__, "out/fingering_stability")
     args = finish_args(ap, argv)
+    meta = provenance(args)
     runs = {name: compute(name, args) for name in SCENES}
-    report = {"table": table(runs)}
+    report = {"meta": meta, "table": table(runs)}
     (args.out / "report.json").write_text(json.dumps(report, indent=1))  # kept if a check fails
     report["checks"] = check(runs)
     (args.out / "report.json").write_text(json.dumps(report, indent=1))
