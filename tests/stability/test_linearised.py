@@ -86,6 +86,21 @@ def test_mode_one_is_a_translation_in_an_unbounded_cell():
     assert rigid_growth_rate(1, R, Q / R, np.inf) == 0.0
 
 
+@pytest.mark.parametrize("H", [0.0, 0.0785])
+def test_an_unbounded_rigid_cell_gives_paterson(H):
+    """Paterson (1981), typed here independently of femcell.stability.rigid: without films and
+    with the outlet far away, sigma_n = (n - 1) Rdot / R - n (n^2 - 1) H / R^3, n = 2..12,
+    from the discrete operator (graded line out to Rout = 2000) to 1e-3."""
+    R, Q = 5.0, 20.0
+    line = graded_line(R, 2000.0)
+    for n in range(2, 13):
+        paterson = (n - 1) * (Q / R) / R - n * (n * n - 1) * H / R**3
+        got = rigid_sigma(line, R, n, H=H)
+        assert abs(got - paterson) < 1e-3 * abs(paterson), (n, got, paterson)
+        closed = rigid_growth_rate(n, R, Q / R, np.inf, H=H)
+        assert abs(closed - paterson) < 1e-12 * abs(paterson)
+
+
 def test_the_azimuthal_flux_is_the_integral_of_b_cubed_p_over_r():
     """Pi~(r) = int_r^Rout b^3 p~ / s ds of the operator (the n^2 term) against adaptive
     quadrature of the same integrand on a deformed base."""
