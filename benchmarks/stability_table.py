@@ -44,6 +44,11 @@ def scene_table(name: str, t: dict) -> list[str]:
             row = t[model]["sigma"][i]
             rdot = t[model]["Rdot"][i]
             lines.append(f"| {R:g} | {model} | {rdot:.3f} | " + " | ".join(map(cell, row)) + " |")
+    slopes = "; ".join(
+        f"R = {R:g}: q' = {dq:.3f}, dp' = {ddp:.3f}"
+        for R, (_, dq, ddp) in zip(t["R"], t["reduced_slopes"])
+    )
+    lines += ["", f"Front-law slopes at the reduced base speed, **{name}**: {slopes}."]
     lines += ["", f"full / rigid, **{name}**:", ""]
     lines.append("| R | " + " | ".join(f"n = {n}" for n in t["n"]) + " |")
     lines.append("|---|" + "---|" * len(t["n"]))
