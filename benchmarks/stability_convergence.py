@@ -19,8 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from femcell.config.toml_io import load_scene
-from femcell.stability.api import stability
+import femcell
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = {
@@ -39,7 +38,7 @@ def main() -> None:
     out = {"scene": args.scene, "modes": args.modes, "R": args.R, "cases": {}}
     for name, overrides in CASES.items():
         t0 = time.perf_counter()
-        r = stability(load_scene(args.scene, overrides), args.modes, R=args.R)
+        r = femcell.stability(femcell.load_scene(args.scene, overrides), args.modes, R=args.R)
         out["cases"][name] = {"sigma": r.sigma, "Rdot": r.Rdot, "t": r.t,
                               "wall_s": time.perf_counter() - t0}  # fmt: skip
         print(name, np.round(r.sigma, 4).tolist(), flush=True)

@@ -17,9 +17,7 @@ import subprocess
 import time
 from pathlib import Path
 
-from femcell.cli.stability import parse_modes
-from femcell.config.toml_io import load_scene
-from femcell.stability.api import stability
+import femcell
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,12 +32,14 @@ def main() -> None:
     p.add_argument("--set", action="append", default=[])
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/stability_longwave.json")
     args = p.parse_args()
-    scene = load_scene(args.scene, [f"cell.Rout={args.Rout}", f"injection.Q0={args.Q0}", *args.set])
-    modes = parse_modes(args.modes)
+    overrides = [f"cell.Rout={args.Rout}", f"injection.Q0={args.Q0}", *args.set]
+    scene = femcell.load_scene(args.scene, overrides)
+    first, _, last = args.modes.partition(":")  # "A:B" or "n1,n2,..."
+    modes = list(range(int(first), int(last) + 1)) if last else [int(n) for n in first.split(",")]
     out = {"scene": scene.to_dict(), "modes": modes, "R": args.R}
     for model in ("full", "reduced", "rigid"):
         t0 = time.perf_counter()
-        result = stability(scene, modes, R=args.R, model=model)
+        result = femcell.stability(scene, modes, R=args.R, model=model)
         out[model] = {**result.as_dict(), "notes": result.notes,
                       "wall_s": time.perf_counter() - t0}  # fmt: skip
         print(model, json.dumps(result.as_dict()["sigma"]), flush=True)

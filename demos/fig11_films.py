@@ -1,3 +1,4 @@
+# # Paper Fig. 11: travelling-wave fronts that leave residual films
 """Paper Fig. 11 (fig:twfilms): travelling-wave fronts that leave residual films (C > 0).
 
 Top row: the gap b(x) for C = 1, Gamma = 0.01 at Rdot = 1, 10, 100 with the two residual films
@@ -30,18 +31,16 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from common import write_wave_branches, write_wave_profiles  # noqa: E402
 
-from femcell.physics.front import film_factor  # noqa: E402
-from femcell.studies.travelling import (  # noqa: E402
-    BRANCH_COLUMNS,
-    strip_for,
-    wave_branch,
-    write_profiles_csv,
-)
+from femcell import film_factor, strip_for, wave_branch  # noqa: E402
 
 B0_OVER_D = 0.12
 
 
+# ## Step 1: the branches
+# Three (C, Gamma) pairs of one fluid (Gamma C = (b0/d) / 12), each on a strip sized for its
+# fastest speed, and the no-film front at Rdot = 10 to compare dp with.
 def pairs(fast: bool):
     Cs = (1.0,) if fast else (0.1, 1.0, 10.0)
     return [(C, B0_OVER_D / (12 * C)) for C in Cs]
@@ -62,6 +61,9 @@ def compute(fast: bool):
     return branches, no_film
 
 
+# ## Step 2: draw the figure
+# Top: b(x) at Rdot = 1, 10, 100 with the two films m/2 behind the front; bottom: q(Rdot) on
+# linear and log axes and dp(Rdot).
 def draw(branches, path: Path):
     fig = plt.figure(figsize=(15, 8))
     top = [fig.add_subplot(2, 3, i + 1) for i in range(3)]
@@ -94,6 +96,9 @@ def draw(branches, path: Path):
     plt.close(fig)
 
 
+# ## Step 3: check what the figure shows
+# q = (1 - m) Rdot with m = f1(C Rdot) b(0) (``femcell.film_factor``), q / Rdot falling with
+# Rdot, and a smaller |dp| with films than without.
 def front_gap(sol) -> float:
     return float(sol.b[np.argmin(np.abs(sol.x))])
 
@@ -161,6 +166,7 @@ def profile_report(branches) -> dict:
     return out
 
 
+# ## Running it
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fast", action="store_true")
@@ -169,13 +175,9 @@ def main(argv=None):
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     branches, no_film = compute(args.fast)
-    with (args.out / "branches.csv").open("w") as fh:
-        fh.write(",".join(BRANCH_COLUMNS) + "\n")
-        for br in branches.values():
-            for s in br.solutions:
-                fh.write(",".join(repr(v) for v in s.summary().values()) + "\n")
+    write_wave_branches(args.out / "branches.csv", branches.values())
     ref = branches.get((1.0, 0.01))
-    write_profiles_csv(
+    write_wave_profiles(
         args.out / "profiles.csv", [s for s in ref.solutions if s.Rdot in (1, 10, 100)]
     )
     draw(branches, args.out / "fig11_films.png")

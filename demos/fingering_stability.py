@@ -30,17 +30,15 @@ from pathlib import Path
 
 from common import demo_parser, finish_args
 
-from femcell.config.toml_io import load_scene
-from femcell.stability.api import stability
-from femcell.stability.plot import closed_form_curves, plot_stability
-from femcell.stability.result import MODELS, write_csv
+import femcell
 
 SCENES = ("two-phase", "two-phase-st")
+MODELS = ("full", "reduced", "rigid")
 
 
 def compute(name: str, args) -> dict:
     """The three models' results for one scene (amplification for the closed forms)."""
-    scene = load_scene(name, [f"numerics.h_surface={args.h}"])
+    scene = femcell.load_scene(name, [f"numerics.h_surface={args.h}"])
     modes, radii = (
         ((2, 4, 8), (5.0, 15.0)) if args.fast else ((2, 3, 4, 6, 8, 12), (5.0, 10.0, 15.0))
     )
@@ -48,14 +46,10 @@ def compute(name: str, args) -> dict:
     out, seconds = {}, {}
     for model in MODELS:
         t0 = time.perf_counter()
-        out[model] = stability(scene, modes, R=radii, model=model, refine=refine,
+        out[model] = femcell.stability(scene, modes, R=radii, model=model, refine=refine,
                                amplification=model != "full")  # fmt: skip
         seconds[model] = time.perf_counter() - t0
-    folder = args.out / name
-    folder.mkdir(parents=True, exist_ok=True)
-    write_csv(folder / "stability.csv", [out[m] for m in MODELS])
-    plot_stability(out, folder / "stability.png", title=f"{name} (Q0 = Rout = 20)",
-                   wide=closed_form_curves(out, scene))  # fmt: skip
+    femcell.save_stability(args.out / name, scene, out, title=f"{name} (Q0 = Rout = 20)")
     return {"scene": scene, "results": out, "seconds": seconds}
 
 

@@ -8,7 +8,6 @@ computes the other two models and the amplitudes integrated along each base run,
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -88,12 +87,6 @@ def cmd_stability(args) -> int:
 
 
 def _write(out: Path, scene, results) -> None:
-    from ..stability.plot import closed_form_curves, plot_stability
-    from ..stability.result import write_csv
+    from ..stability.plot import save_stability
 
-    out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "stability.csv", [results[m] for m in MODEL_CHOICES])
-    notes = {m: r.notes for m, r in results.items() if r.notes}
-    (out / "stability_notes.json").write_text(json.dumps(notes, indent=1))
-    wide = closed_form_curves(results, scene)
-    plot_stability(results, out / "stability.png", title=scene.name or "", wide=wide)
+    save_stability(out, scene, {m: results[m] for m in MODEL_CHOICES})

@@ -13,13 +13,14 @@ mode n*, above which it is ill-posed.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
-from .result import MODELS, StabilityResult
+from .result import MODELS, StabilityResult, write_csv
 
-__all__ = ["characteristic_modes", "closed_form_curves", "plot_stability"]
+__all__ = ["characteristic_modes", "closed_form_curves", "plot_stability", "save_stability"]
 
 _STYLE = {
     "full": dict(ls="-", marker="o", label="soft slab (full)"),
@@ -68,6 +69,23 @@ def closed_form_curves(results: dict[str, StabilityResult], scene, n_max: int = 
 
         out["reduced"] = reduced
     return out
+
+
+def save_stability(
+    out: str | Path, scene, results: dict[str, StabilityResult], title: str | None = None
+) -> list[Path]:
+    """Write what ``femcell stability --out DIR`` writes for the three models' ``results``
+    (model name -> result, all three): ``stability.csv``, ``stability_notes.json`` (the
+    reduced model's critical modes and slopes) and ``stability.png``. Returns the paths."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    csv = write_csv(out / "stability.csv", [results[m] for m in MODELS])
+    notes = out / "stability_notes.json"
+    notes.write_text(json.dumps({m: r.notes for m, r in results.items() if r.notes}, indent=1))
+    wide = closed_form_curves(results, scene)
+    title = (scene.name or "") if title is None else title
+    png = plot_stability(results, out / "stability.png", title=title, wide=wide)
+    return [Path(csv), notes, Path(png)]
 
 
 def plot_stability(results: dict[str, StabilityResult], path: str | Path, title: str = "",
