@@ -20,14 +20,16 @@ on first use). Everything a user script, a demo or a benchmark needs is here; de
   gaps on one mesh) and :func:`quasi_steady_branch` -> :class:`QuasiSteadyBranch`;
   :func:`travelling_wave` -> :class:`WaveResult` (of :class:`WaveParams`) and
   :func:`wave_branch` -> :class:`WaveBranch` (on a strip from :func:`strip_for`);
-  :func:`phase_diagram` -> :class:`PhaseResult`; :func:`sweep` -> :class:`SweepResult`
+  :func:`phase_diagram` -> :class:`PhaseResult`; :func:`sweep` -> :class:`SweepResult`;
+  :func:`stability` -> :class:`StabilityResult` (azimuthal growth rates of the front: the soft
+  slab, the front laws, the rigid cell), :func:`save_stability` (its CSV and picture)
 * the reduced model on travelling-wave tables: :func:`front_table` -> :class:`FrontTable`,
   :func:`bulge_table` -> :class:`BulgeTable`, :func:`run_reduced` (R(t) of a scene),
   :func:`infer_flux` (the flux Q(t) read back from a measured R(t))
 * closed forms the paper compares with: :func:`rigid_pressure`, :func:`rigid_bubble_radius`
   (the rigid cell), :func:`film_factor` (the residual film fraction f1(Ca))
-* the slab alone: :func:`surface_deflection`, :class:`Slab`, :class:`MeshParams`,
-  :func:`create_mesh`, :class:`Model`
+* the slab alone: :func:`surface_deflection` (``mode=n``: one azimuthal mode), :class:`Slab`,
+  :class:`MeshParams`, :func:`create_mesh`, :class:`Model`
 """
 
 from __future__ import annotations
@@ -36,8 +38,7 @@ import importlib
 
 __version__ = "0.1.0"
 
-# name -> the module (below femcell) that defines it. The stability helper's branch adds
-# "stability" and "StabilityResult" (femcell.stability, issue 23); the coordinator merges them.
+# name -> the module (below femcell) that defines it.
 _EXPORTS = {
     # scenes
     "Scene": "config.scene",
@@ -91,11 +92,14 @@ _EXPORTS = {
     "rigid_bubble_radius": "fem.analytic",
     "film_factor": "physics.front",
     # the slab alone
-    "surface_deflection": "fem.slab",
+    "surface_deflection": "fem.slab_mode",  # mode=n (issue 23)
     "Slab": "fem.slab",
     "MeshParams": "fem.mesh",
     "create_mesh": "fem.mesh",
     "Model": "coupling.model",
+    "stability": "stability",
+    "StabilityResult": "stability.result",
+    "save_stability": "stability.plot",
 }
 
 __all__ = ["__version__", *_EXPORTS]

@@ -29,7 +29,6 @@ from mpi4py import MPI
 from .config.scene import Scene
 from .coupling.model import Model
 from .coupling.petsc_check import check_petsc_options
-from .fem.mesh import DEFAULT_CACHE
 from .io.environment import blas_info, limit_blas_threads
 from .io.output import DIAGNOSTICS_COLUMNS, SERIES_COLUMNS, RunWriter
 from .io.progress import ProgressBar, ProgressPrinter
@@ -149,7 +148,9 @@ class Simulation:
         band = None  # a resume starts on the checkpoint's front band (None: the initial one)
         if ck is not None and "band" in ck:
             band = tuple(float(r) for r in ck["band"])
-        cache = DEFAULT_CACHE if cache_dir is None else cache_dir
+        # "default": femcell.fem.mesh.DEFAULT_CACHE, resolved by the model (a rigid cell imports
+        # no mesh code)
+        cache = "default" if cache_dir is None else cache_dir
         model = Model.from_scene(self.scene, comm, cache_dir=cache, band=band)
         setup = time.perf_counter() - t0
         watchers: list[RunObserver] = []

@@ -46,6 +46,7 @@ COMMANDS = (
     "wave",
     "infer_flux",
     "phase_diagram",
+    "stability",
 )
 
 

@@ -127,10 +127,20 @@ class Cell(Section):
         doc="Poisson's ratio of the slab: 0.5 (the paper's incompressible elastomer) or less"
         " (a compressible one).",
     )
+    rigid: bool = setting(
+        False,
+        bool,
+        rule="axisymmetric cell.geometry",
+        quiet_default=True,
+        doc="A rigid cell (w = 0: no slab, no mesh), the classical Hele-Shaw cell: the baseline"
+        " of the azimuthal stability analysis (femcell stability) and a fast model of its own.",
+    )
 
     def _check(self) -> None:
         if self.r_inlet >= 0.5 * self.Rout:
             self._fail("r_inlet", f"must be < 0.5 * cell.Rout = {0.5 * self.Rout!r}")
+        if self.rigid and self.geometry != "axisymmetric":
+            self._fail("rigid", "a rigid cell is axisymmetric only (cell.geometry)")
 
 
 @dataclass(frozen=True)

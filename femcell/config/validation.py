@@ -74,6 +74,9 @@ class Spec:
     rule: str = ""
     below: str = ""
     above: str = ""
+    #: A key added after run directories were written (``cell.rigid``): left out of a scene's
+    #: dict, TOML and hash while at its default, so that those directories keep their scene.
+    quiet_default: bool = False
 
     def reason(self, op: str) -> str:
         """`` (why)`` for a violated bound ``op``: ``below`` or ``above``, if given."""
@@ -300,8 +303,16 @@ class Section:
         return cls(**values)
 
     def raw(self) -> dict[str, Any]:
-        """The keys and values as given (defaults that follow other fields unresolved)."""
-        return {k: getattr(self, k) for k in self.keys()}
+        """The keys and values as given (defaults that follow other fields unresolved; a
+        :attr:`Spec.quiet_default` key at its default left out)."""
+        quiet = {
+            f.name
+            for f in fields(self)
+            if f.metadata.get("spec") is not None
+            and f.metadata["spec"].quiet_default
+            and getattr(self, f.name) == f.default
+        }
+        return {k: getattr(self, k) for k in self.keys() if k not in quiet}
 
     @classmethod
     def describe(cls) -> list[KeyInfo]:

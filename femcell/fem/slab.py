@@ -233,11 +233,11 @@ class Slab:
         self.comm = mesh.comm
         self.planar = planar
         self.timings = SlabTimings()
-        self.W = compat.mixed_space(mesh)
+        self.W = self._space(mesh)
         self.clamped, self.roller = tuple(clamped), tuple(roller)
-        self.bcs = clamped_bcs(self.W, facet_tags, self.clamped, self.roller)
+        self.bcs = self._boundary_conditions(self.W, facet_tags)
         t0 = time.perf_counter()
-        self.a = dolfinx.fem.form(bilinear_form(self.W, planar, quadrature_degree, self.nu))
+        self.a = dolfinx.fem.form(self._form(self.W, planar, quadrature_degree))
         self.A = dolfinx.fem.petsc.assemble_matrix(self.a, bcs=self.bcs)
         self.A.assemble()
         self.timings.assemble = time.perf_counter() - t0
@@ -246,8 +246,21 @@ class Slab:
         self.timings.factor = time.perf_counter() - t0
         self._bottom = _BottomDofs(self.W, facet_tags, planar)
         self.line = self._bottom.line
-        self._compliance = None
+        self._compliance, self._compliance_first = None, 0
         self._blocks: dict[int, tuple[PETSc.Mat, PETSc.Mat]] = {}  # dense RHS/solution, by width
+
+    # -- what a slab of another kind (femcell.fem.slab_mode: one azimuthal mode) overrides ----
+    def _space(self, mesh):
+        """The Taylor–Hood space of the slab's unknowns (u_r, u_z; p_s)."""
+        return compat.mixed_space(mesh)
+
+    def _boundary_conditions(self, W, facet_tags) -> list:
+        """The homogeneous Dirichlet conditions: clamped facets and rollers."""
+        return clamped_bcs(W, facet_tags, self.clamped, self.roller)
+
+    def _form(self, W, planar: bool, quadrature_degree: int):
+        """The bilinear form of the slab operator."""
+        return bilinear_form(W, planar, quadrature_degree, self.nu)
 
     # -- linear algebra ---------------------------------------------------------------------
     def _factor(self, factorization: str) -> PETSc.KSP:
@@ -372,13 +385,15 @@ class Slab:
         """w at the bottom nodes for a bottom pressure given at the same nodes."""
         return self.trace(self.solve(self.pressure_rhs(p_nodes)))
 
-    def compliance(self, block: int = 32) -> np.ndarray:
+    def compliance(self, block: int = 32, first: int = 0) -> np.ndarray:
         """C = T A^-1 T^T (N x N, symmetric): w at node i per unit nodal load at node j.
 
         Computed once and kept: N back-substitutions, ``block`` right-hand sides at a time
-        (one MUMPS multi-RHS solve and one gather per block).
+        (one MUMPS multi-RHS solve and one gather per block). ``first``: only the columns of
+        the nodes from ``first`` on, the others left zero (for a caller that loads no node
+        before it: the azimuthal stability loads the liquid side of its smallest front only).
         """
-        if self._compliance is not None:
+        if self._compliance is not None and self._compliance_first <= first:
             return self._compliance
         t0 = time.perf_counter()
         bottom, N = self._bottom, self.line.num_nodes
@@ -387,7 +402,7 @@ class Slab:
         active = probe.getArray(readonly=True)[bottom.local] != 0.0
         F = self.ksp.getPC().getFactorMatrix()
         C = np.zeros((N, N))
-        for j0 in range(0, N, block):
+        for j0 in range(first, N, block):
             cols = np.arange(j0, min(j0 + block, N))
             B = self._dense_columns(cols.size)
             mine = active & (bottom.local_nodes >= cols[0]) & (bottom.local_nodes <= cols[-1])
@@ -399,7 +414,7 @@ class Slab:
                 C[np.ix_(nodes, cols)] = vals
             B.destroy()
             X.destroy()
-        self._compliance = C
+        self._compliance, self._compliance_first = C, first
         self.timings.compliance = time.perf_counter() - t0
         return C
 

@@ -47,13 +47,14 @@ class ResultsRecorder(RunObserver):
         if due.profile(step.index, final):
             w.write_profile(start.profile(state))
         # The fields on the current slab mesh: a moved front band writes its new mesh into the
-        # series (io/fields.py keeps one mesh per band).
-        if due.fields(step.index, final):
-            w.write_fields(state.t, *start.slab_fields())
-        if final:  # before the final checkpoint: if they fail, a resume redoes the last steps
-            u, p = start.slab_fields()
-            w.write_fields(state.t, u, p)
-            w.write_final_fields(u, p, state.t)
+        # series (io/fields.py keeps one mesh per band). A rigid cell has no slab: its
+        # slab_fields() is None and no field files are written.
+        fields = start.slab_fields() if due.fields(step.index, final) or final else None
+        if fields is not None and due.fields(step.index, final):
+            w.write_fields(state.t, *fields)
+        if fields is not None and final:  # before the final checkpoint: a resume redoes them
+            w.write_fields(state.t, *fields)
+            w.write_final_fields(*fields, state.t)
         if due.checkpoint(step.index, final):
             w.checkpoint(start.checkpoint())
 
@@ -102,8 +103,9 @@ class MemoryRecorder(RunObserver):
         self.records.append(step.record)
         if self.schedule.profile(step.index, step.final):
             self.kept_profiles.append(self.start.profile(step.state))
-        if step.final:
-            self.final_fields = (step.state.t, gather_fields(*self.start.slab_fields()))
+        fields = self.start.slab_fields() if step.final else None
+        if fields is not None:  # None: a rigid cell, no slab
+            self.final_fields = (step.state.t, gather_fields(*fields))
 
     def series(self) -> dict[str, np.ndarray]:
         """The columns of ``series.csv``."""

@@ -30,6 +30,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from ..coupling.convergence import ConvergenceFailure
 from ..coupling.model import Model
 from ..coupling.predictor import (
     extrapolate,
@@ -37,7 +38,6 @@ from ..coupling.predictor import (
     extrapolate_vector_weighted,
     quadratic_weights,
 )
-from ..coupling.problem import ConvergenceFailure
 from ..physics.integrator import Stencil, stencil_for
 from ..physics.state import CoupledState
 from . import checkpoint

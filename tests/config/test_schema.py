@@ -250,6 +250,7 @@ def test_every_listed_bound_is_enforced(section, key, op, bound, kind):
 # For each rule a section or the scene checks in code: a scene breaking it.
 RULE_VIOLATIONS = {
     "cell.r_inlet": {"cell.Rout": 4.0, "cell.r_inlet": 2.0},
+    "cell.rigid": {"cell.rigid": True, "cell.geometry": "planar"},
     "injection.p_a": {"injection.law": "syringe"},
     "bubble.Rinit": {"injection.law": "incompressible", "bubble.Rinit": 19.95},
     "numerics.h_corner": {"numerics.h_rim": 0.01, "numerics.h_corner": 0.02},
