@@ -7,8 +7,8 @@ exp(-x / ell), ell = (3q - Rdot) / 3 (= 2 Rdot / 3 without films). ell grows lin
 so the strip must too: L_plus = L_elastic + decays * ell. Where ell is shorter than the slab
 thickness (small Rdot, retreating fronts, thick films) the slow decay is the elastic one of the
 clamped strip (an e-fold length of about 1.7 ahead and 1.4 behind, measured), which L_elastic
-covers. Doubling both lengths changes q and dp by less than 1e-6 (tests/studies/test_travelling.py and
-the Fig. 10 demo).
+covers. Doubling both lengths changes q and dp by less than 1e-6
+(tests/studies/test_travelling.py and the Fig. 10 demo).
 
 Continuation. Solutions are followed from Rdot = 0 (where the static solution is the Newton
 guess) outwards in both directions, halving the step where Newton fails. On the retreating side
