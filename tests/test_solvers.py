@@ -47,7 +47,7 @@ def test_strategies_are_registered_by_name(model):
     }
     assert all(issubclass(cls, LinearSolve) for cls in SOLVERS.values())
     with pytest.raises(ValueError, match="numerics.solver = 'cg'"):
-        make_solver("cg", model.problem)
+        make_solver("cg", model.problem.layout)
     with pytest.raises(ValueError, match="numerics.solver = 'cg'"):
         CoupledProblem(model.slab, model.film, solver="cg")
 

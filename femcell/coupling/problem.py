@@ -23,9 +23,10 @@ import numpy as np
 from petsc4py import PETSc
 
 from ..fem.slab import Slab
-from ..physics.film import Film, FilmEvaluation
+from ..physics.film import Film
 from ..physics.singular import SingularForcing
 from ..physics.state import CoupledState
+from .layout import CoupledLayout
 from .solvers import SOLVERS, Linearisation, make_solver
 
 __all__ = ["CoupledProblem", "SolveInfo", "ConvergenceFailure"]
@@ -93,21 +94,18 @@ class CoupledProblem:
             if film.subtract
             else None
         )
-        self.last = self.comm.size - 1  # the rank that owns the film unknowns
-        self.n_slab_local = slab.A.getLocalSize()[0]
-        self.n_slab = slab.A.getSize()[0]
-        self.nf = film.size
-        self.n_local = self.n_slab_local + (self.nf if self.comm.rank == self.last else 0)
-        self.n_global = self.n_slab + self.nf
+        self.layout = CoupledLayout(slab, film)
+        self.nf, self.n_global = self.layout.nf, self.layout.n_global
         self._x = slab.create_vector()  # slab part of the current iterate
         self._b = slab.create_vector()
         self._tmp = slab.create_vector()
         self.linearisation: Linearisation | None = None
         self.failure_detail = ""
         self._fnorms: list[float] = []
-        self.linear_solve = make_solver(solver, self)
+        self.linear_solve = make_solver(solver, self.layout)
         self._F = self.create_vector()
-        shape = ((self.n_local, self.n_global), (self.n_local, self.n_global))
+        n_local = self.layout.n_local
+        shape = ((n_local, self.n_global), (n_local, self.n_global))
         self._J = PETSc.Mat().createPython(shape, context=_JacobianShell(self), comm=self.comm)
         self._J.setUp()
         self._snes = self._make_snes(rtol, atol, max_it, options_prefix, petsc_options or {})
@@ -118,27 +116,14 @@ class CoupledProblem:
 
     # -- vector layout ----------------------------------------------------------------------
     def create_vector(self) -> PETSc.Vec:
-        v = PETSc.Vec().createMPI((self.n_local, self.n_global), comm=self.comm)
-        v.set(0.0)
-        return v
+        return self.layout.create_vector()
 
     def split(self, X: PETSc.Vec, x_slab: PETSc.Vec | None = None) -> np.ndarray:
         """Copy the slab part of X into x_slab (default: the problem's own) and return y."""
-        arr = X.getArray(readonly=True)
-        target = self._x if x_slab is None else x_slab
-        target.getArray()[:] = arr[: self.n_slab_local]
-        y = np.empty(self.nf)
-        if self.comm.rank == self.last:
-            y[:] = arr[self.n_slab_local :]
-        self.comm.Bcast(y, root=self.last)
-        return y
+        return self.layout.split(X, self._x if x_slab is None else x_slab)
 
     def join(self, x_slab: PETSc.Vec, y: np.ndarray, X: PETSc.Vec) -> PETSc.Vec:
-        arr = X.getArray()
-        arr[: self.n_slab_local] = x_slab.getArray(readonly=True)
-        if self.comm.rank == self.last:
-            arr[self.n_slab_local :] = y
-        return X
+        return self.layout.join(x_slab, y, X)
 
     # -- slab right-hand side -----------------------------------------------------------------
     def slab_rhs(self, load: np.ndarray, y: np.ndarray, out: PETSc.Vec) -> PETSc.Vec:
@@ -154,16 +139,6 @@ class CoupledProblem:
         layout = self.film.layout
         load = self.film.load(layout.pressure(y), layout.scalars(y))
         return self.slab.solve(self.slab_rhs(load, y, self._b), out)
-
-    def jw_apply(self, ev: FilmEvaluation, X: np.ndarray) -> np.ndarray:
-        """J_w @ X using the suffix structure of psi (O(N^2) for a matrix X)."""
-        out = ev.Jw_sparse @ X
-        if ev.suffix_rows.size:
-            SX = self.film.suffix_apply(X)
-            out[ev.suffix_rows] += (
-                ev.suffix_coef.reshape((-1,) + (1,) * (X.ndim - 1)) * SX[ev.suffix_start]
-            )
-        return out
 
     # -- SNES callbacks -----------------------------------------------------------------------
     def _residual(self, snes, X, F):
@@ -384,7 +359,7 @@ class _JacobianShell:
         if lin.bs is not None:
             Av.axpy(-vy[layout.index("dp")], lin.bs)
             Av.axpy(-lin.dp * vy[layout.index("R")], lin.dbs)
-        top = pr.jw_apply(ev, t) + ev.D @ vy
+        top = pr.layout.jw_apply(ev, t) + ev.D @ vy
         pr.join(Av, top, out)
         for vec in (vs, Av, rhs):
             vec.destroy()

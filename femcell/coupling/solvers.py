@@ -40,7 +40,7 @@ from petsc4py import PETSc
 from ..physics.film import FilmEvaluation
 
 if TYPE_CHECKING:
-    from .problem import CoupledProblem
+    from .layout import CoupledLayout
 
 __all__ = [
     "Linearisation",
@@ -73,8 +73,8 @@ class LinearSolve(ABC):
 
     name: ClassVar[str]
 
-    def __init__(self, problem: CoupledProblem):
-        self.problem = problem
+    def __init__(self, layout: CoupledLayout):
+        self.layout = layout
 
     def begin_solve(self) -> None:  # noqa: B027 (optional hook: most strategies keep nothing)
         """A new Newton solve starts (caches that live for one solve are dropped)."""
@@ -100,9 +100,9 @@ class SchurSolve(LinearSolve):
 
     name = "schur"
 
-    def __init__(self, problem: CoupledProblem):
-        super().__init__(problem)
-        slab = problem.slab
+    def __init__(self, layout: CoupledLayout):
+        super().__init__(layout)
+        slab = layout.slab
         self.C = slab.compliance()
         self._r_slab = slab.create_vector()  # slab part of a residual
         self._tmp = slab.create_vector()
@@ -119,13 +119,13 @@ class SchurSolve(LinearSolve):
         """T A^-1 of the slab columns dp -> b_s and R -> dp db_s/dR (none without a jump)."""
         if lin.bs is None:
             return {}
-        slab, layout = self.problem.slab, self.problem.film.layout
+        slab, state = self.layout.slab, self.layout.state
         if self._columns_R != lin.R:
             zb = slab.trace(slab.solve(lin.bs, self._tmp))
             zdb = slab.trace(slab.solve(lin.dbs, self._tmp))
             self._columns, self._columns_R = (zb, zdb), lin.R
         zb, zdb = self._columns
-        return {layout.index("dp"): zb, layout.index("R"): lin.dp * zdb}
+        return {state.index("dp"): zb, state.index("R"): lin.dp * zdb}
 
     def schur_matrix(self, lin: Linearisation) -> np.ndarray:
         """The dense film Schur complement S of the Jacobian ``lin``."""
@@ -133,7 +133,7 @@ class SchurSolve(LinearSolve):
         CL = (ev.dload.T @ self.C).T  # C dload, with C symmetric: N x nf
         for j, z in self._singular_columns(lin).items():
             CL[:, j] += z
-        return ev.D + self.problem.jw_apply(ev, CL)
+        return ev.D + self.layout.jw_apply(ev, CL)
 
     def factor(self, lin: Linearisation) -> None:
         self._lu = scipy.linalg.lu_factor(self.schur_matrix(lin), check_finite=False)
@@ -145,22 +145,22 @@ class SchurSolve(LinearSolve):
 
     def _residual_trace(self, lin: Linearisation) -> np.ndarray:
         """T A^-1 of the slab part of the residual (in ``_r_slab``)."""
-        slab = self.problem.slab
+        slab = self.layout.slab
         return slab.trace(slab.solve(self._r_slab, self._tmp))
 
     def solve(self, r: PETSc.Vec, out: PETSc.Vec) -> None:
-        pr, lin = self.problem, self._lin
-        slab, layout, ev = pr.slab, pr.film.layout, lin.film
-        r_f = pr.split(r, self._r_slab)
+        layout, lin = self.layout, self._lin
+        slab, state, ev = layout.slab, layout.state, lin.film
+        r_f = layout.split(r, self._r_slab)
         t = self._residual_trace(lin)
-        dy = self.schur_solve(r_f - pr.jw_apply(ev, t))
+        dy = self.schur_solve(r_f - layout.jw_apply(ev, t))
         rhs = slab.rhs(ev.dload @ dy, self._rhs)
         if lin.bs is not None:
-            rhs.axpy(dy[layout.index("dp")], lin.bs)
-            rhs.axpy(lin.dp * dy[layout.index("R")], lin.dbs)
+            rhs.axpy(dy[state.index("dp")], lin.bs)
+            rhs.axpy(lin.dp * dy[state.index("R")], lin.dbs)
         rhs.axpy(1.0, self._r_slab)
         dx = slab.solve(rhs, self._tmp)
-        pr.join(dx, dy, out)
+        layout.join(dx, dy, out)
 
 
 class KeptSchurSolve(SchurSolve):
@@ -175,8 +175,8 @@ class KeptSchurSolve(SchurSolve):
     #: GMRES iterations after which the kept LU is refreshed at once and S solved directly.
     MAX_ITS = 25
 
-    def __init__(self, problem: CoupledProblem):
-        super().__init__(problem)
+    def __init__(self, layout: CoupledLayout):
+        super().__init__(layout)
         self._stale = True
         self.refreshes = 0  # dense LU factorisations so far (for the benchmarks)
         self.inner_its = 0  # GMRES iterations so far
@@ -198,7 +198,7 @@ class KeptSchurSolve(SchurSolve):
 
     def restore(self, ck: dict) -> None:
         lu, piv = ck.get("kept_lu"), ck.get("kept_piv")
-        if lu is None or np.ndim(lu) != 2 or np.shape(lu)[0] != self.problem.nf:
+        if lu is None or np.ndim(lu) != 2 or np.shape(lu)[0] != self.layout.nf:
             self._lu, self._stale = None, True  # none kept (or another film): factor afresh
             return
         self._lu = (np.array(lu, dtype=float), np.array(piv, dtype=np.int32))
@@ -215,7 +215,7 @@ class KeptSchurSolve(SchurSolve):
         z = self.C @ (ev.dload @ v)
         for j, col in self._columns_now.items():
             z += col * v[j]
-        return ev.D @ v + self.problem.jw_apply(ev, z)
+        return ev.D @ v + self.layout.jw_apply(ev, z)
 
     def schur_solve(self, g: np.ndarray) -> np.ndarray:
         def kept(v):
@@ -253,11 +253,11 @@ class BlockKeptSchurSolve(KeptSchurSolve):
     def _singular_columns(self, lin: Linearisation) -> dict[int, np.ndarray]:
         """As :meth:`SchurSolve._singular_columns`, the two in one two-column solve."""
         if lin.bs is not None and self._columns_R != lin.R:
-            self._set_columns(lin, self.problem.slab.solve_block([lin.bs, lin.dbs]))
+            self._set_columns(lin, self.layout.slab.solve_block([lin.bs, lin.dbs]))
         return super()._singular_columns(lin)
 
     def _set_columns(self, lin: Linearisation, solutions: np.ndarray) -> None:
-        slab = self.problem.slab
+        slab = self.layout.slab
         self._columns = tuple(slab.trace_of(solutions[:, j]) for j in range(2))
         self._columns_R = lin.R
 
@@ -268,7 +268,7 @@ class BlockKeptSchurSolve(KeptSchurSolve):
         if lin.bs is None or self._columns_R == lin.R:
             self._columns_now = self._singular_columns(lin)
             return super()._residual_trace(lin)
-        slab = self.problem.slab
+        slab = self.layout.slab
         solutions = slab.solve_block([self._r_slab, lin.bs, lin.dbs])
         self._set_columns(lin, solutions[:, 1:])
         self._columns_now = self._singular_columns(lin)
@@ -349,27 +349,27 @@ class MonolithicLU(LinearSolve):
 
     name = "lu"
 
-    def __init__(self, problem: CoupledProblem):
-        super().__init__(problem)
-        self._load_map = problem.slab.load_matrix()  # nodal loads -> owned slab rows
+    def __init__(self, layout: CoupledLayout):
+        super().__init__(layout)
+        self._load_map = layout.slab.load_matrix()  # nodal loads -> owned slab rows
         self._matrix: PETSc.Mat | None = None
         self._ksp: PETSc.KSP | None = None
 
     def _slab_coupling(self, lin: Linearisation) -> sp.csr_matrix:
         """Local slab rows of J_sy = -(T^T dload + b_s e_dp + dp db_s e_R), (n_slab_local x nf)."""
-        pr = self.problem
+        pr = self.layout
         J = -(self._load_map @ lin.film.dload)
         if lin.bs is not None:
-            layout = pr.film.layout
+            state = pr.state
             cols = np.zeros((pr.n_slab_local, pr.nf))
-            cols[:, layout.index("dp")] = -lin.bs.getArray(readonly=True)
-            cols[:, layout.index("R")] = -lin.dp * lin.dbs.getArray(readonly=True)
+            cols[:, state.index("dp")] = -lin.bs.getArray(readonly=True)
+            cols[:, state.index("R")] = -lin.dp * lin.dbs.getArray(readonly=True)
             J = J + sp.csr_matrix(cols)
         return J.tocsr()
 
     def _local_rows(self, lin: Linearisation) -> sp.csr_matrix:
         """This rank's rows of the whole Jacobian (the film rows live on the last rank)."""
-        pr = self.problem
+        pr = self.layout
         indptr, indices, values = pr.slab.A.getValuesCSR()
         A_local = sp.csr_matrix((values, indices, indptr), shape=(pr.n_slab_local, pr.n_global))
         coupling = self._slab_coupling(lin)
@@ -389,7 +389,7 @@ class MonolithicLU(LinearSolve):
         return M_local
 
     def factor(self, lin: Linearisation) -> None:
-        pr = self.problem
+        pr = self.layout
         M_local = self._local_rows(lin)
         M = PETSc.Mat().createAIJ(
             size=((pr.n_local, pr.n_global), (pr.n_local, pr.n_global)),
@@ -421,8 +421,8 @@ SOLVERS: dict[str, type[LinearSolve]] = {
 }
 
 
-def make_solver(name: str, problem: CoupledProblem) -> LinearSolve:
-    """The strategy registered as ``name`` (``numerics.solver``) for ``problem``."""
+def make_solver(name: str, layout: CoupledLayout) -> LinearSolve:
+    """The strategy registered as ``name`` (``numerics.solver``) for a problem's ``layout``."""
     if name not in SOLVERS:
         raise ValueError(f"numerics.solver = {name!r}: must be one of {sorted(SOLVERS)}")
-    return SOLVERS[name](problem)
+    return SOLVERS[name](layout)
