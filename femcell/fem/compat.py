@@ -11,7 +11,7 @@ picks its branch by whether the newer entry point exists, not by version number:
 - ``function_vector``: ``Function.vector`` (0.5.2), ``Function.x.petsc_vec`` (0.9.0).
 - ``vtk_mesh``: ``dolfinx.plot.create_vtk_mesh`` (0.5.2), ``dolfinx.plot.vtk_mesh`` (0.9.0).
 - ``geometry_dofmap``: ``Geometry.dofmap`` is an AdjacencyList in 0.5.2 (``.array`` flat), a
-  (cells, nodes) array in 0.9.0.
+  (cells, nodes) array in 0.9.0; ``cell_dofs``: ``DofMap.list`` likewise.
 - ``atan2``: ``ufl.atan_2`` in UFL 2022.2 (Debian 12), ``ufl.atan2`` in UFL 2024.2 (Debian 13).
 
 Everything else femcell calls (forms, PETSc assembly, ``set_bc``, gmshio's ``model_to_mesh``,
@@ -39,6 +39,7 @@ if _HAS_BASIX_UFL:
 
 __all__ = [
     "atan2",
+    "cell_dofs",
     "function_vector",
     "geometry_dofmap",
     "interpolate_expression",
@@ -106,6 +107,18 @@ def geometry_dofmap(mesh) -> np.ndarray:
     if isinstance(dofmap, np.ndarray):
         return dofmap
     return dofmap.array.reshape(dofmap.num_nodes, -1)
+
+
+def cell_dofs(V) -> np.ndarray:
+    """The dofs of each local cell of a function space, as a (cells, dofs per cell) array of
+    local vector indices (block size expanded)."""
+    dofmap = V.dofmap
+    cells = dofmap.list if isinstance(dofmap.list, np.ndarray) else dofmap.list.array
+    bs = dofmap.index_map_bs
+    cells = np.asarray(cells).reshape(-1, dofmap.dof_layout.num_dofs)
+    if bs == 1:
+        return cells
+    return (cells[:, :, None] * bs + np.arange(bs)).reshape(cells.shape[0], -1)
 
 
 def atan2(y, x):

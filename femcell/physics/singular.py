@@ -28,6 +28,8 @@ On the film side the slab's surface deflection is w = w_h + dp g(r - R), g(x) = 
 
 from __future__ import annotations
 
+import functools
+
 import dolfinx
 import dolfinx.fem.petsc
 import numpy as np
@@ -53,8 +55,9 @@ __all__ = [
 
 RHO_MAX = 0.5  # largest cut-off radius of the singular subtraction (slab thicknesses)
 FOUR_PI = 4.0 * np.pi
-_BAND_SLACK = 1.0  # how far the front may move before the integration band is rebuilt
-_BAND_CELL = 0.6  # an upper bound on the size of cells within rho_max of the bottom
+# How far the front may move before the integration band is rebuilt: a band costs one form
+# per kind (a few ms, the kernels are compiled once), every assembly costs its band's cells.
+_BAND_SLACK = 0.25
 
 
 # -- the cut-off ------------------------------------------------------------------------------
@@ -67,9 +70,14 @@ def _smoothstep_derivative(s):
     return 30 * s**2 * (1 - s) ** 2
 
 
+def _unit_interval(s: np.ndarray) -> np.ndarray:
+    """s clipped to [0, 1] (np.clip's own overhead on small arrays cost more than its work)."""
+    return np.minimum(np.maximum(s, 0.0), 1.0)
+
+
 def cutoff(rho: np.ndarray, rho_c: float) -> np.ndarray:
     """chi(rho): 1 for rho <= rho_c/2, 0 for rho >= rho_c, C^2 in between."""
-    s = np.clip(2 * np.asarray(rho, dtype=float) / rho_c - 1, 0.0, 1.0)
+    s = _unit_interval(2 * np.asarray(rho, dtype=float) / rho_c - 1)
     return 1 - _smoothstep(s)
 
 
@@ -126,7 +134,7 @@ def surface_shape_drho_c(x: np.ndarray, rho_c: float) -> np.ndarray:
 def _cutoff_derivative(rho: np.ndarray, rho_c: float) -> np.ndarray:
     """d chi / d rho at fixed rho_c."""
     rho = np.asarray(rho, dtype=float)
-    s = np.clip(2 * rho / rho_c - 1, 0.0, 1.0)
+    s = _unit_interval(2 * rho / rho_c - 1)
     return np.where((s > 0) & (s < 1), -_smoothstep_derivative(s) * 2 / rho_c, 0.0)
 
 
@@ -158,11 +166,6 @@ def _graded_rule(lo: float, hi: float, end: str | None, n: int = 12):
     return start + length * t**2, np.abs(2 * length * t) * wt
 
 
-def _piece_integral(lo, hi, end, rho_c, weight, shape) -> float:
-    x, wx = _graded_rule(lo, hi, end)
-    return float(np.dot(wx, shape(x, rho_c) * weight(x)))
-
-
 def singular_integral(a: float, b: float, R: float, rho_c: float, weight, kind: str = "g"):
     """int_a^b f(r - R) weight(r) dr for f = g (kind "g") or d g/d rho_c (kind "drho")."""
     tails = tail_integrals(np.array([a - R, b - R]), rho_c, lambda x: weight(R + x), kind)
@@ -177,26 +180,24 @@ def tail_integrals(
     g is smooth on the four pieces between -rho_c, -rho_c/2, 0, rho_c/2, rho_c (the front, where
     it behaves like x ln x, and the cut-off's C^2 joints). The full pieces are integrated once
     and each x0 adds its partial piece, with a Gauss rule graded towards the front (x = t^2)
-    wherever the piece touches it: 12 points give ~1e-10.
+    wherever the piece touches it: 12 points give ~1e-10. Each distinct x0 is integrated once:
+    most film points lie outside the cut-off zone, where the tail is the whole integral or 0.
     """
     shape = {"g": surface_shape, "drho": surface_shape_drho_c}[kind]
-    x0 = np.clip(np.asarray(x0, dtype=float), -rho_c, rho_c)
+    x0 = np.asarray(x0, dtype=float)
+    x0, inverse = np.unique(np.minimum(np.maximum(x0, -rho_c), rho_c), return_inverse=True)
     breaks = np.array([-rho_c, -0.5 * rho_c, 0.0, 0.5 * rho_c, rho_c])
     ends = (None, "hi", "lo", None)  # pieces touching the front are graded towards it
-    full = np.array(
-        [
-            _piece_integral(lo, hi, end, rho_c, weight, shape)
-            for lo, hi, end in zip(breaks[:-1], breaks[1:], ends)
-        ]
-    )
+    rules = [_graded_rule(lo, hi, end) for lo, hi, end in zip(breaks[:-1], breaks[1:], ends)]
+    x_full = np.array([x for x, _ in rules])
+    f_full = shape(x_full, rho_c) * weight(x_full)
+    full = np.array([float(np.dot(wx, f)) for (_, wx), f in zip(rules, f_full)])
     after = np.concatenate([np.cumsum(full[::-1])[::-1][1:], [0.0]])  # pieces after piece k
-    piece = np.clip(np.searchsorted(breaks, x0, side="right") - 1, 0, 3)
-    t, wt = gauss_legendre(n, 0.0, 1.0)
-    out = after[piece].copy()
-    for k in range(4):
+    piece = np.minimum(np.maximum(np.searchsorted(breaks, x0, side="right") - 1, 0), 3)
+    t, wt = _unit_rule(n)
+    out = after[piece]
+    for k in np.unique(piece):
         sel = piece == k
-        if not sel.any():
-            continue
         lo, hi = x0[sel], breaks[k + 1]
         if k == 1:  # [x0, 0]: graded towards the front at the upper end
             x = hi + (lo - hi)[None, :] * t[:, None] ** 2
@@ -208,7 +209,16 @@ def tail_integrals(
             x = lo[None, :] + (hi - lo)[None, :] * t[:, None]
             wx = (hi - lo)[None, :] * wt[:, None]
         out[sel] += np.sum(wx * shape(x, rho_c) * weight(x), axis=0)
-    return out
+    return out[inverse]
+
+
+@functools.lru_cache(maxsize=4)
+def _unit_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss–Legendre points and weights on [0, 1] (read only)."""
+    t, wt = gauss_legendre(n, 0.0, 1.0)
+    t.setflags(write=False)
+    wt.setflags(write=False)
+    return t, wt
 
 
 # -- the finite-element right-hand side --------------------------------------------------------
@@ -239,6 +249,7 @@ class SingularForcing:
         quadrature_degree: int = 8,
     ):
         mesh = W.mesh
+        self._W = W
         self.mesh, self.Rout, self.rho_max, self.bcs, self.planar = mesh, Rout, rho_max, bcs, planar
         self._R = dolfinx.fem.Constant(mesh, PETSc.ScalarType(0.5 * Rout))
         self._rho = dolfinx.fem.Constant(mesh, PETSc.ScalarType(rho_max))
@@ -256,7 +267,9 @@ class SingularForcing:
         )(BOTTOM)
         # The body forcing vanishes outside the cut-off disc: integrate it over a band of cells
         # around the front only, rebuilt when the front has moved by more than _BAND_SLACK.
+        self._boxes = _cell_boxes(mesh)
         self._band_centre = None
+        self._band_measure = None
         self._forms = {}
         self._b = self._db = self._tmp = None
         self._cached_R = self._cached_dR = None  # fronts b and db/dR were assembled for
@@ -265,20 +278,37 @@ class SingularForcing:
     def _band(self, R: float) -> None:
         if self._band_centre is not None and abs(R - self._band_centre) <= _BAND_SLACK:
             return
+        # every owned cell whose bounding box meets the cut-off disc of a front within
+        # _BAND_SLACK of R; the cells left out contribute exact zeros, so the vectors are the
+        # same to the bit for every band that holds the disc
+        r_lo, r_hi, z_lo = self._boxes
+        reach = _BAND_SLACK + self.rho_max
+        near = (r_hi >= R - reach) & (r_lo <= R + reach) & (z_lo <= self.rho_max)
+        cells = np.nonzero(near)[0].astype(np.int32)
         mesh, tdim = self.mesh, self.mesh.topology.dim
-        # cells whose vertices all lie in this box contain every cell that meets the cut-off
-        # disc of any front within _BAND_SLACK of R (cells there are smaller than _BAND_CELL)
-        reach, height = _BAND_SLACK + self.rho_max + _BAND_CELL, self.rho_max + _BAND_CELL
-        cells = dolfinx.mesh.locate_entities(
-            mesh, tdim, lambda x: (np.abs(x[0] - R) <= reach) & (x[1] <= height)
-        )
-        tags = dolfinx.mesh.meshtags(mesh, tdim, cells, np.full(cells.size, 1, dtype=np.int32))
-        dx = ufl.Measure("dx", domain=mesh, subdomain_data=tags, metadata=self._metadata)(1)
-        self._forms = {
-            key: dolfinx.fem.form(fb * dx + fs * self._ds)
-            for key, (fb, fs) in self._integrals.items()
-        }
+        tags = dolfinx.mesh.meshtags(mesh, tdim, cells, np.ones_like(cells))
+        self._band_measure = ufl.Measure(
+            "dx", domain=mesh, subdomain_data=tags, metadata=self._metadata
+        )(1)
+        self._forms = {}  # made on first use: most fronts never need the drho form
         self._band_centre = R
+
+    def _form(self, key: str):
+        """The compiled form of ``key`` ("b", "dR", "drho") on the current band."""
+        if key not in self._forms:
+            body, bottom = self._integrals[key]
+            self._forms[key] = dolfinx.fem.form(body * self._band_measure + bottom * self._ds)
+        return self._forms[key]
+
+    def support_dofs(self) -> np.ndarray:
+        """This rank's owned slab dofs where b(R) or db/dR can be nonzero for some front: the
+        dofs of every cell that reaches within rho_max of the bottom (the body forcing lives
+        in the cut-off disc, the bottom terms on the bottom facets)."""
+        W = self._W
+        owned = W.dofmap.index_map.size_local * W.dofmap.index_map_bs
+        cells = np.nonzero(self._boxes[2] <= self.rho_max)[0]
+        dofs = np.unique(compat.cell_dofs(W)[cells].ravel())
+        return dofs[dofs < owned]
 
     @staticmethod
     def _integrands(mesh, R, rho_c, v, q, planar: bool):
@@ -333,7 +363,7 @@ class SingularForcing:
         when a Jacobian asks for it (not at the last iterate of a step, where none does)."""
         if self._cached_R != R:
             self._set_front(R)
-            self._b = self._assemble(self._forms["b"], self._b)
+            self._b = self._assemble(self._form("b"), self._b)
             self._cached_R = R
         return self._b
 
@@ -341,9 +371,9 @@ class SingularForcing:
         """db/dR (cached per R), with the cut-off radius's dependence on R."""
         if self._cached_dR != R:
             slope = self._set_front(R)
-            self._db = self._assemble(self._forms["dR"], self._db)
+            self._db = self._assemble(self._form("dR"), self._db)
             if slope != 0.0:
-                self._tmp = self._assemble(self._forms["drho"], self._tmp)
+                self._tmp = self._assemble(self._form("drho"), self._tmp)
                 self._db.axpy(slope, self._tmp)
             self._cached_dR = R
         return self._db
@@ -376,3 +406,10 @@ class SingularForcing:
         R_c.value = R
         rho_c.value = cutoff_radius(R, self.Rout, self.rho_max)[0]
         return expr
+
+
+def _cell_boxes(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(r_min, r_max, z_min) of every owned cell's vertices."""
+    owned = mesh.topology.index_map(mesh.topology.dim).size_local
+    x = mesh.geometry.x[compat.geometry_dofmap(mesh)[:owned]]
+    return x[:, :, 0].min(axis=1), x[:, :, 0].max(axis=1), x[:, :, 1].min(axis=1)
