@@ -60,7 +60,7 @@ __all__ = [
 
 GEOMETRIES = ("axisymmetric", "planar")
 LAWS = ("single-phase", "incompressible", "syringe", "bottle")
-SOLVERS = ("schur", "schur-kept", "schur-block", "lu")
+SOLVERS = ("schur", "schur-kept", "schur-block", "lu", "condensed")
 #: Time integrators (``numerics.integrator``, :mod:`femcell.physics.integrator`).
 INTEGRATORS = ("be", "bdf2")
 #: Accuracy presets (``numerics.preset``): the numerics keys each sets; keys given explicitly

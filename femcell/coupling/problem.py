@@ -27,6 +27,7 @@ from ..physics.film import Film
 from ..physics.singular import SingularForcing
 from ..physics.state import CoupledState
 from .layout import CoupledLayout
+from .response import SlabResponse
 from .solvers import SOLVERS, Linearisation, make_solver
 
 __all__ = ["CoupledProblem", "SolveInfo", "ConvergenceFailure"]
@@ -60,12 +61,15 @@ class SolveInfo:
 
 
 class CoupledProblem:
-    """The monolithic slab–film system of one scene on one mesh.
+    """The slab–film system of one scene on one mesh: monolithic, or with the slab condensed
+    onto the film (``solver = "condensed"``: the unknowns are the film's, the slab enters
+    through its trace response, :class:`~femcell.coupling.response.SlabResponse`).
 
     Args:
         slab: the factored slab.
         film: the film equations (with their closure).
-        solver: a name in :data:`femcell.coupling.solvers.SOLVERS` ("schur-kept", "schur", "lu").
+        solver: a name in :data:`femcell.coupling.solvers.SOLVERS` ("schur-kept", "condensed",
+            "schur", "lu", ...).
         rtol, atol, max_it: Newton tolerances (PETSc options may override them).
         options_prefix: PETSc options prefix (``-femcell_snes_monitor`` etc. work).
         petsc_options: PETSc options (without the prefix: ``{"snes_monitor": ""}``) set
@@ -94,7 +98,9 @@ class CoupledProblem:
             if film.subtract
             else None
         )
-        self.layout = CoupledLayout(slab, film)
+        condensed = SOLVERS[solver].condensed
+        self.layout = CoupledLayout(slab, film, condensed=condensed)
+        self.response = SlabResponse(slab, film, self.singular) if condensed else None
         self.nf, self.n_global = self.layout.nf, self.layout.n_global
         self._x = slab.create_vector()  # slab part of the current iterate
         self._b = slab.create_vector()
@@ -120,7 +126,17 @@ class CoupledProblem:
 
     def split(self, X: PETSc.Vec, x_slab: PETSc.Vec | None = None) -> np.ndarray:
         """Copy the slab part of X into x_slab (default: the problem's own) and return y."""
+        if self.layout.condensed:
+            return self.layout.split(X)
         return self.layout.split(X, self._x if x_slab is None else x_slab)
+
+    def _iterate(self, X: PETSc.Vec) -> tuple[np.ndarray, np.ndarray]:
+        """(y, w_h) of X: the film unknowns and the slab's trace at the bottom nodes (of the
+        slab part of X, or the condensed slab's response to y)."""
+        y = self.split(X)
+        if self.response is not None:
+            return y, self.response.trace(y)
+        return y, self.slab.trace(self._x)
 
     def join(self, x_slab: PETSc.Vec, y: np.ndarray, X: PETSc.Vec) -> PETSc.Vec:
         return self.layout.join(x_slab, y, X)
@@ -142,13 +158,15 @@ class CoupledProblem:
 
     # -- SNES callbacks -----------------------------------------------------------------------
     def _residual(self, snes, X, F):
-        y = self.split(X)
-        w = self.slab.trace(self._x)
+        y, w = self._iterate(X)
         try:
             ev = self.film.evaluate(w, y, jacobian=False)
         except FloatingPointError as exc:  # an iterate closed the gap: let SNES see a NaN
             self.failure_detail = str(exc)
             F.set(np.nan)
+            return
+        if self.response is not None:
+            self.join(None, ev.residual, F)
             return
         self.slab.A.mult(self._x, self._tmp)
         self._tmp.axpy(-1.0, self.slab_rhs(ev.load, y, self._b))
@@ -161,14 +179,18 @@ class CoupledProblem:
     def linearise(self, X: PETSc.Vec) -> Linearisation:
         """The Newton Jacobian at X (after :meth:`begin_step`), factored by the strategy;
         :attr:`jacobian` then applies it."""
-        y = self.split(X)
-        w = self.slab.trace(self._x)
+        y, w = self._iterate(X)
         ev = self.film.evaluate(w, y, jacobian=True)
         layout = self.film.layout
         dp, R = layout.value(y, "dp"), layout.value(y, "R")
-        # (b_s(R), db_s/dR): SingularForcing assembles each once per front position
-        bs, dbs = self.singular.vectors(R) if self.singular is not None else (None, None)
-        self.linearisation = Linearisation(film=ev, dp=dp, R=R, bs=bs, dbs=dbs)
+        bs = dbs = traces = None
+        if self.singular is not None and self.response is not None:
+            response = self.response
+            traces = (response.singular_trace(R), response.singular_trace_derivative(R))
+        elif self.singular is not None:
+            # (b_s(R), db_s/dR): SingularForcing assembles each once per front position
+            bs, dbs = self.singular.vectors(R)
+        self.linearisation = Linearisation(film=ev, dp=dp, R=R, bs=bs, dbs=dbs, traces=traces)
         self.linear_solve.factor(self.linearisation)
         return self.linearisation
 
@@ -244,8 +266,12 @@ class CoupledProblem:
         quarter of its current value and R stays inside (0, Rout).
         """
         layout = self.film.layout
-        y, dy = self.split(X), self.split(Y, self._tmp)
-        w, dw = self.slab.trace(self._x), self.slab.trace(self._tmp)
+        y, w = self._iterate(X)
+        dy = self.split(Y, self._tmp)
+        if self.response is not None:
+            dw = self.linear_solve.trace_update(dy)
+        else:
+            dw = self.slab.trace(self._tmp)
         b = 1.0 + self.film.deflection(w, layout.scalars(y))
         b_new = 1.0 + self.film.deflection(w - dw, layout.scalars(y - dy))
         scale = 1.0
@@ -289,12 +315,15 @@ class CoupledProblem:
 
     def state_from(self, X: PETSc.Vec, t: float) -> CoupledState:
         """The coupled state (with the slab trace) held by X at time t."""
-        y = self.split(X)
-        w = self.slab.trace(self._x)
+        y, w = self._iterate(X)
         return self.film.layout.state(y, t, w)
 
     def slab_part(self, X: PETSc.Vec) -> tuple[PETSc.Vec, np.ndarray]:
-        """(x_slab, y) of X: a new slab vector and the film unknowns."""
+        """(x_slab, y) of X: a new slab vector and the film unknowns (a condensed problem
+        solves the slab from y here)."""
+        if self.response is not None:
+            y = self.split(X)
+            return self.slab_solution(y), y
         x = self.slab.create_vector()
         return x, self.split(X, x)
 
@@ -302,7 +331,7 @@ class CoupledProblem:
         """X for a coupled state, with the slab solved from its load."""
         X = self.create_vector() if X is None else X
         y = self.film.layout.vector(state)
-        x = self.slab_solution(y)
+        x = None if self.response is not None else self.slab_solution(y)
         return self.join(x, y, X)
 
 
@@ -349,6 +378,9 @@ class _JacobianShell:
         pr = self.problem
         lin, layout = pr.linearisation, pr.film.layout
         ev = lin.film
+        if pr.response is not None:  # the condensed Jacobian is the Schur complement
+            pr.join(None, pr.linear_solve.schur_apply(pr.split(v)), out)
+            return
         vs = pr.slab.create_vector()
         vy = pr.split(v, vs)
         t = pr.slab.trace(vs)

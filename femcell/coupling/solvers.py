@@ -21,9 +21,13 @@ chosen by ``numerics.solver``:
 * ``"schur-block"`` (:class:`BlockKeptSchurSolve`, opt-in): "schur-kept" with, under a
   pressure jump, the singular columns for the new front and the residual's back-substitution
   in one three-column MUMPS solve (equal to single solves to round-off, not bitwise).
+* ``"condensed"`` (:class:`CondensedSolve`): Newton on the film unknowns alone, the slab
+  eliminated exactly through its trace response (:mod:`.response`): the same kept Schur solve,
+  and no back-substitution in a Newton iteration. It finds the same root as the others by other
+  iterates (agreement to Newton's tolerance, not to round-off).
 
-All are exact Newton (the kept one to ~1e-12 relative); they agree to solver tolerance and the
-tests check that.
+All are exact Newton (the kept ones to ~1e-12 relative); the monolithic ones solve the same
+Newton systems, and the tests check that every strategy agrees with ``"lu"``.
 """
 
 from __future__ import annotations
@@ -49,6 +53,7 @@ __all__ = [
     "KeptSchurSolve",
     "BlockKeptSchurSolve",
     "MonolithicLU",
+    "CondensedSolve",
     "SOLVERS",
     "make_solver",
     "gmres",
@@ -59,19 +64,24 @@ __all__ = [
 class Linearisation:
     """The Newton Jacobian at one iterate, in parts: the film's evaluation (J_w, D, dload) and
     the singular forcing b_s(R), db_s/dR with the jump dp that scales them (None, None without
-    a jump)."""
+    a jump, or for a condensed problem)."""
 
     film: FilmEvaluation
     dp: float
     R: float
     bs: PETSc.Vec | None
     dbs: PETSc.Vec | None
+    #: (T A^-1 b_s, T A^-1 db_s/dR) of a condensed problem (its slab response; None without a
+    #: jump or for a monolithic problem, whose strategies solve for them)
+    traces: tuple[np.ndarray, np.ndarray] | None = None
 
 
 class LinearSolve(ABC):
     """One way to solve the Newton system; ``factor`` at each Jacobian, ``solve`` per step."""
 
     name: ClassVar[str]
+    #: whether the strategy solves the condensed problem (film unknowns only, :mod:`.response`)
+    condensed: ClassVar[bool] = False
 
     def __init__(self, layout: CoupledLayout):
         self.layout = layout
@@ -275,6 +285,41 @@ class BlockKeptSchurSolve(KeptSchurSolve):
         return slab.trace_of(solutions[:, 0])
 
 
+class CondensedSolve(KeptSchurSolve):
+    """The Newton solve of the condensed problem: S dy = r with the kept LU of S (see
+    :class:`KeptSchurSolve`); the singular columns are the response's g(R), g'(R), which
+    :class:`Linearisation` carries as ``traces``."""
+
+    name = "condensed"
+    condensed = True
+
+    def __init__(self, layout: CoupledLayout):
+        if not layout.condensed:
+            raise ValueError("numerics.solver = 'condensed' needs a condensed layout")
+        super().__init__(layout)
+
+    def begin_solve(self) -> None:
+        pass  # the columns come with each linearisation
+
+    def _singular_columns(self, lin: Linearisation) -> dict[int, np.ndarray]:
+        if lin.traces is None:
+            return {}
+        g, dg = lin.traces
+        state = self.layout.state
+        return {state.index("dp"): g, state.index("R"): lin.dp * dg}
+
+    def solve(self, r: PETSc.Vec, out: PETSc.Vec) -> None:
+        dy = self.schur_solve(self.layout.split(r))
+        self.layout.join(None, dy, out)
+
+    def trace_update(self, dy: np.ndarray) -> np.ndarray:
+        """The change of w(y) that the linearisation predicts for the update dy."""
+        z = self.C @ (self._lin.film.dload @ dy)
+        for j, col in self._columns_now.items():
+            z = z + col * dy[j]
+        return z
+
+
 def gmres(apply, precondition, b: np.ndarray, rtol: float, max_it: int):
     """Right-preconditioned GMRES for ``apply(x) = b`` from x = 0 (no restart).
 
@@ -417,7 +462,8 @@ class MonolithicLU(LinearSolve):
 
 
 SOLVERS: dict[str, type[LinearSolve]] = {
-    cls.name: cls for cls in (SchurSolve, KeptSchurSolve, BlockKeptSchurSolve, MonolithicLU)
+    cls.name: cls
+    for cls in (SchurSolve, KeptSchurSolve, BlockKeptSchurSolve, MonolithicLU, CondensedSolve)
 }
 
 

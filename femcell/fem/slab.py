@@ -247,6 +247,7 @@ class Slab:
         self._bottom = _BottomDofs(self.W, facet_tags, planar)
         self.line = self._bottom.line
         self._compliance = None
+        self._rows: tuple[np.ndarray, np.ndarray] | None = None  # (rows, Z) of bottom_responses
         self._blocks: dict[int, tuple[PETSc.Mat, PETSc.Mat]] = {}  # dense RHS/solution, by width
 
     # -- linear algebra ---------------------------------------------------------------------
@@ -378,8 +379,24 @@ class Slab:
         Computed once and kept: N back-substitutions, ``block`` right-hand sides at a time
         (one MUMPS multi-RHS solve and one gather per block).
         """
-        if self._compliance is not None:
-            return self._compliance
+        if self._compliance is None:
+            self._compliance_sweep(None, block)
+        return self._compliance
+
+    def bottom_responses(self, rows: np.ndarray, block: int = 32) -> np.ndarray:
+        """Z = rows of A^-1 T^T (len(rows) x N): this rank's owned rows ``rows`` (local
+        indices) of the slab's responses to unit loads at the bottom nodes. With A symmetric,
+        T A^-1 b = Z^T b[rows] for every b that vanishes off ``rows``: a trace without a
+        back-substitution. Made with the compliance's solves (the compliance is kept too)."""
+        rows = np.asarray(rows, dtype=np.int32)
+        kept = self._rows
+        if kept is None or not np.array_equal(kept[0], rows):
+            self._rows = (rows, self._compliance_sweep(rows, block))
+        return self._rows[1]
+
+    def _compliance_sweep(self, rows: np.ndarray | None, block: int) -> np.ndarray | None:
+        """The compliance's N back-substitutions; keeps C, returns the ``rows`` of the solutions
+        (None without rows)."""
         t0 = time.perf_counter()
         bottom, N = self._bottom, self.line.num_nodes
         # unit loads on the bottom u_z dofs, except Dirichlet ones (the rim corner), as rhs() does
@@ -387,6 +404,7 @@ class Slab:
         active = probe.getArray(readonly=True)[bottom.local] != 0.0
         F = self.ksp.getPC().getFactorMatrix()
         C = np.zeros((N, N))
+        Z = None if rows is None else np.zeros((rows.size, N))
         for j0 in range(0, N, block):
             cols = np.arange(j0, min(j0 + block, N))
             B = self._dense_columns(cols.size)
@@ -397,11 +415,13 @@ class Slab:
             values = np.ascontiguousarray(X.getDenseArray()[bottom.local, :])
             for nodes, vals in self.comm.allgather((bottom.local_nodes, values)):
                 C[np.ix_(nodes, cols)] = vals
+            if Z is not None:
+                Z[:, cols] = X.getDenseArray()[rows, :]
             B.destroy()
             X.destroy()
         self._compliance = C
         self.timings.compliance = time.perf_counter() - t0
-        return C
+        return Z
 
     def displacement(self, x: PETSc.Vec) -> tuple[dolfinx.fem.Function, dolfinx.fem.Function]:
         """(u, p_s) as collapsed dolfinx Functions (for output and plotting)."""

@@ -185,19 +185,16 @@ def tail_integrals(
     """
     shape = {"g": surface_shape, "drho": surface_shape_drho_c}[kind]
     x0 = np.asarray(x0, dtype=float)
+    if x0.size == 0:
+        return np.zeros(0)
     x0, inverse = np.unique(np.minimum(np.maximum(x0, -rho_c), rho_c), return_inverse=True)
     breaks = np.array([-rho_c, -0.5 * rho_c, 0.0, 0.5 * rho_c, rho_c])
-    ends = (None, "hi", "lo", None)  # pieces touching the front are graded towards it
-    rules = [_graded_rule(lo, hi, end) for lo, hi, end in zip(breaks[:-1], breaks[1:], ends)]
-    x_full = np.array([x for x, _ in rules])
-    f_full = shape(x_full, rho_c) * weight(x_full)
-    full = np.array([float(np.dot(wx, f)) for (_, wx), f in zip(rules, f_full)])
-    after = np.concatenate([np.cumsum(full[::-1])[::-1][1:], [0.0]])  # pieces after piece k
+    after = _full_pieces(rho_c, weight, kind)  # pieces after piece k
     piece = np.minimum(np.maximum(np.searchsorted(breaks, x0, side="right") - 1, 0), 3)
     t, wt = _unit_rule(n)
-    out = after[piece]
+    xs, ws, cols, singles = [], [], [], []
     for k in np.unique(piece):
-        sel = piece == k
+        (sel,) = np.nonzero(piece == k)
         lo, hi = x0[sel], breaks[k + 1]
         if k == 1:  # [x0, 0]: graded towards the front at the upper end
             x = hi + (lo - hi)[None, :] * t[:, None] ** 2
@@ -208,8 +205,55 @@ def tail_integrals(
         else:
             x = lo[None, :] + (hi - lo)[None, :] * t[:, None]
             wx = (hi - lo)[None, :] * wt[:, None]
-        out[sel] += np.sum(wx * shape(x, rho_c) * weight(x), axis=0)
+        xs.append(x)
+        ws.append(wx)
+        cols.append(sel)
+        if sel.size == 1:
+            singles.append(sum(c.size for c in cols) - 1)
+    x, wx = np.concatenate(xs, axis=1), np.concatenate(ws, axis=1)
+    terms = wx * shape(x, rho_c) * weight(x)
+    partial = np.sum(terms, axis=0)  # each column summed in order (numpy does, for >1 column)
+    for j in singles:  # a piece of one point was summed as a single column: pairwise
+        partial[j] = np.sum(terms[:, j : j + 1], axis=0)[0]
+    out = after[piece]
+    out[np.concatenate(cols)] += partial
     return out[inverse]
+
+
+_FULL_KEPT = 16  # full-piece integrals kept (a Newton iterate asks for the same ones again)
+_full_kept: dict[tuple, np.ndarray] = {}
+
+
+def _full_pieces(rho_c: float, weight, kind: str) -> np.ndarray:
+    """The integrals of f weight over the pieces after each of the four pieces (kept for
+    the last few (rho_c, kind, weight values): a Newton iterate's residual and Jacobian and
+    the previous step's states ask for the same ones again)."""
+    rules = _piece_rules(rho_c)
+    x_full = rules[0]
+    w_full = weight(x_full)
+    key = (kind, rho_c, w_full.tobytes())
+    after = _full_kept.get(key)
+    if after is None:
+        shape = {"g": surface_shape, "drho": surface_shape_drho_c}[kind]
+        f_full = shape(x_full, rho_c) * w_full
+        full = np.array([float(np.dot(wx, f)) for wx, f in zip(rules[1], f_full)])
+        after = np.concatenate([np.cumsum(full[::-1])[::-1][1:], [0.0]])
+        if len(_full_kept) >= _FULL_KEPT:
+            _full_kept.pop(next(iter(_full_kept)))
+        _full_kept[key] = after
+    return after
+
+
+@functools.lru_cache(maxsize=8)
+def _piece_rules(rho_c: float) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """Points (4, n) and weights of the four pieces' rules: graded towards the front on the
+    two pieces that touch it."""
+    breaks = np.array([-rho_c, -0.5 * rho_c, 0.0, 0.5 * rho_c, rho_c])
+    ends = (None, "hi", "lo", None)
+    rules = [_graded_rule(lo, hi, end) for lo, hi, end in zip(breaks[:-1], breaks[1:], ends)]
+    x_full = np.array([x for x, _ in rules])
+    x_full.setflags(write=False)
+    return x_full, tuple(wx for _, wx in rules)
 
 
 @functools.lru_cache(maxsize=4)
