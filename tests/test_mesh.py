@@ -211,10 +211,16 @@ def test_params_frozen_normalised_and_key():
     assert len(p.key()) == 12 and int(p.key(), 16) >= 0
 
 
+def cached_files(params: MeshParams) -> list[str]:
+    """The files a cached mesh leaves: gmsh's file, and its arrays where dolfinx reads them."""
+    key = params.key()
+    return [f"slab-{key}.msh", *([f"slab-{key}.npz"] if compat.MESH_FROM_ARRAYS else [])]
+
+
 def test_cache_round_trip(tmp_path):
     first = create_mesh(PARAMS, cache_dir=tmp_path / "cache")
     files = sorted(p.name for p in (tmp_path / "cache").iterdir())
-    assert files == [f"slab-{PARAMS.key()}.msh"]  # and no temporary file left behind
+    assert files == cached_files(PARAMS)  # and no temporary file left behind
     second = create_mesh(PARAMS, cache_dir=tmp_path / "cache")
     assert np.array_equal(first.mesh.geometry.x, second.mesh.geometry.x)
     assert np.array_equal(compat.geometry_dofmap(first.mesh), compat.geometry_dofmap(second.mesh))
@@ -229,7 +235,41 @@ def test_cache_env_default_and_none(tmp_path, monkeypatch):
     create_mesh(PARAMS, cache_dir=None)
     assert list(tmp_path.iterdir()) == []
     create_mesh(PARAMS)  # default cache_dir: the env var overrides the repository's meshes/
-    assert [p.name for p in (tmp_path / "env").iterdir()] == [f"slab-{PARAMS.key()}.msh"]
+    assert sorted(p.name for p in (tmp_path / "env").iterdir()) == cached_files(PARAMS)
+
+
+@pytest.mark.skipif(not compat.MESH_FROM_ARRAYS, reason="the array cache is dolfinx 0.5.2's")
+def test_cached_mesh_is_gmsh_models_mesh_and_needs_no_gmsh(tmp_path):
+    """The mesh read back from the arrays is, to the bit, the one dolfinx's gmshio makes of
+    the gmsh model; a process that finds the mesh cached never imports gmsh; a broken or
+    missing array file is made again from the .msh."""
+    import dolfinx.io.gmshio
+
+    from femcell.fem import mesh as mesh_module
+
+    cache = tmp_path / "cache"
+    create_mesh(PARAMS, cache_dir=cache)
+    msh = cache / f"slab-{PARAMS.key()}.msh"
+    with mesh_module._gmsh_session():  # the gmsh route, as before the array cache
+        gmsh.merge(str(msh))
+        ref, _, ref_facets = dolfinx.io.gmshio.model_to_mesh(gmsh.model, MPI.COMM_WORLD, 0, 2)
+    npz = msh.with_suffix(".npz")
+    for broken in (False, True):
+        if broken:
+            npz.write_bytes(b"not a mesh")
+        cached = create_mesh(PARAMS, cache_dir=cache)
+        assert np.array_equal(cached.mesh.geometry.x, ref.geometry.x)
+        assert np.array_equal(compat.geometry_dofmap(cached.mesh), compat.geometry_dofmap(ref))
+        assert np.array_equal(cached.facet_tags.indices, ref_facets.indices)
+        assert np.array_equal(cached.facet_tags.values, ref_facets.values)
+    assert mesh_module.mesh_cache.read_arrays(npz) is not None  # made again
+    code = (
+        "import sys; from femcell.fem.mesh import MeshParams, create_mesh;"
+        f"create_mesh({PARAMS!r}, cache_dir={str(cache)!r}); print('gmsh' in sys.modules)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split()[-1] == "False"
 
 
 def test_foreign_gmsh_session_survives():

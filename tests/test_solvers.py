@@ -9,9 +9,11 @@ from petsc4py import PETSc
 from femcell.config.scene import load_scene
 from femcell.coupling.model import Model
 from femcell.coupling.problem import ConvergenceFailure, CoupledProblem
+from femcell.coupling.response import SlabResponse
 from femcell.coupling.solvers import (
     SOLVERS,
     BlockKeptSchurSolve,
+    CondensedSolve,
     KeptSchurSolve,
     LinearSolve,
     MonolithicLU,
@@ -19,6 +21,7 @@ from femcell.coupling.solvers import (
     gmres,
     make_solver,
 )
+from femcell.stepping.stepper import Stepper
 
 SMALL = ["numerics.h_surface=0.2", "cell.Rout=6", "bubble.Rinit=2"]
 DT = 0.01
@@ -44,6 +47,7 @@ def test_strategies_are_registered_by_name(model):
         "schur-kept": KeptSchurSolve,
         "schur-block": BlockKeptSchurSolve,
         "lu": MonolithicLU,
+        "condensed": CondensedSolve,
     }
     assert all(issubclass(cls, LinearSolve) for cls in SOLVERS.values())
     with pytest.raises(ValueError, match="numerics.solver = 'cg'"):
@@ -182,3 +186,85 @@ def test_petsc_options_reach_the_snes(model, capfd):
 def test_scene_petsc_table_reaches_the_model():
     scene = load_scene("two-phase-st", [*SMALL, "numerics.petsc.snes_max_it=7"])
     assert Model.from_scene(scene).problem.snes.getTolerances()[3] == 7
+
+
+def perturbed(model, state):
+    """The initial state with a smooth film pressure and the front moved (an iterate away from
+    the solution, with a pressure jump)."""
+    r = model.film.line.r
+    s = state.scalars.replace(R=state.R + 0.037, p_b=0.8, dp=0.3, Q=0.5)
+    return state.__class__(t=state.t, p=0.5 * np.cos(r / 3.0), scalars=s, w=state.w)
+
+
+def test_slab_response_is_the_trace_of_the_slab_solution(model):
+    """w(y) = C load + dp T A^-1 b_s(R) equals the trace of the solved slab, with the kept
+    rows Z and with back-substitutions (rows_max_bytes = 0)."""
+    state = perturbed(model, model.initial_state())
+    y = model.film.layout.vector(state)
+    lu = CoupledProblem(model.slab, model.film, solver="lu")
+    exact = model.slab.trace(lu.slab_solution(y))
+    singular = lu.singular
+    rows = SlabResponse(model.slab, model.film, singular)
+    solves = SlabResponse(model.slab, model.film, singular, rows_max_bytes=0)
+    assert rows.uses_rows and not solves.uses_rows
+    scale = np.abs(exact).max()
+    for response in (rows, solves):
+        assert np.abs(response.trace(y) - exact).max() < 1e-12 * scale
+        dg = response.singular_trace_derivative(state.R)
+        step = 1e-6
+        fd = response.singular_trace(state.R + step) - response.singular_trace(state.R - step)
+        assert np.abs(fd / (2 * step) - dg).max() < 1e-6 * np.abs(dg).max()
+
+
+def test_condensed_newton_step_is_the_monolithic_one_from_a_consistent_iterate(model):
+    """From an iterate whose slab part solves its load (what the condensed problem always
+    has), the condensed residual is the monolithic film residual, and its Newton step dy is
+    the film part of the monolithic LU step; J dy = r holds to round-off."""
+    state = perturbed(model, model.initial_state())
+    lu = CoupledProblem(model.slab, model.film, solver="lu")
+    condensed = CoupledProblem(model.slab, model.film, solver="condensed")
+    assert condensed.create_vector().getSize() == model.film.size
+    steps, residuals = {}, {}
+    for name, problem in (("lu", lu), ("condensed", condensed)):
+        problem.begin_step(model.initial_state(), DT)
+        X = problem.vector_from(state)
+        F = problem.create_vector()
+        problem._residual(None, X, F)
+        problem.linearise(X)
+        dX = problem.create_vector()
+        problem.linear_solve.solve(F, dX)
+        check = problem.create_vector()
+        problem.jacobian.mult(dX, check)
+        check.axpy(-1.0, F)
+        assert check.norm() < 1e-10 * F.norm(), name
+        residuals[name] = problem.split(F)
+        steps[name] = problem.split(dX)
+    assert (
+        np.abs(residuals["condensed"] - residuals["lu"]).max()
+        < 1e-9 * np.abs(residuals["lu"]).max()
+    )
+    scale = np.abs(steps["lu"]).max()
+    assert np.abs(steps["condensed"] - steps["lu"]).max() < 1e-8 * scale
+
+
+def test_condensed_series_agrees_with_monolithic_lu():
+    """A short run with a moving front and a pressure jump: the condensed Newton ends each
+    step at the monolithic LU's state to Newton's tolerance (not to round-off: the iterates
+    differ), and the slab it solves for output is the one the film saw."""
+    runs = {}
+    for solver in ("lu", "condensed"):
+        scene = load_scene(
+            "two-phase-st", [*SMALL, "stopping.t_end=0.05", f"numerics.solver='{solver}'"]
+        )
+        model = Model.from_scene(scene)
+        stepper = Stepper(model)
+        stepper.start()
+        runs[solver] = (model, stepper, stepper.run())
+    a, b = runs["lu"][2].series, runs["condensed"][2].series
+    assert a["t"].size == b["t"].size > 5
+    for key in ("t", "R", "Rdot", "p_b", "b_min"):
+        assert np.abs(a[key] - b[key]).max() <= 1e-7 * np.abs(a[key]).max(), key
+    model, stepper, _ = runs["condensed"]
+    x, y = model.problem.slab_part(stepper.X)
+    w = model.problem.state_from(stepper.X, 0.0).w
+    assert np.abs(model.slab.trace(x) - w).max() < 1e-12 * np.abs(w).max()

@@ -126,6 +126,9 @@ def cmd_run(args) -> int:
     scene = _scene(args)
     if args.model == "reduced":  # no MPI, no FEM stack while the tables are cached
         return _run_reduced(scene, args.out, args.quiet) if _launcher_rank() == 0 else 0
+    from ..mpi_start import serial_mpi_defaults
+
+    serial_mpi_defaults()  # a serial run: MPI without its spawn daemon (see femcell.mpi_start)
     from mpi4py import MPI
 
     from ..io.output import OutputError

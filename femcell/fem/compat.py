@@ -13,6 +13,11 @@ picks its branch by whether the newer entry point exists, not by version number:
 - ``geometry_dofmap``: ``Geometry.dofmap`` is an AdjacencyList in 0.5.2 (``.array`` flat), a
   (cells, nodes) array in 0.9.0; ``cell_dofs``: ``DofMap.list`` likewise.
 - ``atan2``: ``ufl.atan_2`` in UFL 2022.2 (Debian 12), ``ufl.atan2`` in UFL 2024.2 (Debian 13).
+- ``mesh_from_arrays``: a triangle mesh and its cell and facet tags from gmsh's arrays without
+  importing gmsh (0.5.2's ``gmshio`` imports it at module import), with exactly the calls of
+  0.5.2's ``gmshio.model_to_mesh``, so that a mesh read back from the array cache is the one
+  gmsh's model gives. Written and tested for 0.5.2 only (:data:`MESH_FROM_ARRAYS`); elsewhere
+  the mesh cache reads its gmsh files through gmsh as before.
 
 Everything else femcell calls (forms, PETSc assembly, ``set_bc``, gmshio's ``model_to_mesh``,
 ``tabulate_dof_coordinates``, ``Expression`` with ``element.interpolation_points()``) has the
@@ -44,6 +49,8 @@ __all__ = [
     "geometry_dofmap",
     "interpolate_expression",
     "lagrange_space",
+    "mesh_from_arrays",
+    "MESH_FROM_ARRAYS",
     "mixed_space",
     "vtk_mesh",
 ]
@@ -124,3 +131,44 @@ def cell_dofs(V) -> np.ndarray:
 def atan2(y, x):
     """UFL's two-argument arctangent (``atan_2`` in UFL 2022.2, ``atan2`` in UFL 2024.2)."""
     return ufl.atan2(y, x) if hasattr(ufl, "atan2") else ufl.atan_2(y, x)
+
+
+#: Whether :func:`mesh_from_arrays` is available (dolfinx 0.5.2, see the module docstring).
+MESH_FROM_ARRAYS = not _HAS_BASIX_UFL and hasattr(dolfinx.cpp.io, "distribute_entity_data")
+
+_GMSH_TRIANGLE, _GMSH_LINE = 2, 1  # gmsh's element type ids of a 3-node triangle and 2-node line
+
+
+def mesh_from_arrays(comm, cells, x, cell_values, facets, facet_values, gdim: int = 2):
+    """(mesh, cell_tags, facet_tags) of a first-order triangle mesh given as gmsh arrays on one
+    rank (0-based node numbers in gmsh's order, empty arrays on the other ranks), distributed
+    over ``comm`` as 0.5.2's ``gmshio.model_to_mesh`` distributes a gmsh model.
+
+    Raises:
+        NotImplementedError: on a dolfinx without :data:`MESH_FROM_ARRAYS`.
+    """
+    if not MESH_FROM_ARRAYS:
+        raise NotImplementedError("mesh_from_arrays: written for dolfinx 0.5.2 only")
+    from dolfinx import cpp
+    from dolfinx.mesh import create_mesh, meshtags_from_entities
+
+    cell = ufl.Cell("triangle", geometric_dimension=gdim)
+    scalar = ufl.FiniteElement("Lagrange", cell, 1, variant="equispaced")
+    domain = ufl.Mesh(ufl.VectorElement(scalar))
+    cell_type = cpp.mesh.to_type(str(domain.ufl_cell()))
+    cells = np.asarray(cells)[:, cpp.io.perm_gmsh(cell_type, 3)]
+    mesh = create_mesh(comm, cells, np.asarray(x)[:, :gdim], domain)
+    tdim = mesh.topology.dim
+    entities, values = cpp.io.distribute_entity_data(mesh._mesh, tdim, cells, cell_values)
+    mesh.topology.create_connectivity(tdim, 0)
+    adj = cpp.graph.AdjacencyList_int32(entities)
+    cell_tags = meshtags_from_entities(mesh, tdim, adj, values.astype(np.int32))
+    cell_tags.name = "Cell tags"
+    facet_type = cpp.mesh.cell_entity_type(cell_type, tdim - 1, 0)
+    facets = np.asarray(facets)[:, cpp.io.perm_gmsh(facet_type, 2)]
+    entities, values = cpp.io.distribute_entity_data(mesh._mesh, tdim - 1, facets, facet_values)
+    mesh.topology.create_connectivity(tdim - 1, tdim)
+    adj = cpp.graph.AdjacencyList_int32(entities)
+    facet_tags = meshtags_from_entities(mesh, tdim - 1, adj, values.astype(np.int32))
+    facet_tags.name = "Facet tags"
+    return mesh, cell_tags, facet_tags

@@ -8,9 +8,12 @@ refined set, h(d) = h_local + (growth - 1) d, so neighbouring elements differ by
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import importlib.util
 import json
 import os
+import re
 import signal
 import sys
 import threading
@@ -21,8 +24,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import dolfinx.io.gmshio  # 0.5.2's dolfinx.io does not import its gmshio submodule
-import gmsh
 import numpy as np
 from dolfinx.mesh import Mesh, compute_midpoints
 from mpi4py import MPI
@@ -38,6 +39,8 @@ from femcell.config.scene import (
     validate_fields,
 )
 
+from . import compat, mesh_cache
+
 __all__ = [
     "AXIS",
     "BOTTOM",
@@ -52,10 +55,34 @@ __all__ = [
     "create_mesh",
 ]
 
-# Importing gmsh (4.8) resets SIGINT to SIG_DFL: Ctrl-C would kill a run without any cleanup.
-_main = threading.current_thread() is threading.main_thread()
-if _main and getattr(gmsh, "oldsig", None) and signal.getsignal(signal.SIGINT) == signal.SIG_DFL:
-    signal.signal(signal.SIGINT, gmsh.oldsig)
+
+def _gmsh():
+    """The gmsh module, imported on first use (a run whose mesh is cached never imports it).
+
+    Importing gmsh (4.8) resets SIGINT to SIG_DFL: Ctrl-C would kill a run without any
+    cleanup, so the handler it displaced is put back.
+    """
+    first = "gmsh" not in sys.modules
+    import gmsh
+
+    main = threading.current_thread() is threading.main_thread()
+    if first and main and getattr(gmsh, "oldsig", None):
+        if signal.getsignal(signal.SIGINT) == signal.SIG_DFL:
+            signal.signal(signal.SIGINT, gmsh.oldsig)
+    return gmsh
+
+
+@functools.lru_cache(maxsize=1)
+def _gmsh_version() -> str:
+    """gmsh's version (a part of every mesh key), read from its API module's source so that a
+    cached mesh is found without importing gmsh; imported only if that line is not found."""
+    spec = importlib.util.find_spec("gmsh")
+    if spec is not None and spec.origin and spec.origin.endswith(".py"):
+        found = re.search(r'^GMSH_API_VERSION = "([^"]+)"', Path(spec.origin).read_text(), re.M)
+        if found:
+            return found.group(1)
+    return _gmsh().__version__
+
 
 SLAB = 1  #: cell tag of the slab
 BOTTOM, TOP, RIM, AXIS = 1, 2, 3, 4  #: facet tags: z = 0, z = 1, r = Rout, r = 0
@@ -179,7 +206,7 @@ class MeshParams:
     def key(self) -> str:
         """A short hash of the resolved parameters, the gmsh version and the mesher revision."""
         data = [self.Rout, self.h_surface, self.growth, self.h_max, self.rim_size, self.corner_size]
-        data += [self.axis_size, self.bottom_points, self.bands, gmsh.__version__, _REVISION]
+        data += [self.axis_size, self.bottom_points, self.bands, _gmsh_version(), _REVISION]
         if self.surface_layer:  # appended only when used, so existing cache keys stay valid
             data.append(self.surface_layer)
         if self.layer_band is not None:  # likewise
@@ -200,6 +227,7 @@ class SlabMesh:
 @contextmanager
 def _options(values: dict[str, float]) -> Iterator[None]:
     """Set gmsh number options, restoring the previous values afterwards."""
+    gmsh = _gmsh()
     old = {name: gmsh.option.getNumber(name) for name in values}
     try:
         for name, value in values.items():
@@ -211,6 +239,7 @@ def _options(values: dict[str, float]) -> Iterator[None]:
 
 
 def _gmsh_initialized() -> bool:
+    gmsh = _gmsh()
     if hasattr(gmsh, "isInitialized"):  # gmsh >= 4.11
         return bool(gmsh.isInitialized())
     # gmsh 4.8: before the first initialize the API answers [] silently; after finalize it raises;
@@ -238,6 +267,7 @@ def _quiet_stderr() -> Iterator[None]:
 @contextmanager
 def _gmsh_session() -> Iterator[None]:
     """A fresh current gmsh model, in our own session or in one the caller had initialised."""
+    gmsh = _gmsh()
     owner = not _gmsh_initialized()
     if owner:
         gmsh.initialize(readConfigFiles=False)
@@ -296,6 +326,7 @@ def build_gmsh_model(params: MeshParams) -> None:
     Args:
         params: The mesh parameters.
     """
+    gmsh = _gmsh()
     geo, R = gmsh.model.geo, params.Rout
     radii = (0.0, *params.bottom_points, R)
     bottom_pts = [geo.addPoint(r, 0.0, 0.0) for r in radii]
@@ -345,6 +376,7 @@ def _cache_path(params: MeshParams, cache_dir: str | Path | None) -> Path | None
 def _write_atomic(path: Path) -> None:
     """Write the current gmsh mesh to ``path`` through a temporary file and ``os.replace``."""
     path.parent.mkdir(parents=True, exist_ok=True)
+    gmsh = _gmsh()
     # unique per process; ends in .msh because gmsh picks the format from the suffix
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.{uuid.uuid4().hex[:6]}.msh")
     try:
@@ -376,16 +408,17 @@ def create_mesh(
         The distributed mesh with its cell and facet tags.
     """
     path = comm.bcast(_cache_path(params, cache_dir) if comm.rank == rank else None, root=rank)
+    arrays = None
+    if compat.MESH_FROM_ARRAYS:  # a cached mesh is read without gmsh
+        if comm.rank == rank and path is not None and path.is_file():
+            arrays = mesh_cache.read_arrays(mesh_cache.arrays_path(path))
+        if comm.bcast(arrays is not None, root=rank):
+            return _distributed(comm, rank, arrays, params)
     with _gmsh_session() if comm.rank == rank else nullcontext():
         error = None
         if comm.rank == rank:
             try:
-                if path is not None and path.is_file():
-                    gmsh.merge(str(path))
-                else:
-                    build_gmsh_model(params)
-                    if path is not None:
-                        _write_atomic(path)
+                arrays = _mesh_with_gmsh(params, path)
             except Exception as exc:
                 error = exc
         # Collective from here on: ranks that are not meshing must not wait forever on a failure.
@@ -394,9 +427,46 @@ def create_mesh(
             raise error
         if failed:
             raise RuntimeError(f"mesh generation failed on rank {rank}: {failed}")
-        mesh, cell_tags, facet_tags = dolfinx.io.gmshio.model_to_mesh(
-            gmsh.model, comm, rank, gdim=2
-        )
+        if not compat.MESH_FROM_ARRAYS:
+            import dolfinx.io.gmshio  # 0.5.2's dolfinx.io does not import its gmshio submodule
+
+            mesh, cell_tags, facet_tags = dolfinx.io.gmshio.model_to_mesh(
+                _gmsh().model, comm, rank, gdim=2
+            )
+            return SlabMesh(mesh, cell_tags, facet_tags, params)
+    return _distributed(comm, rank, arrays, params)
+
+
+def _mesh_with_gmsh(params: MeshParams, path: Path | None) -> dict | None:
+    """Mesh (or merge the cached ``.msh``) in the current gmsh model; the model's arrays,
+    written next to the ``.msh`` (None where dolfinx reads the gmsh model itself)."""
+    gmsh = _gmsh()
+    if path is not None and path.is_file():
+        gmsh.merge(str(path))
+    else:
+        build_gmsh_model(params)
+        if path is not None:
+            _write_atomic(path)
+    if not compat.MESH_FROM_ARRAYS:
+        return None
+    arrays = mesh_cache.from_gmsh_model(gmsh.model)
+    if path is not None:
+        mesh_cache.write_arrays(mesh_cache.arrays_path(path), arrays)
+    return arrays
+
+
+def _distributed(comm: MPI.Comm, rank: int, arrays: dict | None, params: MeshParams) -> SlabMesh:
+    """The dolfinx mesh of gmsh's arrays (held by ``rank``), distributed over ``comm``."""
+    if comm.rank != rank:
+        arrays = mesh_cache.empty_arrays()
+    mesh, cell_tags, facet_tags = compat.mesh_from_arrays(
+        comm,
+        arrays["cells"],
+        arrays["x"],
+        arrays["cell_values"],
+        arrays["facets"],
+        arrays["facet_values"],
+    )
     return SlabMesh(mesh, cell_tags, facet_tags, params)
 
 

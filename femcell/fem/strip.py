@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import dolfinx.io
+import dolfinx.io.gmshio  # 0.5.2's dolfinx.io does not import its gmshio submodule
 import gmsh
 from mpi4py import MPI
 

@@ -1,0 +1,141 @@
+"""What every benchmark result carries, and how it is written and paired with a baseline.
+
+A result file is small JSON under ``benchmarks/results/<name>-<UTC date>.json`` holding the
+measurements and the context they mean something in: the date, the git commit (and whether the
+tree had uncommitted changes) of every tree measured, the machine (CPU model, cores, memory),
+the load average before and after, and the command that made it. The docs' performance pages
+are generated from these files (``tools/``); nothing measured is typed by hand.
+
+Speed is compared *paired*: the code before (a baseline tree, e.g. ``--base /work/base``) and
+the code now run alternately in one invocation, each as a fresh process with the tree on
+``PYTHONPATH``, so that whatever else the machine does affects both alike.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+
+
+def git_commit(tree: Path) -> dict:
+    """The commit of a source tree, and whether it has uncommitted changes."""
+
+    def git(*args: str) -> str:
+        done = subprocess.run(["git", "-C", str(tree), *args], capture_output=True, text=True)
+        return done.stdout.strip() if done.returncode == 0 else ""
+
+    return dict(
+        path=str(tree),
+        commit=git("rev-parse", "HEAD"),
+        dirty=bool(git("status", "--porcelain", "--untracked-files=no")),
+    )
+
+
+def machine() -> dict:
+    """The machine: host, CPU model, cores, memory, Python and the BLAS thread setting."""
+    cpu = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    memory = 0
+    try:
+        pages = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        memory = round(pages / 2**30, 1)
+    except (ValueError, OSError):
+        pass
+    return dict(
+        host=platform.node(),
+        cpu=cpu,
+        cores=os.cpu_count(),
+        memory_gib=memory,
+        system=platform.platform(),
+        python=platform.python_version(),
+        openblas_threads=os.environ.get("OPENBLAS_NUM_THREADS", ""),
+    )
+
+
+def load_average() -> list[float]:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+class Result:
+    """A benchmark's result file: metadata at the start, measurements added, written once."""
+
+    def __init__(self, name: str, trees: dict[str, Path], argv: list[str] | None = None):
+        self.name = name
+        self.data = dict(
+            benchmark=name,
+            date=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+            command=" ".join(argv if argv is not None else sys.argv),
+            trees={label: git_commit(Path(tree)) for label, tree in trees.items()},
+            machine=machine(),
+            load_before=load_average(),
+        )
+
+    def write(self, out: Path | None = None, **measurements) -> Path:
+        """Write the file (``out``, default ``benchmarks/results/<name>-<date>.json``)."""
+        self.data.update(measurements, load_after=load_average())
+        if out is None:
+            RESULTS.mkdir(parents=True, exist_ok=True)
+            stamp = self.data["date"][:16].replace(":", "")
+            out = RESULTS / f"{self.name}-{stamp}.json"
+        out = Path(out)
+        out.write_text(json.dumps(self.data, indent=1, default=_plain) + "\n")
+        return out
+
+
+def _plain(value):
+    """JSON for numpy scalars and arrays."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def tree_env(tree: Path, **extra: str) -> dict[str, str]:
+    """The environment that runs ``tree``'s femcell: it first on PYTHONPATH, one BLAS thread
+    (unless the caller's environment says otherwise)."""
+    env = dict(os.environ, PYTHONPATH=str(tree), **extra)
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
+    env.setdefault("OMP_NUM_THREADS", "1")
+    return env
+
+
+def timed_run(cmd: list[str], env: dict[str, str], cwd: Path | None = None) -> dict:
+    """Run a command to its end: wall seconds, CPU seconds of it and its children (user +
+    system, from getrusage), its peak resident memory (MB) and its return code."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return dict(
+        wall_s=round(wall, 4),
+        cpu_s=round(cpu, 4),
+        peak_mb=round(after.ru_maxrss / 1024, 1),
+        returncode=done.returncode,
+        stdout=done.stdout[-4000:],
+        stderr=done.stderr[-4000:],
+    )
+
+
+def ratio(before: list[float], after: list[float]) -> float | None:
+    """median(after) / median(before): below 1 is faster."""
+    if not before or not after:
+        return None
+    med = sorted(after)[len(after) // 2], sorted(before)[len(before) // 2]
+    return round(med[0] / med[1], 4) if med[1] else None
