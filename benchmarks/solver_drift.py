@@ -9,6 +9,10 @@ step counts and outcomes, and whether the test's tolerances would hold. Each run
 in-memory ``femcell.run``; CPU seconds are the process's (``time.process_time``).
 
     python benchmarks/solver_drift.py --solver condensed --solver schur-kept [--scene choke]
+        [--set numerics.snes_rtol=1e-13]
+
+(``--set`` applies to every run: with a tight Newton tolerance the difference is what the
+golden series' own Newton tolerance leaves, not the solver's.)
 """
 
 from __future__ import annotations
@@ -39,17 +43,18 @@ def series_of(result) -> dict:
     return {k: np.asarray(series[k], dtype=float) for k in COLUMNS}
 
 
-def drift(name: str, integrator: str, solver: str) -> dict:
+def drift(name: str, integrator: str, solver: str, sets: tuple[str, ...] = ()) -> dict:
     path = FOLDERS[integrator] / f"{name}.csv"
     stored = np.loadtxt(path, delimiter=",", ndmin=2)
-    overrides = ("numerics.h_surface=0.2", f"numerics.solver='{solver}'")
+    overrides = ("numerics.h_surface=0.2", f"numerics.solver='{solver}'", *sets)
     scene = femcell.load_scene(name, (*overrides, f"numerics.integrator='{integrator}'"))
     c0 = time.process_time()
     result = femcell.run(scene, None, progress=False)
     cpu = time.process_time() - c0
     new = series_of(result)
     outcome = path.read_text().splitlines()[0].rsplit("outcome=", 1)[1]
-    row = dict(scene=name, integrator=integrator, solver=solver, cpu_s=round(cpu, 3))
+    row = dict(scene=name, integrator=integrator, solver=solver, sets=list(sets))
+    row.update(cpu_s=round(cpu, 3))
     row.update(steps=int(new["t"].size), golden_steps=int(stored.shape[0]))
     got = result["outcome"] if isinstance(result, dict) else result.outcome
     row.update(outcome=got, golden_outcome=outcome)
@@ -76,6 +81,7 @@ def main(argv=None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--solver", action="append", default=[])
     ap.add_argument("--scene", action="append", default=[])
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     ap.add_argument("--out", type=Path, default=None, help="result file (default: results/)")
     args = ap.parse_args(argv)
     result = Result("solver_drift", {"tree": ROOT}, argv)
@@ -88,7 +94,7 @@ def main(argv=None) -> list[dict]:
     rows = []
     for solver in args.solver or ["condensed"]:
         for name, integrator in cases:
-            row = drift(name, integrator, solver)
+            row = drift(name, integrator, solver, tuple(args.set))
             rows.append(row)
             worst = max((v for k, v in row["columns"].items() if k != "its" and v), default=0)
             print(

@@ -49,7 +49,7 @@ def test_defaults_are_valid_and_as_documented():
     assert (s.injection.law, s.injection.Q0, s.injection.p_a) == ("single-phase", 20.0, math.inf)
     assert s.injection.V0 is None and s.V0 is None
     assert (s.bubble.Rinit, s.bubble.Gamma, s.bubble.C, s.bubble.H) == (0.5, 0.0, 0.0, 0.0)
-    assert s.numerics.h_rim == 0.025 and s.numerics.solver == "schur-kept"
+    assert s.numerics.h_rim == 0.025 and s.numerics.solver == "condensed"
     assert s.numerics.singular_subtraction is True and s.numerics.snes_max_it == 12
     assert (s.stopping.t_end, s.stopping.b_choke, s.stopping.escape_gap) == (20.0, 0.05, 0.1)
     assert s.stopping.steady_tol == 1e-4

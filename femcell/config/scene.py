@@ -403,7 +403,9 @@ class Numerics(Section):
         growth: Size ratio of neighbouring elements in the graded mesh.
         dt_initial, dt_min, dt_max: Time-step bounds of the adaptive stepper.
         step_tol: Target relative change / error per step.
-        solver: ``"schur-kept"`` (block elimination reusing the slab factors, the dense Schur
+        solver: ``"condensed"`` (Newton on the film unknowns, the slab eliminated through
+            its trace response: no back-substitution per iteration; the dense Schur LU kept),
+            ``"schur-kept"`` (block elimination reusing the slab factors, the dense Schur
             LU kept across iterations and steps), ``"schur"`` (the Schur LU refactored every
             iteration), ``"schur-block"`` ("schur-kept" with the singular columns and the
             residual in one multi-column back-substitution; opt-in, agrees to round-off
@@ -438,7 +440,7 @@ class Numerics(Section):
     dt_min: float = setting(1e-7, gt=0)
     dt_max: float = setting(0.1, gt=0)
     step_tol: float = setting(5e-3, gt=0)
-    solver: str = setting("schur-kept", str, choices=SOLVERS)
+    solver: str = setting("condensed", str, choices=SOLVERS)
     integrator: str = setting(DEFAULT_INTEGRATOR, str, choices=INTEGRATORS)
     singular_subtraction: bool = setting(True, bool)
     snes_rtol: float = setting(1e-9, gt=0, lt=1)

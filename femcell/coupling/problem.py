@@ -80,7 +80,7 @@ class CoupledProblem:
         self,
         slab: Slab,
         film: Film,
-        solver: str = "schur-kept",
+        solver: str = "condensed",
         rtol: float = 1e-9,
         atol: float = 1e-10,
         max_it: int = 12,
