@@ -1,6 +1,6 @@
 """What every benchmark result carries, and how it is written and paired with a baseline.
 
-A result file is small JSON under ``benchmarks/results/<name>-<UTC date>.json`` holding the
+A result file is small JSON under ``benchmarks/results/<name>.json`` holding the
 measurements and the context they mean something in: the date, the git commit (and whether the
 tree had uncommitted changes) of every tree measured, the machine (CPU model, cores, memory),
 the load average before and after, and the command that made it. The docs' performance pages
@@ -73,28 +73,59 @@ def load_average() -> list[float]:
 
 
 class Result:
-    """A benchmark's result file: metadata at the start, measurements added, written once."""
+    """A benchmark's result file, in the book's data-file shape (``tools/results_tables.py``):
+    ``title``, ``source`` (date, commit, machine, load, command), ``columns`` and flat
+    ``rows`` (one table), ``notes``; the raw measurements under ``details``; the trees
+    measured (commit, uncommitted changes) and the machine in full under ``trees`` and
+    ``machine``."""
 
     def __init__(self, name: str, trees: dict[str, Path], argv: list[str] | None = None):
         self.name = name
-        self.data = dict(
-            benchmark=name,
-            date=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-            command=" ".join(argv if argv is not None else sys.argv),
-            trees={label: git_commit(Path(tree)) for label, tree in trees.items()},
-            machine=machine(),
-            load_before=load_average(),
-        )
+        self.trees = {label: git_commit(Path(tree)) for label, tree in trees.items()}
+        self.machine = machine()
+        self.date = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+        self.command = " ".join(["python", *(sys.argv if argv is None else [sys.argv[0], *argv])])
+        self.load_before = load_average()
 
-    def write(self, out: Path | None = None, **measurements) -> Path:
-        """Write the file (``out``, default ``benchmarks/results/<name>-<date>.json``)."""
-        self.data.update(measurements, load_after=load_average())
+    def write(
+        self,
+        out: Path | None,
+        title: str,
+        rows: list[dict],
+        columns: list[str] | None = None,
+        notes: str = "",
+        **details,
+    ) -> Path:
+        """Write the file (``out``, default ``benchmarks/results/<name>.json``: a rerun
+        replaces it, the date inside says when; git keeps the earlier ones)."""
+        load_after = load_average()
+        commits = ", ".join(
+            f"{label} {t['commit'][:7]}{' (+ changes)' if t['dirty'] else ''}"
+            for label, t in self.trees.items()
+        )
+        m = self.machine
+        data = dict(
+            title=title,
+            source=dict(
+                date=self.date,
+                commit=commits,
+                machine=f"{m['host']}: {m['cpu']}, {m['cores']} cores, {m['memory_gib']} GiB",
+                load=f"load average {self.load_before} before, {load_after} after",
+                command=self.command,
+                origin=f"benchmarks/{self.name}.py",
+            ),
+            columns=columns or list(rows[0]),
+            rows=rows,
+            notes=notes,
+            trees=self.trees,
+            machine=self.machine,
+            details=details,
+        )
         if out is None:
             RESULTS.mkdir(parents=True, exist_ok=True)
-            stamp = self.data["date"][:16].replace(":", "")
-            out = RESULTS / f"{self.name}-{stamp}.json"
+            out = RESULTS / f"{self.name}.json"
         out = Path(out)
-        out.write_text(json.dumps(self.data, indent=1, default=_plain) + "\n")
+        out.write_text(json.dumps(data, indent=1, default=_plain) + "\n")
         return out
 
 

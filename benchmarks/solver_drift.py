@@ -73,7 +73,8 @@ def drift(name: str, integrator: str, solver: str, sets: tuple[str, ...] = ()) -
         err = float(np.abs(new[key] - stored[:, j]).max() / max(np.abs(stored[:, j]).max(), 1e-300))
         columns[key] = err
         holds &= err <= (DT_RTOL if key == "dt" else RTOL) * scale
-    row.update(columns=columns, within_golden_tolerance=bool(holds))
+    row.update({f"{k} diff" if k != "its" else "its differ": v for k, v in columns.items()})
+    row["within golden tolerance"] = bool(holds)
     return row
 
 
@@ -96,14 +97,22 @@ def main(argv=None) -> list[dict]:
         for name, integrator in cases:
             row = drift(name, integrator, solver, tuple(args.set))
             rows.append(row)
-            worst = max((v for k, v in row["columns"].items() if k != "its" and v), default=0)
+            diffs = [row[f"{k} diff"] for k in COLUMNS if k != "its"]
+            worst = max((v for v in diffs if v), default=0)
             print(
                 f"{solver:10s} {name:18s} {integrator:4s} steps {row['steps']:4d}/"
-                f"{row['golden_steps']:<4d} worst {worst:.1e} its differ {row['columns']['its']}"
-                f" {'ok' if row['within_golden_tolerance'] else 'OUTSIDE'}",
+                f"{row['golden_steps']:<4d} worst {worst:.1e} its differ {row['its differ']}"
+                f" {'ok' if row['within golden tolerance'] else 'OUTSIDE'}",
                 flush=True,
             )
-    print(result.write(args.out, rows=rows))
+    title = "How far each solver moves the golden series (largest difference / column scale)"
+    notes = (
+        "The golden series (tests/golden, solver 'schur', h_surface 0.2) rerun with each"
+        " solver; 'its differ': steps whose Newton count differs. tests/test_golden.py allows"
+        " 1e-8 (dt 1e-7; near-choke scenes ten times both), the step count and outcome exact"
+        " and Newton counts differing by one on 5 % of the steps."
+    )
+    print(result.write(args.out, title, rows, notes=notes))
     return rows
 
 

@@ -23,8 +23,6 @@ converged states agree to Newton's tolerance, not bitwise; ``"lu"`` stays the re
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
-from mpi4py import MPI
 from petsc4py import PETSc
 
 from ..fem.slab import Slab
@@ -56,19 +54,19 @@ class SlabResponse:
         rows_max_bytes: float = ROWS_MAX_BYTES,
     ):
         self.slab, self.film, self.singular = slab, film, singular
-        self._rows = self._Z = None
+        self._rows = None  # the kept rows of A^-1 T^T (femcell.fem.compliance)
         if singular is not None:
             rows = singular.support_dofs()
             size = slab.comm.allreduce(rows.size) * film.N * 8
             if size <= rows_max_bytes:
-                self._rows, self._Z = rows, slab.bottom_responses(rows)
+                self._rows = slab.bottom_responses(rows)
         self.C = slab.compliance()
         self._cache: dict[str, tuple[float, np.ndarray]] = {}
 
     @property
     def uses_rows(self) -> bool:
         """Whether g(R) comes from the kept rows Z (else from back-substitutions)."""
-        return self._Z is not None
+        return self._rows is not None
 
     def trace(self, y: np.ndarray) -> np.ndarray:
         """w(y) at the bottom nodes (the FE trace; the film adds the subtracted part)."""
@@ -96,15 +94,6 @@ class SlabResponse:
 
     def _apply(self, b: PETSc.Vec) -> np.ndarray:
         """T A^-1 b for a b that vanishes off the support rows."""
-        if self._Z is None:
+        if self._rows is None:
             return self.slab.trace(self.slab.solve(b))
-        # b is nonzero on the cut-off disc and the bottom only: sum over those rows of Z
-        values = b.getArray(readonly=True)[self._rows]
-        nz = np.flatnonzero(values)
-        picked = sp.csr_matrix((values[nz], nz, [0, nz.size]), shape=(1, values.size))
-        local = (picked @ self._Z)[0]
-        if self.slab.comm.size == 1:
-            return local
-        out = np.empty_like(local)
-        self.slab.comm.Allreduce(local, out, op=MPI.SUM)
-        return out
+        return self._rows.apply(b)

@@ -29,6 +29,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import dolfinx
 import dolfinx.fem.petsc
@@ -39,6 +40,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import compat
+from .compliance import BottomResponses
 from .line import BottomLine
 from .mesh import AXIS, BOTTOM, DEFAULT_CACHE, RIM, TOP, MeshParams, create_mesh
 
@@ -246,8 +248,7 @@ class Slab:
         self.timings.factor = time.perf_counter() - t0
         self._bottom = _BottomDofs(self.W, facet_tags, planar)
         self.line = self._bottom.line
-        self._compliance = None
-        self._rows: tuple[np.ndarray, np.ndarray] | None = None  # (rows, Z) of bottom_responses
+        self._responses: BottomResponses | None = None  # compliance (and rows), once made
         self._blocks: dict[int, tuple[PETSc.Mat, PETSc.Mat]] = {}  # dense RHS/solution, by width
 
     # -- linear algebra ---------------------------------------------------------------------
@@ -291,7 +292,7 @@ class Slab:
         """
         k = len(rhs)
         if k not in self._blocks:
-            B = self._dense_columns(k)
+            B = self.dense_columns(k)
             self._blocks[k] = (B, B.duplicate())
         B, X = self._blocks[k]
         arr = B.getDenseArray()
@@ -300,7 +301,7 @@ class Slab:
         self.ksp.getPC().getFactorMatrix().matSolve(B, X)
         return X.getDenseArray()
 
-    def _dense_columns(self, k: int) -> PETSc.Mat:
+    def dense_columns(self, k: int) -> PETSc.Mat:
         """A zero dense matrix of k columns with the slab's row layout (multi-RHS solves)."""
         n_local, n_global = self.A.getLocalSize()[0], self.num_dofs
         B = PETSc.Mat().createDense(((n_local, n_global), (PETSc.DECIDE, k)), comm=self.comm)
@@ -376,60 +377,49 @@ class Slab:
     def compliance(self, block: int = 32) -> np.ndarray:
         """C = T A^-1 T^T (N x N, symmetric): w at node i per unit nodal load at node j.
 
-        Computed once and kept: N back-substitutions, ``block`` right-hand sides at a time
-        (one MUMPS multi-RHS solve and one gather per block).
+        Computed once and kept (:class:`femcell.fem.compliance.BottomResponses`: N
+        back-substitutions, ``block`` right-hand sides at a time; in parallel on every rank's
+        copy of the whole matrix, the columns shared out).
         """
-        if self._compliance is None:
-            self._compliance_sweep(None, block)
-        return self._compliance
+        if self._responses is None:
+            self._set_responses(BottomResponses(self, None, block))
+        return self._responses.C
 
-    def bottom_responses(self, rows: np.ndarray, block: int = 32) -> np.ndarray:
-        """Z = rows of A^-1 T^T (len(rows) x N): this rank's owned rows ``rows`` (local
-        indices) of the slab's responses to unit loads at the bottom nodes. With A symmetric,
-        T A^-1 b = Z^T b[rows] for every b that vanishes off ``rows``: a trace without a
-        back-substitution. Made with the compliance's solves (the compliance is kept too)."""
+    def bottom_responses(self, rows: np.ndarray, block: int = 32) -> BottomResponses:
+        """The compliance with the rows ``rows`` (this rank's owned local dofs) of
+        A^-1 T^T kept: its :meth:`~BottomResponses.apply` is T A^-1 b without a
+        back-substitution for every b that vanishes off ``rows`` (A is symmetric). Made with
+        the compliance's solves (the compliance is kept too)."""
         rows = np.asarray(rows, dtype=np.int32)
-        kept = self._rows
-        if kept is None or not np.array_equal(kept[0], rows):
-            self._rows = (rows, self._compliance_sweep(rows, block))
-        return self._rows[1]
+        kept = self._responses
+        if kept is None or kept.rows is None or not np.array_equal(kept.rows, rows):
+            self._set_responses(BottomResponses(self, rows, block))
+        return self._responses
 
-    def _compliance_sweep(self, rows: np.ndarray | None, block: int) -> np.ndarray | None:
-        """The compliance's N back-substitutions; keeps C, returns the ``rows`` of the solutions
-        (None without rows)."""
-        t0 = time.perf_counter()
-        bottom, N = self._bottom, self.line.num_nodes
-        # unit loads on the bottom u_z dofs, except Dirichlet ones (the rim corner), as rhs() does
-        probe = self.rhs(np.ones(N))
-        active = probe.getArray(readonly=True)[bottom.local] != 0.0
-        F = self.ksp.getPC().getFactorMatrix()
-        C = np.zeros((N, N))
-        Z = None if rows is None else np.zeros((rows.size, N))
-        for j0 in range(0, N, block):
-            cols = np.arange(j0, min(j0 + block, N))
-            B = self._dense_columns(cols.size)
-            mine = active & (bottom.local_nodes >= cols[0]) & (bottom.local_nodes <= cols[-1])
-            B.getDenseArray()[bottom.local[mine], bottom.local_nodes[mine] - cols[0]] = 1.0
-            X = B.duplicate()
-            F.matSolve(B, X)
-            values = np.ascontiguousarray(X.getDenseArray()[bottom.local, :])
-            for nodes, vals in self.comm.allgather((bottom.local_nodes, values)):
-                C[np.ix_(nodes, cols)] = vals
-            if Z is not None:
-                Z[:, cols] = X.getDenseArray()[rows, :]
-            B.destroy()
-            X.destroy()
-        self._compliance = C
-        self.timings.compliance = time.perf_counter() - t0
-        return Z
+    def _set_responses(self, responses: BottomResponses) -> None:
+        self._responses = responses
+        self.timings.compliance = responses.seconds
+
+    @property
+    def bottom_dofs(self) -> _BottomDofs:
+        """Where the bottom nodes' u_z dofs live (local indices, node numbers, gathers)."""
+        return self._bottom
+
+    @cached_property
+    def _collapsed(self):
+        """((V_u, dofs), (V_p, dofs)): the displacement and pressure spaces and their dofs in
+        W, collapsed once (a collapse builds a dofmap: ~0.3 s under MPI at every output)."""
+        return self.W.sub(0).collapse(), self.W.sub(1).collapse()
 
     def displacement(self, x: PETSc.Vec) -> tuple[dolfinx.fem.Function, dolfinx.fem.Function]:
         """(u, p_s) as collapsed dolfinx Functions (for output and plotting)."""
         w = dolfinx.fem.Function(self.W)
         x.copy(compat.function_vector(w))
         w.x.scatter_forward()
-        u = w.sub(0).collapse()
-        p = w.sub(1).collapse()
+        (V, u_dofs), (Q, p_dofs) = self._collapsed
+        u, p = dolfinx.fem.Function(V), dolfinx.fem.Function(Q)
+        u.x.array[:] = w.x.array[u_dofs]  # what Function.collapse copies, without a new space
+        p.x.array[:] = w.x.array[p_dofs]
         if self.nu != 0.5:
             p.x.array[:] *= pressure_scale(self.nu)  # the unknown is p_s / sqrt(2 nu)
         u.name, p.name = "displacement", "solid_pressure"

@@ -40,90 +40,28 @@ the gas side loads with p_b and the step is integrated directly).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
 
 from ..fem.line import EXACT_POINTS, BottomLine, gauss_legendre, p2_basis, p2_basis_derivative
 from .closure import Closure, ClosureRows, FrontValues
+from .film_jacobian import FilmJacobian
+from .film_load import SlabLoad
+from .film_parts import FilmEvaluation, FluxWeight, FrontPoint, QuadratureFields, SingularPart
 from .integrator import stencil_for
 from .singular import (
     RHO_MAX,
     cutoff_radius,
     singular_integral,
     surface_shape,
-    surface_shape_derivative,
-    surface_shape_drho_c,
     tail_integrals,
 )
-from .state import CoupledState, Scalars, StateLayout, scalar_index
+from .state import CoupledState, Scalars, StateLayout
 
 __all__ = ["Film", "FilmEvaluation", "FluxWeight", "FrontPoint", "QuadratureFields"]
 
 FILM_POINTS = 4  # Gauss points per element of the Petrov-Galerkin film ODE
-
-
-@dataclass(frozen=True)
-class FluxWeight:
-    """omega(r) = scale * weight(r), the weight of the film flux sigma, with the line's
-    geometric weight r (axisymmetric) or 1 (planar).
-
-    scale is 1 axisymmetric and Rout planar: the planar sigma and Q are Rout times the flux
-    per unit width, which makes the planar cell's Q comparable with the axisymmetric Q near
-    the rim (omega = r ~ Rout there).
-    """
-
-    line: BottomLine
-
-    @property
-    def scale(self) -> float:
-        return self.line.Rout if self.line.planar else 1.0
-
-    def __call__(self, r) -> np.ndarray:
-        return self.scale * self.line.weight(r)
-
-    @property
-    def slope(self) -> float:
-        """d omega / dr."""
-        return 0.0 if self.line.planar else 1.0
-
-    def area(self, R: float) -> float:
-        """int_0^R omega dr: the undeformed gap volume inside R (R^2/2, or Rout R planar)."""
-        return self.line.Rout * R if self.line.planar else 0.5 * R * R
-
-
-@dataclass(frozen=True)
-class SingularPart:
-    """The subtracted singular deflection dp g(r - R) at the film quadrature points."""
-
-    x: np.ndarray  # r_q - R
-    rho_c: float
-    drho: float  # d rho_c / d R
-    g: np.ndarray  # g(r_q - R)
-    S: np.ndarray  # int_{r_q}^Rout g(s - R) omega ds
-
-
-@dataclass(frozen=True)
-class QuadratureFields:
-    """Gap b and flux sigma at the film quadrature points (E, nq) of one iterate."""
-
-    b: np.ndarray
-    sigma: np.ndarray
-    singular: SingularPart | None
-
-
-@dataclass(frozen=True)
-class FrontPoint:
-    """The front values with what the chain rule needs: the cut element ec, its nodes, the P2
-    basis at R, int_R^{r_ec+1} phi omega, and d sigma(R) / d psi(R) (1/dt, or 0)."""
-
-    ec: int
-    nodes: np.ndarray
-    phi: np.ndarray
-    part: np.ndarray
-    dsigma_dpsi: float
-    values: FrontValues
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,75 +80,7 @@ class _ResidualPart:
     load: np.ndarray
 
 
-class _MassPattern:
-    """d(load)/d(y) = [M_p | scalar columns] as a CSR matrix, built without scipy's COO
-    conversion and stacking (they cost more than everything else in the derivative).
-
-    The result is the canonical CSR that ``hstack([coo(masses), csr(scal)]).tocsr()`` gives:
-    the element blocks' entries summed where elements share a vertex (first element's entry
-    plus the next one's) in column order, then each row's nonzero scalar columns; the same
-    numbers in the same places, so every product with it is unchanged.
-    """
-
-    def __init__(self, elems: np.ndarray, N: int):
-        rows = np.repeat(elems, 3, axis=1).ravel()
-        cols = np.tile(elems, (1, 3)).ravel()
-        order = np.lexsort((cols, rows))  # stable: of two equal entries the first comes first
-        r, c = rows[order], cols[order]
-        first = np.ones(r.size, dtype=bool)
-        first[1:] = (r[1:] != r[:-1]) | (c[1:] != c[:-1])
-        slot = np.cumsum(first) - 1
-        self.N = N
-        self.source = order[first]  # entry of the element blocks each stored value starts from
-        self.shared_slot, self.shared_source = slot[~first], order[~first]
-        self.rows, self.cols = r[first], c[first]
-        self.row_counts = np.bincount(self.rows, minlength=N)
-        starts = np.zeros(N + 1, dtype=np.int64)
-        starts[1:] = np.cumsum(self.row_counts)
-        self.offset_in_row = np.arange(self.rows.size) - starts[self.rows]
-
-    def matrix(self, block_values: np.ndarray, scal: np.ndarray) -> sp.csr_matrix:
-        data_p = block_values[self.source]
-        data_p[self.shared_slot] += block_values[self.shared_source]
-        srows, scols = np.nonzero(scal)  # row-major: sorted by row, then column
-        s_counts = np.bincount(srows, minlength=self.N)
-        indptr = np.zeros(self.N + 1, dtype=np.int32)
-        indptr[1:] = np.cumsum(self.row_counts + s_counts)
-        s_starts = np.zeros(self.N + 1, dtype=np.int64)
-        s_starts[1:] = np.cumsum(s_counts)
-        s_offset = np.arange(srows.size) - s_starts[srows]
-        pos_p = indptr[self.rows] + self.offset_in_row
-        pos_s = indptr[srows] + self.row_counts[srows] + s_offset
-        nnz = int(indptr[-1])
-        data, indices = np.empty(nnz), np.empty(nnz, dtype=np.int32)
-        data[pos_p], indices[pos_p] = data_p, self.cols
-        data[pos_s], indices[pos_s] = scal[srows, scols], self.N + scols
-        return sp.csr_matrix((data, indices, indptr), shape=(self.N, self.N + scal.shape[1]))
-
-
-@dataclass
-class FilmEvaluation:
-    """Residual and derivatives of the film equations at one iterate.
-
-    Residual rows: N node rows (ODE / gas copy / outlet) then one closure row per scalar.
-    ``Jw`` is d(residual)/d(w_h) as ``Jw_sparse + diag(suffix_coef) SM[suffix_start]`` where
-    SM[k] @ w = the part of psi at vertex k that the elements k, k+1, ... contribute; ``D`` is
-    d(residual)/d(y), y = (p, scalars) laid out by :class:`StateLayout`. ``load`` are the nodal
-    loads of the continuous pressure on the slab, ``dload`` their derivative with respect to y
-    (N x layout.size).
-    """
-
-    residual: np.ndarray
-    load: np.ndarray
-    Jw_sparse: sp.csr_matrix | None = None
-    suffix_rows: np.ndarray | None = None
-    suffix_start: np.ndarray | None = None
-    suffix_coef: np.ndarray | None = None
-    D: np.ndarray | None = None
-    dload: sp.csr_matrix | None = None
-
-
-class Film:
+class Film(FilmJacobian):
     """Discrete film equations on a bottom line.
 
     Args:
@@ -251,9 +121,8 @@ class Film:
         self.dt: float | None = None
         # the residual part of the last evaluation, for the Jacobian at the same iterate
         self._last: _ResidualPart | None = None
-        self._cut_memo = None  # ((ec, R), parts) of the last cut element
         self._coefficients = None  # (fields, (A1, A2)) of the last Jacobian
-        self._patterns: dict[int, _MassPattern] = {}  # sparsity of d(load)/dp per cut element
+        self.slab_load = SlabLoad(line, self.nodes, self.layout, self.subtract)
 
     # -- geometry and quadrature ------------------------------------------------------------
     def enclosed_area(self, R: float) -> float:
@@ -543,228 +412,22 @@ class Film:
             dswept_area_dR=omR,
         )
 
-    def _ode_coefficients(self, fields: QuadratureFields) -> tuple[np.ndarray, np.ndarray]:
-        """(A1, A2), (E, 2, nq): d(ODE row)/d(sigma) and -d(ODE row)/d(b) per quadrature
-        point (both Jacobian blocks ask for them: kept for the last fields; read only)."""
-        if self._coefficients is not None and self._coefficients[0] is fields:
-            return self._coefficients[1]
-        coefficients = self._ode_coefficients_of(fields)
-        self._coefficients = (fields, coefficients)
-        return coefficients
-
-    def _ode_coefficients_of(self, fields: QuadratureFields) -> tuple[np.ndarray, np.ndarray]:
-        wt = self.wq[:, None, :] * self.tau[None]
-        A1 = wt / (self.omega_q * fields.b**3)[:, None, :]
-        A2 = (
-            3
-            * self.wq[:, None, :]
-            * self.tau[None]
-            * (fields.sigma / (self.omega_q * fields.b**4))[:, None]
-        )
-        return A1, A2
-
-    def jacobian_w(self, fields: QuadratureFields, point: FrontPoint, rows: ClosureRows):
-        """d(residual)/d(w_h) as (Jw_sparse, suffix_rows, suffix_start, suffix_coef), see
-        :class:`FilmEvaluation`."""
-        N, E = self.N, self.line.num_elements
-        A1, A2 = self._ode_coefficients(fields)
-        rate_scale = 0.0 if self.quasi_steady else 1.0 / self.dt  # d(d psi/dt)/d psi
-        elements = np.arange(E)
-        vals = []  # per row, three values on the nodes of one element
-        for k in range(2):
-            # local: A1 P / dt (psi) - A2 phi (b)
-            loc = -np.einsum("eq,iq->ei", A2[:, k], self.phi)
-            if not self.quasi_steady:
-                loc += np.einsum("eq,eqi->ei", A1[:, k], self.P) / self.dt
-            vals.append(loc)
-        vals = [np.stack(vals, axis=1).reshape(-1, 3)]  # row 2e + k: element e, test k
-        suffix_rows = [self.node_rows[:, 0], self.node_rows[:, 1]]
-        suffix_start = [elements + 1, elements + 1]
-        suffix_coef = [A1[:, k].sum(axis=1) * rate_scale for k in range(2)]
-        # closure rows: through b(R) (local) and sigma(R) (local part + suffix)
-        scale = point.dsigma_dpsi
-        for row, (db, dsig) in enumerate(zip(rows.d_bR, rows.d_sigmaR)):
-            vals.append((db * point.phi + dsig * scale * point.part)[None])
-            if dsig != 0.0 and scale:
-                suffix_rows.append(np.array([N + row]))
-                suffix_start.append(np.array([point.ec + 1]))
-                suffix_coef.append(np.array([dsig * scale]))
-        if self.book_gap_volume and scale:  # the law row through gap_rate = d psi(0)/dt
-            (law_rows,) = np.nonzero(rows.d_gap_rate)
-            if np.any(rows.d_sigmaR[law_rows] != 0.0):  # one suffix term per row (jw_apply)
-                raise ValueError("a closure row depends on both sigma(R) and the gap rate")
-            suffix_rows.append(N + law_rows)
-            suffix_start.append(np.zeros(law_rows.size, dtype=int))
-            suffix_coef.append(rows.d_gap_rate[law_rows] * scale)
-        return (
-            self._jw_matrix(np.concatenate(vals), point.nodes),
-            np.concatenate(suffix_rows),
-            np.concatenate(suffix_start),
-            np.concatenate(suffix_coef),
-        )
-
-    def _jw_matrix(self, vals: np.ndarray, front_nodes: np.ndarray) -> sp.csr_matrix:
-        """The sparse part of J_w from three values per row: rows 0..2E-1 on their element's
-        nodes, no entry in the outlet row N-1, the closure rows on the cut element's nodes.
-        No two values share a place, so this is the canonical CSR that the COO triplets give,
-        built directly (scipy's conversion cost more than the values)."""
-        N, n_closure = self.N, vals.shape[0] - (self.N - 1)
-        counts = np.zeros(self.size, dtype=np.int32)
-        counts[: N - 1] = 3
-        counts[N : N + n_closure] = 3
-        indptr = np.zeros(self.size + 1, dtype=np.int32)
-        indptr[1:] = np.cumsum(counts)
-        indices = np.concatenate([self._ode_columns, np.tile(front_nodes, n_closure)])
-        return sp.csr_matrix((vals.ravel(), indices.astype(np.int32), indptr), shape=(self.size, N))
-
-    @cached_property
-    def _ode_columns(self) -> np.ndarray:
-        """Column indices of the ODE rows 2e, 2e+1: the nodes of element e, twice."""
-        return np.repeat(self.nodes, 2, axis=0).ravel()
-
-    def jacobian_y(
-        self, fields: QuadratureFields, point: FrontPoint, rows: ClosureRows, s: Scalars
-    ) -> np.ndarray:
-        """D = d(residual)/d(y), dense (size x size)."""
-        N, layout = self.N, self.layout
-        A1, A2 = self._ode_coefficients(fields)
-        D = np.zeros((self.size, self.size))
-        iR, iQ, iDP = (layout.index(name) for name in ("R", "Q", "dp"))
-        for k in range(2):
-            r_k = self.node_rows[:, k]
-            D[np.repeat(r_k, 3), self.nodes.ravel()] += self.K[:, k].ravel()
-            D[r_k, iQ] = A1[:, k].sum(axis=1)  # d f / d Q = 1 / (omega b^3)
-        D[N - 1, N - 1] = 1.0
-        if fields.singular is not None:
-            db_ddp, dpsi_ddp, db_dR, dpsi_dR = self._singular_derivatives(fields.singular, s)
-            rate_scale = 0.0 if self.quasi_steady else 1.0 / self.dt
-            for k in range(2):
-                r_k = self.node_rows[:, k]
-                c1, c2 = A1[:, k], A2[:, k]
-                D[r_k, iDP] += np.sum(c1 * dpsi_ddp * rate_scale - c2 * db_ddp, axis=1)
-                D[r_k, iR] += np.sum(c1 * dpsi_dR * rate_scale - c2 * db_dR, axis=1)
-        # closure rows: explicit scalar derivatives plus the chain rule through the front
-        # values p(R+) (nodes of the cut element, R), b(R) (R) and sigma(R) (Q, R, dp)
-        fv = point.values
-        D[N:, point.nodes] += np.outer(rows.d_pR, point.phi)
-        D[N:, layout.scalar_slice] += rows.d_scalars
-        D[N:, iR] += rows.d_pR * fv.dp_dR + rows.d_bR * fv.db_dR + rows.d_sigmaR * fv.dsigma_dR
-        D[N:, iQ] += rows.d_sigmaR
-        D[N:, iDP] += rows.d_sigmaR * fv.dsigma_ddp
-        return D
-
-    def _singular_derivatives(self, sing: SingularPart, s: Scalars):
-        """d b / d dp, d psi / d dp, d b / d R, d psi / d R at the quadrature points, through
-        the subtracted singular part dp g(r - R; rho_c(R))."""
-        x, rho_c, drho, dp = sing.x, sing.rho_c, sing.drho, s.dp
-        db_dR = -dp * surface_shape_derivative(x, rho_c)
-        if drho:
-            db_dR = db_dR + dp * drho * surface_shape_drho_c(x, rho_c)
-        dpsi_dR = dp * self._dS_dR(s.R, rho_c, drho)
-        return sing.g, sing.S, db_dR, dpsi_dR
-
-    def _dS_dR(self, R, rho_c, drho):
-        """d/dR of S(r_q; R) = int_{r_q}^inf g(s - R; rho_c(R)) omega(s) ds at fixed r_q:
-        the moving lower limit (in x = s - R), omega' inside, and the rho_c(R) dependence."""
-        x = self.rq - R
-        out = surface_shape(x, rho_c) * self.omega_q
-        if self.flux_weight.slope:
-            out += tail_integrals(x.ravel(), rho_c, np.ones_like).reshape(x.shape)
-        if drho:
-            out += drho * self.singular_psi(self.rq, R, rho_c, "drho")
-        return out
-
-    # -- the slab load ----------------------------------------------------------------------
+    # -- the slab load (femcell.physics.film_load) -----------------------------------------
     def gas_load_pressure(self, s: Scalars) -> float:
         """The pressure loaded on [0, R]: p_b - dp with the singular subtraction, else p_b."""
-        return s.p_b - (s.dp if self.subtract else 0.0)
-
-    @cached_property
-    def _element_data(self):
-        """Per element: int phi_i weight and int phi_i phi_j weight (slab weight r or 1)."""
-        line, E = self.line, self.line.num_elements
-        vec, mass = np.zeros((E, 3)), np.zeros((E, 3, 3))
-        for e in range(E):
-            rr, ww, xx = line.element_quadrature(e, EXACT_POINTS)
-            ph = p2_basis(xx)
-            vec[e] = ph @ (ww * line.weight(rr))
-            mass[e] = (ph * (ww * line.weight(rr))) @ ph.T
-        return vec, mass
-
-    def _cut_parts(self, ec, R):
-        """Gas-side load vector and liquid-side mass (3 and 3x3) of the element cut at R
-        (the load, its derivative and the gas vector all ask for them at the same R: the last
-        front's are kept; the arrays are read, never written)."""
-        key = (ec, R)
-        if self._cut_memo is not None and self._cut_memo[0] == key:
-            return self._cut_memo[1]
-        parts = self._cut_parts_at(ec, R)
-        self._cut_memo = (key, parts)
-        return parts
-
-    def _cut_parts_at(self, ec, R):
-        line = self.line
-        lo, hi = line.vertices[ec], line.vertices[ec + 1]
-        gas, liq = np.zeros(3), np.zeros((3, 3))
-        if R > lo:
-            rr, ww, xx = line.element_quadrature(ec, EXACT_POINTS, b=R)
-            gas = p2_basis(xx) @ (ww * line.weight(rr))
-        if R < hi:
-            rr, ww, xx = line.element_quadrature(ec, EXACT_POINTS, a=R)
-            ph = p2_basis(xx)
-            liq = (ph * (ww * line.weight(rr))) @ ph.T
-        return gas, liq
-
-    def _gas_vector(self, ec, R) -> np.ndarray:
-        """int_0^R phi_i weight for every node."""
-        vec, _ = self._element_data
-        out = np.bincount(self.nodes[:ec].ravel(), vec[:ec].ravel(), minlength=self.N).astype(float)
-        out[self.nodes[ec]] += self._cut_parts(ec, R)[0]
-        return out
+        return self.slab_load.gas_load_pressure(s)
 
     def load(self, p: np.ndarray, s: Scalars) -> np.ndarray:
         """Nodal loads of the continuous pressure, int phi_i p_load weight, cut at R."""
-        R = s.R
-        ec = self.line.locate(R)
-        _, mass = self._element_data
-        liquid = self.nodes[ec + 1 :]
-        local = np.einsum("eij,ej->ei", mass[ec + 1 :], p[liquid])
-        out = np.bincount(liquid.ravel(), local.ravel(), minlength=self.N).astype(float)
-        out[self.nodes[ec]] += self._cut_parts(ec, R)[1] @ p[self.nodes[ec]]
-        return out + self.gas_load_pressure(s) * self._gas_vector(ec, R)
+        return self.slab_load.load(p, s)
 
     def dload(self, p: np.ndarray, s: Scalars) -> sp.csr_matrix:
         """d(load)/d(y): the cut mass for p, the gas vector for p_b (and -dp), and d/dR."""
-        ec, masses, scal = self.dload_blocks(p, s)
-        return self._mass_pattern(ec).matrix(masses.ravel(), scal)
+        return self.slab_load.dload(p, s)
 
     def dload_blocks(self, p: np.ndarray, s: Scalars) -> tuple[int, np.ndarray, np.ndarray]:
-        """The entries of :meth:`dload`: the cut element ec, the element mass blocks of the
-        liquid side (cut element first, (E - ec, 3, 3), on ``nodes[ec:]``) and the dense
-        scalar columns (N, num_scalars)."""
-        R = s.R
-        ec = self.line.locate(R)
-        line, N = self.line, self.N
-        _, mass = self._element_data
-        masses = np.concatenate([self._cut_parts(ec, R)[1][None], mass[ec + 1 :]])
-        gas = self._gas_vector(ec, R)
-        phiR = p2_basis(line.reference_coordinate(ec, np.array([R])))[:, 0]
-        nodes = self.nodes[ec]
-        dR = np.zeros(N)
-        weightR = float(line.weight(np.array([R]))[0])
-        dR[nodes] = (self.gas_load_pressure(s) - phiR @ p[nodes]) * phiR * weightR
-        scal = np.zeros((N, self.layout.num_scalars))
-        scal[:, scalar_index("p_b")] = gas
-        if self.subtract:
-            scal[:, scalar_index("dp")] = -gas
-        scal[:, scalar_index("R")] = dR
-        return ec, masses, scal
-
-    def _mass_pattern(self, ec: int) -> _MassPattern:
-        """The sparsity of the cut mass with elements ec, ec+1, ... (built once per ec)."""
-        if ec not in self._patterns:
-            self._patterns[ec] = _MassPattern(self.nodes[ec:], self.N)
-        return self._patterns[ec]
+        """The entries of :meth:`dload` (:meth:`SlabLoad.dload_blocks`)."""
+        return self.slab_load.dload_blocks(p, s)
 
     # -- what the stepper and the output need -------------------------------------------------
     def deflection(self, w: np.ndarray, s: Scalars, r: np.ndarray | None = None) -> np.ndarray:

@@ -1,0 +1,141 @@
+"""The slab's responses to unit loads at its bottom nodes: the compliance and chosen rows.
+
+With T the trace (u_z at the N bottom P2 nodes) and T^T its load map, the slab's responses to
+unit nodal loads are the N columns of X = A^-1 T^T. Kept from them: the compliance
+C = T X (N x N, symmetric: w at node i per unit load at node j) and, on request, Z = the rows
+of X on given dofs, so that T A^-1 b = Z^T b for every right-hand side b that vanishes off those
+rows (A is symmetric): a trace without a back-substitution
+(:class:`femcell.coupling.response.SlabResponse`).
+
+Serially the N columns are back-substitutions with the slab's factors, ``block`` at a time.
+In parallel a distributed MUMPS back-substitution gathers its right-hand sides on one rank and
+scatters the solution back; at the sizes femcell runs, N of them cost several times the serial
+sweep. So every rank takes the whole matrix instead (PETSc's redundant matrix, in the global
+numbering), factors it on its own and solves its share of the columns; the columns of C are
+exchanged once, and Z stays split by columns (:meth:`BottomResponses.apply` gathers the few
+nonzeros of b instead).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+from petsc4py import PETSc
+
+__all__ = ["BottomResponses"]
+
+
+class BottomResponses:
+    """C and, for ``rows`` (this rank's owned local dofs), Z of a factored slab.
+
+    Args:
+        slab: the factored :class:`femcell.fem.slab.Slab`.
+        rows: owned local dofs whose rows of X are kept (None: C only).
+        block: right-hand sides per multi-RHS back-substitution.
+    """
+
+    def __init__(self, slab, rows: np.ndarray | None = None, block: int = 32):
+        t0 = time.perf_counter()
+        self.comm = slab.comm
+        self.rows = None if rows is None else np.asarray(rows, dtype=np.int32)
+        self._Z = None
+        if self.comm.size == 1:
+            self.C, self._Z = _serial_sweep(slab, self.rows, block)
+        else:
+            self.C = self._redundant_sweep(slab, block)
+        self.seconds = time.perf_counter() - t0
+
+    @property
+    def has_rows(self) -> bool:
+        return self._Z is not None
+
+    def apply(self, b: PETSc.Vec) -> np.ndarray:
+        """T A^-1 b (on every rank) for a b that vanishes off the rows."""
+        values = b.getArray(readonly=True)[self.rows]
+        if self.comm.size == 1:
+            return (_picked(values) @ self._Z)[0]
+        everywhere = np.concatenate(self.comm.allgather(values))  # the rows in Z's order
+        return np.concatenate(self.comm.allgather((_picked(everywhere) @ self._Z)[0]))
+
+    def _redundant_sweep(self, slab, block: int) -> np.ndarray:
+        """C from the whole matrix on every rank, each solving its share of the columns."""
+        comm, N = self.comm, slab.line.num_nodes
+        bottom = slab.bottom_index  # global index of each node's u_z dof
+        active = slab.trace(slab.rhs(np.ones(N))) != 0.0  # not Dirichlet (the rim corner)
+        whole = slab.A.getRedundantMatrix(comm.size)
+        ksp = _factored(whole)
+        mine = np.array_split(np.arange(N), comm.size)[comm.rank]
+        if self.rows is not None:  # the kept rows of every rank, in rank order
+            lo = slab.A.getOwnershipRange()[0]
+            global_rows = np.concatenate(comm.allgather(self.rows + lo))
+            self._Z = np.zeros((global_rows.size, mine.size))
+        C_mine = np.zeros((N, mine.size))
+        F = ksp.getPC().getFactorMatrix()
+        for j0 in range(0, mine.size, block):
+            cols = mine[j0 : j0 + block]
+            B = PETSc.Mat().createDense((whole.getSize()[0], cols.size), comm=PETSc.COMM_SELF)
+            B.setUp()
+            dense = B.getDenseArray()
+            dense[:] = 0.0
+            on = active[cols]
+            dense[bottom[cols[on]], np.nonzero(on)[0]] = 1.0
+            B.assemble()
+            X = B.duplicate()
+            F.matSolve(B, X)
+            solutions = X.getDenseArray()
+            C_mine[:, j0 : j0 + cols.size] = solutions[bottom, :]
+            if self._Z is not None:
+                self._Z[:, j0 : j0 + cols.size] = solutions[global_rows, :]
+            B.destroy()
+            X.destroy()
+        ksp.destroy()
+        whole.destroy()
+        return np.hstack(comm.allgather(C_mine))
+
+
+def _picked(values: np.ndarray) -> sp.csr_matrix:
+    """A one-row sparse matrix of the nonzeros of ``values`` (b lives on few rows)."""
+    nz = np.flatnonzero(values)
+    return sp.csr_matrix((values[nz], nz, [0, nz.size]), shape=(1, values.size))
+
+
+def _factored(A: PETSc.Mat) -> PETSc.KSP:
+    """A MUMPS LU of a sequential matrix (the slab's settings)."""
+    ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+    ksp.setOperators(A)
+    ksp.setType("preonly")
+    pc = ksp.getPC()
+    pc.setType("lu")
+    pc.setFactorSolverType("mumps")
+    pc.setFactorSetUpSolverType()
+    pc.getFactorMatrix().setMumpsIcntl(14, 80)
+    ksp.setUp()
+    return ksp
+
+
+def _serial_sweep(slab, rows: np.ndarray | None, block: int):
+    """(C, Z) by back-substitutions with the slab's own factors (one process)."""
+    bottom, N = slab.bottom_dofs, slab.line.num_nodes
+    # unit loads on the bottom u_z dofs, except Dirichlet ones (the rim corner), as rhs() does
+    probe = slab.rhs(np.ones(N))
+    active = probe.getArray(readonly=True)[bottom.local] != 0.0
+    F = slab.ksp.getPC().getFactorMatrix()
+    C = np.zeros((N, N))
+    Z = None if rows is None else np.zeros((rows.size, N))
+    for j0 in range(0, N, block):
+        cols = np.arange(j0, min(j0 + block, N))
+        B = slab.dense_columns(cols.size)
+        mine = active & (bottom.local_nodes >= cols[0]) & (bottom.local_nodes <= cols[-1])
+        B.getDenseArray()[bottom.local[mine], bottom.local_nodes[mine] - cols[0]] = 1.0
+        X = B.duplicate()
+        F.matSolve(B, X)
+        values = np.ascontiguousarray(X.getDenseArray()[bottom.local, :])
+        for nodes, vals in slab.comm.allgather((bottom.local_nodes, values)):
+            C[np.ix_(nodes, cols)] = vals
+        if Z is not None:
+            Z[:, cols] = X.getDenseArray()[rows, :]
+        B.destroy()
+        X.destroy()
+    return C, Z
