@@ -60,8 +60,9 @@ def test_schur_and_lu_solve_the_same_newton_system(model):
     """Both strategies invert the same Jacobian: J dX = r to round-off, and equal dX."""
     state = model.initial_state()
     lu = CoupledProblem(model.slab, model.film, solver="lu")
+    schur = CoupledProblem(model.slab, model.film, solver="schur")
     steps = {}
-    for name, problem in (("schur", model.problem), ("lu", lu)):
+    for name, problem in (("schur", schur), ("lu", lu)):
         problem.begin_step(state, DT)
         X = iterate(problem, state)
         problem.linearise(X)

@@ -150,17 +150,19 @@ def test_physical_scene_toml_round_trip(experiment, tmp_path):
 # SHA-256 (first 16 hex digits) of scene_to_toml, of the run directory's canonical scene.toml and
 # the resume check's scene hash of each bundled scene, as written by femcell at d44bbec (before
 # config/scene.py was split): run directories and resumes made then must stay readable. A
-# deliberate change to a bundled scene or to the TOML writer updates these.
+# deliberate change to a bundled scene or to the TOML writer updates these. Changed once since:
+# the default numerics.solver "schur-kept" -> "condensed" (the only line that differs; a run
+# directory of d44bbec says solver = "schur-kept" and resumes with that solver).
 WRITTEN = {
-    "bottle": ("2c4c00261526635b", "faa0d5e8493f0c0d", "eddb24fe784cc725"),
-    "choke": ("0a494253b604f7fd", "8c89647a42661cb1", "8358159eca66d14b"),
-    "experiment": ("a991be88c7773bd4", "633c686d2cbbd29c", "a66112e751aff7a9"),
-    "near-choke": ("dd75f0c7b6391eb2", "872cdf4938929f3a", "ded8b492dc3c4859"),
-    "near-choke-bottle": ("1ffa4bf4f1ad5e37", "c8c3de72bec8124f", "d550c04df56941b1"),
-    "single-phase": ("f7c6a8c9851e6013", "13c314f03d6d8138", "9dd7680296f79744"),
-    "syringe": ("a6c0b7197767964a", "2fb8db6845d32c42", "403b5b22a7ed315e"),
-    "two-phase": ("9e03fecff69b383d", "b0458ee1d0dff816", "64609ce0a9d5734f"),
-    "two-phase-st": ("44b8ef19ec7e069c", "a01cc1a9ec20f03b", "e4fc6d1b1200d276"),
+    "bottle": ("3267179c9136e151", "10fb41aacc8a51ff", "3d0d4b7f88b97378"),
+    "choke": ("7dfbcd59e8940c8e", "967d46e30918d320", "fe04335fd8b05889"),
+    "experiment": ("c38f75773dfa3a32", "15d0258b6386f3b1", "3bcdd0de247bf79c"),
+    "near-choke": ("493cd0accb3e0000", "7314d834461e86a6", "e9b8fde0c3c38634"),
+    "near-choke-bottle": ("056c488b4f0f8b7b", "0a8d23eb191f07a0", "bedf7f411adab8d2"),
+    "single-phase": ("1ad5c1a69996ec66", "93fce8047a1ef43f", "7de1c0c66bb89589"),
+    "syringe": ("ebb03af69165bd53", "426b1843f0083f9a", "60f9d2519f6358e5"),
+    "two-phase": ("eca0e74516767d51", "3204479664171c2a", "959c0e1d74b3b541"),
+    "two-phase-st": ("42a29244708dee23", "fcad336e0a20ba73", "20297beb7a732018"),
 }
 
 
