@@ -152,7 +152,8 @@ def test_physical_scene_toml_round_trip(experiment, tmp_path):
 # config/scene.py was split): run directories and resumes made then must stay readable. A
 # deliberate change to a bundled scene or to the TOML writer updates these. Changed once since:
 # the default numerics.solver "schur-kept" -> "condensed" (the only line that differs; a run
-# directory of d44bbec says solver = "schur-kept" and resumes with that solver).
+# directory of d44bbec says solver = "schur-kept": its resume, refused as "numerics.solver
+# differs", takes --set numerics.solver=schur-kept).
 WRITTEN = {
     "bottle": ("3267179c9136e151", "10fb41aacc8a51ff", "3d0d4b7f88b97378"),
     "choke": ("7dfbcd59e8940c8e", "967d46e30918d320", "fe04335fd8b05889"),
