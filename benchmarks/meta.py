@@ -145,9 +145,12 @@ def tree_env(tree: Path, **extra: str) -> dict[str, str]:
     return env
 
 
-def timed_run(cmd: list[str], env: dict[str, str], cwd: Path | None = None) -> dict:
+def timed_run(
+    cmd: list[str], env: dict[str, str], cwd: Path | None = None, keep: int = 4000
+) -> dict:
     """Run a command to its end: wall seconds, CPU seconds of it and its children (user +
-    system, from getrusage), its peak resident memory (MB) and its return code."""
+    system, from getrusage), its peak resident memory (MB), its return code and the last
+    ``keep`` characters of its output (0: all)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     done = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True)
@@ -159,8 +162,8 @@ def timed_run(cmd: list[str], env: dict[str, str], cwd: Path | None = None) -> d
         cpu_s=round(cpu, 4),
         peak_mb=round(after.ru_maxrss / 1024, 1),
         returncode=done.returncode,
-        stdout=done.stdout[-4000:],
-        stderr=done.stderr[-4000:],
+        stdout=done.stdout[-keep:] if keep else done.stdout,
+        stderr=done.stderr[-keep:] if keep else done.stderr,
     )
 
 

@@ -67,9 +67,8 @@ def run_cmd(scene: str, out: Path, t_end: float) -> list[str]:
 
 
 def imports(tree: Path, scene: str, t_end: float, out: Path) -> dict:
-    row = timed_run(
-        [sys.executable, "-X", "importtime", *run_cmd(scene, out, t_end)], tree_env(tree)
-    )
+    cmd = [sys.executable, "-X", "importtime", *run_cmd(scene, out, t_end)]
+    row = timed_run(cmd, tree_env(tree), keep=0)
     if row["returncode"] != 0:
         raise RuntimeError(row["stderr"])
     row["imports_s"] = import_times(row.pop("stderr"))
@@ -91,8 +90,8 @@ def mpi_init(serial_defaults: bool) -> float:
     return round(float(done.stdout.split()[-1]), 4)
 
 
-def jit(tree: Path, scene: str, t_end: float, tmp: Path) -> dict:
-    prof, out = tmp / "jit.prof", tmp / "jit-run"
+def jit(tree: Path, label: str, scene: str, t_end: float, tmp: Path) -> dict:
+    prof, out = tmp / f"jit-{label}.prof", tmp / f"jit-run-{label}"
     cmd = [sys.executable, "-m", "cProfile", "-o", str(prof), *run_cmd(scene, out, t_end)]
     subprocess.run(cmd, env=tree_env(tree), check=True, capture_output=True)
     stats = pstats.Stats(str(prof)).stats
@@ -126,7 +125,7 @@ def main(argv=None) -> dict:
                 mpi[key].append(mpi_init(key == "serial_defaults"))
             time.sleep(0.1)
         for label, tree in trees.items():
-            jits[label] = jit(tree, args.scene, args.t_end, tmp)
+            jits[label] = jit(tree, label, args.scene, args.t_end, tmp)
     summary = {}
     for label, rows in runs.items():
         med = sorted(rows, key=lambda r: r["wall_s"])[len(rows) // 2]
