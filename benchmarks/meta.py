@@ -20,11 +20,16 @@ import platform
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
+#: Where measured processes start: ``python -m`` and ``-c`` put their working directory first on
+#: sys.path, so a process started inside a femcell checkout would import that checkout's
+#: femcell whatever PYTHONPATH says.
+NEUTRAL_DIR = tempfile.gettempdir()
 
 
 def git_commit(tree: Path) -> dict:
@@ -138,7 +143,8 @@ def _plain(value):
 
 def tree_env(tree: Path, **extra: str) -> dict[str, str]:
     """The environment that runs ``tree``'s femcell: it first on PYTHONPATH, one BLAS thread
-    (unless the caller's environment says otherwise)."""
+    (unless the caller's environment says otherwise). Start the process in
+    :data:`NEUTRAL_DIR` (``timed_run`` does)."""
     env = dict(os.environ, PYTHONPATH=str(tree), **extra)
     env.setdefault("OPENBLAS_NUM_THREADS", "1")
     env.setdefault("OMP_NUM_THREADS", "1")
@@ -153,6 +159,7 @@ def timed_run(
     ``keep`` characters of its output (0: all)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
+    cwd = NEUTRAL_DIR if cwd is None else cwd
     done = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)

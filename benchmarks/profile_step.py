@@ -23,7 +23,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from meta import ROOT, Result, tree_env  # noqa: E402
+from meta import NEUTRAL_DIR, ROOT, Result, tree_env  # noqa: E402
 
 #: (label, function name in cProfile's key) of the counted calls
 COUNTED = (
@@ -55,16 +55,18 @@ wall, cpu = time.perf_counter() - w0, time.process_time() - c0
 profile.dump_stats(sys.argv[2])
 print(json.dumps(dict(wall=wall, cpu=cpu, steps=result.steps,
                       its=int(result.series["its"].sum()), outcome=result.outcome,
-                      dofs=model.slab.num_dofs, N=model.film.N)))
+                      dofs=model.slab.num_dofs, N=model.film.N, femcell=femcell.__file__)))
 """
 
 
 def profile_tree(tree: Path, scene: str, sets: list[str], prof: Path, top: int) -> dict:
     cmd = [sys.executable, "-c", WORKER, scene, str(prof), *sets]
-    done = subprocess.run(cmd, env=tree_env(tree), capture_output=True, text=True)
+    done = subprocess.run(cmd, env=tree_env(tree), cwd=NEUTRAL_DIR, capture_output=True, text=True)
     if done.returncode != 0:
         raise RuntimeError(done.stderr[-3000:])
     row = json.loads(done.stdout.strip().splitlines()[-1])
+    if not Path(row.pop("femcell")).resolve().is_relative_to(tree.resolve()):
+        raise RuntimeError(f"the worker imported another femcell than {tree}'s")
     stats = pstats.Stats(str(prof)).stats
 
     def calls(name: str) -> int:

@@ -29,7 +29,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from meta import ROOT, Result, ratio, timed_run, tree_env  # noqa: E402
+from meta import NEUTRAL_DIR, ROOT, Result, ratio, timed_run, tree_env  # noqa: E402
 
 MODULES = (
     "gmsh",
@@ -93,7 +93,7 @@ def mpi_init(serial_defaults: bool) -> float:
 def jit(tree: Path, label: str, scene: str, t_end: float, tmp: Path) -> dict:
     prof, out = tmp / f"jit-{label}.prof", tmp / f"jit-run-{label}"
     cmd = [sys.executable, "-m", "cProfile", "-o", str(prof), *run_cmd(scene, out, t_end)]
-    subprocess.run(cmd, env=tree_env(tree), check=True, capture_output=True)
+    subprocess.run(cmd, env=tree_env(tree), cwd=NEUTRAL_DIR, check=True, capture_output=True)
     stats = pstats.Stats(str(prof)).stats
     calls = [(v[0], v[3]) for k, v in stats.items() if k[2] == "ffcx_jit"]
     return dict(
