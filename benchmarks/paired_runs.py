@@ -2,9 +2,9 @@
 
 Each case is ``python -m femcell run SCENE --out DIR --quiet [--set ...]`` started as a fresh
 process with a tree on PYTHONPATH: the baseline (``--base``, e.g. /work/base) and this tree,
-alternately ``--repeat`` times after one untimed warm-up run of each (meshes cached, forms
-compiled), so that the machine's load affects both alike. Per run: wall and CPU seconds (user +
-system of the process), peak memory, steps, outcome, the final time; per case: the ratio of
+alternately ``--repeat`` times after one untimed short warm-up run of each (meshes cached,
+forms compiled), so that the machine's load affects both alike. Per run: wall and CPU seconds
+(user + system of the process), peak memory, steps, outcome, the final time; per case: the ratio of
 the medians (now / before: below 1 is faster) and the largest difference between the two
 trees' series (each column relative to its largest magnitude: what the speed change moved).
 
@@ -26,6 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from meta import ROOT, Result, ratio, timed_run, tree_env  # noqa: E402
 
+#: The warm-up run's end: a few steps mesh into the cache and compile every kernel.
+WARM_UP_T_END = 0.01
 #: name -> (scene, overrides)
 CASES = {
     "two-phase": ("two-phase", []),
@@ -69,7 +71,7 @@ def one_run(tree: Path, scene: str, sets: list[str], out: Path) -> dict:
 def paired(case: str, trees: dict[str, Path], repeat: int, tmp: Path) -> dict:
     scene, sets = CASES[case]
     for label, tree in trees.items():  # warm-up: meshes cached, kernels compiled
-        one_run(tree, scene, sets, tmp / f"{case}-{label}-warm")
+        one_run(tree, scene, [*sets, f"stopping.t_end={WARM_UP_T_END}"], tmp / f"{case}-{label}-w")
     runs = {label: [] for label in trees}
     for k in range(repeat):
         for label, tree in trees.items():
