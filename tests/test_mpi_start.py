@@ -6,7 +6,7 @@ import os
 import subprocess
 import sys
 
-from femcell.mpi_start import SERIAL_DEFAULTS, launched, serial_mpi_defaults
+from femcell.mpi_start import LAUNCHER_VARIABLES, SERIAL_DEFAULTS, launched, serial_mpi_defaults
 
 
 def test_defaults_only_without_a_launcher_and_before_mpi(monkeypatch):
@@ -35,8 +35,15 @@ def test_mpi_initialises_with_the_serial_defaults():
         "b, x = A.createVecs(); b.set(4.0); ksp.solve(b, x);"
         "print(MPI.COMM_WORLD.size, os.environ['OMPI_MCA_ess_singleton_isolated'], x.getArray())"
     )
-    env = {k: v for k, v in os.environ.items() if not k.startswith("OMPI_MCA_")}
-    env.pop("OMPI_COMM_WORLD_SIZE", None)
+    # a process started by one that initialised MPI (this test's, under pytest-xdist) inherits
+    # the singleton's PMIx/Open MPI variables: start from an environment without them
+    inherited = ("OMPI_", "PMIX_", "PMI_", "PRTE_")
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k.startswith("OMPI_ALLOW_RUN_AS_ROOT")
+        or not (k.startswith(inherited) or k in LAUNCHER_VARIABLES)
+    }
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split()[:2] == ["1", "1"] and "[2. 1.]" in done.stdout
