@@ -177,7 +177,7 @@ def worker(args: argparse.Namespace) -> None:
     comm.Barrier()
     slab = Slab(slab_mesh.mesh, slab_mesh.facet_tags, factorization=factorization)
     t_assemble, t_factor = tmax(slab.timings.assemble), tmax(slab.timings.factor)
-    F = slab.ksp.getPC().getFactorMatrix()
+    F = slab.factor_matrix
     entries = F.getMumpsInfog(29)  # entries in the factors, all ranks; negative: millions
     factor_mentries = -entries if entries < 0 else entries / 1e6
     ordering = MUMPS_ORDERINGS.get(F.getMumpsInfog(7), str(F.getMumpsInfog(7)))

@@ -40,7 +40,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import compat
-from .compliance import BottomResponses
+from .compliance import REDUNDANT_MAX_DOFS, BottomResponses, RedundantFactor
 from .line import BottomLine
 from .mesh import AXIS, BOTTOM, DEFAULT_CACHE, RIM, TOP, MeshParams, create_mesh
 
@@ -212,6 +212,10 @@ class Slab:
         clamped: facet tags where u = 0 (default the top and the rim).
         roller: facet tags where u_r = 0 only (default the axis).
         nu: Poisson's ratio, 0 <= nu <= 1/2 (default 1/2, incompressible).
+        parallel_factor: on more than one rank, "redundant" (the whole matrix factored on
+            every rank, :class:`~femcell.fem.compliance.RedundantFactor`), "distributed"
+            (MUMPS over the ranks) or "auto" (redundant up to
+            :data:`~femcell.fem.compliance.REDUNDANT_MAX_DOFS` dofs).
     """
 
     def __init__(
@@ -225,6 +229,7 @@ class Slab:
         clamped: tuple[int, ...] = (TOP, RIM),
         roller: tuple[int, ...] = (AXIS,),
         nu: float = 0.5,
+        parallel_factor: str = "auto",
     ):
         self.nu = check_poisson_ratio(nu)
         if factorization not in ("lu", "cholesky"):
@@ -244,7 +249,19 @@ class Slab:
         self.A.assemble()
         self.timings.assemble = time.perf_counter() - t0
         t0 = time.perf_counter()
-        self.ksp = self._factor(factorization)
+        self.redundant_factor = None  # the whole matrix factored on every rank (parallel)
+        self.ksp = None  # distributed MUMPS (serial, or beyond REDUNDANT_MAX_DOFS)
+        if parallel_factor not in ("auto", "redundant", "distributed"):
+            raise ValueError(
+                f"parallel_factor = {parallel_factor!r}: 'auto', 'redundant' or 'distributed'"
+            )
+        if self.comm.size > 1 and (
+            parallel_factor == "redundant"
+            or (parallel_factor == "auto" and self.num_dofs <= REDUNDANT_MAX_DOFS)
+        ):
+            self.redundant_factor = RedundantFactor(self.A, factorization)
+        else:
+            self.ksp = self._factor(factorization)
         self.timings.factor = time.perf_counter() - t0
         self._bottom = _BottomDofs(self.W, facet_tags, planar)
         self.line = self._bottom.line
@@ -268,6 +285,13 @@ class Slab:
         return ksp
 
     @property
+    def factor_matrix(self) -> PETSc.Mat:
+        """The MUMPS factor (this rank's whole-matrix one under :class:`RedundantFactor`)."""
+        if self.redundant_factor is not None:
+            return self.redundant_factor.factor_matrix
+        return self.ksp.getPC().getFactorMatrix()
+
+    @property
     def num_dofs(self) -> int:
         """Global number of slab unknowns (u_r, u_z, p_s)."""
         return self.A.getSize()[0]
@@ -279,6 +303,8 @@ class Slab:
         """One back-substitution with the stored factors: x = A^-1 b."""
         if x is None:
             x = self.create_vector()
+        if self.redundant_factor is not None:
+            return self.redundant_factor.solve(b, x)
         self.ksp.solve(b, x)
         if self.ksp.getConvergedReason() < 0:  # a failed MUMPS solve must not go unnoticed
             raise RuntimeError(f"slab solve failed: KSP reason {self.ksp.getConvergedReason()}")
@@ -291,6 +317,9 @@ class Slab:
         with :meth:`solve` to round-off, not bitwise (blocked instead of vector kernels).
         """
         k = len(rhs)
+        if self.redundant_factor is not None:
+            local = np.column_stack([v.getArray(readonly=True) for v in rhs])
+            return self.redundant_factor.solve_columns(local)
         if k not in self._blocks:
             B = self.dense_columns(k)
             self._blocks[k] = (B, B.duplicate())
@@ -298,7 +327,7 @@ class Slab:
         arr = B.getDenseArray()
         for j, v in enumerate(rhs):
             arr[:, j] = v.getArray(readonly=True)
-        self.ksp.getPC().getFactorMatrix().matSolve(B, X)
+        self.factor_matrix.matSolve(B, X)
         return X.getDenseArray()
 
     def dense_columns(self, k: int) -> PETSc.Mat:
