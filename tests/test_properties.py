@@ -24,7 +24,7 @@ from femcell.config.schema import Bubble, Cell, Injection, Numerics, Output, Sto
 from femcell.config.toml_io import load_scene, scene_to_toml
 from femcell.io.output import to_json
 from femcell.io.results import load_run
-from femcell.stepping.stepper import run
+from femcell.simulation import run
 
 SECTIONS = {"cell": Cell, "injection": Injection, "bubble": Bubble}
 SECTIONS.update(numerics=Numerics, stopping=Stopping, output=Output)
@@ -240,7 +240,7 @@ def kill_and_resume(tmp_path, kill_step: int, checkpoint_every: int, reference) 
 
 @pytest.fixture(scope="module")
 def kill_reference():
-    return run(load_scene("two-phase", KILL_SCENE), None, progress=False)["series"]
+    return run(load_scene("two-phase", KILL_SCENE), None, progress=False).series
 
 
 @settings(max_examples=3, deadline=None, database=None)
