@@ -21,7 +21,7 @@ from femcell.coupling.solvers import (
     gmres,
     make_solver,
 )
-from femcell.stepping.stepper import Stepper
+from femcell.stepping.engine import Stepper
 
 SMALL = ["numerics.h_surface=0.2", "cell.Rout=6", "bubble.Rinit=2"]
 DT = 0.01
