@@ -13,6 +13,7 @@ from femcell.studies.reduced import (
     FrontTable,
     ReducedParams,
     bulge_table,
+    front_build_estimate,
     front_table,
     infer_flux,
     reduced_series,
@@ -143,6 +144,23 @@ def test_front_table_cached_and_inverse(tmp_path, capfd):
     assert a.speed(float(a.q_front(2.5))) == pytest.approx(2.5, abs=1e-10)
     pos = a.Rdot > 0
     assert np.all(a.q[pos] < a.Rdot[pos])
+
+
+def test_front_build_estimate_from_earlier_builds(tmp_path):
+    """The notice's estimate is the median measured seconds per speed of the front tables
+    already in the cache times the speeds to solve; none before a first build, and a file that
+    is not a table is no measurement."""
+    assert front_build_estimate(10, tmp_path) is None
+    assert front_build_estimate(10, None) is None
+    for name, speeds, seconds in (("a", 5, 10.0), ("b", 4, 16.0), ("c", 2, 6.0)):  # 2, 4, 3 s
+        np.savez(
+            tmp_path / f"front-{name}.npz",
+            Rdot=np.arange(speeds * 1.0),
+            build_seconds=np.array(seconds),
+        )
+    (tmp_path / "front-partial.npz").write_bytes(b"not a table")
+    np.savez(tmp_path / "bulge-x.npz", q=np.arange(3.0), build_seconds=np.array(99.0))
+    assert front_build_estimate(10, tmp_path) == pytest.approx(30.0)
 
 
 def test_bulge_table_drops_repeated_fluxes(tmp_path):
