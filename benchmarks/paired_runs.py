@@ -1,14 +1,22 @@
-"""Whole-process runs of the issue-24 cases, the code before and now alternated in one run.
+"""Whole-process runs of the issue-24 cases (its Aims rows), several trees alternated in one run.
 
-Each case is ``python -m femcell run SCENE --out DIR --quiet [--set ...]`` started as a fresh
-process with a tree on PYTHONPATH: the baseline (``--base``, e.g. /work/base) and this tree,
-alternately ``--repeat`` times after one untimed short warm-up run of each (meshes cached,
-forms compiled), so that the machine's load affects both alike. Per run: wall and CPU seconds
-(user + system of the process), peak memory, steps, outcome, the final time; per case: the ratio of
-the medians (now / before: below 1 is faster) and the largest difference between the two
-trees' series (each column relative to its largest magnitude: what the speed change moved).
+Each run case is ``python -m femcell run SCENE --out DIR --quiet [--set ...]`` started as a
+fresh process with a tree on PYTHONPATH, every tree in turn, ``--repeat`` times after one
+untimed short warm-up run of each (meshes cached, forms compiled), so that the machine's load
+affects them alike. The trees are ``--root A --root B ...`` (the first is the reference of the
+ratios), or ``--base X`` for the pair (X, this tree) labelled before/now. Per run: wall and CPU
+seconds (user + system of the process and its children), peak memory, steps, outcome, the final
+time; per case: the ratio of the medians (each tree / the first: below 1 is faster) and the
+largest difference between the trees' series (each column relative to its largest magnitude).
 
-    python benchmarks/paired_runs.py --base /work/base [--case two-phase --case fast] [--repeat 3]
+Three cases are other commands, not warmed up (their first-run cost is the point): ``reduced``
+builds the reduced model's front and bulge tables for two-phase-st in an empty cache and runs
+it; ``fig7`` is the Fig. 7 demo (17 runs, 2 workers); ``mpi-h0.02`` is two-phase at
+h_surface 0.02 under ``mpirun -n 2`` (``serial-h0.02`` the same run serial). They are left out
+unless named with ``--case`` (minutes each).
+
+    python benchmarks/paired_runs.py --root /work/base --root . [--case two-phase] [--repeat 3]
+    python benchmarks/paired_runs.py --base /work/base --case reduced --case fig7 --repeat 1
 """
 
 from __future__ import annotations
@@ -35,7 +43,21 @@ CASES = {
     "two-phase-st": ("two-phase-st", []),
     "single-phase-Q29": ("single-phase", ["injection.Q0=29"]),
     "choke": ("choke", []),
+    "serial-h0.02": ("two-phase", ["numerics.h_surface=0.02"]),
 }
+#: Cases run only when named (minutes each): name -> how the command is made (see the docstring)
+OPTIONAL = ("serial-h0.02", "mpi-h0.02", "reduced", "fig7")
+#: The reduced model's first run with its tables built in an empty cache (``TMP``).
+REDUCED = """
+import sys, femcell
+from femcell.studies.reduced import bulge_table, front_table, run_reduced
+cache, out = sys.argv[1:]
+scene = femcell.load_scene("two-phase-st")
+b = scene.bubble
+front = front_table(b.Gamma, b.C, cache_dir=cache, quiet=True)
+bulge = bulge_table(cache_dir=cache, quiet=True)
+run_reduced(scene, out, front, bulge, quiet=True)
+"""
 
 
 def series(out: Path) -> dict[str, np.ndarray]:
@@ -51,12 +73,28 @@ def difference(a: dict, b: dict) -> float | None:
     return max(float(np.abs(a[k] - b[k]).max() / max(np.abs(b[k]).max(), 1e-300)) for k in a)
 
 
-def one_run(tree: Path, scene: str, sets: list[str], out: Path) -> dict:
+def command(case: str, tree: Path, scene: str, sets: list[str], out: Path) -> list[str]:
+    """The command line of one run of ``case`` in ``tree`` (results into ``out``)."""
+    if case == "reduced":
+        (out / "cache").mkdir(parents=True)
+        return [sys.executable, "-c", REDUCED, str(out / "cache"), str(out)]
+    if case == "fig7":
+        return [sys.executable, str(tree / "demos" / "fig7_rinit_sweep.py"), "--workers", "2"]
     cmd = [sys.executable, "-m", "femcell", "run", scene, "--out", str(out), "--quiet"]
     cmd += [a for s in sets for a in ("--set", s)]
+    return (["mpirun", "-n", "2"] if case == "mpi-h0.02" else []) + cmd
+
+
+def one_run(tree: Path, scene: str, sets: list[str], out: Path, case: str = "") -> dict:
+    cmd = command(case, tree, scene, sets, out)
+    if case == "fig7":
+        cmd += ["--out", str(out)]
     row = timed_run(cmd, tree_env(tree))
     if row["returncode"] != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed in {tree}:\n{row['stderr']}")
+    del row["stdout"], row["stderr"]
+    if case == "fig7":
+        return row
     summary = json.loads((out / "summary.json").read_text())
     row.update(
         steps=summary["steps"],
@@ -64,63 +102,71 @@ def one_run(tree: Path, scene: str, sets: list[str], out: Path) -> dict:
         t_final=summary.get("t_final"),
         run_wall_s=summary.get("wall_s"),
     )
-    del row["stdout"], row["stderr"]
     return row
 
 
 def paired(case: str, trees: dict[str, Path], repeat: int, tmp: Path) -> dict:
-    scene, sets = CASES[case]
-    for label, tree in trees.items():  # warm-up: meshes cached, kernels compiled
-        one_run(tree, scene, [*sets, f"stopping.t_end={WARM_UP_T_END}"], tmp / f"{case}-{label}-w")
+    """The case's runs in every tree, alternated; ratios and series differences against the
+    first tree."""
+    scene, sets = CASES.get(case, ("two-phase-st" if case == "reduced" else "two-phase", []))
+    if case == "mpi-h0.02":
+        sets = CASES["serial-h0.02"][1]
+    if case not in ("reduced", "fig7"):  # warm-up: meshes cached, kernels compiled
+        for label, tree in trees.items():
+            warm = [*sets, f"stopping.t_end={WARM_UP_T_END}"]
+            one_run(tree, scene, warm, tmp / f"{case}-{label}-w", case)
     runs = {label: [] for label in trees}
     for k in range(repeat):
         for label, tree in trees.items():
             out = tmp / f"{case}-{label}-{k}"
-            runs[label].append(one_run(tree, scene, sets, out))
+            runs[label].append(one_run(tree, scene, sets, out, case))
             print(f"  {case} {label}: {runs[label][-1]['wall_s']:.2f} s", file=sys.stderr)
     row = dict(case=case, scene=scene, sets=sets, runs=runs)
-    if "before" in trees:
+    first, *others = trees
+    for label in others:
         for key in ("wall_s", "cpu_s"):
-            before = [r[key] for r in runs["before"]]
-            row[f"ratio_{key}"] = ratio(before, [r[key] for r in runs["now"]])
-        row["series_difference"] = difference(
-            series(tmp / f"{case}-now-0"), series(tmp / f"{case}-before-0")
-        )
+            ref = [r[key] for r in runs[first]]
+            row[f"ratio_{key} {label}"] = ratio(ref, [r[key] for r in runs[label]])
+        if case != "fig7":
+            row[f"series_difference {label}"] = difference(
+                series(tmp / f"{case}-{label}-0"), series(tmp / f"{case}-{first}-0")
+            )
     return row
+
+
+def tree_labels(roots: list[Path], base: Path | None) -> dict[str, Path]:
+    """label -> tree: ``--root`` trees by position and folder name, else before/now."""
+    if roots:
+        return {f"{i}:{root.resolve().name}": root.resolve() for i, root in enumerate(roots)}
+    return {"now": ROOT} if base is None else {"before": base, "now": ROOT}
 
 
 def main(argv=None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", type=Path, default=None, help="the baseline tree (code before)")
-    ap.add_argument("--case", action="append", choices=sorted(CASES), default=[])
+    ap.add_argument("--root", type=Path, action="append", default=[], help="a tree (repeat)")
+    choices = sorted({*CASES, *OPTIONAL})
+    ap.add_argument("--case", action="append", choices=choices, default=[])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    trees = {"now": ROOT} if args.base is None else {"before": args.base, "now": ROOT}
+    trees = tree_labels(args.root, args.base)
     result = Result("paired_runs", trees, argv)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for case in args.case or list(CASES):
+        for case in args.case or [c for c in CASES if c not in OPTIONAL]:
             row = paired(case, trees, args.repeat, Path(tmp))
             rows.append(row)
             med = {k: sorted(r["wall_s"] for r in v)[len(v) // 2] for k, v in row["runs"].items()}
-            print(
-                f"{case:18s} "
-                + " ".join(f"{k} {v:.2f} s" for k, v in med.items())
-                + (
-                    f"  ratio wall {row['ratio_wall_s']} cpu {row['ratio_cpu_s']}"
-                    f" series diff {row['series_difference']}"
-                    if "before" in trees
-                    else ""
-                ),
-                flush=True,
-            )
+            ratios = {k: v for k, v in row.items() if k.startswith(("ratio", "series"))}
+            print(f"{case:18s} " + " ".join(f"{k} {v:.2f} s" for k, v in med.items()), ratios)
     table = [table_row(row) for row in rows]
     title = "Whole-process runs, the code before and now alternated (median of the repeats)"
     notes = (
-        "wall and CPU s: median of the repeats of one process each (user + system); ratio:"
-        " now / before (below 1: faster); series diff: the largest difference between the"
-        " two trees' series, each column relative to its largest magnitude."
+        "wall and CPU s: median of the repeats of one process each (user + system, with its"
+        " children); ratio: each tree / the first (before: now / before; below 1: faster);"
+        " series diff: the largest difference between its series and the first tree's, each"
+        " column relative to its largest magnitude."
     )
     print(result.write(args.out, title, table, notes=notes, repeat=args.repeat, cases=rows))
     return rows
@@ -132,11 +178,12 @@ def table_row(row: dict) -> dict:
     for label, runs in row["runs"].items():
         for key in ("wall_s", "cpu_s"):
             out[f"{label} {key[:-2]} s"] = sorted(r[key] for r in runs)[len(runs) // 2]
-        out[f"{label} steps"] = runs[0]["steps"]
-        out[f"{label} outcome"] = f"{runs[0]['outcome']} at {runs[0]['t_final']:.6g}"
-    for key in ("ratio_wall_s", "ratio_cpu_s", "series_difference"):
-        if key in row:
-            out[key.replace("_", " ").replace(" s", "")] = row[key]
+        if "steps" in runs[0]:
+            out[f"{label} steps"] = runs[0]["steps"]
+            out[f"{label} outcome"] = f"{runs[0]['outcome']} at {runs[0]['t_final']:.6g}"
+    for key, value in row.items():
+        if key.startswith(("ratio_", "series_")):
+            out[key.replace("_wall_s", " wall").replace("_cpu_s", " cpu").replace("_", " ")] = value
     return out
 
 
