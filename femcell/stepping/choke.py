@@ -26,6 +26,18 @@ The flux diverges (paper section 3.3) when the bubble reaches the rim with overp
 Q ~ p_b Rout / (Rout - R) grows without bound as R -> Rout. :func:`flux_diverging` calls it once
 Q > ``diverge_factor`` Q0 (default 2) with p_b > 0 within ``diverge_gap`` (default 1, one slab
 thickness) of the rim; only a compressible law can have Q differ from Q0.
+
+The time of a threshold choke (imposed flux, incompressible gas) is sensitive to the step: a
+local error e of ln b at the node that closes shifts the collapse by about e / |d ln b/dt|, and
+the collapse amplifies the film's error. At the default step_tol BDF2 choked single-phase Q0 = 29
+at t = 1.382, 2.8% before the converged 1.4227 (step_tol = 2e-5), the ``choke`` scene 1.0% and its
+Rinit = 10 variant 4.0% early; most of the shift came from long steps while b_min fell from 0.6 to
+0.2. So once the gap at the closing node is below :data:`APPROACH_FACTOR` times b_choke and
+falling (:func:`approaching_choke`), each step may lower its ln b by at most
+:func:`max_log_fall` (0.035 at the default step_tol: the choke then lands within 1% of the
+converged time in those three runs, docs/performance/speed.md), a cap the step control treats as
+one more error (:func:`choke_fall_error`). Every bundled scene that escapes or settles keeps its
+smallest gap above 0.6 (0.63 and up at h_surface = 0.2), so their steps are unchanged.
 """
 
 from __future__ import annotations
@@ -38,9 +50,26 @@ import numpy as np
 from ..config.schema import Stopping
 from ..physics.gas import InjectionLaw
 
-__all__ = ["CollapseWatch", "flux_diverging", "watched_by_collapse"]
+__all__ = [
+    "APPROACH_FACTOR",
+    "CollapseWatch",
+    "approaching_choke",
+    "choke_fall_error",
+    "max_log_fall",
+    "flux_diverging",
+    "watched_by_collapse",
+]
 
 _MIN_POINTS = 4  # records below b_choke before the two halves are compared
+#: The step control caps the fall of ln b per step (:func:`max_log_fall`) once the gap at the
+#: closing node is below this many times ``stopping.b_choke`` (0.6 at the default) and falling.
+APPROACH_FACTOR = 12.0
+#: The cap at the default step_tol ...
+LOG_FALL_AT_DEFAULT = 0.035
+#: ... which it scales with step_tol^(1/3): BDF2's shift of the choke time from a capped
+#: approach falls like the cap squared, its global error like step_tol^(2/3), so the two stay
+#: in proportion (0.0095 at step_tol 1e-4, 0.055 at the fast preset's 2e-2).
+DEFAULT_STEP_TOL = 5e-3
 
 
 @dataclass
@@ -118,3 +147,38 @@ def flux_diverging(
     """
     near_rim = Rout - R < st.diverge_gap
     return law.compressible and near_rim and p_b > 0 and Q > st.diverge_factor * law.Q0
+
+
+def approaching_choke(law: InjectionLaw, b_choke: float, b_node: float, b_node_prev: float) -> bool:
+    """Whether a threshold choke approaches: imposed flux or incompressible gas (the choke is b
+    crossing b_choke), and the gap at the node of the smallest gap falling, below
+    :data:`APPROACH_FACTOR` b_choke.
+
+    Args:
+        law: The run's injection law.
+        b_choke: ``stopping.b_choke``.
+        b_node, b_node_prev: The gap at that node after and before the step.
+    """
+    if law.compressible:
+        return False
+    return b_node < b_node_prev and b_node < APPROACH_FACTOR * b_choke
+
+
+def max_log_fall(step_tol: float) -> float:
+    """The largest fall of ln b at the closing node in one step while a choke approaches."""
+    return LOG_FALL_AT_DEFAULT * (step_tol / DEFAULT_STEP_TOL) ** (1.0 / 3.0)
+
+
+def choke_fall_error(log_fall: float, step_tol: float, order: int) -> float:
+    """A step's fall of ln b at the closing node over :func:`max_log_fall`, in the step
+    control's units: raised to order + 1, as the fall is proportional to the step while the
+    control takes the (order+1)-th root of an error to scale the step (<= 1 is within the cap).
+
+    Args:
+        log_fall: ln b before minus ln b after the step (> 0 while it closes).
+        step_tol: ``numerics.step_tol``.
+        order: The method's order (1 backward Euler, 2 BDF2).
+    """
+    if log_fall <= 0.0:
+        return 0.0
+    return (log_fall / max_log_fall(step_tol)) ** (order + 1)

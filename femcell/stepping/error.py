@@ -13,7 +13,9 @@ estimates backward Euler's local error. It is measured, each relative to its own
   front, and every node the front passes would look like an O(1) error);
 * the scalars R, p_b and Q.
 
-The largest of these over ``numerics.step_tol`` is the error the step control acts on.
+The largest of these over ``numerics.step_tol`` is the error the step control acts on; while a
+threshold choke approaches, so is the step's fall of ln b at the closing node over its cap
+(:func:`femcell.stepping.choke.choke_fall_error`).
 
 A second-order (BDF2) step is measured the same way with the quadratic predictor through the
 last three steps (:func:`bdf2_error`). Taylor expansion about the new time (y3 the third time
@@ -31,12 +33,14 @@ over-estimates its error (that estimate falls only like h^2) and so errs on the 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..coupling.model import Model
 from ..coupling.predictor import deviation, quadratic_deviation
 from ..physics.state import CoupledState
-from .choke import watched_by_collapse
+from .choke import approaching_choke, choke_fall_error, watched_by_collapse
 
 __all__ = ["bdf2_error", "local_error"]
 
@@ -60,7 +64,9 @@ def local_error(
     def dev(x, x1, x0):
         return deviation(x, x1, x0, ratio)
 
-    return dt / (dt + dt_prev) * _largest_deviation(model, state, (s1, s0), dev) / step_tol
+    factor = dt / (dt + dt_prev)
+    err = factor * _largest_deviation(model, state, (s1, s0), dev) / step_tol
+    return max(err, _choke_part(model, state, (s1, s0), step_tol, order=1))
 
 
 def bdf2_error(
@@ -82,8 +88,20 @@ def bdf2_error(
     def dev(x, x1, x0, xm):
         return quadratic_deviation(x, x1, x0, xm, dt, h1, h2)
 
-    largest = _largest_deviation(model, state, (s1, s0, sm), dev)
-    return k_corrector / (k_corrector + k_predictor) * largest / step_tol
+    factor = k_corrector / (k_corrector + k_predictor)
+    err = factor * _largest_deviation(model, state, (s1, s0, sm), dev) / step_tol
+    return max(err, _choke_part(model, state, (s1, s0, sm), step_tol, order=2))
+
+
+def _choke_part(model: Model, state: CoupledState, previous, step_tol: float, order: int):
+    """The step's fall of ln b at the node of the smallest gap over its cap while a choke
+    approaches (0 when none does)."""
+    b = model.gap(state)
+    i = int(np.argmin(b))
+    b_node, b_before = float(b[i]), float(model.gap(previous[0])[i])
+    if not approaching_choke(model.law, model.scene.stopping.b_choke, b_node, b_before):
+        return 0.0
+    return choke_fall_error(math.log(b_before / b_node), step_tol, order)
 
 
 def _largest_deviation(model: Model, state: CoupledState, previous, dev) -> float:
