@@ -35,8 +35,11 @@ import femcell
 name, *sets = sys.argv[1:]
 t0 = time.process_time()
 result = femcell.run(femcell.load_scene(name, tuple(sets)), None, progress=False)
-series = result.series
-print(json.dumps(dict(outcome=result.outcome, t=float(series["t"][-1]),
+if isinstance(result, dict):  # femcell before the RunResult (issue 21): the summary dict
+    series, outcome = result["series"], result["outcome"]
+else:
+    series, outcome = result.series, result.outcome
+print(json.dumps(dict(outcome=outcome, t=float(series["t"][-1]),
     b_min=float(series["b_min"][-1]), steps=len(series["t"]), cpu_s=time.process_time() - t0,
     femcell=femcell.__file__)))
 """
