@@ -25,7 +25,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from meta import ROOT, Result  # noqa: E402
 
 import femcell  # noqa: E402
-from femcell.coupling.model import Model  # noqa: E402
 
 
 def exact(model, R: float) -> tuple[np.ndarray, np.ndarray]:
@@ -73,7 +72,7 @@ def main(argv=None) -> list[dict]:
     rows = []
     for h in args.h or [0.2, 0.1]:
         sets = [f"numerics.h_surface={h}", "numerics.front_band='off'", "numerics.solver='lu'"]
-        model = Model.from_scene(femcell.load_scene("two-phase-st", sets))
+        model = femcell.Model.from_scene(femcell.load_scene("two-phase-st", sets))
         for k in range(4):
             row = dict(h_surface=h, **errors(model, args.R0, args.span, 0.5 * h / 2**k))
             rows.append(row)

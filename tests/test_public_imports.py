@@ -33,6 +33,8 @@ INTERNAL_MICRO_BENCHMARKS = {
     "reduced_cost.py": {"femcell.physics.gas", "femcell.studies.reduced"},
     # traces the modules `femcell run` passes the scene through: the CLI entry itself
     "scene_flow.py": {"femcell.cli"},
+    # the serial MPI start-up defaults it times mpi4py's initialisation with and without
+    "startup.py": {"femcell.mpi_start"},
     # recomputes the stepper's own error estimate from a run's stored profiles
     "stability_matrix.py": {"femcell.coupling.predictor"},
     # one travelling-wave solver continued along a run's speeds (one factorisation)
