@@ -63,7 +63,7 @@ __all__ = [
 
 GEOMETRIES = ("axisymmetric", "planar")
 LAWS = ("single-phase", "incompressible", "syringe", "bottle")
-SOLVERS = ("schur", "schur-kept", "schur-block", "lu")
+SOLVERS = ("schur", "schur-kept", "schur-block", "lu", "condensed")
 #: ``numerics.front_band`` of a scene that names none (README "The front band"): width 8 saves
 #: 15-22% CPU on two-phase-st at the accuracy of the whole layer (benchmarks/front_band.py).
 FRONT_BAND_DEFAULT = 8.0
@@ -303,10 +303,12 @@ class Numerics(Section):
         doc="Target relative change / error per step (huge: every step dt_max).",
     )
     solver: str = setting(
-        "schur-kept",
+        "condensed",
         str,
         choices=SOLVERS,
-        doc="'schur-kept' (block elimination reusing the slab factors, the dense Schur LU kept"
+        doc="'condensed' (Newton on the film unknowns, the slab eliminated through its trace"
+        " response: no back-substitution per iteration, the dense Schur LU kept),"
+        " 'schur-kept' (block elimination reusing the slab factors, the dense Schur LU kept"
         " across iterations and steps), 'schur' (the Schur LU refactored every iteration),"
         " 'schur-block' ('schur-kept' with the singular columns and the residual in one"
         " multi-column back-substitution; opt-in) or 'lu' (monolithic MUMPS); all give the"

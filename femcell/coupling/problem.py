@@ -21,10 +21,12 @@ import numpy as np
 from petsc4py import PETSc
 
 from ..fem.slab import Slab
-from ..physics.film import Film, FilmEvaluation
+from ..physics.film import Film
 from ..physics.singular import SingularForcing
 from ..physics.state import CoupledState
 from .convergence import ConvergenceFailure, SolveInfo
+from .layout import CoupledLayout
+from .response import SlabResponse
 from .solvers import SOLVERS, Linearisation, make_solver
 
 __all__ = ["CoupledProblem", "SolveInfo", "ConvergenceFailure"]
@@ -41,12 +43,15 @@ _REASONS = {
 
 
 class CoupledProblem:
-    """The monolithic slab–film system of one scene on one mesh.
+    """The slab–film system of one scene on one mesh: monolithic, or with the slab condensed
+    onto the film (``solver = "condensed"``: the unknowns are the film's, the slab enters
+    through its trace response, :class:`~femcell.coupling.response.SlabResponse`).
 
     Args:
         slab: the factored slab.
         film: the film equations (with their closure).
-        solver: a name in :data:`femcell.coupling.solvers.SOLVERS` ("schur-kept", "schur", "lu").
+        solver: a name in :data:`femcell.coupling.solvers.SOLVERS` ("schur-kept", "condensed",
+            "schur", "lu", ...).
         rtol, atol, max_it: Newton tolerances (PETSc options may override them).
         options_prefix: PETSc options prefix (``-femcell_snes_monitor`` etc. work).
         petsc_options: PETSc options (without the prefix: ``{"snes_monitor": ""}``) set
@@ -57,7 +62,7 @@ class CoupledProblem:
         self,
         slab: Slab,
         film: Film,
-        solver: str = "schur-kept",
+        solver: str = "condensed",
         rtol: float = 1e-9,
         atol: float = 1e-10,
         max_it: int = 12,
@@ -75,21 +80,20 @@ class CoupledProblem:
             if film.subtract
             else None
         )
-        self.last = self.comm.size - 1  # the rank that owns the film unknowns
-        self.n_slab_local = slab.A.getLocalSize()[0]
-        self.n_slab = slab.A.getSize()[0]
-        self.nf = film.size
-        self.n_local = self.n_slab_local + (self.nf if self.comm.rank == self.last else 0)
-        self.n_global = self.n_slab + self.nf
+        condensed = SOLVERS[solver].condensed
+        self.layout = CoupledLayout(slab, film, condensed=condensed)
+        self.response = SlabResponse(slab, film, self.singular) if condensed else None
+        self.nf, self.n_global = self.layout.nf, self.layout.n_global
         self._x = slab.create_vector()  # slab part of the current iterate
         self._b = slab.create_vector()
         self._tmp = slab.create_vector()
         self.linearisation: Linearisation | None = None
         self.failure_detail = ""
         self._fnorms: list[float] = []
-        self.linear_solve = make_solver(solver, self)
+        self.linear_solve = make_solver(solver, self.layout)
         self._F = self.create_vector()
-        shape = ((self.n_local, self.n_global), (self.n_local, self.n_global))
+        n_local = self.layout.n_local
+        shape = ((n_local, self.n_global), (n_local, self.n_global))
         self._J = PETSc.Mat().createPython(shape, context=_JacobianShell(self), comm=self.comm)
         self._J.setUp()
         self._snes = self._make_snes(rtol, atol, max_it, options_prefix, petsc_options or {})
@@ -100,27 +104,24 @@ class CoupledProblem:
 
     # -- vector layout ----------------------------------------------------------------------
     def create_vector(self) -> PETSc.Vec:
-        v = PETSc.Vec().createMPI((self.n_local, self.n_global), comm=self.comm)
-        v.set(0.0)
-        return v
+        return self.layout.create_vector()
 
     def split(self, X: PETSc.Vec, x_slab: PETSc.Vec | None = None) -> np.ndarray:
         """Copy the slab part of X into x_slab (default: the problem's own) and return y."""
-        arr = X.getArray(readonly=True)
-        target = self._x if x_slab is None else x_slab
-        target.getArray()[:] = arr[: self.n_slab_local]
-        y = np.empty(self.nf)
-        if self.comm.rank == self.last:
-            y[:] = arr[self.n_slab_local :]
-        self.comm.Bcast(y, root=self.last)
-        return y
+        if self.layout.condensed:
+            return self.layout.split(X)
+        return self.layout.split(X, self._x if x_slab is None else x_slab)
+
+    def _iterate(self, X: PETSc.Vec) -> tuple[np.ndarray, np.ndarray]:
+        """(y, w_h) of X: the film unknowns and the slab's trace at the bottom nodes (of the
+        slab part of X, or the condensed slab's response to y)."""
+        y = self.split(X)
+        if self.response is not None:
+            return y, self.response.trace(y)
+        return y, self.slab.trace(self._x)
 
     def join(self, x_slab: PETSc.Vec, y: np.ndarray, X: PETSc.Vec) -> PETSc.Vec:
-        arr = X.getArray()
-        arr[: self.n_slab_local] = x_slab.getArray(readonly=True)
-        if self.comm.rank == self.last:
-            arr[self.n_slab_local :] = y
-        return X
+        return self.layout.join(x_slab, y, X)
 
     # -- slab right-hand side -----------------------------------------------------------------
     def slab_rhs(self, load: np.ndarray, y: np.ndarray, out: PETSc.Vec) -> PETSc.Vec:
@@ -137,25 +138,17 @@ class CoupledProblem:
         load = self.film.load(layout.pressure(y), layout.scalars(y))
         return self.slab.solve(self.slab_rhs(load, y, self._b), out)
 
-    def jw_apply(self, ev: FilmEvaluation, X: np.ndarray) -> np.ndarray:
-        """J_w @ X using the suffix structure of psi (O(N^2) for a matrix X)."""
-        out = ev.Jw_sparse @ X
-        if ev.suffix_rows.size:
-            SX = self.film.suffix_apply(X)
-            out[ev.suffix_rows] += (
-                ev.suffix_coef.reshape((-1,) + (1,) * (X.ndim - 1)) * SX[ev.suffix_start]
-            )
-        return out
-
     # -- SNES callbacks -----------------------------------------------------------------------
     def _residual(self, snes, X, F):
-        y = self.split(X)
-        w = self.slab.trace(self._x)
+        y, w = self._iterate(X)
         try:
             ev = self.film.evaluate(w, y, jacobian=False)
         except FloatingPointError as exc:  # an iterate closed the gap: let SNES see a NaN
             self.failure_detail = str(exc)
             F.set(np.nan)
+            return
+        if self.response is not None:
+            self.join(None, ev.residual, F)
             return
         self.slab.A.mult(self._x, self._tmp)
         self._tmp.axpy(-1.0, self.slab_rhs(ev.load, y, self._b))
@@ -168,14 +161,18 @@ class CoupledProblem:
     def linearise(self, X: PETSc.Vec) -> Linearisation:
         """The Newton Jacobian at X (after :meth:`begin_step`), factored by the strategy;
         :attr:`jacobian` then applies it."""
-        y = self.split(X)
-        w = self.slab.trace(self._x)
+        y, w = self._iterate(X)
         ev = self.film.evaluate(w, y, jacobian=True)
         layout = self.film.layout
         dp, R = layout.value(y, "dp"), layout.value(y, "R")
-        # (b_s(R), db_s/dR): SingularForcing assembles each once per front position
-        bs, dbs = self.singular.vectors(R) if self.singular is not None else (None, None)
-        self.linearisation = Linearisation(film=ev, dp=dp, R=R, bs=bs, dbs=dbs)
+        bs = dbs = traces = None
+        if self.singular is not None and self.response is not None:
+            response = self.response
+            traces = (response.singular_trace(R), response.singular_trace_derivative(R))
+        elif self.singular is not None:
+            # (b_s(R), db_s/dR): SingularForcing assembles each once per front position
+            bs, dbs = self.singular.vectors(R)
+        self.linearisation = Linearisation(film=ev, dp=dp, R=R, bs=bs, dbs=dbs, traces=traces)
         self.linear_solve.factor(self.linearisation)
         return self.linearisation
 
@@ -251,8 +248,12 @@ class CoupledProblem:
         quarter of its current value and R stays inside (0, Rout).
         """
         layout = self.film.layout
-        y, dy = self.split(X), self.split(Y, self._tmp)
-        w, dw = self.slab.trace(self._x), self.slab.trace(self._tmp)
+        y, w = self._iterate(X)
+        dy = self.split(Y, self._tmp)
+        if self.response is not None:
+            dw = self.linear_solve.trace_update(dy)
+        else:
+            dw = self.slab.trace(self._tmp)
         b = 1.0 + self.film.deflection(w, layout.scalars(y))
         b_new = 1.0 + self.film.deflection(w - dw, layout.scalars(y - dy))
         scale = 1.0
@@ -296,12 +297,15 @@ class CoupledProblem:
 
     def state_from(self, X: PETSc.Vec, t: float) -> CoupledState:
         """The coupled state (with the slab trace) held by X at time t."""
-        y = self.split(X)
-        w = self.slab.trace(self._x)
+        y, w = self._iterate(X)
         return self.film.layout.state(y, t, w)
 
     def slab_part(self, X: PETSc.Vec) -> tuple[PETSc.Vec, np.ndarray]:
-        """(x_slab, y) of X: a new slab vector and the film unknowns."""
+        """(x_slab, y) of X: a new slab vector and the film unknowns (a condensed problem
+        solves the slab from y here)."""
+        if self.response is not None:
+            y = self.split(X)
+            return self.slab_solution(y), y
         x = self.slab.create_vector()
         return x, self.split(X, x)
 
@@ -309,7 +313,7 @@ class CoupledProblem:
         """X for a coupled state, with the slab solved from its load."""
         X = self.create_vector() if X is None else X
         y = self.film.layout.vector(state)
-        x = self.slab_solution(y)
+        x = None if self.response is not None else self.slab_solution(y)
         return self.join(x, y, X)
 
 
@@ -356,6 +360,9 @@ class _JacobianShell:
         pr = self.problem
         lin, layout = pr.linearisation, pr.film.layout
         ev = lin.film
+        if pr.response is not None:  # the condensed Jacobian is the Schur complement
+            pr.join(None, pr.linear_solve.schur_apply(pr.split(v)), out)
+            return
         vs = pr.slab.create_vector()
         vy = pr.split(v, vs)
         t = pr.slab.trace(vs)
@@ -366,7 +373,7 @@ class _JacobianShell:
         if lin.bs is not None:
             Av.axpy(-vy[layout.index("dp")], lin.bs)
             Av.axpy(-lin.dp * vy[layout.index("R")], lin.dbs)
-        top = pr.jw_apply(ev, t) + ev.D @ vy
+        top = pr.layout.jw_apply(ev, t) + ev.D @ vy
         pr.join(Av, top, out)
         for vec in (vs, Av, rhs):
             vec.destroy()

@@ -29,6 +29,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import dolfinx
 import dolfinx.fem.petsc
@@ -39,6 +40,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import compat
+from .compliance import REDUNDANT_MAX_DOFS, BottomResponses, RedundantFactor
 from .line import BottomLine
 from .mesh import AXIS, BOTTOM, DEFAULT_CACHE, RIM, TOP, MeshParams, create_mesh
 
@@ -210,6 +212,10 @@ class Slab:
         clamped: facet tags where u = 0 (default the top and the rim).
         roller: facet tags where u_r = 0 only (default the axis).
         nu: Poisson's ratio, 0 <= nu <= 1/2 (default 1/2, incompressible).
+        parallel_factor: on more than one rank, "redundant" (the whole matrix factored on
+            every rank, :class:`~femcell.fem.compliance.RedundantFactor`), "distributed"
+            (MUMPS over the ranks) or "auto" (redundant up to
+            :data:`~femcell.fem.compliance.REDUNDANT_MAX_DOFS` dofs).
     """
 
     def __init__(
@@ -223,6 +229,7 @@ class Slab:
         clamped: tuple[int, ...] = (TOP, RIM),
         roller: tuple[int, ...] = (AXIS,),
         nu: float = 0.5,
+        parallel_factor: str = "auto",
     ):
         self.nu = check_poisson_ratio(nu)
         if factorization not in ("lu", "cholesky"):
@@ -242,11 +249,23 @@ class Slab:
         self.A.assemble()
         self.timings.assemble = time.perf_counter() - t0
         t0 = time.perf_counter()
-        self.ksp = self._factor(factorization)
+        self.redundant_factor = None  # the whole matrix factored on every rank (parallel)
+        self.ksp = None  # distributed MUMPS (serial, or beyond REDUNDANT_MAX_DOFS)
+        if parallel_factor not in ("auto", "redundant", "distributed"):
+            raise ValueError(
+                f"parallel_factor = {parallel_factor!r}: 'auto', 'redundant' or 'distributed'"
+            )
+        if self.comm.size > 1 and (
+            parallel_factor == "redundant"
+            or (parallel_factor == "auto" and self.num_dofs <= REDUNDANT_MAX_DOFS)
+        ):
+            self.redundant_factor = RedundantFactor(self.A, factorization)
+        else:
+            self.ksp = self._factor(factorization)
         self.timings.factor = time.perf_counter() - t0
         self._bottom = _BottomDofs(self.W, facet_tags, planar)
         self.line = self._bottom.line
-        self._compliance, self._compliance_first = None, 0
+        self._responses: BottomResponses | None = None  # compliance (and rows), once made
         self._blocks: dict[int, tuple[PETSc.Mat, PETSc.Mat]] = {}  # dense RHS/solution, by width
 
     # -- what a slab of another kind (femcell.fem.slab_mode: one azimuthal mode) overrides ----
@@ -279,6 +298,13 @@ class Slab:
         return ksp
 
     @property
+    def factor_matrix(self) -> PETSc.Mat:
+        """The MUMPS factor (this rank's whole-matrix one under :class:`RedundantFactor`)."""
+        if self.redundant_factor is not None:
+            return self.redundant_factor.factor_matrix
+        return self.ksp.getPC().getFactorMatrix()
+
+    @property
     def num_dofs(self) -> int:
         """Global number of slab unknowns (u_r, u_z, p_s)."""
         return self.A.getSize()[0]
@@ -290,6 +316,8 @@ class Slab:
         """One back-substitution with the stored factors: x = A^-1 b."""
         if x is None:
             x = self.create_vector()
+        if self.redundant_factor is not None:
+            return self.redundant_factor.solve(b, x)
         self.ksp.solve(b, x)
         if self.ksp.getConvergedReason() < 0:  # a failed MUMPS solve must not go unnoticed
             raise RuntimeError(f"slab solve failed: KSP reason {self.ksp.getConvergedReason()}")
@@ -302,17 +330,20 @@ class Slab:
         with :meth:`solve` to round-off, not bitwise (blocked instead of vector kernels).
         """
         k = len(rhs)
+        if self.redundant_factor is not None:
+            local = np.column_stack([v.getArray(readonly=True) for v in rhs])
+            return self.redundant_factor.solve_columns(local)
         if k not in self._blocks:
-            B = self._dense_columns(k)
+            B = self.dense_columns(k)
             self._blocks[k] = (B, B.duplicate())
         B, X = self._blocks[k]
         arr = B.getDenseArray()
         for j, v in enumerate(rhs):
             arr[:, j] = v.getArray(readonly=True)
-        self.ksp.getPC().getFactorMatrix().matSolve(B, X)
+        self.factor_matrix.matSolve(B, X)
         return X.getDenseArray()
 
-    def _dense_columns(self, k: int) -> PETSc.Mat:
+    def dense_columns(self, k: int) -> PETSc.Mat:
         """A zero dense matrix of k columns with the slab's row layout (multi-RHS solves)."""
         n_local, n_global = self.A.getLocalSize()[0], self.num_dofs
         B = PETSc.Mat().createDense(((n_local, n_global), (PETSc.DECIDE, k)), comm=self.comm)
@@ -388,43 +419,49 @@ class Slab:
     def compliance(self, block: int = 32, first: int = 0) -> np.ndarray:
         """C = T A^-1 T^T (N x N, symmetric): w at node i per unit nodal load at node j.
 
-        Computed once and kept: N back-substitutions, ``block`` right-hand sides at a time
-        (one MUMPS multi-RHS solve and one gather per block). ``first``: only the columns of
-        the nodes from ``first`` on, the others left zero (for a caller that loads no node
-        before it: the azimuthal stability loads the liquid side of its smallest front only).
+        Computed once and kept (:class:`femcell.fem.compliance.BottomResponses`: N
+        back-substitutions, ``block`` right-hand sides at a time; in parallel on every rank's
+        copy of the whole matrix, the columns shared out).
         """
-        if self._compliance is not None and self._compliance_first <= first:
-            return self._compliance
-        t0 = time.perf_counter()
-        bottom, N = self._bottom, self.line.num_nodes
-        # unit loads on the bottom u_z dofs, except Dirichlet ones (the rim corner), as rhs() does
-        probe = self.rhs(np.ones(N))
-        active = probe.getArray(readonly=True)[bottom.local] != 0.0
-        F = self.ksp.getPC().getFactorMatrix()
-        C = np.zeros((N, N))
-        for j0 in range(first, N, block):
-            cols = np.arange(j0, min(j0 + block, N))
-            B = self._dense_columns(cols.size)
-            mine = active & (bottom.local_nodes >= cols[0]) & (bottom.local_nodes <= cols[-1])
-            B.getDenseArray()[bottom.local[mine], bottom.local_nodes[mine] - cols[0]] = 1.0
-            X = B.duplicate()
-            F.matSolve(B, X)
-            values = np.ascontiguousarray(X.getDenseArray()[bottom.local, :])
-            for nodes, vals in self.comm.allgather((bottom.local_nodes, values)):
-                C[np.ix_(nodes, cols)] = vals
-            B.destroy()
-            X.destroy()
-        self._compliance, self._compliance_first = C, first
-        self.timings.compliance = time.perf_counter() - t0
-        return C
+        if self._responses is None:
+            self._set_responses(BottomResponses(self, None, block))
+        return self._responses.C
+
+    def bottom_responses(self, rows: np.ndarray, block: int = 32) -> BottomResponses:
+        """The compliance with the rows ``rows`` (this rank's owned local dofs) of
+        A^-1 T^T kept: its :meth:`~BottomResponses.apply` is T A^-1 b without a
+        back-substitution for every b that vanishes off ``rows`` (A is symmetric). Made with
+        the compliance's solves (the compliance is kept too)."""
+        rows = np.asarray(rows, dtype=np.int32)
+        kept = self._responses
+        if kept is None or kept.rows is None or not np.array_equal(kept.rows, rows):
+            self._set_responses(BottomResponses(self, rows, block))
+        return self._responses
+
+    def _set_responses(self, responses: BottomResponses) -> None:
+        self._responses = responses
+        self.timings.compliance = responses.seconds
+
+    @property
+    def bottom_dofs(self) -> _BottomDofs:
+        """Where the bottom nodes' u_z dofs live (local indices, node numbers, gathers)."""
+        return self._bottom
+
+    @cached_property
+    def _collapsed(self):
+        """((V_u, dofs), (V_p, dofs)): the displacement and pressure spaces and their dofs in
+        W, collapsed once (a collapse builds a dofmap: ~0.3 s under MPI at every output)."""
+        return self.W.sub(0).collapse(), self.W.sub(1).collapse()
 
     def displacement(self, x: PETSc.Vec) -> tuple[dolfinx.fem.Function, dolfinx.fem.Function]:
         """(u, p_s) as collapsed dolfinx Functions (for output and plotting)."""
         w = dolfinx.fem.Function(self.W)
         x.copy(compat.function_vector(w))
         w.x.scatter_forward()
-        u = w.sub(0).collapse()
-        p = w.sub(1).collapse()
+        (V, u_dofs), (Q, p_dofs) = self._collapsed
+        u, p = dolfinx.fem.Function(V), dolfinx.fem.Function(Q)
+        u.x.array[:] = w.x.array[u_dofs]  # what Function.collapse copies, without a new space
+        p.x.array[:] = w.x.array[p_dofs]
         if self.nu != 0.5:
             p.x.array[:] *= pressure_scale(self.nu)  # the unknown is p_s / sqrt(2 nu)
         u.name, p.name = "displacement", "solid_pressure"
