@@ -4,6 +4,8 @@ incompressible limit p_a -> infinity."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -13,7 +15,12 @@ from femcell.coupling.model import scene_law
 from femcell.physics.compressibility import compressibility_number
 from femcell.physics.state import CoupledState, Scalars
 from femcell.simulation import run
-from femcell.stepping.choke import CollapseWatch, flux_diverging, watched_by_collapse
+from femcell.stepping.choke import (
+    CollapseWatch,
+    choke_fall_error,
+    flux_diverging,
+    watched_by_collapse,
+)
 from femcell.stepping.error import local_error
 from femcell.stepping.events import EVENT_TOL
 
@@ -139,8 +146,9 @@ def _hopping_minimum_error(scene, b_min_level):
 
 def test_error_estimate_leaves_a_watched_gap_to_the_collapse_watch():
     """Below b_choke with compressible gas (the collapse watch's regime) the hops of the nodal
-    minimum do not limit the step; with incompressible gas, or above b_choke, min b relative
-    to itself still does: here min b = 0.7, 0.8, 0.7 (x level), a deviation of 0.2 / 0.7."""
+    minimum do not limit the step; above b_choke, min b relative to itself still does: here
+    min b = 0.7, 0.8, 0.7 (x level), a deviation of 0.2 / 0.7; with imposed flux the cap on
+    the closing node's fall (an approaching threshold choke) limits it more."""
     near, single = load_scene("near-choke"), load_scene("single-phase")
     watched = [
         watched_by_collapse(scene_law(s), s.stopping.b_choke, b)
@@ -149,8 +157,13 @@ def test_error_estimate_leaves_a_watched_gap_to_the_collapse_watch():
     assert watched == [True, False, False]
     assert _hopping_minimum_error(near, 0.01) == 0.0
     expected = 0.5 * (0.2 / 0.7) / 5e-3
-    assert _hopping_minimum_error(single, 0.01) == pytest.approx(expected)
     assert _hopping_minimum_error(near, 0.1) == pytest.approx(expected)
+    # imposed flux: the approach to a threshold choke caps the fall of ln b at the closing node
+    # (femcell.stepping.choke); here it falls from 0.010 to 0.007 in one step, which the cap
+    # makes the larger of the two errors (backward Euler: order 1)
+    cap = choke_fall_error(math.log(0.010 / 0.007), 5e-3, order=1)
+    assert cap > expected
+    assert _hopping_minimum_error(single, 0.01) == pytest.approx(cap)
 
 
 # -- the flux divergence -----------------------------------------------------------------------
