@@ -51,7 +51,7 @@ def main() -> None:
     }
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True, cwd=ROOT).stdout.strip()  # fmt: skip
-    out["meta"] = {
+    out["source"] = {
         "commit": commit,
         "date": time.strftime("%Y-%m-%d %H:%M"),
         "machine": platform.node(),

@@ -45,7 +45,7 @@ def main() -> None:
         print(model, json.dumps(result.as_dict()["sigma"]), flush=True)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True, cwd=ROOT).stdout.strip()  # fmt: skip
-    out["meta"] = {
+    out["source"] = {
         "commit": commit,
         "date": time.strftime("%Y-%m-%d %H:%M"),
         "machine": platform.node(),

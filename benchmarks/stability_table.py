@@ -60,7 +60,7 @@ def scene_table(name: str, t: dict) -> list[str]:
 
 def render(report: dict) -> str:
     """The generated block (markers included)."""
-    meta = report.get("meta", {})
+    meta = report.get("source", {})
     lines = [BEGIN, ""]
     for name, t in report["table"].items():
         lines += scene_table(name, t)

@@ -57,9 +57,9 @@ def main() -> None:
               f"{run['load_before'][0]:.1f} -> {run['load_after'][0]:.1f}")  # fmt: skip
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True, cwd=ROOT).stdout.strip()  # fmt: skip
-    out = {"command": " ".join(cmd[1:]), "runs": runs, "commit": commit,
-           "date": time.strftime("%Y-%m-%d %H:%M"), "machine": platform.node(),
-           "cores": os.cpu_count()}  # fmt: skip
+    source = {"commit": commit, "date": time.strftime("%Y-%m-%d %H:%M"),
+              "machine": platform.node(), "cores": os.cpu_count()}  # fmt: skip
+    out = {"source": source, "command": " ".join(cmd[1:]), "runs": runs}
     args.out.write_text(json.dumps(out, indent=1))
 
 

@@ -20,7 +20,8 @@ data file. A data file is one JSON object::
 with anything later). Cells are numbers, or strings where the measured text carries more than a
 number ("1.368 (bracket 1.365-1.370)", "1.5e-02" kept in its printed form). Files written by
 other tools in another shape are accepted when they carry ``rows`` as objects and the same
-``source`` fields (their ``columns`` then default to the keys of the first row).
+``source`` fields (their ``columns`` then default to the keys of the first row). A raw study
+output without ``rows`` (rendered by its own script) needs the ``source`` fields only.
 """
 
 from __future__ import annotations
@@ -42,14 +43,8 @@ class ResultsError(ValueError):
 
 def load(path: Path) -> dict[str, Any]:
     """The data file at ``path``, checked: provenance present, every row as wide as the header."""
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ResultsError(f"{path}: {exc}") from exc
-    source = data.get("source", {})
-    missing = [k for k in REQUIRED_SOURCE if not source.get(k)]
-    if missing:
-        raise ResultsError(f"{path}: source lacks {', '.join(missing)}")
+    data = _raw(path)
+    _check_source(path, data)
     rows = data.get("rows")
     if not isinstance(rows, list) or not rows:
         raise ResultsError(f"{path}: no rows")
@@ -115,14 +110,36 @@ def dump(data: dict[str, Any]) -> str:
 
 
 def check_all(folder: Path = RESULTS) -> list[str]:
-    """Every data file's problem, one line each (empty: all render)."""
+    """Every data file's problem, one line each (empty: all fine). A table (a file with
+    ``rows``) must render; a raw study output without ``rows`` (read by its own script, e.g.
+    ``benchmarks/stability_table.py``) must still carry its provenance."""
     problems = []
     for path in sorted(folder.glob("*.json")):
         try:
-            render(path)
+            if "rows" in _raw(path):
+                render(path)
+            else:
+                _check_source(path, _raw(path))
         except ResultsError as exc:
             problems.append(str(exc))
     return problems
+
+
+def _raw(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ResultsError(f"{path}: {exc}") from exc
+    if not isinstance(data, dict):
+        raise ResultsError(f"{path}: not a JSON object")
+    return data
+
+
+def _check_source(path: Path, data: dict[str, Any]) -> None:
+    source = data.get("source", {})
+    missing = [k for k in REQUIRED_SOURCE if not source.get(k)]
+    if missing:
+        raise ResultsError(f"{path}: source lacks {', '.join(missing)}")
 
 
 def main(argv: list[str] | None = None) -> int:

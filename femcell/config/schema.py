@@ -22,6 +22,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+from .geometry import GEOMETRIES, cell_volume, enclosed_volume
 from .petsc_options import PETSC_DOC, PetscValue, check_petsc_options
 from .presets import (
     BDF2_PRESETS,
@@ -61,7 +62,6 @@ __all__ = [
     "enclosed_volume",
 ]
 
-GEOMETRIES = ("axisymmetric", "planar")
 LAWS = ("single-phase", "incompressible", "syringe", "bottle")
 SOLVERS = ("schur", "schur-kept", "schur-block", "lu", "condensed")
 #: ``numerics.front_band`` of a scene that names none (README "The front band"): width 8 saves
@@ -75,30 +75,6 @@ TOP_KEYS: dict[str, str] = {
     "name": "The scene's name; a scene file without one takes its file stem.",
     "description": "One line saying what the scene is (femcell scenes lists it).",
 }
-
-
-def enclosed_volume(R: float, Rout: float, geometry: str = "axisymmetric") -> float:
-    """Undeformed (b = 1) volume of the gap inside radius ``R``, non-dimensional (pi -> 1/2).
-
-    Args:
-        R: Radius (axisymmetric) or distance from the centre line (planar).
-        Rout: Cell radius; the planar cell is a strip of width Rout so that Q / Rout is the flux
-            per unit width.
-        geometry: ``"axisymmetric"`` (volume R**2 / 2) or ``"planar"`` (volume Rout * R).
-
-    Returns:
-        The enclosed volume.
-    """
-    if geometry == "axisymmetric":
-        return R**2 / 2
-    if geometry == "planar":
-        return Rout * R
-    raise SceneError(f"cell.geometry = {geometry!r}: must be one of {GEOMETRIES}")
-
-
-def cell_volume(Rout: float, geometry: str = "axisymmetric") -> float:
-    """Undeformed volume of the whole cell, ``enclosed_volume(Rout, Rout, geometry)``."""
-    return enclosed_volume(Rout, Rout, geometry)
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ The bottom z = 0 carries the film model and gets the finest elements, finer stil
 clamped rim corner (Rout, 0) where the bulge forms; sizes grow linearly with the distance from the
 refined set, h(d) = h_local + (growth - 1) d, so neighbouring elements differ by the factor
 ``growth``, up to ``h_max``. Meshes are cached as ``slab-<key>.msh`` (binary MSH 4.1) in the
-user's cache directory.
+user's cache directory, with the arrays a later run reads without gmsh (:mod:`.mesh_cache`).
 """
 
 from __future__ import annotations
@@ -479,14 +479,8 @@ def _distributed(comm: MPI.Comm, rank: int, arrays: dict | None, params: MeshPar
 
 
 def bottom_sizes(slab: SlabMesh) -> tuple[np.ndarray, np.ndarray]:
-    """Midpoint radii and lengths of the bottom edges, gathered on all ranks, sorted by radius.
-
-    Args:
-        slab: The slab mesh.
-
-    Returns:
-        (r_mid, h): two arrays with one entry per bottom edge of the global mesh.
-    """
+    """(r_mid, h): the midpoint radii and lengths of the slab mesh's bottom edges, one entry
+    per edge of the global mesh, gathered on all ranks, sorted by radius."""
     mesh, tags = slab.mesh, slab.facet_tags
     mesh.topology.create_connectivity(1, 0)
     # dolfinx 0.9's compute_midpoints of vertices needs vertex-to-cell connectivity

@@ -43,8 +43,9 @@ from mpi4py import MPI
 
 from . import compat
 from .mesh import AXIS, DEFAULT_CACHE, RIM, TOP, MeshParams, create_mesh
-from .slab import Slab, clamped_bcs
+from .slab import Slab
 from .slab import surface_deflection as axisymmetric_deflection
+from .slab_forms import clamped_bcs
 
 __all__ = ["ModeSlab", "mode_strain", "surface_deflection"]
 

@@ -39,7 +39,7 @@ from petsc4py import PETSc
 from ..fem import compat
 from ..fem.line import gauss_legendre
 from ..fem.mesh import BOTTOM
-from ..fem.slab import weight as slab_weight
+from ..fem.slab_forms import weight as slab_weight
 
 __all__ = [
     "RHO_MAX",

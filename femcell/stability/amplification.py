@@ -56,7 +56,7 @@ class LinearStep:
         J_new = ev.D.copy()
         if op.response is not None:
             Wh, _, _ = op.deflection_maps(state.p, s)
-            J_new += self.model.problem.jw_apply(ev, Wh)
+            J_new += self.model.problem.layout.jw_apply(ev, Wh)
         sigma = film.quadrature_fields(state.w, s, film.vertex_psi(state.w)).sigma
         self._mode_terms(J_new, BaseState(state.t, state.w, state.p, s, sigma))
         stencil = film.stencil

@@ -28,8 +28,8 @@ def test_the_report_is_the_issue_table_with_provenance():
     """n = 2, 3, 4, 6, 8, 12 at R = 5, 10, 15, two scenes, three models; dated, with commit and
     machine; the full model's rates finite and positive (every mode grows at these speeds)."""
     report = json.loads((ROOT / "benchmarks/results/fingering_stability_report.json").read_text())
-    assert {"date", "commit", "machine", "load"} <= set(report["meta"])
-    assert not report["meta"]["fast"]
+    assert {"date", "commit", "machine", "load"} <= set(report["source"])
+    assert not report["source"]["fast"]
     assert set(report["table"]) == {"two-phase", "two-phase-st"}
     for t in report["table"].values():
         assert t["n"] == [2, 3, 4, 6, 8, 12] and t["R"] == [5.0, 10.0, 15.0]
