@@ -100,7 +100,9 @@ def test_quasisteady_options_in_the_users_words(capsys):
     err = one_line_error(capsys, ["quasisteady", "--gap", "25"])
     assert "--gap = 25.0: must be > 0 and < cell.Rout = 20.0" in err
     assert "--target" in one_line_error(capsys, ["quasisteady"])
-    assert "--target = -1.0" in one_line_error(capsys, ["quasisteady", "--target", "-1"])
+    assert "--target = -1: must be a number > 0" in one_line_error(
+        capsys, ["quasisteady", "--target", "-1"]
+    )
 
 
 # --- random scenes ----------------------------------------------------------------------------
