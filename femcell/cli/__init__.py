@@ -32,6 +32,8 @@ __all__ = [
     "EXIT_FAILED",
     "EXIT_BAD_INPUT",
     "SetupInterrupted",
+    "note_setup_signal",
+    "raise_pending",
 ]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -59,8 +61,32 @@ class SetupInterrupted(KeyboardInterrupt):
         self.signum = signum
 
 
+#: The signals taken before a run steps whose SetupInterrupted may have been lost: a handler's
+#: exception raised inside a C extension's callback into Python (h5py's import logs through
+#: ``logging``) is printed as "Exception ignored" and dropped, and the command would go on.
+_PENDING: list[int] = []
+
+
 def _interrupt(signum, frame):
+    note_setup_signal(signum)
     raise SetupInterrupted(signum)
+
+
+def note_setup_signal(signum: int) -> None:
+    """Record a signal taken before a run steps (:func:`raise_pending` raises it again)."""
+    _PENDING.append(signum)
+
+
+def raise_pending() -> None:
+    """Raise again the SetupInterrupted of a signal whose exception a callback swallowed."""
+    if _PENDING:
+        raise SetupInterrupted(_PENDING[-1])
+
+
+def _quiet_unraisable(hook_args) -> None:
+    """Say nothing of a SetupInterrupted that a callback could not raise (it is pending)."""
+    if not isinstance(hook_args.exc_value, SetupInterrupted):
+        sys.__unraisablehook__(hook_args)
 
 
 class BadArguments(Exception):
@@ -101,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     # SIGTERM like Ctrl-C until a run takes the signals over (femcell.cli.signals): one line,
     # not a silent death, while the imports and the checks run
     previous = None
+    sys.unraisablehook = _quiet_unraisable
     if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
         with contextlib.suppress(ValueError):  # not the main thread: leave it
             previous = signal.signal(signal.SIGTERM, _interrupt)
@@ -109,6 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
         return code
     except KeyboardInterrupt as exc:
+        _PENDING.clear()
         if os.environ.get("FEMCELL_DEBUG"):
             raise
         signum = getattr(exc, "signum", signal.SIGINT)
@@ -121,6 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return 128 + signal.SIGPIPE
     finally:
+        sys.unraisablehook = sys.__unraisablehook__
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
 
@@ -138,6 +167,7 @@ def _main(argv: list[str] | None) -> int:
 
     quiet_compilers(verbose=getattr(args, "verbose", False))  # JIT compiler log: --verbose only
     try:
+        raise_pending()  # a signal taken while the command's modules imported
         return args.func(args)
     except SceneError as exc:  # bad input: say what, not where
         if os.environ.get("FEMCELL_DEBUG"):
@@ -147,6 +177,8 @@ def _main(argv: list[str] | None) -> int:
     except BrokenPipeError:
         raise  # not a failure of the command: main ends it quietly
     except Exception as exc:  # the run itself failed: its message, without the traceback
+        if _PENDING:  # a signal in set-up that an extension turned into its own error
+            raise SetupInterrupted(_PENDING[-1]) from None  # (ImportError: initialization failed)
         if os.environ.get("FEMCELL_DEBUG"):
             raise
         print(f"femcell {args.command}: failed: {type(exc).__name__}: {exc}", file=sys.stderr)

@@ -27,7 +27,7 @@ import threading
 from mpi4py import MPI
 
 from ..stepping.observers import RunObserver
-from . import SetupInterrupted
+from . import SetupInterrupted, note_setup_signal, raise_pending
 
 __all__ = ["SETUP_GRACE_S", "SignalStop", "setup_line"]
 
@@ -58,6 +58,7 @@ class SignalStop(RunObserver):
     def _handle(self, signum, frame) -> None:
         self._handled.set()
         if not self.stepping:
+            note_setup_signal(signum)  # raised again at the run's start if a callback drops it
             raise SetupInterrupted(signum)
         if self.received is not None:
             name = signal.Signals(signum).name
@@ -111,6 +112,7 @@ class SignalStop(RunObserver):
                 self._old.setdefault(s, signal.signal(s, self._handle))
 
     def on_start(self, start) -> None:
+        raise_pending()  # a signal in set-up whose exception a C callback swallowed
         self.comm = start.comm
         self.stepping = True
         self._install()

@@ -104,3 +104,45 @@ def test_two_sigterms_20_ms_apart_leave_a_true_record(tmp_path):
     assert resumed.returncode == 0, resumed.stderr
     assert record_problems(out) == []
     assert json.loads((out / "summary.json").read_text())["outcome"] == "t_end"
+
+
+def test_a_setup_signal_a_callback_swallowed_is_raised_again(capsys):
+    """A handler's SetupInterrupted raised inside a C extension's callback (h5py's import logs
+    through Python) is printed as "Exception ignored" and dropped; the command must still stop
+    (143, one line) when it goes on, not run to the end with rc 0."""
+    from femcell import cli
+
+    cli._PENDING.clear()
+    cli.note_setup_signal(signal.SIGTERM)  # what the handler records before it raises
+    assert cli.main(["scenes"]) == 143
+    assert capsys.readouterr().err.strip() == "femcell: interrupted (SIGTERM)"
+    assert cli.main(["scenes"]) == 0  # reported once: the pending signal is cleared
+
+
+def test_a_setup_signal_an_extension_turned_into_an_import_error(monkeypatch, capsys):
+    """A signal while an extension module initialises comes back as "ImportError:
+    initialization failed": still the interruption (143), not a failed run (1)."""
+    from femcell import cli
+
+    def interrupted_import(args):
+        cli.note_setup_signal(signal.SIGTERM)
+        raise ImportError("initialization failed")
+
+    parser_build = cli.build_parser
+
+    def build():
+        parser = parser_build()
+        parse = parser.parse_args
+
+        def parse_args(argv=None):
+            args = parse(argv)
+            args.func = interrupted_import  # the command's import fails under the signal
+            return args
+
+        parser.parse_args = parse_args
+        return parser
+
+    monkeypatch.setattr(cli, "build_parser", build)
+    cli._PENDING.clear()
+    assert cli.main(["scenes"]) == 143
+    assert capsys.readouterr().err.strip() == "femcell: interrupted (SIGTERM)"
