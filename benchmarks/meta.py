@@ -77,6 +77,14 @@ def load_average() -> list[float]:
     return [round(x, 2) for x in os.getloadavg()]
 
 
+def short_source(tree: Path = ROOT) -> dict:
+    """The provenance block of a result file written by a one-tree study: the tree's short
+    commit, the date and time, the host and the load average."""
+    commit = git_commit(tree)["commit"][:7]
+    return dict(commit=commit, date=time.strftime("%Y-%m-%d %H:%M"), machine=platform.node(),
+                load=load_average())  # fmt: skip
+
+
 class Result:
     """A benchmark's result file, in the book's data-file shape (``tools/results_tables.py``):
     ``title``, ``source`` (date, commit, machine, load, command), ``columns`` and flat

@@ -12,14 +12,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
-import subprocess
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 import femcell
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from meta import short_source  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = {
@@ -49,14 +51,7 @@ def main() -> None:
             np.abs(s["h0.2_tol1.25e-3"] - s["h0.2"]) / np.abs(s["h0.2"])
         ).tolist(),
     }
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True, cwd=ROOT).stdout.strip()  # fmt: skip
-    out["source"] = {
-        "commit": commit,
-        "date": time.strftime("%Y-%m-%d %H:%M"),
-        "machine": platform.node(),
-        "load": open("/proc/loadavg").read().split()[:3],
-    }
+    out["source"] = short_source()
     path = ROOT / f"benchmarks/results/stability_convergence_{args.scene}.json"
     path.write_text(json.dumps(out, indent=1))
 

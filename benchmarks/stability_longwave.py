@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
-import subprocess
+import sys
 import time
 from pathlib import Path
 
 import femcell
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from meta import short_source  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,14 +45,7 @@ def main() -> None:
         out[model] = {**result.as_dict(), "notes": result.notes,
                       "wall_s": time.perf_counter() - t0}  # fmt: skip
         print(model, json.dumps(result.as_dict()["sigma"]), flush=True)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True, cwd=ROOT).stdout.strip()  # fmt: skip
-    out["source"] = {
-        "commit": commit,
-        "date": time.strftime("%Y-%m-%d %H:%M"),
-        "machine": platform.node(),
-        "load": open("/proc/loadavg").read().split()[:3],
-    }
+    out["source"] = short_source()
     args.out.write_text(json.dumps(out, indent=1))
 
 
