@@ -33,13 +33,26 @@ def mpi_env() -> dict[str, str]:
     return env
 
 
-# Each rank runs pytest with a JUnit report of its own: read from the shared stdout, the two
-# ranks' summary lines can run together under load (one "N passed" line found for two ranks).
+# Each rank runs pytest with a JUnit report and a log of its own: read from the shared stdout,
+# the two ranks' summary lines can run together under load, and when one rank fails mpirun
+# aborts the other and may drop what either printed (a CI failure once showed no rank output).
 _RANK_PYTEST = (
-    "import os, sys, pytest; "
+    "import os, sys; "
     "rank = os.environ.get('OMPI_COMM_WORLD_RANK') or os.environ.get('PMIX_RANK', '0'); "
+    "log = os.open(f'{sys.argv[1]}/rank{rank}.log', os.O_WRONLY | os.O_CREAT | os.O_TRUNC); "
+    "os.dup2(log, 1); os.dup2(log, 2); "
+    "import pytest; "
     "sys.exit(pytest.main([*sys.argv[2:], f'--junitxml={sys.argv[1]}/rank{rank}.xml']))"
 )
+
+
+def rank_logs(folder: Path, lines: int = 60) -> str:
+    """The last lines each rank printed, for a failure's message."""
+    parts = []
+    for path in sorted(folder.glob("rank*.log")):
+        tail = path.read_text(errors="replace").splitlines()[-lines:]
+        parts.append(f"--- {path.name} (last {len(tail)} lines) ---\n" + "\n".join(tail))
+    return "\n".join(parts) or "(no rank wrote a log)"
 
 
 def rank_reports(folder: Path) -> list[dict[str, int]]:
@@ -59,7 +72,7 @@ def test_mpi_suite_passes_under_mpirun(tmp_path):
     proc = subprocess.run(
         cmd, capture_output=True, text=True, timeout=1500, env=mpi_env(), cwd=ROOT
     )
-    output = proc.stdout + proc.stderr
+    output = proc.stdout + proc.stderr + "\n" + rank_logs(tmp_path)
     assert proc.returncode == 0, f"mpirun pytest failed ({proc.returncode}):\n{output}"
     counts = rank_reports(tmp_path)
     assert len(counts) == NPROCS, f"expected one JUnit report per rank, got {counts}:\n{output}"

@@ -34,6 +34,8 @@ __all__ = [
     "SetupInterrupted",
     "note_setup_signal",
     "raise_pending",
+    "inside_an_import",
+    "exit_at_once",
 ]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -68,8 +70,31 @@ _PENDING: list[int] = []
 
 
 def _interrupt(signum, frame):
+    if inside_an_import(frame):
+        exit_at_once(signum, f"femcell: interrupted ({signal.Signals(signum).name})")
     note_setup_signal(signum)
     raise SetupInterrupted(signum)
+
+
+def inside_an_import(frame) -> bool:
+    """Whether the signal landed while a module imports. An exception raised there comes out
+    mangled by the C extension being initialised (numpy: "ImportError: PyCapsule_Import could
+    not import module 'datetime'"; h5py: printed from its callback into ``logging`` and
+    dropped), so the handler must not raise; an import writes nothing of ours, so ending the
+    process there loses nothing."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def exit_at_once(signum: int, line: str) -> None:
+    """Print the one line and end the process with 128 + signum (no unwinding)."""
+    with contextlib.suppress(OSError, ValueError):
+        sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+    os._exit(128 + signum)
 
 
 def note_setup_signal(signum: int) -> None:
@@ -126,11 +151,13 @@ def main(argv: list[str] | None = None) -> int:
     """Run one command; returns its exit status (see the module docstring)."""
     # SIGTERM like Ctrl-C until a run takes the signals over (femcell.cli.signals): one line,
     # not a silent death, while the imports and the checks run
-    previous = None
+    previous = {}
     sys.unraisablehook = _quiet_unraisable
-    if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
-        with contextlib.suppress(ValueError):  # not the main thread: leave it
-            previous = signal.signal(signal.SIGTERM, _interrupt)
+    defaults = {signal.SIGTERM: signal.SIG_DFL, signal.SIGINT: signal.default_int_handler}
+    for signum, default in defaults.items():  # SIGINT too: Python's own raises inside imports
+        if signal.getsignal(signum) == default:
+            with contextlib.suppress(ValueError):  # not the main thread: leave it
+                previous[signum] = signal.signal(signum, _interrupt)
     try:
         code = _main(argv)
         sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit
@@ -150,8 +177,8 @@ def main(argv: list[str] | None = None) -> int:
         return 128 + signal.SIGPIPE
     finally:
         sys.unraisablehook = sys.__unraisablehook__
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def _main(argv: list[str] | None) -> int:

@@ -13,7 +13,9 @@ the command reports in one line with 128 + the signal number. The set-up writes 
 the run directory until the model is built, and a long set-up sits in C code (gmsh, the form
 compiler) where Python runs no handler: a watcher thread woken by the signal itself
 (``signal.set_wakeup_fd``) ends the process with that line when the handler has not run
-within :data:`SETUP_GRACE_S`, so nothing half-written is left either way.
+within :data:`SETUP_GRACE_S`, so nothing half-written is left either way. A signal that lands
+while a module imports ends the process there and then (the same line): raised inside an
+extension's initialisation, the exception would come out as that extension's own error.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ import threading
 from mpi4py import MPI
 
 from ..stepping.observers import RunObserver
-from . import SetupInterrupted, note_setup_signal, raise_pending
+from . import SetupInterrupted, exit_at_once, inside_an_import, note_setup_signal, raise_pending
 
 __all__ = ["SETUP_GRACE_S", "SignalStop", "setup_line"]
 
@@ -58,6 +60,8 @@ class SignalStop(RunObserver):
     def _handle(self, signum, frame) -> None:
         self._handled.set()
         if not self.stepping:
+            if inside_an_import(frame):  # an exception would come out mangled: end here
+                exit_at_once(signum, setup_line(signum))
             note_setup_signal(signum)  # raised again at the run's start if a callback drops it
             raise SetupInterrupted(signum)
         if self.received is not None:

@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from run_records import record_problems
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -79,6 +81,37 @@ def test_sigterm_while_importing_is_one_line(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], env=ENV, capture_output=True, text=True)
     assert proc.returncode == 143 and "Traceback" not in proc.stderr, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+# A module whose import takes a signal and, as a C extension's initialisation does, turns any
+# exception raised there into an error of its own (numpy, CI of 2026-12-22: "ImportError:
+# PyCapsule_Import could not import module 'datetime'", a traceback and status 1).
+MANGLING_MODULE = """
+import os, signal, time
+try:
+    os.kill(os.getpid(), signal.{name})
+    time.sleep(5)
+except BaseException:
+    raise ImportError("initialization failed") from None
+"""
+IMPORTING_COMMAND = """
+import importlib, sys
+import femcell.cli as cli
+parser = cli.build_parser
+cli.build_parser = lambda: (importlib.import_module("mangling_module"), parser())[1]
+sys.exit(cli.main(["scenes"]))
+"""
+
+
+@pytest.mark.parametrize("name", ["SIGTERM", "SIGINT"])
+def test_a_signal_inside_an_import_is_one_line_not_the_modules_error(tmp_path, name):
+    (tmp_path / "mangling_module.py").write_text(MANGLING_MODULE.format(name=name))
+    env = {**ENV, "PYTHONPATH": f"{ROOT}{os.pathsep}{tmp_path}"}
+    proc = subprocess.run([sys.executable, "-c", IMPORTING_COMMAND], env=env,
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    signum = getattr(signal, name)
+    assert proc.returncode == 128 + signum, proc.stderr
+    assert proc.stderr.strip() == f"femcell: interrupted ({name})", proc.stderr
 
 
 def test_two_sigterms_20_ms_apart_leave_a_true_record(tmp_path):
