@@ -17,7 +17,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from run_records import record_problems
 
 ROOT = Path(__file__).resolve().parents[2]
