@@ -12,6 +12,10 @@ picks its branch by whether the newer entry point exists, not by version number:
 - ``vtk_mesh``: ``dolfinx.plot.create_vtk_mesh`` (0.5.2), ``dolfinx.plot.vtk_mesh`` (0.9.0).
 - ``geometry_dofmap``: ``Geometry.dofmap`` is an AdjacencyList in 0.5.2 (``.array`` flat), a
   (cells, nodes) array in 0.9.0; ``cell_dofs``: ``DofMap.list`` likewise.
+- ``jit_kwargs``: the form compiler's options are ``jit_params`` in 0.5.2 and ``jit_options`` in
+  0.9.0 (for ``form``, the function space and ``Expression``); femcell passes its wait for a
+  form another process is compiling (:mod:`femcell.fem.jit_cache`). ``compile_form`` is
+  ``dolfinx.fem.form`` with them.
 - ``atan2``: ``ufl.atan_2`` in UFL 2022.2 (Debian 12), ``ufl.atan2`` in UFL 2024.2 (Debian 13).
 - ``mesh_from_arrays``: a triangle mesh and its cell and facet tags from gmsh's arrays without
   importing gmsh (0.5.2's ``gmshio`` imports it at module import), with exactly the calls of
@@ -28,13 +32,18 @@ stays here only until its caller (femcell/coupling/model.py) calls dolfinx itsel
 
 from __future__ import annotations
 
+import functools
 import importlib.util
+import inspect
 
 import dolfinx
+import dolfinx.jit
 import dolfinx.plot
 import numpy as np
 import ufl
 from petsc4py import PETSc
+
+from .jit_cache import JIT_WAIT_S, set_aside_stale_claims
 
 # basix 0.9 builds UFL elements in basix.ufl (UFL 2024.2 has no element classes of its own);
 # basix 0.5 has no such module.
@@ -45,9 +54,11 @@ if _HAS_BASIX_UFL:
 __all__ = [
     "atan2",
     "cell_dofs",
+    "compile_form",
     "function_vector",
     "geometry_dofmap",
     "interpolate_expression",
+    "jit_kwargs",
     "lagrange_space",
     "mesh_from_arrays",
     "MESH_FROM_ARRAYS",
@@ -56,10 +67,39 @@ __all__ = [
 ]
 
 
+_JIT_KEYWORD = (
+    "jit_options"
+    if "jit_options" in inspect.signature(dolfinx.fem.form).parameters
+    else "jit_params"
+)
+
+
+def _jit_cache_dir() -> str:
+    if hasattr(dolfinx.jit, "get_options"):
+        return dolfinx.jit.get_options()["cache_dir"]
+    return dolfinx.jit.get_parameters()["cache_dir"]
+
+
+@functools.cache
+def _jit_options() -> tuple:
+    set_aside_stale_claims(_jit_cache_dir())  # once per process, before its first compile
+    return (("timeout", JIT_WAIT_S),)
+
+
+def jit_kwargs() -> dict:
+    """The keyword argument that hands dolfinx femcell's compiler options."""
+    return {_JIT_KEYWORD: dict(_jit_options())}
+
+
+def compile_form(form):
+    """``dolfinx.fem.form`` with femcell's compiler options (:func:`jit_kwargs`)."""
+    return dolfinx.fem.form(form, **jit_kwargs())
+
+
 def _function_space(mesh, element):
     if hasattr(dolfinx.fem, "functionspace"):
-        return dolfinx.fem.functionspace(mesh, element)
-    return dolfinx.fem.FunctionSpace(mesh, element)
+        return dolfinx.fem.functionspace(mesh, element, **jit_kwargs())
+    return dolfinx.fem.FunctionSpace(mesh, element, **jit_kwargs())
 
 
 def _cell_name(mesh) -> str:
@@ -108,7 +148,8 @@ def vtk_mesh(V_or_mesh):
 
 def interpolate_expression(f: dolfinx.fem.Function, expr) -> None:
     """Interpolate a UFL expression into f (the same on both releases; see the module docstring)."""
-    f.interpolate(dolfinx.fem.Expression(expr, f.function_space.element.interpolation_points()))
+    points = f.function_space.element.interpolation_points()
+    f.interpolate(dolfinx.fem.Expression(expr, points, **jit_kwargs()))
 
 
 def geometry_dofmap(mesh) -> np.ndarray:

@@ -166,7 +166,7 @@ class Slab:
         self.clamped, self.roller = tuple(clamped), tuple(roller)
         self.bcs = self._boundary_conditions(self.W, facet_tags)
         t0 = time.perf_counter()
-        self.a = dolfinx.fem.form(self._form(self.W, planar, quadrature_degree))
+        self.a = compat.compile_form(self._form(self.W, planar, quadrature_degree))
         self.A = dolfinx.fem.petsc.assemble_matrix(self.a, bcs=self.bcs)
         self.A.assemble()
         self.timings.assemble = time.perf_counter() - t0

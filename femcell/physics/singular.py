@@ -341,7 +341,7 @@ class SingularForcing:
         """The compiled form of ``key`` ("b", "dR", "drho") on the current band."""
         if key not in self._forms:
             body, bottom = self._integrals[key]
-            self._forms[key] = dolfinx.fem.form(body * self._band_measure + bottom * self._ds)
+            self._forms[key] = compat.compile_form(body * self._band_measure + bottom * self._ds)
         return self._forms[key]
 
     def support_dofs(self) -> np.ndarray:
