@@ -4,7 +4,8 @@ While a :class:`SignalStop` is active, the first SIGINT or SIGTERM is only recor
 step engine asks it between steps (:meth:`SignalStop.stop_requested`), ends the run after the
 current step with the outcome "interrupted" (a checkpoint written, the summary's message
 naming the signal), and the command exits with 128 + the signal number. A second signal exits
-at once: the rows written so far stay whole, the summary says "interrupted" (through
+at once, or as soon as a write under way has ended (an HDF5 file cut mid-append may not open
+again): the rows written so far stay whole, the summary says "interrupted" (through
 :attr:`SignalStop.last_words`) and a resume restarts from the last checkpoint.
 
 Before the run steps (the set-up: mesh, forms, solver; a resume's checks) a signal stops the
@@ -52,7 +53,9 @@ class SignalStop(RunObserver):
         self.comm = MPI.COMM_WORLD
         self._old: dict = {}
         self.stepping = False  # set at the run's start: from then on a signal ends a step
-        self.last_words = None  # (message) -> None: what a second signal records before exiting
+        # (message, leave) -> done: what a second signal records before exiting; False when it
+        # will call leave() itself, after a write under way (RunWriter.abandon)
+        self.last_words = None
         self._handled = threading.Event()
         self._wakeup: tuple[socket.socket, socket.socket] | None = None
         self._old_fd = -1
@@ -66,13 +69,19 @@ class SignalStop(RunObserver):
             raise SetupInterrupted(signum)
         if self.received is not None:
             name = signal.Signals(signum).name
-            if self.last_words is not None:  # the record says "interrupted", not "running"
-                self.last_words(
-                    f"stopped at once by a second {name} during a step; a resume restarts"
-                    " from the last checkpoint"
-                )
-            print(f"femcell run: second {name}; exiting", file=sys.stderr)
-            os._exit(128 + signum)
+
+            def leave() -> None:
+                print(f"femcell run: second {name}; exiting", file=sys.stderr, flush=True)
+                os._exit(128 + signum)
+
+            message = (
+                f"stopped at once by a second {name} during a step; a resume restarts"
+                " from the last checkpoint"
+            )
+            # the record says "interrupted", not "running"; a write under way ends first
+            if self.last_words is not None and not self.last_words(message, leave):
+                return  # the writer calls leave() when its write is done
+            leave()
         self.received = signal.Signals(signum)
 
     def _watch(self, reader: socket.socket) -> None:

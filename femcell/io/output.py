@@ -38,7 +38,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -147,6 +147,8 @@ class RunWriter:
         self._t0, self._started, self._finished = time.perf_counter(), _now(), False
         self._files: RowFiles | None = None
         self._broken: OutputError | None = None  # the first failed write: nothing more is tried
+        self._writing = False  # rank 0 is inside a write (a second signal waits for its end)
+        self._after_write = None  # what abandon() deferred to the end of that write
         self._kept = dict(kept_rows or {}) if resume else {}
         self._rows: dict[str, list] = {"series.csv": [], "diagnostics.csv": []}  # as written
         if resume and t_resume is None and (self.dir / "checkpoint.npz").is_file():
@@ -168,10 +170,15 @@ class RunWriter:
             raise self._broken
         error = None
         if self.comm.rank == 0:
+            self._writing = True
             try:
                 fn()
             except Exception as exc:
                 error = exc
+            finally:
+                self._writing = False
+                if self._after_write is not None:  # a second signal came during the write
+                    self._after_write()  # ends the process
         if self.comm.size > 1:
             kind = None if error is None else isinstance(error, OutputError)
             kind, msg = self.comm.bcast((kind, None if error is None else str(error)))
@@ -428,13 +435,21 @@ class RunWriter:
         fixed = {"t_final": self.t_last, "steps": self.steps}
         return {**fixed, **final_values(self._rows["series.csv"], summary)}
 
-    def abandon(self, message: str) -> None:
+    def abandon(self, message: str, then: Callable[[], None] | None = None) -> bool:
         """The process ends at once (a second signal during a step): on rank 0, cut the CSVs
         back to the rows counted (a pair of rows half-appended) and write the summary
         "interrupted" with ``message``, so that the record is not left "running" and a resume
-        restarts from the last checkpoint. Never raises (the process is going anyway)."""
+        restarts from the last checkpoint. Never raises (the process is going anyway).
+
+        If the signal came while rank 0 writes (an HDF5 append ended half-way leaves a file
+        HDF5 cannot open) and ``then`` (the exit) is given, the record is ended and ``then``
+        called when that write is done, and abandon returns False at once; True otherwise."""
+        if self._writing and then is not None and self._after_write is None:
+            self._after_write = lambda: (self.abandon(message), then())
+            return False
+        self._after_write = None
         if self._finished or self.comm.rank != 0:
-            return
+            return True
         self._finished = True
         try:
             names = ("series.csv", "diagnostics.csv")
@@ -445,6 +460,7 @@ class RunWriter:
             self._write_summary({"outcome": "interrupted", "message": message, **finals})
         except Exception:  # noqa: BLE001 (last words: nothing is left to report to)
             pass
+        return True
 
     def __enter__(self) -> RunWriter:
         return self

@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+import h5py
 import pytest
 from run_records import record_problems
 
@@ -178,3 +179,44 @@ def test_a_setup_signal_an_extension_turned_into_an_import_error(monkeypatch, ca
     cli._PENDING.clear()
     assert cli.main(["scenes"]) == 143
     assert capsys.readouterr().err.strip() == "femcell: interrupted (SIGTERM)"
+
+
+# A run whose third profile append waits inside the open profiles.h5 (announced on stdout)
+# and leaves a mark when that write has gone on to its end.
+SLOW_APPEND = """
+import sys, time
+import femcell.io.output as output
+ensure_space, calls = output.ensure_space, []
+def slow(path, nbytes):
+    if path.name == "profiles.h5":
+        calls.append(path)
+        if len(calls) == 3:
+            print("WRITING", flush=True)
+            time.sleep(3)
+            (path.parent / "write-went-on").write_text("")
+    return ensure_space(path, nbytes)
+output.ensure_space = slow
+from femcell.cli import main
+sys.exit(main(["run", "two-phase", *{quick!r}, "--out", {out!r}, "--quiet"]))
+"""
+
+
+def test_a_second_sigterm_during_an_hdf5_append_waits_for_its_end(tmp_path):
+    """Used to: the second signal ended the process inside the open HDF5 file."""
+    out = tmp_path / "run"
+    code = SLOW_APPEND.format(quick=QUICK, out=str(out))
+    proc = subprocess.Popen([sys.executable, "-c", code], env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    assert proc.stdout.readline().strip() == "WRITING"
+    proc.send_signal(signal.SIGTERM)
+    time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143 and "Traceback" not in err, err
+    assert (out / "write-went-on").exists(), "the process ended inside the HDF5 write"
+    assert "second SIGTERM" in err, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["outcome"] == "interrupted", summary
+    with h5py.File(out / "profiles.h5", "r") as f:  # opens, every column as long as t
+        assert {f[name].shape[0] for name in ("t", "b", "p", "w", "R", "m")} == {3}
+    assert record_problems(out) == [], record_problems(out)
