@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from child import default_sigint
 
 import femcell.cli as cli
 from femcell.cli import main
@@ -75,7 +76,8 @@ def test_ctrl_c_while_importing_is_one_line(tmp_path):
         "threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT)).start()\n"
         "runpy.run_module('femcell', run_name='__main__')\n"
     )
-    proc = subprocess.run([sys.executable, "-c", code], env=ENV, capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-c", code], env=ENV, capture_output=True, text=True,
+                          preexec_fn=default_sigint)  # fmt: skip
     assert "Traceback" not in proc.stderr and proc.returncode == 130, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import h5py
 import pytest
+from child import default_sigint
 from run_records import record_problems
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -108,7 +109,8 @@ def test_a_signal_inside_an_import_is_one_line_not_the_modules_error(tmp_path, n
     (tmp_path / "mangling_module.py").write_text(MANGLING_MODULE.format(name=name))
     env = {**ENV, "PYTHONPATH": f"{ROOT}{os.pathsep}{tmp_path}"}
     proc = subprocess.run([sys.executable, "-c", IMPORTING_COMMAND], env=env,
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
+                          capture_output=True, text=True, timeout=120,
+                          preexec_fn=default_sigint)  # fmt: skip
     signum = getattr(signal, name)
     assert proc.returncode == 128 + signum, proc.stderr
     assert proc.stderr.strip() == f"femcell: interrupted ({name})", proc.stderr
