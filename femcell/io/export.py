@@ -25,13 +25,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from femcell.config.units import PhysicalParameters, si_series
 from femcell.config.validation import SceneError
-from femcell.io.fields import FieldGrid, FieldSeries
-from femcell.io.results import load_summary, read_csv
+
+if TYPE_CHECKING:  # numpy, h5py (femcell.io.fields) load when a command exports, not for --help
+    import numpy as np
+
+    from femcell.io.fields import FieldGrid
 
 __all__ = ["FORMATS", "export_fields", "export_run"]
 
@@ -55,6 +57,8 @@ def _physical(scene: Mapping, where: str) -> PhysicalParameters:
 
 
 def _read_series(xdmf: Path) -> list[tuple[float, FieldGrid]]:
+    from femcell.io.fields import FieldSeries
+
     try:
         return FieldSeries(xdmf).grids()
     except (OSError, KeyError, ValueError) as err:
@@ -64,6 +68,8 @@ def _read_series(xdmf: Path) -> list[tuple[float, FieldGrid]]:
 def _to_si(grid: FieldGrid, phys: PhysicalParameters | None) -> FieldGrid:
     if phys is None:
         return grid
+    from femcell.io.fields import FieldGrid
+
     return FieldGrid(
         grid.points * phys.length_scale,
         grid.cells,
@@ -84,6 +90,8 @@ def _write_fields(
     steps: Sequence[tuple[float, FieldGrid]], fmt: str, out: Path, phys
 ) -> list[Path]:
     import meshio
+
+    from femcell.io.fields import FieldSeries
 
     time_scale = 1.0 if phys is None else phys.time_scale
     if fmt == "xdmf":  # femcell's own layout: one grid per time, one mesh per band (io/fields.py)
@@ -109,6 +117,8 @@ def _write_fields(
 
 
 def _export_series(columns: Mapping[str, np.ndarray], out: Path, phys: PhysicalParameters) -> Path:
+    import numpy as np
+
     converted = si_series(phys.si(), columns)
     path = out / "series_si.csv"
     names = [converted[name][0] for name in columns]
@@ -131,6 +141,8 @@ def export_run(
     Returns:
         The paths written.
     """
+    from femcell.io.results import load_summary, read_csv
+
     run_dir = Path(run_dir)
     _check_format(fmt)
     scene = load_summary(run_dir).get("scene", {}) if si else {}

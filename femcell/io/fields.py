@@ -30,10 +30,12 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
+from typing import TYPE_CHECKING
 
-import h5py
 import numpy as np
+
+if TYPE_CHECKING:  # h5py loads when a series is first read or written
+    import h5py
 
 __all__ = [
     "FIELD_NAMES",
@@ -191,6 +193,8 @@ def xdmf_text(h5: h5py.File, h5name: str) -> str:
     Every grid references the datasets of its own mesh (``/mesh/points``, ``/mesh/cells`` or
     those of ``/mesh_<k>``) directly.
     """
+    from xml.sax.saxutils import quoteattr  # (urllib.request with it: ~50 ms)
+
     mesh_xml = {k: _mesh_xml(h5, h5name, k) for k in _meshes(h5)}
     grids = []
     for key, group in _sorted_steps(h5):
@@ -244,6 +248,8 @@ class FieldSeries:
 
     def times(self) -> list[float]:
         """The stored times, sorted (empty if there is no file)."""
+        import h5py
+
         if not self.h5.is_file():
             return []
         with h5py.File(self.h5, "r") as f:
@@ -255,6 +261,8 @@ class FieldSeries:
         Raises:
             ValueError: The file is not in this layout (an older femcell's).
         """
+        import h5py
+
         with h5py.File(self.h5, "r") as f:
             if "steps" not in f:
                 raise ValueError(f"{self.h5}: not a femcell field series (an older femcell?)")
@@ -268,6 +276,8 @@ class FieldSeries:
 
     def append(self, t: float, grid: FieldGrid) -> None:
         """Add the fields at time t (with its mesh, unless stored already); HDF5 closed after."""
+        import h5py
+
         grid = grid.p1() if self.p1 else grid
         new = not self.h5.is_file()
         with h5py.File(self.h5, "w" if new else "a") as f:
@@ -291,6 +301,8 @@ class FieldSeries:
         Returns:
             The last time left, or None.
         """
+        import h5py
+
         if not self.h5.is_file():
             self.xdmf.unlink(missing_ok=True)
             return None
@@ -373,6 +385,8 @@ def prune_run_fields(out_dir: Path, t_keep: float) -> float | None:
     starts its series afresh rather than appending to a file it cannot extend. (A file with
     ``/steps`` is this layout even without ``/mesh``: pruning may have dropped mesh 0.)
     """
+    import h5py
+
     lasts = []
     for series in run_series(out_dir):
         if series.h5.is_file():

@@ -41,9 +41,8 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import h5py
 import numpy as np
 from mpi4py import MPI
 
@@ -64,6 +63,9 @@ from femcell.io.jsonio import to_json
 from femcell.io.results import SERIES_COLUMNS, complete_rows, load_checkpoint, read_csv
 from femcell.io.rundir import KEPT_ROWS, SCENE_FILE, RunScene, clear_run_dir
 from femcell.stepping.observers import Profile, StepRecord
+
+if TYPE_CHECKING:  # h5py loads when profiles.h5 is first written
+    import h5py
 
 __all__ = [
     "DIAGNOSTICS_COLUMNS",
@@ -221,6 +223,8 @@ class RunWriter:
         self._write_summary({"outcome": "running"})
 
     def _open_profiles(self) -> None:
+        import h5py
+
         path = self.dir / "profiles.h5"
         names = ["t", "b", "p", "w"] + (["R", "m"] if self.two_phase else [])
         if self.t_resume is not None and path.is_file():
@@ -304,6 +308,8 @@ class RunWriter:
             ValueError: A value is NaN or inf, an array is not of shape (N,), or R and m are
                 missing (two-phase) or given (single-phase).
         """
+        import h5py
+
         values = {"t": prof.t, "b": prof.b, "p": prof.p, "w": prof.w}
         if self.two_phase:
             if prof.R is None or prof.m is None:

@@ -27,7 +27,6 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 __all__ = ["FIELD_FILES", "record_problem"]
@@ -72,6 +71,8 @@ def _due(every: int, steps: int, times: list[float]) -> set[float]:
 
 
 def _profiles(out: Path, every: int, times: list[float]) -> str | None:
+    import h5py
+
     path = out / "profiles.h5"
     if not times:
         return None
@@ -94,6 +95,8 @@ def _profiles(out: Path, every: int, times: list[float]) -> str | None:
 
 
 def _fields(out: Path, every: int, times: list[float]) -> str | None:
+    import h5py
+
     due = _due(every, len(times), times)
     if not due:
         return None

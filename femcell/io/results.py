@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import h5py
 import numpy as np
 
 __all__ = [
@@ -119,6 +118,8 @@ def load_profiles(out_dir: str | Path) -> tuple[dict[str, np.ndarray], dict[str,
 
 
 def _read_profiles(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    import h5py
+
     try:  # neither take nor wait for the lock of a writer that is still running
         f = h5py.File(path, "r", locking=False)
     except TypeError:  # h5py < 3.5
