@@ -31,8 +31,10 @@ def runnable(scene):
     commands that solve, before they build anything. Not again inside a worker pool (its
     parent asked before it launched the pool, whose ranks start PETSc on their own
     COMM_SELF: PETSc started here would wait for the other ranks)."""
+    from ..fenics_start import import_ufl_ffcx
     from ..studies.sweep import in_pool
 
+    import_ufl_ffcx()  # before dolfinx is imported: no pkg_resources (femcell.fenics_start)
     if not in_pool():
         from ..coupling.petsc_check import check_petsc_options
 

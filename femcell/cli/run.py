@@ -148,8 +148,11 @@ def cmd_run(args) -> int:
     serial_mpi_defaults()  # a serial run: MPI without its spawn daemon (see femcell.mpi_start)
     from mpi4py import MPI
 
+    from ..fenics_start import import_ufl_ffcx
     from ..io.output import OutputError
     from ..simulation import Simulation
+
+    import_ufl_ffcx()  # before the build imports dolfinx: no pkg_resources (femcell.fenics_start)
     from .signals import SignalStop, setup_line
 
     rank0 = MPI.COMM_WORLD.rank == 0

@@ -58,6 +58,9 @@ def parse_radii(text: str) -> list[float]:
 
 
 def cmd_stability(args) -> int:
+    from ..fenics_start import import_ufl_ffcx
+
+    import_ufl_ffcx()  # before dolfinx is imported: no pkg_resources (femcell.fenics_start)
     from ..config.validation import SceneError
     from ..stability.api import check_modes, stability
     from ..stability.states import analysis_scene, check_radii

@@ -84,6 +84,9 @@ def cmd_wave(args) -> int:
     sweep = parse_sweep(args.sweep) if args.sweep else None
     import numpy as np
 
+    from ..fenics_start import import_ufl_ffcx
+
+    import_ufl_ffcx()  # before dolfinx is imported: no pkg_resources (femcell.fenics_start)
     from ..studies import travelling as tw
 
     fastest = args.Rdot if sweep is None else float(max(sweep[0], sweep[1], 0.0))
