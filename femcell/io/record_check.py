@@ -27,8 +27,6 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
 __all__ = ["FIELD_FILES", "record_problem"]
 
 #: The slab field files of a run, by the xdmf that indexes each h5.
@@ -72,6 +70,7 @@ def _due(every: int, steps: int, times: list[float]) -> set[float]:
 
 def _profiles(out: Path, every: int, times: list[float]) -> str | None:
     import h5py
+    import numpy as np
 
     path = out / "profiles.h5"
     if not times:

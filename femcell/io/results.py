@@ -18,9 +18,11 @@ import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+if TYPE_CHECKING:  # numpy loads when a file is read
+    import numpy as np
+
 
 __all__ = [
     "RunData",
@@ -73,6 +75,8 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     Args:
         path: The file.
     """
+    import numpy as np
+
     header, rows = complete_rows(Path(path))
     data = np.array(rows, dtype=float).reshape(len(rows), len(header))
     out = {name: data[:, i].copy() for i, name in enumerate(header)}
@@ -87,6 +91,8 @@ def load_checkpoint(out_dir: str | Path) -> dict[str, Any]:
     Args:
         out_dir: The run directory.
     """
+    import numpy as np
+
     with np.load(Path(out_dir) / "checkpoint.npz", allow_pickle=False) as data:
         return {k: (data[k].item() if data[k].ndim == 0 else data[k]) for k in data.files}
 
@@ -161,6 +167,8 @@ class RunData:
     @property
     def two_phase(self) -> bool:
         """Whether the run has a front."""
+        import numpy as np
+
         if self.profiles:
             return "R" in self.profiles
         law = self.scene.get("injection", {}).get("law")
@@ -173,6 +181,8 @@ class RunData:
 
     def profile_at(self, t: float) -> int:
         """Index of the stored profile nearest to time t."""
+        import numpy as np
+
         if self.profiles.get("t", np.empty(0)).size == 0:
             raise ValueError(f"{self.path}: no profiles stored")
         return int(np.argmin(np.abs(self.profiles["t"] - t)))

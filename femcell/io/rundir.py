@@ -33,8 +33,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from femcell.config.scene import Scene
 from femcell.config.toml_io import load_scene, scene_to_toml
 from femcell.config.validation import SceneError
@@ -263,6 +261,8 @@ KEPT_ROWS = {"series.csv": "rows_series", "diagnostics.csv": "rows_diagnostics"}
 def _check_record(out: Path, ck: dict[str, Any], stored: Scene, columns) -> None:
     """Refuse a record the resume could not make whole: what came before the checkpoint must
     be on disk (the profiles, the slab fields), or in the checkpoint (the CSV rows)."""
+    import numpy as np
+
     steps = int(ck.get("steps", -1))
     if steps < 0:
         raise RunDirError(f"{Path(out) / 'checkpoint.npz'}: not a femcell checkpoint (no steps)")

@@ -70,8 +70,10 @@ def test_light_commands_load_no_heavy_module(argv):
     assert found == []
 
 
-def test_bad_input_loads_no_heavy_module():
-    status, found = loaded(["show", "two-phase", "--set", "cell.Rout=-1"])
+@pytest.mark.parametrize("command", ["show", "run"])
+def test_bad_input_loads_no_heavy_module(command, tmp_path):
+    argv = [command, "two-phase", "--set", "cell.Rout=-1"]
+    status, found = loaded([*argv, "--out", str(tmp_path / "run")] if command == "run" else argv)
     assert status == 2
     assert found == []
 
