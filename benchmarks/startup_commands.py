@@ -8,6 +8,7 @@ compiled by a warm-up round). Then, per tree, one ``python -X importtime`` run o
 (self import seconds summed by top-level package) and one cProfile of the fast run, cut into
 start-up (imports, the parser), the build (mesh, slab, compliance: ``Simulation.__init__``
 less its imports) and the steps (Newton solves, the writer's per-step output, the final fields).
+Last, MPI's initialisation alone under the settings of :data:`MPI_VARIANTS`.
 
 Python's bytecode: ``--bytecode cached`` (default) keeps both trees' and the system packages'
 bytecode in a private ``PYTHONPYCACHEPREFIX`` (filled by the warm-up), as an installed
@@ -55,6 +56,27 @@ PROFILE_PARTS = {
     "mesh (create_mesh)": ("femcell/fem/mesh.py", "create_mesh"),
     "compliance": ("femcell/fem/slab.py", "compliance"),
 }
+#: MPI initialisation (``from mpi4py import MPI`` and COMM_WORLD's size in a fresh process):
+#: Open MPI's defaults, what a serial ``femcell run`` sets (femcell.mpi_start), and that with
+#: fewer components still (shared memory and the collective components a singleton never uses).
+MPI_VARIANTS = {
+    "Open MPI defaults": ({}, False),
+    "serial_mpi_defaults() (femcell run)": ({}, True),
+    "+ btl=self": ({"OMPI_MCA_btl": "self"}, True),
+    "+ btl=self, coll=self,basic,libnbc": (
+        {"OMPI_MCA_btl": "self", "OMPI_MCA_coll": "self,basic,libnbc"},
+        True,
+    ),
+}
+_MPI_CODE = """import time
+t = time.perf_counter()
+if {serial}:
+    from femcell.mpi_start import serial_mpi_defaults
+    serial_mpi_defaults()
+from mpi4py import MPI
+MPI.COMM_WORLD.size
+print(time.perf_counter() - t)
+"""
 _IMPORT_LINE = re.compile(r"import time:\s+(\d+) \|\s+(\d+) \|(\s*)(\S+)$")
 
 
@@ -138,6 +160,17 @@ def profile_run(env: dict[str, str], tmp: Path, label: str) -> dict:
     return profile_parts(prof)
 
 
+def mpi_init(repeat: int) -> dict[str, float]:
+    """Median seconds of each of MPI_VARIANTS (this tree's femcell), the variants alternated."""
+    times = {name: [] for name in MPI_VARIANTS}
+    base = {k: v for k, v in tree_env(ROOT).items() if not k.startswith("OMPI_MCA_")}
+    for _ in range(repeat):
+        for name, (extra, serial) in MPI_VARIANTS.items():
+            cmd = [sys.executable, "-c", _MPI_CODE.format(serial=serial)]
+            times[name].append(float(run_checked(cmd, {**base, **extra})["stdout"].split()[-1]))
+    return {name: round(sorted(t)[len(t) // 2], 4) for name, t in times.items()}
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", type=Path, default=None)
@@ -158,6 +191,7 @@ def main(argv=None) -> dict:
         runs = paired(trees, envs, args.repeat, tmp)
         imports = {label: import_rows(envs[label], tmp / f"imp-{label}") for label in trees}
         profiles = {label: profile_run(envs[label], tmp, label) for label in trees}
+        mpi = mpi_init(args.repeat)
     table = []
     for name in COMMANDS:
         row = dict(command=name)
@@ -174,6 +208,7 @@ def main(argv=None) -> dict:
         print("  ".join(f"{k}: {v}" for k, v in row.items()))
     for label, parts in profiles.items():
         print(f"cProfile of the fast run ({label}):", parts)
+    print("MPI initialisation (medians, s):", mpi)
     title = "Start-up: the cheap commands and a fast two-phase run, paired (medians)"
     notes = (
         f"Whole process wall and CPU seconds (getrusage), {args.repeat} rounds, the trees"
@@ -182,7 +217,7 @@ def main(argv=None) -> dict:
     )
     out = result.write(
         args.out, title, table, notes=notes, runs=runs, imports=imports, profiles=profiles,
-        bytecode=args.bytecode,
+        mpi_init_s=mpi, bytecode=args.bytecode,
     )  # fmt: skip
     print(out)
     return dict(table=table, profiles=profiles)
