@@ -4,7 +4,8 @@ Five commands, each a fresh process, the two trees (``--base`` and this one) alt
 ``--repeat`` times (the order flipped every round), medians of wall and CPU seconds:
 ``femcell --help``, ``femcell scenes``, ``femcell show two-phase``, ``python -c "import
 femcell"`` and ``femcell run two-phase --set numerics.preset=fast`` (mesh cached and forms
-compiled by a warm-up round). Then, per tree, one ``python -X importtime`` run of each command
+compiled by a warm-up round), and that run stopped at t = 0.002 (two steps: start-up and
+build). Then, per tree, one ``python -X importtime`` run of each command
 (self import seconds summed by top-level package) and one cProfile of the fast run, cut into
 start-up (imports, the parser), the build (mesh, slab, compliance: ``Simulation.__init__``
 less its imports) and the steps (Newton solves, the writer's per-step output, the final fields).
@@ -35,12 +36,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from meta import NEUTRAL_DIR, ROOT, Result, ratio, timed_run, tree_env  # noqa: E402
 
 FAST_RUN = ("-m", "femcell", "run", "two-phase", "--set", "numerics.preset=fast", "--quiet")
+SHORT_RUN = (*FAST_RUN, "--set", "stopping.t_end=0.002")  # two steps: start-up and build
 COMMANDS = {
     "femcell --help": ("-m", "femcell", "--help"),
     "femcell scenes": ("-m", "femcell", "scenes"),
     "femcell show two-phase": ("-m", "femcell", "show", "two-phase"),
     "import femcell": ("-c", "import femcell"),
     "femcell run two-phase (fast)": FAST_RUN,
+    "femcell run two-phase (fast, t_end 0.002)": SHORT_RUN,
 }
 #: cProfile buckets of the fast run: name -> (file suffix, function) whose cumulative time it is.
 PROFILE_PARTS = {
@@ -81,7 +84,7 @@ _IMPORT_LINE = re.compile(r"import time:\s+(\d+) \|\s+(\d+) \|(\s*)(\S+)$")
 
 
 def command(args: tuple[str, ...], out: Path) -> list[str]:
-    extra = ["--out", str(out)] if args is FAST_RUN else []
+    extra = ["--out", str(out)] if args in (FAST_RUN, SHORT_RUN) else []
     return [sys.executable, *args, *extra]
 
 
