@@ -1,6 +1,6 @@
 """Start-up of the cheap commands and of a fast run, paired with the code before (issue 24).
 
-Five commands, each a fresh process, the two trees (``--base`` and this one) alternated
+Six commands, each a fresh process, the two trees (``--base`` and this one) alternated
 ``--repeat`` times (the order flipped every round), medians of wall and CPU seconds:
 ``femcell --help``, ``femcell scenes``, ``femcell show two-phase``, ``python -c "import
 femcell"`` and ``femcell run two-phase --set numerics.preset=fast`` (mesh cached and forms
@@ -84,7 +84,8 @@ _IMPORT_LINE = re.compile(r"import time:\s+(\d+) \|\s+(\d+) \|(\s*)(\S+)$")
 
 
 def command(args: tuple[str, ...], out: Path) -> list[str]:
-    extra = ["--out", str(out)] if args in (FAST_RUN, SHORT_RUN) else []
+    runs = {FAST_RUN: "fast", SHORT_RUN: "short"}
+    extra = ["--out", str(out / runs[args])] if args in runs else []
     return [sys.executable, *args, *extra]
 
 
