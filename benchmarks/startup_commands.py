@@ -5,8 +5,8 @@ Six commands, each a fresh process, the two trees (``--base`` and this one) alte
 ``femcell --help``, ``femcell scenes``, ``femcell show two-phase``, ``python -c "import
 femcell"`` and ``femcell run two-phase --set numerics.preset=fast`` (mesh cached and forms
 compiled by a warm-up round), and that run stopped at t = 0.002 (two steps: start-up and
-build). Then, per tree, one ``python -X importtime`` run of each command
-(self import seconds summed by top-level package) and one cProfile of the fast run, cut into
+build). Then ``--repeat`` rounds of ``python -X importtime`` runs of each command (self
+import seconds summed by top-level package, medians) and one cProfile of the fast run, cut into
 start-up (imports, the parser), the build (mesh, slab, compliance: ``Simulation.__init__``
 less its imports) and the steps (Newton solves, the writer's per-step output, the final fields).
 Last, MPI's initialisation alone under the settings of :data:`MPI_VARIANTS`.
@@ -153,6 +153,23 @@ def import_rows(env: dict[str, str], out: Path) -> dict[str, dict[str, float]]:
     return rows
 
 
+def median_imports(trees: dict[str, Path], envs: dict, repeat: int, tmp: Path) -> dict:
+    """{tree: {command: median self import seconds by package}} over ``repeat`` rounds of
+    :func:`import_rows`, the trees alternated."""
+    rounds = {label: [] for label in trees}
+    for k in range(repeat):
+        for label in trees if k % 2 == 0 else list(trees)[::-1]:
+            rounds[label].append(import_rows(envs[label], tmp / f"imp-{label}-{k}"))
+    medians = {}
+    for label, rows in rounds.items():
+        medians[label] = {}
+        for name in COMMANDS:
+            keys = dict.fromkeys(key for row in rows for key in row[name])
+            values = {key: sorted(row[name].get(key, 0.0) for row in rows) for key in keys}
+            medians[label][name] = {key: v[len(v) // 2] for key, v in values.items()}
+    return medians
+
+
 def profile_run(env: dict[str, str], tmp: Path, label: str) -> dict:
     """PROFILE_PARTS of one cProfile'd fast run."""
     prof = tmp / f"{label}.prof"
@@ -193,7 +210,7 @@ def main(argv=None) -> dict:
             for arg in COMMANDS.values():
                 run_checked(command(arg, tmp / f"warm-{label}"), envs[label])
         runs = paired(trees, envs, args.repeat, tmp)
-        imports = {label: import_rows(envs[label], tmp / f"imp-{label}") for label in trees}
+        imports = median_imports(trees, envs, args.repeat, tmp)
         profiles = {label: profile_run(envs[label], tmp, label) for label in trees}
         mpi = mpi_init(args.repeat)
     table = []
@@ -217,7 +234,7 @@ def main(argv=None) -> dict:
     notes = (
         f"Whole process wall and CPU seconds (getrusage), {args.repeat} rounds, the trees"
         f" alternated; bytecode {args.bytecode}; imports s: self import seconds summed"
-        " (python -X importtime, one run); ratio: now / before (below 1 is faster)."
+        " (python -X importtime, median of the rounds); ratio: now / before (below 1 is faster)."
     )
     out = result.write(
         args.out, title, table, notes=notes, runs=runs, imports=imports, profiles=profiles,
