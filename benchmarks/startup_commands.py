@@ -166,7 +166,9 @@ def median_imports(trees: dict[str, Path], envs: dict, repeat: int, tmp: Path) -
         for name in COMMANDS:
             keys = dict.fromkeys(key for row in rows for key in row[name])
             values = {key: sorted(row[name].get(key, 0.0) for row in rows) for key in keys}
-            medians[label][name] = {key: v[len(v) // 2] for key, v in values.items()}
+            medians[label][name] = {  # a package in the largest of some rounds only: dropped
+                key: v[len(v) // 2] for key, v in values.items() if v[len(v) // 2]
+            }
     return medians
 
 
