@@ -18,10 +18,11 @@ import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import h5py
-import numpy as np
+if TYPE_CHECKING:  # numpy loads when a file is read
+    import numpy as np
+
 
 __all__ = [
     "RunData",
@@ -74,6 +75,8 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     Args:
         path: The file.
     """
+    import numpy as np
+
     header, rows = complete_rows(Path(path))
     data = np.array(rows, dtype=float).reshape(len(rows), len(header))
     out = {name: data[:, i].copy() for i, name in enumerate(header)}
@@ -88,6 +91,8 @@ def load_checkpoint(out_dir: str | Path) -> dict[str, Any]:
     Args:
         out_dir: The run directory.
     """
+    import numpy as np
+
     with np.load(Path(out_dir) / "checkpoint.npz", allow_pickle=False) as data:
         return {k: (data[k].item() if data[k].ndim == 0 else data[k]) for k in data.files}
 
@@ -119,6 +124,8 @@ def load_profiles(out_dir: str | Path) -> tuple[dict[str, np.ndarray], dict[str,
 
 
 def _read_profiles(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    import h5py
+
     try:  # neither take nor wait for the lock of a writer that is still running
         f = h5py.File(path, "r", locking=False)
     except TypeError:  # h5py < 3.5
@@ -160,6 +167,8 @@ class RunData:
     @property
     def two_phase(self) -> bool:
         """Whether the run has a front."""
+        import numpy as np
+
         if self.profiles:
             return "R" in self.profiles
         law = self.scene.get("injection", {}).get("law")
@@ -172,6 +181,8 @@ class RunData:
 
     def profile_at(self, t: float) -> int:
         """Index of the stored profile nearest to time t."""
+        import numpy as np
+
         if self.profiles.get("t", np.empty(0)).size == 0:
             raise ValueError(f"{self.path}: no profiles stored")
         return int(np.argmin(np.abs(self.profiles["t"] - t)))
