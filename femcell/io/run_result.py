@@ -136,9 +136,14 @@ class RunResult:
 
         Raises:
             FileNotFoundError: The run directory holds no field series (yet).
-            ValueError: An in-memory run that kept none (not finished, or an MPI rank other
-                than 0: the fields are gathered there).
+            ValueError: A rigid cell's run (``cell.rigid``: no slab, so no fields), or an
+                in-memory run that kept none (not finished, or an MPI rank other than 0: the
+                fields are gathered there).
         """
+        if self.scene is not None and self.scene.cell.rigid:
+            raise ValueError(
+                f"{self._label()}: a rigid cell (cell.rigid = true) has no slab fields"
+            )
         if self.run_dir is not None:
             source = self.run_dir / "fields.xdmf"
             if not source.is_file():

@@ -155,3 +155,16 @@ def test_reading_results_needs_no_mpi_or_dolfinx():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False", "False"]
+
+
+@pytest.mark.parametrize("on_disk", [False, True])
+def test_a_rigid_cells_run_says_it_has_no_slab_fields(tmp_path, on_disk):
+    """Used to: "an in-memory run keeps only its final slab fields" (and, from its run
+    directory, "fields.xdmf is missing (the run wrote no fields yet)") for a run with no slab."""
+    scene = load_scene("two-phase", ["cell.rigid=true", "stopping.t_end=0.05"])
+    result = femcell.run(scene, tmp_path / "run" if on_disk else None, progress=False)
+    if on_disk:
+        result = femcell.load(tmp_path / "run")
+    assert result.outcome == "t_end"
+    with pytest.raises(ValueError, match=r"a rigid cell \(cell.rigid = true\) has no slab fields"):
+        result.fields()
