@@ -20,13 +20,15 @@ _SI_NUMBERS = ("Rout", "Q0", "Gamma", "C", "H", "p_a", "V0", "Rinit", "t_end")
 
 
 def compressibility_number(scene: Scene) -> float | None:
-    """C = 4 Q0 V0 / (Rout^2 p_a) of a compressible scene (None otherwise): the relative gas
-    compression per unit bubble pressure over the time Rout^2 / (2 Q0) the bubble takes to fill
-    the cell, measuring how far the injected flux departs from Q0."""
+    """C = 4 Q0 V0 / (Rout^2 p_a) = 2 Q0 V0 / (V_cell p_a) of a compressible scene (None
+    otherwise): the relative gas compression per unit bubble pressure over the time the bubble
+    takes to fill the cell, measuring how far the injected flux departs from Q0. The second
+    form is computed, so a planar cell (V_cell = Rout^2) means the same; see
+    :mod:`femcell.physics.compressibility`."""
     if not scene.compressible:
         return None
     i = scene.injection
-    return 4 * i.Q0 * scene.V0 / (scene.cell.Rout**2 * i.p_a)
+    return 2.0 * i.Q0 * scene.V0 / (scene.cell_volume * i.p_a)
 
 
 def si_numbers(scene: Scene) -> dict[str, float | None]:

@@ -16,26 +16,7 @@ Pure Python, no numpy or dolfinx, so ``femcell show`` can call it instantly.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from femcell.config.scene import Scene
+# One formula, with the scene's other derived numbers (``femcell show`` prints it from there).
+from ..config.derived import compressibility_number
 
 __all__ = ["compressibility_number"]
-
-
-def compressibility_number(scene: Scene) -> float | None:
-    """The compressibility number C = 4 Q0 V0 / (Rout^2 p_a) of a scene.
-
-    Args:
-        scene: A validated scene; V0 is the resolved one (:attr:`Scene.V0`: the cell volume for
-            the syringe, the initial bubble volume for the bottle, unless given).
-
-    Returns:
-        C for the syringe and bottle laws; None for the incompressible laws and single phase
-        (they are the limit p_a -> infinity, C = 0, but have no gas reservoir to speak of).
-    """
-    if not scene.compressible:
-        return None
-    inj = scene.injection
-    return 2.0 * inj.Q0 * scene.V0 / (scene.cell_volume * inj.p_a)
