@@ -42,6 +42,7 @@ from ..fem.mesh import AXIS, RIM, TOP
 from ..fem.slab import Slab
 from ..fem.strip import StripParams, create_strip
 from .front import film_factor, pressure_factor
+from .frozen_lu import FrozenLU
 from .singular import SingularForcing, cutoff_radius, surface_shape
 
 __all__ = ["StripOperator", "TravellingWave", "WaveSolution", "WaveSolveError"]
@@ -146,10 +147,15 @@ class StripOperator:
             return np.vstack([0.5 * (1 - X[1] ** 2) * X[0] / L, np.zeros(X.shape[1])])
 
         self.w_q = slab.trace(slab.solve(slab.dirichlet_rhs(far_field)))
+        self._G_liquid = np.ascontiguousarray(G[k:])
 
     def deflection(self, p_plus: np.ndarray, q: float) -> np.ndarray:
         """w at every bottom node for liquid pressures p_plus (x >= 0) and far-field flux q."""
         return self.G @ p_plus + q * self.w_q
+
+    def liquid_deflection(self, p_plus: np.ndarray, q: float) -> np.ndarray:
+        """:meth:`deflection` at the liquid nodes x >= 0 only."""
+        return self._G_liquid @ p_plus + q * self.w_q[self.k :]
 
 
 class TravellingWave:
@@ -190,7 +196,7 @@ class TravellingWave:
 
     def residual(self, X: np.ndarray) -> np.ndarray:
         p, q = X[:-1], X[-1]
-        w_l = self.op.deflection(p, q)[self.op.k :]
+        w_l = self.op.liquid_deflection(p, q)
         f1, f2 = self._front_factors()
         phi, _, _ = self._phi(w_l, q)
         F = np.empty(self.n)
@@ -212,7 +218,7 @@ class TravellingWave:
         p, q = X[:-1], X[-1]
         k, n = self.op.k, self.n
         Gl, wq = self.op.G[k:], self.op.w_q[k:]
-        w_l = self.op.deflection(p, q)[k:]
+        w_l = self.op.liquid_deflection(p, q)
         f1, f2 = self._front_factors()
         _, dphi_dw, dphi_dq = self._phi(w_l, q)
         dphi = np.hstack([dphi_dw[:, None] * Gl, (dphi_dq + dphi_dw * wq)[:, None]])
@@ -235,23 +241,44 @@ class TravellingWave:
         J[-1, -1] = 1.0 + self.Rdot * f1 * wq[0]
         return J
 
+    def linearise(self, X: np.ndarray) -> None:
+        """Keep what :meth:`jacobian_action` needs at X (the SNES Jacobian callback)."""
+        self._X_lin = np.array(X, copy=True)
+        p, q = X[:-1], X[-1]
+        w_l = self.op.liquid_deflection(p, q)
+        f1, f2 = self._front_factors()
+        _, dphi_dw, dphi_dq = self._phi(w_l, q)
+        front = -2 * self.Gamma * (1 + f2) / (1 + w_l[0]) ** 2
+        self._lin = (dphi_dw, dphi_dq, front, self.Rdot * f1)
+
+    def jacobian_action(self, v: np.ndarray) -> np.ndarray:
+        """J v at the point of the last :meth:`linearise` (= ``jacobian(X) @ v``, in n^2)."""
+        dphi_dw, dphi_dq, front, kinematic = self._lin
+        v_p, v_q = v[:-1], v[-1]
+        dw = self.op.liquid_deflection(v_p, v_q)
+        out = np.empty(self.n)
+        out[0] = v_p[0] + front * dw[0]
+        out[1:-1] = self._collocation(v_p, dphi_dw * dw + dphi_dq * v_q)
+        out[-1] = v_q + kinematic * dw[0]
+        return out
+
     # -- SNES ---------------------------------------------------------------------------------
     def _make_snes(self, rtol, atol, max_it, prefix) -> None:
         comm = MPI.COMM_SELF  # the dense problem is small and replicated
         self._X = PETSc.Vec().createSeq(self.n, comm=comm)
         self._F = self._X.duplicate()
-        self._J = PETSc.Mat().createDense((self.n, self.n), comm=comm)
-        self._J.setUp()
+        self.linear = FrozenLU(
+            self.n, self.jacobian_action, lambda: self.jacobian(self._X_lin), comm=comm
+        )
         snes = PETSc.SNES().create(comm)
         snes.setOptionsPrefix(prefix)
         snes.setFunction(self._snes_residual, self._F)
-        snes.setJacobian(self._snes_jacobian, self._J)
+        snes.setJacobian(self._snes_jacobian, self.linear.operator)
         snes.setTolerances(rtol=rtol, atol=atol, max_it=max_it)
         opts = PETSc.Options()
-        defaults = {"snes_linesearch_type": "basic", "ksp_type": "preonly", "pc_type": "lu"}
-        for key, value in defaults.items():
-            if not opts.hasName(prefix + key):
-                opts[prefix + key] = value
+        if not opts.hasName(prefix + "snes_linesearch_type"):
+            opts[prefix + "snes_linesearch_type"] = "basic"
+        self.linear.configure(snes.getKSP(), prefix)
         snes.setLineSearchPreCheck(self._precheck)
         snes.setFromOptions()
         self.snes = snes
@@ -260,8 +287,10 @@ class TravellingWave:
         F.getArray()[:] = self.residual(X.getArray(readonly=True))
 
     def _snes_jacobian(self, snes, X, J, P):
-        P.getDenseArray()[:] = self.jacobian(X.getArray(readonly=True))
-        P.assemble()
+        self.linearise(X.getArray(readonly=True))
+        self.linear.linearise()
+        if snes.getIterationNumber() == 0:
+            self._factored_at_start = self.linear.fresh
 
     def _precheck(self, X, Y):
         """Shorten a Newton step (X - Y) so that no gap drops below 30 % of its current value."""
@@ -290,8 +319,16 @@ class TravellingWave:
             X[-1] = self.Rdot
         else:
             X[:] = guess
+        start, self._factored_at_start = X.copy(), False
         self.snes.solve(None, self._X)
         reason = self.snes.getConvergedReason()
+        if reason <= 0 and not self._factored_at_start:
+            # the frozen factors came from another iterate: retry with fresh ones, so that
+            # only the Newton method itself (not a stale preconditioner) decides a failure
+            self.linear.refresh()
+            self._X.getArray()[:] = start
+            self.snes.solve(None, self._X)
+            reason = self.snes.getConvergedReason()
         X = self._X.getArray(readonly=True).copy()
         b = 1 + self.op.deflection(X[:-1], X[-1])
         # a relative test passes spuriously when the first residual is huge (a guess with a
