@@ -35,10 +35,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 from mpi4py import MPI
 from petsc4py import PETSc
 
 from ..fem.mesh import AXIS, RIM, TOP
+from ..fem.schur import schur_available, schur_compliance
 from ..fem.slab import Slab
 from ..fem.strip import StripParams, create_strip
 from .front import film_factor, pressure_factor
@@ -129,13 +131,15 @@ class StripOperator:
 
     def _assemble_maps(self, rho_max: float, line) -> None:
         slab, k, L = self.slab, self.k, self.params.length
-        C = slab.compliance()
+        # one factorisation with a Schur complement (one rank), else the column sweep
+        C = schur_compliance(slab) if schur_available(slab.comm.size) else slab.compliance()
         # E: liquid pressures -> continuous nodal load (p(0+) over the gas side)
         n_plus = self.num_nodes - k
-        E = np.zeros((self.num_nodes, n_plus))
+        E = sp.lil_matrix((self.num_nodes, n_plus))
         E[:k, 0] = 1.0
-        E[k:, :] = np.eye(n_plus)
-        G = C @ (line.mass_matrix @ E)
+        E[k:, :] = sp.identity(n_plus)
+        load = (line.mass_matrix @ E.tocsr()).tocsr()  # sparse: G = C load costs N nnz
+        G = np.ascontiguousarray((load.T @ C.T).T)
         forcing = SingularForcing(slab.W, slab.facet_tags, slab.bcs, True, L, rho_max)
         b_step, _ = forcing.vectors(self.params.L_minus)
         rho_c, _ = cutoff_radius(self.params.L_minus, L, rho_max)
