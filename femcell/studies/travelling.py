@@ -189,15 +189,40 @@ def wave_solver(params: StripParams) -> TravellingWave:
     return _SOLVERS[params]
 
 
-def _advance(solver, start, target, Gamma, C, guess, min_step=1e-3):
-    """Continue from the solution at ``start`` to ``target``, halving failed steps."""
+class _Path:
+    """The last two converged (Rdot, X) of a continuation: the secant predictor's points."""
+
+    def __init__(self, Rdot: float, X: np.ndarray):
+        self.points = [(float(Rdot), X)]
+
+    def add(self, Rdot: float, X: np.ndarray) -> None:
+        self.points = [*self.points[-1:], (float(Rdot), X)]
+
+    def guess(self, Rdot: float) -> np.ndarray:
+        """The guess at Rdot: the secant through the last two points (the last point alone
+        at the first step, or when Rdot lies behind it): Newton starts an O(step^2) error away
+        instead of O(step), which saves about an iteration a speed."""
+        (R1, X1) = self.points[-1]
+        if len(self.points) < 2:
+            return X1
+        R0, X0 = self.points[0]
+        if (Rdot - R1) * (R1 - R0) <= 0:
+            return X1
+        return X1 + (Rdot - R1) / (R1 - R0) * (X1 - X0)
+
+
+def _advance(solver, start, target, Gamma, C, guess, min_step=1e-3, path=None):
+    """Continue from the solution at ``start`` to ``target``, halving failed steps; ``path``
+    (a :class:`_Path` ending at ``start``) gives secant guesses and is extended."""
     Rdot, X, last = start, guess, None
+    path = path or _Path(start, guess)
     step = target - start
     while Rdot != target:
         nxt = target if abs(target - Rdot) <= abs(step) else Rdot + step
         try:
-            last, X = solver.solve(nxt, Gamma, C, guess=X)
+            last, X = solver.solve(nxt, Gamma, C, guess=path.guess(nxt))
             Rdot = nxt
+            path.add(Rdot, X)
             step *= 1.5
         except WaveSolveError:
             step *= 0.5
@@ -313,10 +338,10 @@ def wave_branch(
     report(static)
     found = {0.0: static}
     for side in (Rdots[Rdots > 0], Rdots[Rdots < 0][::-1]):
-        Rdot, X = 0.0, X0
+        Rdot, X, path = 0.0, X0, _Path(0.0, X0)
         for target in side:
             try:
-                sol, X = _advance(solver, Rdot, float(target), Gamma, C, X)
+                sol, X = _advance(solver, Rdot, float(target), Gamma, C, X, path=path)
             except WaveSolveError:
                 if target < 0:
                     b_min = found[Rdot].b_min
