@@ -50,7 +50,7 @@ class FrozenLU:
         action: Callable[[np.ndarray], np.ndarray],
         dense: Callable[[], np.ndarray],
         max_its: int = 12,
-        rtol: float = 1e-10,
+        rtol: float = 1e-6,
         comm=PETSc.COMM_SELF,
     ):
         self.n, self._dense, self.max_its, self.rtol = n, dense, max_its, rtol

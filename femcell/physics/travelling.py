@@ -184,6 +184,7 @@ class TravellingWave:
         self.op, self.accept = operator, accept
         self.n = operator.num_nodes - operator.k + 1
         self._x_liquid = operator.x[operator.k :]
+        self._last_deflection = None
         self._make_snes(rtol, atol, max_it, options_prefix)
         self.Rdot = self.Gamma = self.C = 0.0
 
@@ -198,9 +199,20 @@ class TravellingWave:
         phi = (q + self.Rdot * w_l) / b**3
         return phi, self.Rdot / b**3 - 3 * phi / b, 1.0 / b**3
 
+    def _deflection_at(self, X: np.ndarray) -> np.ndarray:
+        """w at every bottom node for the unknowns X, kept for the last X: the SNES asks for
+        it at one iterate three times (residual, Jacobian, step check)."""
+        last = self._last_deflection
+        if last is None or not np.array_equal(last[0], X):
+            last = self._last_deflection = (
+                np.array(X, copy=True),
+                self.op.deflection(X[:-1], X[-1]),
+            )
+        return last[1]
+
     def residual(self, X: np.ndarray) -> np.ndarray:
         p, q = X[:-1], X[-1]
-        w_l = self.op.liquid_deflection(p, q)
+        w_l = self._deflection_at(X)[self.op.k :]
         f1, f2 = self._front_factors()
         phi, _, _ = self._phi(w_l, q)
         F = np.empty(self.n)
@@ -248,8 +260,7 @@ class TravellingWave:
     def linearise(self, X: np.ndarray) -> None:
         """Keep what :meth:`jacobian_action` needs at X (the SNES Jacobian callback)."""
         self._X_lin = np.array(X, copy=True)
-        p, q = X[:-1], X[-1]
-        w_l = self.op.liquid_deflection(p, q)
+        q, w_l = X[-1], self._deflection_at(X)[self.op.k :]
         f1, f2 = self._front_factors()
         _, dphi_dw, dphi_dq = self._phi(w_l, q)
         front = -2 * self.Gamma * (1 + f2) / (1 + w_l[0]) ** 2
@@ -299,7 +310,7 @@ class TravellingWave:
     def _precheck(self, X, Y):
         """Shorten a Newton step (X - Y) so that no gap drops below 30 % of its current value."""
         x, y = X.getArray(readonly=True), Y.getArray(readonly=True)
-        b = 1.0 + self.op.deflection(x[:-1], x[-1])
+        b = 1.0 + self._deflection_at(x)
         dw = self.op.deflection(y[:-1], y[-1])
         closing = dw > 0.7 * b
         if not closing.any():
