@@ -3,7 +3,9 @@
 The compliance C = T A^-1 T^T is the block of A^-1 on the bottom u_z dofs B. Block
 elimination gives [A^-1]_BB = S^-1 with S = A_BB - A_BI A_II^-1 A_IB the Schur complement of
 the rest I, which MUMPS forms densely while it factors A_II (ICNTL(19)): one factorisation and
-a dense inverse of size N instead of N back-substitutions (:mod:`femcell.fem.compliance`).
+a dense (Cholesky) inverse of size N instead of N back-substitutions
+(:mod:`femcell.fem.compliance`; on the default front-table strip, N = 2375 and 5e4 dofs, 3.6 s
+against 16 s, the same compliance to 3e-14).
 
 With u_z given on the bottom and u clamped elsewhere (the travelling-wave strip), the normal
 displacement is prescribed on the whole boundary and the incompressible A_II is singular (the
@@ -24,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.lapack
 from petsc4py import PETSc
 
 __all__ = ["schur_available", "schur_complement", "schur_compliance"]
@@ -119,8 +122,24 @@ def schur_compliance(slab) -> np.ndarray:
     nodes = np.flatnonzero(active)
     pressure = int(slab.W.sub(1).collapse()[1][0])  # one p_s dof: A_II regular
     S = schur_complement(slab.A, np.append(slab.bottom_index[nodes], pressure))
-    # S is symmetric indefinite (the pressure dof's diagonal is zero): a general inverse
-    inverse = scipy.linalg.inv(S, overwrite_a=True, check_finite=False)
     C = np.zeros((N, N))
-    C[np.ix_(nodes, nodes)] = inverse[:-1, :-1]
+    C[np.ix_(nodes, nodes)] = _leading_block_of_inverse(S)
     return C
+
+
+def _leading_block_of_inverse(S: np.ndarray) -> np.ndarray:
+    """The leading (n - 1) block of S^-1 for a symmetric S = [[P, s], [s^T, sigma]].
+
+    S is indefinite (with the pressure dof: sigma = 0 for the incompressible slab), but P, the
+    stiffness with one pressure constraint fewer, is positive definite, so the block is
+    P^-1 + u u^T / (sigma - s^T u) with u = P^-1 s: a Cholesky inverse, half the work of a
+    general one. If P is not numerically positive definite, the general inverse."""
+    P, s, sigma = S[:-1, :-1], S[:-1, -1], S[-1, -1]
+    factor, info = scipy.linalg.lapack.dpotrf(P, lower=1, clean=0)
+    if info == 0:
+        inverse, info = scipy.linalg.lapack.dpotri(factor, lower=1, overwrite_c=1)
+    if info != 0:
+        return scipy.linalg.inv(S, check_finite=False)[:-1, :-1]
+    inverse = np.tril(inverse) + np.tril(inverse, -1).T  # potri fills one triangle
+    u = inverse @ s
+    return inverse + np.outer(u, u) / (sigma - s @ u)
