@@ -10,6 +10,7 @@ largest relative and absolute differences of Rdot, q, dp, b_min). Writes
 ``benchmarks/results/front_table_build.json``.
 
     python benchmarks/front_table_build.py --base /tmp/femcell-main [--repeat 1] [--threads 1]
+    python benchmarks/front_table_build.py --base . --base-threads 1 --threads 2 --out X.json
 """
 
 from __future__ import annotations
@@ -69,15 +70,20 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--base", type=Path, required=True, help="the tree before the change")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--threads", default="1", help="BLAS threads of each build (2: both cores)")
+    ap.add_argument(
+        "--base-threads", default=None, help="BLAS threads of the baseline's builds (--threads)"
+    )
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
+    args.base = args.base.resolve()  # the builds start in a neutral directory
     result = Result("front_table_build", {"before": args.base, "after": ROOT}, argv)
     runs = {"before": [], "after": []}
     with tempfile.TemporaryDirectory() as tmp:
         tables = {label: Path(tmp) / f"{label}.npz" for label in runs}
+        threads = {"before": args.base_threads or args.threads, "after": args.threads}
         for _ in range(args.repeat):
             for label, tree in (("before", args.base), ("after", ROOT)):
-                runs[label].append(build_once(tree, tables[label], args.threads))
+                runs[label].append(build_once(tree, tables[label], threads[label]))
                 print(label, runs[label][-1], flush=True)
         diffs = differences(tables["before"], tables["after"])
     walls = {label: [r["wall_s"] for r in rs] for label, rs in runs.items()}
@@ -95,7 +101,7 @@ def main(argv: list[str] | None = None) -> None:
         "Front table (two-phase-st: Gamma 1, C 0.1/12), first build, paired",
         rows,
         notes=f"after/before wall ratio {ratio(walls['before'], walls['after'])};"
-        f" BLAS threads {args.threads}; loaded shared machine (see load)",
+        f" BLAS threads {threads}; loaded shared machine (see load)",
         runs=runs,
         wall_ratio=ratio(walls["before"], walls["after"]),
         table_differences=diffs,

@@ -121,11 +121,16 @@ def front_build_estimate(speeds: int, cache_dir=CACHE_DIR) -> float | None:
     return speeds * float(np.median(rates)) if rates else None
 
 
+def _duration(seconds: float) -> str:
+    """Seconds under two minutes, else minutes (a build takes seconds to minutes)."""
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.1f} min"
+
+
 def _estimate_text(seconds: float | None) -> str:
     """The notice's estimate: measured on earlier builds, or to be measured as it goes."""
     if seconds is None:
         return "time left measured as the speeds are solved"
-    return f"about {seconds / 60:.1f} min (measured on earlier builds)"
+    return f"about {_duration(seconds)} (measured on earlier builds)"
 
 
 def _say(quiet: bool, text: str) -> None:
@@ -144,7 +149,7 @@ class _SpeedProgress(ProgressBar):
         elapsed = time.perf_counter() - self._t0
         left = elapsed / max(self.done, 1) * (self.t_end - self.done)
         shown = {"speeds": f"{self.done}/{self.t_end:.0f}", "Rdot": f"{R:.4g}"}
-        return {**shown, "b_min": f"{b_min:.4f}", "left": f"{left / 60:.1f} min"}
+        return {**shown, "b_min": f"{b_min:.4f}", "left": _duration(left)}
 
     def solved(self, solution) -> None:
         self.done += 1
@@ -152,8 +157,8 @@ class _SpeedProgress(ProgressBar):
 
     def close(self, outcome: str | None = None) -> None:
         if self.enabled and not self.terminal and self.t_end > 0:  # a log's last line
-            minutes = (time.perf_counter() - self._t0) / 60
-            print(f"  {self.done} speeds solved in {minutes:.1f} min", file=self.stream)
+            took = _duration(time.perf_counter() - self._t0)
+            print(f"  {self.done} speeds solved in {took}", file=self.stream)
             self.t_end = 0.0  # once
         super().close(outcome)
 
@@ -170,7 +175,9 @@ def front_table(
 ) -> FrontTable:
     """The travelling-wave tables at (Gamma, C), built once (one strip) and cached.
 
-    Building takes minutes: unless ``quiet`` a one-line notice with the estimate (from the
+    Building takes seconds to a minute (one strip: its compliance from one factorisation, the
+    speeds continued on it with frozen-LU Newton–Krylov, :mod:`femcell.physics.frozen_lu`):
+    unless ``quiet`` a one-line notice with the estimate (from the
     tables built before, :func:`front_build_estimate`) and the cache file, then a progress bar
     over the speeds with the time left from the speeds solved so far, go to stderr. A cached
     table is read silently.
