@@ -160,8 +160,8 @@ def run_reduced(
 ) -> dict:
     """``femcell run SCENE --model reduced``: series.csv and summary.json into ``out_dir``.
 
-    The tables not given are read from the cache or built (minutes; a notice and a progress
-    bar on stderr unless ``quiet``)."""
+    The tables not given are read from the cache or built (the front table in seconds, the
+    bulge table in minutes; a notice and a progress bar on stderr unless ``quiet``)."""
     if scene.cell.nu != 0.5:
         # a compressible slab deflects under the far-field pressure ramp itself (w = p / (lambda
         # + 2)), so there is no translation-invariant front for the travelling-wave tables

@@ -5,7 +5,8 @@ travelling-wave branch at (Gamma, C); ``BulgeTable``: dp_bulge and the bulge's b
 the flux per unit width Q / Rout, from quasi-steady solutions of a long planar cell (front far
 from the rim, no surface tension), read off the pressure in the flat middle of the cell where
 p = (Q / Rout)(Rout - r) + dp_bulge. Both are interpolated with monotone cubic (PCHIP)
-splines (:mod:`.reduced_spline`) and cached on disk as .npz under ``cache/`` (git-ignored),
+splines (:mod:`.reduced_spline`) and cached on disk as .npz in the user's cache for tables
+(``$FEMCELL_CACHE_DIR/tables``, else ``~/.cache/femcell/tables``: :mod:`femcell.config.cache`),
 keyed by their parameters. The model that uses them is :mod:`femcell.studies.reduced`.
 """
 
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config.cache import user_cache_dir
 from ..config.toml_io import load_scene
 from ..io.progress import ProgressBar
 from .reduced_spline import Spline
@@ -33,10 +35,32 @@ __all__ = [
     "front_table",
 ]
 
-CACHE_DIR = Path(__file__).resolve().parents[2] / "cache"
+
+class _UserCache:
+    """The default ``cache_dir``: the user's cache folder for tables, looked up when a table
+    is needed (so a ``FEMCELL_CACHE_DIR`` set after import counts)."""
+
+    def __repr__(self) -> str:
+        return "CACHE_DIR"
+
+    @staticmethod
+    def folder() -> Path:
+        return user_cache_dir("tables")
+
+
+#: The default cache folder of the tables (``user_cache_dir("tables")`` when used).
+CACHE_DIR = _UserCache()
+
+
+def _folder(cache_dir) -> Path | None:
+    """The folder a ``cache_dir`` argument names (None: no cache)."""
+    if isinstance(cache_dir, _UserCache):
+        return cache_dir.folder()
+    return None if cache_dir is None else Path(cache_dir)
 
 
 def _cache_file(kind: str, key: dict, cache_dir) -> Path | None:
+    cache_dir = _folder(cache_dir)
     if cache_dir is None:
         return None
     digest = hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]
@@ -111,8 +135,8 @@ def front_build_estimate(speeds: int, cache_dir=CACHE_DIR) -> float | None:
     speed: the cost per speed hardly depends on the table's refine or range); None when none
     was built there yet (the progress bar's estimate, from the speeds solved so far, then is
     the first one)."""
-    rates = []
-    for path in sorted(Path(cache_dir).glob("front-*.npz")) if cache_dir is not None else []:
+    rates, folder = [], _folder(cache_dir)
+    for path in sorted(folder.glob("front-*.npz")) if folder is not None else []:
         try:
             with np.load(path) as data:
                 rates.append(float(data["build_seconds"]) / max(len(data["Rdot"]), 1))

@@ -251,3 +251,13 @@ def test_cli_bad_input():
     assert main(["wave", "--sweep", "1:2"]) == 2
     assert main(["wave"]) == 2
     assert main(["infer-flux", "/nonexistent/run"]) == 2
+
+
+def test_tables_cache_in_the_user_cache_dir(tmp_path, monkeypatch):
+    """By default the tables live in the user's cache (``$FEMCELL_CACHE_DIR/tables``, looked
+    up when needed), not in the source tree."""
+    monkeypatch.setenv("FEMCELL_CACHE_DIR", str(tmp_path))
+    assert front_build_estimate(10) is None
+    (tmp_path / "tables").mkdir()
+    np.savez(tmp_path / "tables" / "front-a.npz", Rdot=np.arange(4.0), build_seconds=np.array(8.0))
+    assert front_build_estimate(10) == pytest.approx(20.0)
