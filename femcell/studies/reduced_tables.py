@@ -30,6 +30,7 @@ __all__ = [
     "CACHE_DIR",
     "BulgeTable",
     "FrontTable",
+    "bulge_build_estimate",
     "bulge_table",
     "front_build_estimate",
     "front_table",
@@ -145,6 +146,22 @@ def front_build_estimate(speeds: int, cache_dir=CACHE_DIR) -> float | None:
     return speeds * float(np.median(rates)) if rates else None
 
 
+def bulge_build_estimate(h_surface: float, cache_dir=CACHE_DIR) -> float | None:
+    """Wall seconds to build a bulge table at ``h_surface``, from the bulge tables already
+    built in ``cache_dir``: the median of their build seconds, each scaled by
+    (h / h_surface)^2.5 from its own h (the cost grows about like h_surface^-2.5); None when
+    none was built there yet."""
+    times, folder = [], _folder(cache_dir)
+    for path in sorted(folder.glob("bulge-*.npz")) if folder is not None else []:
+        try:
+            with np.load(path) as data:
+                h = float(json.loads(str(data["key"]))["h_surface"])
+                times.append(float(data["build_seconds"]) * (h / h_surface) ** 2.5)
+        except (OSError, KeyError, ValueError, TypeError):
+            continue  # a partial or foreign file: not a measurement
+    return float(np.median(times)) if times else None
+
+
 def _duration(seconds: float) -> str:
     """Seconds under two minutes, else minutes (a build takes seconds to minutes)."""
     return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.1f} min"
@@ -163,20 +180,36 @@ def _say(quiet: bool, text: str) -> None:
 
 
 class _SpeedProgress(ProgressBar):
-    """femcell's progress bar counting solved speeds (instead of time) with its own ETA."""
+    """femcell's progress bar counting solved speeds (instead of time) with its own ETA.
+
+    The time left is the measured time per speed since the first one (the static front,
+    solved once the strip is meshed and factored) times the speeds still to solve: the strip's
+    set-up is paid once, so counting it per speed would overstate the rest many times."""
 
     def __init__(self, total: int, quiet: bool):
         super().__init__(float(total), two_phase=False, quiet=quiet, every_s=30.0)
-        self.done, self._t0 = 0, time.perf_counter()
+        self.done, self._t0, self._t_first = 0, time.perf_counter(), None
+
+    def time_left(self) -> float | None:
+        """Seconds left at the rate measured since the first speed; None before a second."""
+        if self._t_first is None or self.done < 2:
+            return None
+        rate = (time.perf_counter() - self._t_first) / (self.done - 1)
+        return rate * (self.t_end - self.done)
 
     def values(self, t, R, b_min, dt) -> dict[str, str]:
-        elapsed = time.perf_counter() - self._t0
-        left = elapsed / max(self.done, 1) * (self.t_end - self.done)
+        left = self.time_left()
         shown = {"speeds": f"{self.done}/{self.t_end:.0f}", "Rdot": f"{R:.4g}"}
-        return {**shown, "b_min": f"{b_min:.4f}", "left": _duration(left)}
+        return {
+            **shown,
+            "b_min": f"{b_min:.4f}",
+            "left": "measuring" if left is None else _duration(left),
+        }
 
     def solved(self, solution) -> None:
         self.done += 1
+        if self.done == 1:
+            self._t_first = time.perf_counter()
         self.update(float(self.done), solution.Rdot, solution.b_min, 0.0)
 
     def close(self, outcome: str | None = None) -> None:
@@ -275,16 +308,16 @@ def bulge_table(
 ) -> BulgeTable:
     """dp_bulge(Q/Rout) from quasi-steady planar solutions with the front at R (no surface
     tension), read in the flat middle third of the liquid region. Building says so on stderr
-    (unless ``quiet``) with an estimate: ~30 s at h_surface 0.2, ~3 min at 0.1 (measured, loaded
-    machine; the cost grows like h_surface^-2.5)."""
+    (unless ``quiet``) with the estimate of :func:`bulge_build_estimate` (from earlier builds)."""
     key = dict(h_surface=h_surface, Rout=Rout, R=R, b_stop=b_stop)
 
     def notice(path):
-        seconds = 30.0 * (0.2 / h_surface) ** 2.5
+        seconds = bulge_build_estimate(h_surface, cache_dir)
+        estimate = "not measured here yet" if seconds is None else f"about {_duration(seconds)}"
         _say(
             quiet,
-            f"building the rim-bulge table (h_surface = {h_surface:g}): about {seconds:.0f} s,"
-            f" once; cached in {path}",
+            f"building the rim-bulge table (h_surface = {h_surface:g}): {estimate}"
+            f" (measured on earlier builds), once; cached in {path}",
         )
 
     def build():

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import time
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -193,6 +197,10 @@ def test_reduced_run_needs_no_mpi(tmp_path):
 
     code = f"""
 import sys
+import json
+import time
+from types import SimpleNamespace
+
 import numpy as np
 import femcell.cli, femcell.cli.run
 from femcell.config.toml_io import load_scene
@@ -261,3 +269,33 @@ def test_tables_cache_in_the_user_cache_dir(tmp_path, monkeypatch):
     (tmp_path / "tables").mkdir()
     np.savez(tmp_path / "tables" / "front-a.npz", Rdot=np.arange(4.0), build_seconds=np.array(8.0))
     assert front_build_estimate(10) == pytest.approx(20.0)
+
+
+def test_bulge_build_estimate_from_earlier_builds(tmp_path):
+    """The bulge notice's estimate is measured: earlier bulge builds' seconds, scaled from
+    their h_surface like h^-2.5; none before a first build."""
+    from femcell.studies.reduced_tables import bulge_build_estimate
+
+    assert bulge_build_estimate(0.1, tmp_path) is None
+    for name, h, seconds in (("a", 0.1, 6.0), ("b", 0.2, 1.0), ("c", 0.1, 12.0)):
+        key = np.array(json.dumps(dict(h_surface=h, Rout=30.0, R=5.0, b_stop=0.2)))
+        np.savez(tmp_path / f"bulge-{name}.npz", build_seconds=np.array(seconds), key=key)
+    (tmp_path / "bulge-partial.npz").write_bytes(b"not a table")
+    # 6, 1 * 2**2.5 = 5.66, 12: the median 6
+    assert bulge_build_estimate(0.1, tmp_path) == pytest.approx(6.0)
+    assert bulge_build_estimate(0.2, tmp_path) == pytest.approx(6.0 / 2**2.5)
+
+
+def test_speed_progress_time_left_leaves_out_the_strip_set_up():
+    """The bar's time left is the time per speed measured since the first speed (the static
+    front, after the strip is factored) times the speeds left; nothing before a second."""
+    from femcell.studies.reduced_tables import _SpeedProgress
+
+    bar = _SpeedProgress(10, quiet=True)
+    bar.solved(SimpleNamespace(Rdot=0.0, b_min=0.9))
+    assert bar.time_left() is None
+    assert bar.values(1.0, 0.0, 0.9, 0.0)["left"] == "measuring"
+    now = time.perf_counter()
+    bar._t0, bar._t_first, bar.done = now - 100.0, now - 10.0, 3  # 100 s set-up, 5 s a speed
+    assert bar.time_left() == pytest.approx(5.0 * 7, rel=0.05)
+    assert bar.values(3.0, 1.0, 0.9, 0.0)["left"].endswith(" s")  # under two minutes: seconds
