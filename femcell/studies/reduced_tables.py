@@ -313,11 +313,14 @@ def bulge_table(
 
     def notice(path):
         seconds = bulge_build_estimate(h_surface, cache_dir)
-        estimate = "not measured here yet" if seconds is None else f"about {_duration(seconds)}"
+        if seconds is None:
+            estimate = "its time not measured here yet (this build measures it)"
+        else:
+            estimate = f"about {_duration(seconds)} (measured on earlier builds)"
         _say(
             quiet,
-            f"building the rim-bulge table (h_surface = {h_surface:g}): {estimate}"
-            f" (measured on earlier builds), once; cached in {path}",
+            f"building the rim-bulge table (h_surface = {h_surface:g}): {estimate}, once;"
+            f" cached in {path}",
         )
 
     def build():
