@@ -18,12 +18,15 @@ The slab is linear, so its bottom deflection is an affine map of the liquid pres
 
     w = C M E p  -  p(0+) (w_s + g)  +  q w_q,
 
-with C the compliance (N back-substitutions with the factors, once per strip), M the P2 load
+with C the compliance (once per strip: from one MUMPS factorisation with a Schur complement,
+:mod:`femcell.fem.schur`; N back-substitutions on more than one rank), M the P2 load
 mass matrix, E the extension of the liquid pressures by p(0+) over the gas side (the continuous
 part of the load), w_s + g the response to the unit pressure step with the local singular
 solution subtracted (paper appendix; g its surface trace) and w_q the response to the unit
 far-field end motion. The nonlinear problem is then dense and small (the bottom nodes with
-x >= 0, plus q) and is solved with a PETSc SNES whose options pass through the prefix.
+x >= 0, plus q) and is solved with a PETSc SNES whose options pass through the prefix: Newton
+with FGMRES on the exact Jacobian action, preconditioned by the kept LU factors of an earlier
+dense Jacobian (:mod:`femcell.physics.frozen_lu`).
 
 The lubrication equation p' = -(q + Rdot w) / b^3 =: -phi is collocated on the P2 nodes:
 on each element p2 - p0 = -h (phi0 + 4 phi1 + phi2) / 6 (Simpson) and
