@@ -18,12 +18,15 @@ The slab is linear, so its bottom deflection is an affine map of the liquid pres
 
     w = C M E p  -  p(0+) (w_s + g)  +  q w_q,
 
-with C the compliance (N back-substitutions with the factors, once per strip), M the P2 load
+with C the compliance (once per strip: from one MUMPS factorisation with a Schur complement,
+:mod:`femcell.fem.schur`; N back-substitutions on more than one rank), M the P2 load
 mass matrix, E the extension of the liquid pressures by p(0+) over the gas side (the continuous
 part of the load), w_s + g the response to the unit pressure step with the local singular
 solution subtracted (paper appendix; g its surface trace) and w_q the response to the unit
 far-field end motion. The nonlinear problem is then dense and small (the bottom nodes with
-x >= 0, plus q) and is solved with a PETSc SNES whose options pass through the prefix.
+x >= 0, plus q) and is solved with a PETSc SNES whose options pass through the prefix: Newton
+with FGMRES on the exact Jacobian action, preconditioned by the kept LU factors of an earlier
+dense Jacobian (:mod:`femcell.physics.frozen_lu`).
 
 The lubrication equation p' = -(q + Rdot w) / b^3 =: -phi is collocated on the P2 nodes:
 on each element p2 - p0 = -h (phi0 + 4 phi1 + phi2) / 6 (Simpson) and
@@ -35,13 +38,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 from mpi4py import MPI
 from petsc4py import PETSc
 
 from ..fem.mesh import AXIS, RIM, TOP
+from ..fem.schur import schur_available, schur_compliance
 from ..fem.slab import Slab
 from ..fem.strip import StripParams, create_strip
 from .front import film_factor, pressure_factor
+from .frozen_lu import FrozenLU
 from .singular import SingularForcing, cutoff_radius, surface_shape
 
 __all__ = ["StripOperator", "TravellingWave", "WaveSolution", "WaveSolveError"]
@@ -128,13 +134,15 @@ class StripOperator:
 
     def _assemble_maps(self, rho_max: float, line) -> None:
         slab, k, L = self.slab, self.k, self.params.length
-        C = slab.compliance()
+        # one factorisation with a Schur complement (one rank), else the column sweep
+        C = schur_compliance(slab) if schur_available(slab.comm.size) else slab.compliance()
         # E: liquid pressures -> continuous nodal load (p(0+) over the gas side)
         n_plus = self.num_nodes - k
-        E = np.zeros((self.num_nodes, n_plus))
+        E = sp.lil_matrix((self.num_nodes, n_plus))
         E[:k, 0] = 1.0
-        E[k:, :] = np.eye(n_plus)
-        G = C @ (line.mass_matrix @ E)
+        E[k:, :] = sp.identity(n_plus)
+        load = (line.mass_matrix @ E.tocsr()).tocsr()  # sparse: G = C load costs N nnz
+        G = np.ascontiguousarray((load.T @ C.T).T)
         forcing = SingularForcing(slab.W, slab.facet_tags, slab.bcs, True, L, rho_max)
         b_step, _ = forcing.vectors(self.params.L_minus)
         rho_c, _ = cutoff_radius(self.params.L_minus, L, rho_max)
@@ -146,10 +154,15 @@ class StripOperator:
             return np.vstack([0.5 * (1 - X[1] ** 2) * X[0] / L, np.zeros(X.shape[1])])
 
         self.w_q = slab.trace(slab.solve(slab.dirichlet_rhs(far_field)))
+        self._G_liquid = np.ascontiguousarray(G[k:])
 
     def deflection(self, p_plus: np.ndarray, q: float) -> np.ndarray:
         """w at every bottom node for liquid pressures p_plus (x >= 0) and far-field flux q."""
         return self.G @ p_plus + q * self.w_q
+
+    def liquid_deflection(self, p_plus: np.ndarray, q: float) -> np.ndarray:
+        """:meth:`deflection` at the liquid nodes x >= 0 only."""
+        return self._G_liquid @ p_plus + q * self.w_q[self.k :]
 
 
 class TravellingWave:
@@ -174,6 +187,7 @@ class TravellingWave:
         self.op, self.accept = operator, accept
         self.n = operator.num_nodes - operator.k + 1
         self._x_liquid = operator.x[operator.k :]
+        self._last_deflection = None
         self._make_snes(rtol, atol, max_it, options_prefix)
         self.Rdot = self.Gamma = self.C = 0.0
 
@@ -188,9 +202,20 @@ class TravellingWave:
         phi = (q + self.Rdot * w_l) / b**3
         return phi, self.Rdot / b**3 - 3 * phi / b, 1.0 / b**3
 
+    def _deflection_at(self, X: np.ndarray) -> np.ndarray:
+        """w at every bottom node for the unknowns X, kept for the last X: the SNES asks for
+        it at one iterate three times (residual, Jacobian, step check)."""
+        last = self._last_deflection
+        if last is None or not np.array_equal(last[0], X):
+            last = self._last_deflection = (
+                np.array(X, copy=True),
+                self.op.deflection(X[:-1], X[-1]),
+            )
+        return last[1]
+
     def residual(self, X: np.ndarray) -> np.ndarray:
         p, q = X[:-1], X[-1]
-        w_l = self.op.deflection(p, q)[self.op.k :]
+        w_l = self._deflection_at(X)[self.op.k :]
         f1, f2 = self._front_factors()
         phi, _, _ = self._phi(w_l, q)
         F = np.empty(self.n)
@@ -212,7 +237,7 @@ class TravellingWave:
         p, q = X[:-1], X[-1]
         k, n = self.op.k, self.n
         Gl, wq = self.op.G[k:], self.op.w_q[k:]
-        w_l = self.op.deflection(p, q)[k:]
+        w_l = self.op.liquid_deflection(p, q)
         f1, f2 = self._front_factors()
         _, dphi_dw, dphi_dq = self._phi(w_l, q)
         dphi = np.hstack([dphi_dw[:, None] * Gl, (dphi_dq + dphi_dw * wq)[:, None]])
@@ -235,23 +260,43 @@ class TravellingWave:
         J[-1, -1] = 1.0 + self.Rdot * f1 * wq[0]
         return J
 
+    def linearise(self, X: np.ndarray) -> None:
+        """Keep what :meth:`jacobian_action` needs at X (the SNES Jacobian callback)."""
+        self._X_lin = np.array(X, copy=True)
+        q, w_l = X[-1], self._deflection_at(X)[self.op.k :]
+        f1, f2 = self._front_factors()
+        _, dphi_dw, dphi_dq = self._phi(w_l, q)
+        front = -2 * self.Gamma * (1 + f2) / (1 + w_l[0]) ** 2
+        self._lin = (dphi_dw, dphi_dq, front, self.Rdot * f1)
+
+    def jacobian_action(self, v: np.ndarray) -> np.ndarray:
+        """J v at the point of the last :meth:`linearise` (= ``jacobian(X) @ v``, in n^2)."""
+        dphi_dw, dphi_dq, front, kinematic = self._lin
+        v_p, v_q = v[:-1], v[-1]
+        dw = self.op.liquid_deflection(v_p, v_q)
+        out = np.empty(self.n)
+        out[0] = v_p[0] + front * dw[0]
+        out[1:-1] = self._collocation(v_p, dphi_dw * dw + dphi_dq * v_q)
+        out[-1] = v_q + kinematic * dw[0]
+        return out
+
     # -- SNES ---------------------------------------------------------------------------------
     def _make_snes(self, rtol, atol, max_it, prefix) -> None:
         comm = MPI.COMM_SELF  # the dense problem is small and replicated
         self._X = PETSc.Vec().createSeq(self.n, comm=comm)
         self._F = self._X.duplicate()
-        self._J = PETSc.Mat().createDense((self.n, self.n), comm=comm)
-        self._J.setUp()
+        self.linear = FrozenLU(
+            self.n, self.jacobian_action, lambda: self.jacobian(self._X_lin), comm=comm
+        )
         snes = PETSc.SNES().create(comm)
         snes.setOptionsPrefix(prefix)
         snes.setFunction(self._snes_residual, self._F)
-        snes.setJacobian(self._snes_jacobian, self._J)
+        snes.setJacobian(self._snes_jacobian, self.linear.operator)
         snes.setTolerances(rtol=rtol, atol=atol, max_it=max_it)
         opts = PETSc.Options()
-        defaults = {"snes_linesearch_type": "basic", "ksp_type": "preonly", "pc_type": "lu"}
-        for key, value in defaults.items():
-            if not opts.hasName(prefix + key):
-                opts[prefix + key] = value
+        if not opts.hasName(prefix + "snes_linesearch_type"):
+            opts[prefix + "snes_linesearch_type"] = "basic"
+        self.linear.configure(snes.getKSP(), prefix)
         snes.setLineSearchPreCheck(self._precheck)
         snes.setFromOptions()
         self.snes = snes
@@ -260,13 +305,15 @@ class TravellingWave:
         F.getArray()[:] = self.residual(X.getArray(readonly=True))
 
     def _snes_jacobian(self, snes, X, J, P):
-        P.getDenseArray()[:] = self.jacobian(X.getArray(readonly=True))
-        P.assemble()
+        self.linearise(X.getArray(readonly=True))
+        self.linear.linearise()
+        if snes.getIterationNumber() == 0:
+            self._factored_at_start = self.linear.fresh
 
     def _precheck(self, X, Y):
         """Shorten a Newton step (X - Y) so that no gap drops below 30 % of its current value."""
         x, y = X.getArray(readonly=True), Y.getArray(readonly=True)
-        b = 1.0 + self.op.deflection(x[:-1], x[-1])
+        b = 1.0 + self._deflection_at(x)
         dw = self.op.deflection(y[:-1], y[-1])
         closing = dw > 0.7 * b
         if not closing.any():
@@ -290,8 +337,16 @@ class TravellingWave:
             X[-1] = self.Rdot
         else:
             X[:] = guess
+        start, self._factored_at_start = X.copy(), False
         self.snes.solve(None, self._X)
         reason = self.snes.getConvergedReason()
+        if reason <= 0 and not self._factored_at_start:
+            # the frozen factors came from another iterate: retry with fresh ones, so that
+            # only the Newton method itself (not a stale preconditioner) decides a failure
+            self.linear.refresh()
+            self._X.getArray()[:] = start
+            self.snes.solve(None, self._X)
+            reason = self.snes.getConvergedReason()
         X = self._X.getArray(readonly=True).copy()
         b = 1 + self.op.deflection(X[:-1], X[-1])
         # a relative test passes spuriously when the first residual is huge (a guess with a

@@ -5,7 +5,8 @@ travelling-wave branch at (Gamma, C); ``BulgeTable``: dp_bulge and the bulge's b
 the flux per unit width Q / Rout, from quasi-steady solutions of a long planar cell (front far
 from the rim, no surface tension), read off the pressure in the flat middle of the cell where
 p = (Q / Rout)(Rout - r) + dp_bulge. Both are interpolated with monotone cubic (PCHIP)
-splines (:mod:`.reduced_spline`) and cached on disk as .npz under ``cache/`` (git-ignored),
+splines (:mod:`.reduced_spline`) and cached on disk as .npz in the user's cache for tables
+(``$FEMCELL_CACHE_DIR/tables``, else ``~/.cache/femcell/tables``: :mod:`femcell.config.cache`),
 keyed by their parameters. The model that uses them is :mod:`femcell.studies.reduced`.
 """
 
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config.cache import user_cache_dir
 from ..config.toml_io import load_scene
 from ..io.progress import ProgressBar
 from .reduced_spline import Spline
@@ -28,15 +30,38 @@ __all__ = [
     "CACHE_DIR",
     "BulgeTable",
     "FrontTable",
+    "bulge_build_estimate",
     "bulge_table",
     "front_build_estimate",
     "front_table",
 ]
 
-CACHE_DIR = Path(__file__).resolve().parents[2] / "cache"
+
+class _UserCache:
+    """The default ``cache_dir``: the user's cache folder for tables, looked up when a table
+    is needed (so a ``FEMCELL_CACHE_DIR`` set after import counts)."""
+
+    def __repr__(self) -> str:
+        return "CACHE_DIR"
+
+    @staticmethod
+    def folder() -> Path:
+        return user_cache_dir("tables")
+
+
+#: The default cache folder of the tables (``user_cache_dir("tables")`` when used).
+CACHE_DIR = _UserCache()
+
+
+def _folder(cache_dir) -> Path | None:
+    """The folder a ``cache_dir`` argument names (None: no cache)."""
+    if isinstance(cache_dir, _UserCache):
+        return cache_dir.folder()
+    return None if cache_dir is None else Path(cache_dir)
 
 
 def _cache_file(kind: str, key: dict, cache_dir) -> Path | None:
+    cache_dir = _folder(cache_dir)
     if cache_dir is None:
         return None
     digest = hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]
@@ -111,8 +136,8 @@ def front_build_estimate(speeds: int, cache_dir=CACHE_DIR) -> float | None:
     speed: the cost per speed hardly depends on the table's refine or range); None when none
     was built there yet (the progress bar's estimate, from the speeds solved so far, then is
     the first one)."""
-    rates = []
-    for path in sorted(Path(cache_dir).glob("front-*.npz")) if cache_dir is not None else []:
+    rates, folder = [], _folder(cache_dir)
+    for path in sorted(folder.glob("front-*.npz")) if folder is not None else []:
         try:
             with np.load(path) as data:
                 rates.append(float(data["build_seconds"]) / max(len(data["Rdot"]), 1))
@@ -121,11 +146,32 @@ def front_build_estimate(speeds: int, cache_dir=CACHE_DIR) -> float | None:
     return speeds * float(np.median(rates)) if rates else None
 
 
+def bulge_build_estimate(h_surface: float, cache_dir=CACHE_DIR) -> float | None:
+    """Wall seconds to build a bulge table at ``h_surface``, from the bulge tables already
+    built in ``cache_dir``: the median of their build seconds, each scaled by
+    (h / h_surface)^2.5 from its own h (the cost grows about like h_surface^-2.5); None when
+    none was built there yet."""
+    times, folder = [], _folder(cache_dir)
+    for path in sorted(folder.glob("bulge-*.npz")) if folder is not None else []:
+        try:
+            with np.load(path) as data:
+                h = float(json.loads(str(data["key"]))["h_surface"])
+                times.append(float(data["build_seconds"]) * (h / h_surface) ** 2.5)
+        except (OSError, KeyError, ValueError, TypeError):
+            continue  # a partial or foreign file: not a measurement
+    return float(np.median(times)) if times else None
+
+
+def _duration(seconds: float) -> str:
+    """Seconds under two minutes, else minutes (a build takes seconds to minutes)."""
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.1f} min"
+
+
 def _estimate_text(seconds: float | None) -> str:
     """The notice's estimate: measured on earlier builds, or to be measured as it goes."""
     if seconds is None:
         return "time left measured as the speeds are solved"
-    return f"about {seconds / 60:.1f} min (measured on earlier builds)"
+    return f"about {_duration(seconds)} (measured on earlier builds)"
 
 
 def _say(quiet: bool, text: str) -> None:
@@ -134,26 +180,42 @@ def _say(quiet: bool, text: str) -> None:
 
 
 class _SpeedProgress(ProgressBar):
-    """femcell's progress bar counting solved speeds (instead of time) with its own ETA."""
+    """femcell's progress bar counting solved speeds (instead of time) with its own ETA.
+
+    The time left is the measured time per speed since the first one (the static front,
+    solved once the strip is meshed and factored) times the speeds still to solve: the strip's
+    set-up is paid once, so counting it per speed would overstate the rest many times."""
 
     def __init__(self, total: int, quiet: bool):
         super().__init__(float(total), two_phase=False, quiet=quiet, every_s=30.0)
-        self.done, self._t0 = 0, time.perf_counter()
+        self.done, self._t0, self._t_first = 0, time.perf_counter(), None
+
+    def time_left(self) -> float | None:
+        """Seconds left at the rate measured since the first speed; None before a second."""
+        if self._t_first is None or self.done < 2:
+            return None
+        rate = (time.perf_counter() - self._t_first) / (self.done - 1)
+        return rate * (self.t_end - self.done)
 
     def values(self, t, R, b_min, dt) -> dict[str, str]:
-        elapsed = time.perf_counter() - self._t0
-        left = elapsed / max(self.done, 1) * (self.t_end - self.done)
+        left = self.time_left()
         shown = {"speeds": f"{self.done}/{self.t_end:.0f}", "Rdot": f"{R:.4g}"}
-        return {**shown, "b_min": f"{b_min:.4f}", "left": f"{left / 60:.1f} min"}
+        return {
+            **shown,
+            "b_min": f"{b_min:.4f}",
+            "left": "measuring" if left is None else _duration(left),
+        }
 
     def solved(self, solution) -> None:
         self.done += 1
+        if self.done == 1:
+            self._t_first = time.perf_counter()
         self.update(float(self.done), solution.Rdot, solution.b_min, 0.0)
 
     def close(self, outcome: str | None = None) -> None:
         if self.enabled and not self.terminal and self.t_end > 0:  # a log's last line
-            minutes = (time.perf_counter() - self._t0) / 60
-            print(f"  {self.done} speeds solved in {minutes:.1f} min", file=self.stream)
+            took = _duration(time.perf_counter() - self._t0)
+            print(f"  {self.done} speeds solved in {took}", file=self.stream)
             self.t_end = 0.0  # once
         super().close(outcome)
 
@@ -170,7 +232,9 @@ def front_table(
 ) -> FrontTable:
     """The travelling-wave tables at (Gamma, C), built once (one strip) and cached.
 
-    Building takes minutes: unless ``quiet`` a one-line notice with the estimate (from the
+    Building takes seconds to a minute (one strip: its compliance from one factorisation, the
+    speeds continued on it with frozen-LU Newton–Krylov, :mod:`femcell.physics.frozen_lu`):
+    unless ``quiet`` a one-line notice with the estimate (from the
     tables built before, :func:`front_build_estimate`) and the cache file, then a progress bar
     over the speeds with the time left from the speeds solved so far, go to stderr. A cached
     table is read silently.
@@ -244,16 +308,19 @@ def bulge_table(
 ) -> BulgeTable:
     """dp_bulge(Q/Rout) from quasi-steady planar solutions with the front at R (no surface
     tension), read in the flat middle third of the liquid region. Building says so on stderr
-    (unless ``quiet``) with an estimate: ~30 s at h_surface 0.2, ~3 min at 0.1 (measured, loaded
-    machine; the cost grows like h_surface^-2.5)."""
+    (unless ``quiet``) with the estimate of :func:`bulge_build_estimate` (from earlier builds)."""
     key = dict(h_surface=h_surface, Rout=Rout, R=R, b_stop=b_stop)
 
     def notice(path):
-        seconds = 30.0 * (0.2 / h_surface) ** 2.5
+        seconds = bulge_build_estimate(h_surface, cache_dir)
+        if seconds is None:
+            estimate = "its time not measured here yet (this build measures it)"
+        else:
+            estimate = f"about {_duration(seconds)} (measured on earlier builds)"
         _say(
             quiet,
-            f"building the rim-bulge table (h_surface = {h_surface:g}): about {seconds:.0f} s,"
-            f" once; cached in {path}",
+            f"building the rim-bulge table (h_surface = {h_surface:g}): {estimate}, once;"
+            f" cached in {path}",
         )
 
     def build():
