@@ -17,7 +17,13 @@ from __future__ import annotations
 import os
 import sys
 
-__all__ = ["LAUNCHER_VARIABLES", "SERIAL_DEFAULTS", "launched", "serial_mpi_defaults"]
+__all__ = [
+    "LAUNCHER_VARIABLES",
+    "SERIAL_DEFAULTS",
+    "launched",
+    "launcher_size",
+    "serial_mpi_defaults",
+]
 
 #: Environment variables that MPI launchers (Open MPI's mpirun, Hydra, PMIx, Slurm) set.
 LAUNCHER_VARIABLES = (
@@ -42,6 +48,14 @@ SERIAL_DEFAULTS = {
 def launched(environ=os.environ) -> bool:
     """Whether an MPI launcher started this process."""
     return any(name in environ for name in LAUNCHER_VARIABLES)
+
+
+def launcher_size(environ=os.environ) -> int:
+    """How many processes the MPI launcher started (1 without one), read without MPI."""
+    for name in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE"):
+        if environ.get(name, "").isdigit():
+            return int(environ[name])
+    return 1
 
 
 def serial_mpi_defaults(environ=os.environ) -> dict[str, str]:

@@ -78,3 +78,23 @@ def test_mpi_suite_passes_under_mpirun(tmp_path):
     assert len(counts) == NPROCS, f"expected one JUnit report per rank, got {counts}:\n{output}"
     assert counts == [counts[0]] * NPROCS and counts[0]["tests"] >= MIN_TESTS, output
     assert counts[0]["failures"] == counts[0]["errors"] == counts[0]["skipped"] == 0, output
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize(
+    "command",
+    [["wave", "--Rdot", "2"], ["run", "two-phase-st", "--model", "reduced", "--out", "OUT"]],
+)
+def test_the_serial_strip_under_mpirun_is_refused_in_one_line(tmp_path, command):
+    """Used to: `femcell wave` on two ranks aborted in PETSc (error 62, then SIGSEGV); a reduced
+    run whose table was not cached waited forever in MPI_Init on rank 0 alone."""
+    command = [str(tmp_path / "out") if c == "OUT" else c for c in command]
+    cmd = ["mpirun", "--allow-run-as-root", "-n", str(NPROCS), sys.executable, "-m", "femcell"]
+    env = {**mpi_env(), "FEMCELL_CACHE_DIR": str(tmp_path / "cache")}  # no table cached
+    proc = subprocess.run(
+        [*cmd, *command], capture_output=True, text=True, timeout=300, env=env, cwd=ROOT
+    )
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.startswith("femcell")]
+    assert lines and all("runs on one process, not 2" in line for line in lines), proc.stderr
+    assert "Traceback" not in proc.stderr and not (tmp_path / "cache" / "tables").exists()

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -23,7 +24,9 @@ import numpy as np
 
 from ..config.cache import user_cache_dir
 from ..config.toml_io import load_scene
+from ..config.validation import SceneError
 from ..io.progress import ProgressBar
+from ..mpi_start import launcher_size
 from .reduced_spline import Spline
 
 __all__ = [
@@ -74,14 +77,25 @@ def _load_or_build(kind: str, key: dict, cache_dir, build, notice=None) -> dict:
     if path is not None and path.is_file():
         with np.load(path) as data:
             return {k: data[k] for k in data.files}
+    ranks = launcher_size()
+    if ranks > 1:  # the strip is serial, and MPI_Init on this rank alone would wait forever
+        raise SceneError(
+            f"the reduced model's {kind} table is not built yet, and a build runs on one"
+            f" process, not {ranks}: run the same command once without mpirun"
+        )
     if notice is not None:
         notice(path)
     t0 = time.perf_counter()
     arrays = build()
     arrays["build_seconds"] = np.array(time.perf_counter() - t0)
-    if path is not None:
+    if path is not None:  # through a temporary file: a reader never sees half a table
         path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(path, **arrays, key=np.array(json.dumps(key, sort_keys=True)))
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.npz")
+        try:
+            np.savez(tmp, **arrays, key=np.array(json.dumps(key, sort_keys=True)))
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
     return arrays
 
 

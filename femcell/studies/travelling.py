@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config.scene import Scene
+from ..config.validation import SceneError
 from ..fem.strip import StripParams
 from ..physics.front import film_factor
 from ..physics.travelling import StripOperator, TravellingWave, WaveSolution, WaveSolveError
@@ -183,7 +184,20 @@ def strip_for(
 
 
 def wave_solver(params: StripParams) -> TravellingWave:
-    """The solver on this strip, built (meshed, factored, compliance) once per process."""
+    """The solver on this strip, built (meshed, factored, compliance) once per process.
+
+    Raises:
+        SceneError: Under ``mpirun`` with more than one rank: the strip problem is serial (a
+            small dense Newton problem; on two ranks PETSc failed in the strip's boundary
+            values and the ranks crashed).
+    """
+    from mpi4py import MPI
+
+    if MPI.COMM_WORLD.size > 1:
+        raise SceneError(
+            f"the travelling-wave strip runs on one process, not {MPI.COMM_WORLD.size}: run"
+            " without mpirun (a reduced-model run reads the tables a serial run has built)"
+        )
     if params not in _SOLVERS:
         _SOLVERS[params] = TravellingWave(StripOperator(params))
     return _SOLVERS[params]
