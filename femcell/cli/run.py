@@ -152,7 +152,8 @@ def cmd_run(args) -> int:
     from ..io.output import OutputError
     from ..simulation import Simulation
 
-    import_ufl_ffcx()  # before the build imports dolfinx: no pkg_resources (femcell.fenics_start)
+    if not scene.cell.rigid:  # a rigid cell imports no finite elements at all
+        import_ufl_ffcx()  # before the build imports dolfinx: no pkg_resources (fenics_start)
     from .signals import SignalStop, setup_line
 
     rank0 = MPI.COMM_WORLD.rank == 0
