@@ -31,6 +31,9 @@ from petsc4py import PETSc
 
 __all__ = ["schur_available", "schur_complement", "schur_compliance"]
 
+#: PETSc's integer as ctypes passes it (PetscInt is 32 or 64 bits, as PETSc was configured).
+_PETSC_INT = ctypes.c_int64 if np.dtype(PETSc.IntType).itemsize == 8 else ctypes.c_int32
+
 
 @cache
 def _libpetsc() -> ctypes.CDLL | None:
@@ -52,7 +55,8 @@ def _libpetsc() -> ctypes.CDLL | None:
 
 def schur_available(comm_size: int) -> bool:
     """Whether :func:`schur_compliance` can run (one rank, PETSc's Schur calls found)."""
-    return comm_size == 1 and _libpetsc() is not None
+    real = np.dtype(PETSc.ScalarType) == np.float64  # the dense copy reads doubles
+    return comm_size == 1 and real and _libpetsc() is not None
 
 
 def _check(code: int, call: str) -> None:
@@ -62,7 +66,7 @@ def _check(code: int, call: str) -> None:
 
 def _dense_copy(lib: ctypes.CDLL, S: ctypes.c_void_p) -> np.ndarray:
     """A numpy copy of a sequential dense PETSc matrix given by its handle."""
-    m, n, lda = ctypes.c_int32(), ctypes.c_int32(), ctypes.c_int32()
+    m, n, lda = _PETSC_INT(), _PETSC_INT(), _PETSC_INT()
     _check(lib.MatGetSize(S, ctypes.byref(m), ctypes.byref(n)), "MatGetSize")
     _check(lib.MatDenseGetLDA(S, ctypes.byref(lda)), "MatDenseGetLDA")
     data = ctypes.POINTER(ctypes.c_double)()
@@ -81,7 +85,7 @@ def schur_complement(A: PETSc.Mat, indices: np.ndarray) -> np.ndarray:
     lib = _libpetsc()
     if lib is None or A.getComm().getSize() != 1:
         raise RuntimeError("MUMPS Schur complements need one process and PETSc's C library")
-    indices = np.asarray(indices, dtype=np.int32)
+    indices = np.asarray(indices, dtype=PETSc.IntType)
     order = np.argsort(indices)
     ksp = PETSc.KSP().create(PETSc.COMM_SELF)
     ksp.setOperators(A)
