@@ -72,8 +72,9 @@ $(STAMP): pyproject.toml Makefile | apt
 	@$(PY) -c "import dolfinx, pyvista, numpy; print('femcell environment: dolfinx', dolfinx.__version__, 'numpy', numpy.__version__, 'pyvista', pyvista.__version__)"
 	@touch $(STAMP)
 
+# --overwrite: a second `make demo` replaces the first demo run (out/demo holds nothing else).
 demo: setup
-	$(PY) -m femcell run single-phase --out out/demo --plots
+	$(PY) -m femcell run single-phase --out out/demo --plots --overwrite
 
 # PYTEST_ARGS: extra pytest arguments (e.g. -k or --deselect), also passed into the roots below.
 # PYTEST_XDIST: the suite's tests are independent processes' worth of work each (one BLAS thread,
