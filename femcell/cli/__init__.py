@@ -90,7 +90,13 @@ def inside_an_import(frame) -> bool:
 
 
 def exit_at_once(signum: int, line: str) -> None:
-    """Print the one line and end the process with 128 + signum (no unwinding)."""
+    """Print the one line and end the process with 128 + signum (no unwinding). A form compile
+    this process had claimed is handed back first (os._exit runs no atexit hook; the claim
+    would make the next run wait for it)."""
+    jit_cache = sys.modules.get("femcell.fem.jit_cache")  # loaded once anything compiled
+    if jit_cache is not None:
+        with contextlib.suppress(Exception):
+            jit_cache.release_own_claims()
     with contextlib.suppress(OSError, ValueError):
         sys.stderr.write(line + "\n")
         sys.stderr.flush()

@@ -21,10 +21,8 @@ extension's initialisation, the exception would come out as that extension's own
 
 from __future__ import annotations
 
-import os
 import signal
 import socket
-import sys
 import threading
 
 from mpi4py import MPI
@@ -71,8 +69,7 @@ class SignalStop(RunObserver):
             name = signal.Signals(signum).name
 
             def leave() -> None:
-                print(f"femcell run: second {name}; exiting", file=sys.stderr, flush=True)
-                os._exit(128 + signum)
+                exit_at_once(signum, f"femcell run: second {name}; exiting")
 
             message = (
                 f"stopped at once by a second {name} during a step; a resume restarts"
@@ -98,8 +95,7 @@ class SignalStop(RunObserver):
             if self.stepping or signum not in SIGNALS:
                 continue
             if not self._handled.wait(SETUP_GRACE_S) and not self.stepping:
-                print(setup_line(signum), file=sys.stderr, flush=True)
-                os._exit(128 + signum)
+                exit_at_once(signum, setup_line(signum))
             self._handled.clear()
 
     def _start_watcher(self) -> None:

@@ -43,7 +43,7 @@ import numpy as np
 import ufl
 from petsc4py import PETSc
 
-from .jit_cache import JIT_WAIT_S, set_aside_stale_claims
+from .jit_cache import JIT_WAIT_S, install_claim_guard, set_aside_stale_claims
 
 # basix 0.9 builds UFL elements in basix.ufl (UFL 2024.2 has no element classes of its own);
 # basix 0.5 has no such module.
@@ -83,6 +83,7 @@ def _jit_cache_dir() -> str:
 @functools.cache
 def _jit_options() -> tuple:
     set_aside_stale_claims(_jit_cache_dir())  # once per process, before its first compile
+    install_claim_guard()
     return (("timeout", JIT_WAIT_S),)
 
 

@@ -14,20 +14,48 @@ dolfinx compiles each form once per machine into a shared cache (``~/.cache/feni
   Before its first compile a process moves aside every claim older than :data:`STALE_AFTER_S`
   that has no mark (``<module>.c.stale``): no compile of femcell's forms takes that long, so
   its owner is gone.
+
+  That alone left a Ctrl-C or SIGTERM in a first run's set-up blocking the next run for those
+  15 minutes (the claim is made by FFCx, which renames it to ``.c.failed`` only on an
+  ``Exception``, and femcell's set-up interrupt is a ``KeyboardInterrupt``). So femcell also
+  says whose a claim is: :func:`install_claim_guard` wraps FFCx's claim-or-wait step, writes
+  ``<module>.c.owner`` (host and pid) next to each claim this process makes, hands its own
+  unfinished claims back at exit (:func:`release_own_claims`, also called before femcell ends
+  a process with ``os._exit``), and, while it waits for another process's claim, sets that
+  claim aside as soon as its owner on this host no longer runs (kill -9 included), checking
+  every :data:`POLL_S` seconds.
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
+import fcntl
+import math
+import os
+import socket
 import time
 from pathlib import Path
 
-__all__ = ["JIT_WAIT_S", "STALE_AFTER_S", "set_aside_stale_claims"]
+__all__ = [
+    "JIT_WAIT_S",
+    "POLL_S",
+    "STALE_AFTER_S",
+    "install_claim_guard",
+    "release_own_claims",
+    "set_aside_if_orphaned",
+    "set_aside_stale_claims",
+]
 
 #: How long a process waits for another one compiling the same form (FFCx's default: 10 s).
 JIT_WAIT_S = 300
 #: A claim without its mark this old belongs to a compile that died.
 STALE_AFTER_S = 900.0
+#: How often a waiting process checks whether the owner of the claim it waits for still runs.
+POLL_S = 5
+
+_OWN_CLAIMS: set[Path] = set()  # the claims this process made (its compiles)
+_GUARD: list = []  # the wrapped FFCx function, once installed
 
 
 def set_aside_stale_claims(
@@ -49,3 +77,98 @@ def set_aside_stale_claims(
             claim.replace(claim.with_suffix(".c.stale"))
             moved.append(claim)
     return moved
+
+
+def install_claim_guard() -> None:
+    """Wrap ``ffcx.codegeneration.jit.get_cached_module`` (the same in FFCx 0.5 and 0.9), once
+    per process: claims carry their owner, a dead owner's claim is set aside, this process's
+    unfinished claims are handed back at exit."""
+    if _GUARD:
+        return
+    from ffcx.codegeneration import jit
+
+    original = jit.get_cached_module
+
+    def get_cached_module(module_name, object_names, cache_dir, timeout):
+        return _claim_or_wait(original, module_name, object_names, cache_dir, timeout)
+
+    jit.get_cached_module = get_cached_module
+    _GUARD.append(original)
+    atexit.register(release_own_claims)
+
+
+def _claim_or_wait(original, module_name, object_names, cache_dir, timeout):
+    """FFCx's claim-or-wait in slices of :data:`POLL_S` seconds, up to ``timeout`` in all, the
+    claim's owner checked before each slice."""
+    claim = Path(cache_dir) / f"{module_name}.c"
+    deadline = time.monotonic() + timeout
+    while True:
+        set_aside_if_orphaned(claim)
+        wait = max(1, min(POLL_S, math.ceil(deadline - time.monotonic())))
+        try:
+            found = original(module_name, object_names, cache_dir, wait)
+        except TimeoutError:
+            if time.monotonic() >= deadline:
+                raise
+            continue
+        if found[0] is None:  # this process made the claim: it compiles the module now
+            _OWN_CLAIMS.add(claim)
+            with contextlib.suppress(OSError):
+                claim.with_suffix(".c.owner").write_text(f"{socket.gethostname()} {os.getpid()}\n")
+        return found
+
+
+def set_aside_if_orphaned(claim: Path) -> bool:
+    """Rename an unfinished ``claim`` whose owner (its ``.c.owner``) ran on this host and has
+    ended to ``.c.stale``; whether it did. Decided under a lock (``.c.lock``), so that two
+    waiting processes never both act on one claim."""
+    owner, done = claim.with_suffix(".c.owner"), claim.with_suffix(".c.cached")
+    if not owner.exists() or done.exists():
+        return False
+    try:
+        with open(claim.with_suffix(".c.lock"), "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if done.exists() or not _owner_gone(owner):
+                return False
+            if claim.exists():
+                claim.replace(claim.with_suffix(".c.stale"))
+            owner.unlink(missing_ok=True)
+            return True
+    except OSError:
+        return False
+
+
+def _owner_gone(owner: Path) -> bool:
+    """Whether the process ``owner`` names (host and pid) ran here and has ended (a zombie
+    counts as ended); an unreadable record or another host's says no."""
+    try:
+        host, pid_text = owner.read_text().split()
+        pid = int(pid_text)
+    except (OSError, ValueError):
+        return False
+    if host != socket.gethostname() or pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except OSError:
+        return False  # EPERM: it runs, as another user
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state == "Z"
+
+
+def release_own_claims() -> None:
+    """Hand back this process's claims whose compile did not finish (renamed ``.c.failed``, as
+    FFCx does after a failed compile) and remove its owner records. At exit, and before femcell
+    ends a process with ``os._exit``."""
+    for claim in list(_OWN_CLAIMS):
+        if not claim.with_suffix(".c.cached").exists():
+            with contextlib.suppress(OSError):
+                claim.replace(claim.with_suffix(".c.failed"))
+        with contextlib.suppress(OSError):
+            claim.with_suffix(".c.owner").unlink(missing_ok=True)
+        _OWN_CLAIMS.discard(claim)

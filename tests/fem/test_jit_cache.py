@@ -4,12 +4,20 @@ dead compile left behind does not block every later run (femcell.fem.jit_cache).
 from __future__ import annotations
 
 import os
+import signal
+import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-from femcell.fem.jit_cache import JIT_WAIT_S, STALE_AFTER_S, set_aside_stale_claims
+from femcell.fem.jit_cache import (
+    JIT_WAIT_S,
+    POLL_S,
+    STALE_AFTER_S,
+    set_aside_if_orphaned,
+    set_aside_stale_claims,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -45,9 +53,24 @@ def compile_in(cache: Path, slow: float = 0.0) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
 
 
-def finished(proc: subprocess.Popen) -> tuple[int, str]:
-    out, err = proc.communicate(timeout=600)
+def finished(proc: subprocess.Popen, timeout: float = 600) -> tuple[int, str]:
+    out, err = proc.communicate(timeout=timeout)
     return proc.returncode, out + err
+
+
+def claims_in(cache: Path, kind: str = "forms") -> list[Path]:
+    """The unfinished claims (``.c`` without ``.c.cached``) in the compiler's cache."""
+    folder = cache / "fenics"
+    return [
+        c for c in folder.glob(f"libffcx_{kind}_*.c") if not c.with_suffix(".c.cached").exists()
+    ]
+
+
+def wait_for_claim(cache: Path, proc: subprocess.Popen, kind: str = "forms") -> None:
+    deadline = time.monotonic() + 120
+    while not claims_in(cache, kind):
+        assert time.monotonic() < deadline and proc.poll() is None, finished(proc)
+        time.sleep(0.05)
 
 
 def test_only_old_unfinished_claims_are_set_aside(tmp_path):
@@ -100,3 +123,62 @@ def test_a_compile_slower_than_ffcx_default_wait_is_waited_for(tmp_path):
         code, output = finished(proc)
         assert code == 0 and "compiled" in output, output
     assert len(list((tmp_path / "fenics").glob("libffcx_forms_*.c.cached"))) == 1  # once
+
+
+def owned_claim(folder: Path, pid: int) -> Path:
+    claim = folder / "libffcx_forms_x.c"
+    claim.write_text("")
+    claim.with_suffix(".c.owner").write_text(f"{socket.gethostname()} {pid}\n")
+    return claim
+
+
+def test_a_claim_is_set_aside_only_when_its_owner_has_ended(tmp_path):
+    sleeper = subprocess.Popen(["sleep", "30"])
+    claim = owned_claim(tmp_path, sleeper.pid)
+    assert not set_aside_if_orphaned(claim) and claim.exists()  # it runs
+    sleeper.kill()  # not waited for: a zombie has ended too (SIGKILL takes a moment to land)
+    deadline = time.monotonic() + 10
+    while not set_aside_if_orphaned(claim):
+        assert time.monotonic() < deadline and claim.exists()
+        time.sleep(0.05)
+    sleeper.wait()
+    assert claim.with_suffix(".c.stale").exists() and not claim.exists()
+    assert not claim.with_suffix(".c.owner").exists()
+    other = owned_claim(tmp_path, sleeper.pid)  # another host's pid is not judged
+    other.with_suffix(".c.owner").write_text(f"not-{socket.gethostname()} {sleeper.pid}\n")
+    assert not set_aside_if_orphaned(other) and other.exists()
+
+
+def test_a_compile_killed_while_another_process_waits_for_it_is_taken_over(tmp_path):
+    """The waiting process used to wait JIT_WAIT_S (300 s) and fail; it takes the claim over
+    within a poll once its owner is gone (kill -9: nothing of the owner's ran)."""
+    first = compile_in(tmp_path, slow=120.0)
+    wait_for_claim(tmp_path, first)
+    second = compile_in(tmp_path)
+    time.sleep(2.0)  # the second one is waiting for the first one's claim now
+    started = time.monotonic()
+    first.kill()
+    first.wait()
+    code, output = finished(second, timeout=120)
+    assert code == 0 and "compiled" in output, output
+    assert time.monotonic() - started < POLL_S + 60
+    assert list((tmp_path / "fenics").glob("libffcx_forms_*.c.stale"))
+
+
+def test_a_run_stopped_in_its_first_compile_leaves_no_claim(tmp_path):
+    """SIGTERM while the first run of a cold cache compiles: the next run used to wait
+    JIT_WAIT_S for the claim and fail ("JIT compilation timed out")."""
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path), "PYTHONPATH": str(ROOT)}
+    args = [sys.executable, "-m", "femcell", "run", "two-phase", "--quiet", "--set",
+            "numerics.h_surface=0.2", "--set", "stopping.t_end=0.002"]  # fmt: skip
+    first = subprocess.Popen([*args, "--out", str(tmp_path / "a")], env=env, text=True,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    wait_for_claim(tmp_path, first, kind="*")
+    first.send_signal(signal.SIGTERM)
+    code, output = finished(first, timeout=60)
+    assert code == 128 + signal.SIGTERM and "Traceback" not in output, output
+    assert claims_in(tmp_path, "*") == []
+    assert not list((tmp_path / "fenics").glob("*.c.owner"))
+    second = subprocess.run([*args, "--out", str(tmp_path / "b")], env=env, text=True,
+                            capture_output=True, timeout=120)  # fmt: skip
+    assert second.returncode == 0, second.stderr
