@@ -67,6 +67,9 @@ __all__ = [
 ]
 
 
+# every compile of this process, femcell's or dolfinx's own (the mesh's coordinate element)
+install_claim_guard()
+
 _JIT_KEYWORD = (
     "jit_options"
     if "jit_options" in inspect.signature(dolfinx.fem.form).parameters
@@ -83,7 +86,6 @@ def _jit_cache_dir() -> str:
 @functools.cache
 def _jit_options() -> tuple:
     set_aside_stale_claims(_jit_cache_dir())  # once per process, before its first compile
-    install_claim_guard()
     return (("timeout", JIT_WAIT_S),)
 
 
