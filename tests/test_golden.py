@@ -20,7 +20,11 @@ NEAR_CHOKE_SCALE = 10 times both limits. Regenerating the files on each machine 
 that spread to the next one; a change of the numerics moves a series by far more (a step-control or
 tolerance change by 1e-4 and up), and the step count and outcome are still compared exactly. For
 the same reason a Newton count may differ by one at a few steps (the SNES stops one iteration
-earlier or later when the residual sits at its tolerance) while every value still agrees. A column
+earlier or later when the residual sits at its tolerance) while every value still agrees; in a
+run that ends choked more of them do (CHOKED_ITS_SHARE): near the collapse the step control keeps
+each step's fall of ln b small and Newton ends on its round-off test, whose decision round-off
+flips. Debian 13 changed 15 of choke-bdf2's 136 Newton counts by one (all from step 100 on) while
+every value agreed to 6.4e-11 (p_b; t 1.4e-12, dt 3.1e-11) and the step count exactly. A column
 is compared relative to its largest magnitude (R, p_b, ... change sign or pass through zero).
 
 The series in ``tests/golden/`` are backward Euler's (the golden runs name it since BDF2 became the
@@ -51,6 +55,7 @@ RTOL = 1e-8
 DT_RTOL = 1e-7  # the chosen step size: see the docstring
 NEAR_CHOKE_SCALE = 10  # near-choke, near-choke-bottle: see the docstring
 ITS_SHARE = 0.05  # steps whose Newton count may differ, by one at most
+CHOKED_ITS_SHARE = 0.15  # the same in a run that ends choked (see the docstring)
 
 
 def test_every_bundled_scene_has_a_golden_file():
@@ -74,7 +79,8 @@ def test_series_reproduces_golden(name, integrator):
     for j, key in enumerate(COLUMNS):
         if key == "its":
             diff = np.abs(new[:, j] - stored[:, j])
-            assert diff.max() <= 1 and np.mean(diff > 0) <= ITS_SHARE, (
+            share = CHOKED_ITS_SHARE if summary["outcome"] == "choked" else ITS_SHARE
+            assert diff.max() <= 1 and np.mean(diff > 0) <= share, (
                 f"{name}.its: {int(np.sum(diff > 0))} of {len(diff)} Newton counts differ"
             )
             continue

@@ -87,12 +87,16 @@ def test_import_femcell_loads_no_heavy_module():
 
 
 def test_a_cached_mesh_run_loads_no_gmsh_plotting_or_pkg_resources(tmp_path):
+    from femcell.fem import compat
+
     argv = ["run", "two-phase", "--quiet", "--set", "numerics.preset='fast'"]
     argv += ["--set", "stopping.t_end=0.002"]
     loaded([*argv, "--out", str(tmp_path / "warm")])  # the mesh cached, the forms compiled
     status, found = loaded([*argv, "--out", str(tmp_path / "run")], NOT_IN_A_CACHED_RUN)
     assert status == 0
-    assert found == []
+    # a cached mesh is read without gmsh where the array cache exists (dolfinx 0.5.2); on
+    # dolfinx 0.9 the cache holds gmsh's own file, read through gmsh (femcell/fem/mesh.py)
+    assert found == ([] if compat.MESH_FROM_ARRAYS else ["gmsh"])
     assert (tmp_path / "run" / "summary.json").is_file()
 
 
@@ -122,7 +126,8 @@ def test_nothing_changes_once_pkg_resources_is_imported():
     code = (
         "import sys, pkg_resources; real = sys.modules['pkg_resources'];"
         "from femcell.fenics_start import import_ufl_ffcx; import_ufl_ffcx();"
-        "import ufl; print(sys.modules['pkg_resources'] is real, ufl.pkg_resources is real)"
+        "import ufl; print(sys.modules['pkg_resources'] is real,"
+        " getattr(ufl, 'pkg_resources', real) is real)"  # UFL 2024.2 (Debian 13) has none
     )
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
