@@ -43,7 +43,12 @@ import numpy as np
 import ufl
 from petsc4py import PETSc
 
-from .jit_cache import JIT_WAIT_S, install_claim_guard, set_aside_stale_claims
+from .jit_cache import (
+    JIT_WAIT_S,
+    handing_back_claims,
+    install_claim_guard,
+    set_aside_stale_claims,
+)
 
 # basix 0.9 builds UFL elements in basix.ufl (UFL 2024.2 has no element classes of its own);
 # basix 0.5 has no such module.
@@ -96,13 +101,15 @@ def jit_kwargs() -> dict:
 
 def compile_form(form):
     """``dolfinx.fem.form`` with femcell's compiler options (:func:`jit_kwargs`)."""
-    return dolfinx.fem.form(form, **jit_kwargs())
+    with handing_back_claims():
+        return dolfinx.fem.form(form, **jit_kwargs())
 
 
 def _function_space(mesh, element):
-    if hasattr(dolfinx.fem, "functionspace"):
-        return dolfinx.fem.functionspace(mesh, element, **jit_kwargs())
-    return dolfinx.fem.FunctionSpace(mesh, element, **jit_kwargs())
+    with handing_back_claims():
+        if hasattr(dolfinx.fem, "functionspace"):
+            return dolfinx.fem.functionspace(mesh, element, **jit_kwargs())
+        return dolfinx.fem.FunctionSpace(mesh, element, **jit_kwargs())
 
 
 def _cell_name(mesh) -> str:
@@ -152,7 +159,9 @@ def vtk_mesh(V_or_mesh):
 def interpolate_expression(f: dolfinx.fem.Function, expr) -> None:
     """Interpolate a UFL expression into f (the same on both releases; see the module docstring)."""
     points = f.function_space.element.interpolation_points()
-    f.interpolate(dolfinx.fem.Expression(expr, points, **jit_kwargs()))
+    with handing_back_claims():
+        compiled = dolfinx.fem.Expression(expr, points, **jit_kwargs())
+    f.interpolate(compiled)
 
 
 def geometry_dofmap(mesh) -> np.ndarray:

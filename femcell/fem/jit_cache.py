@@ -20,10 +20,12 @@ dolfinx compiles each form once per machine into a shared cache (``~/.cache/feni
   ``Exception``, and femcell's set-up interrupt is a ``KeyboardInterrupt``). So femcell also
   says whose a claim is: :func:`install_claim_guard` wraps FFCx's claim-or-wait step, writes
   ``<module>.c.owner`` (host and pid) next to each claim this process makes, hands its own
-  unfinished claims back at exit (:func:`release_own_claims`, also called before femcell ends
-  a process with ``os._exit``), and, while it waits for another process's claim, sets that
-  claim aside as soon as its owner on this host no longer runs (kill -9 included), checking
-  every :data:`POLL_S` seconds.
+  unfinished claims back when a compile is interrupted (:func:`handing_back_claims`), at exit
+  and before femcell ends a process with ``os._exit`` (:func:`release_own_claims`, which first
+  kills the C compiler still running for it), and, while it waits for another process's claim,
+  sets that claim aside as soon as its owner on this host no longer runs (kill -9 included) and
+  no process still compiles that module, checking every :data:`POLL_S` seconds. A hand-back or
+  take-over while the old compiler wrote on would let two compilers write one object file.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import contextlib
 import fcntl
 import math
 import os
+import signal
 import socket
 import time
 from pathlib import Path
@@ -40,6 +43,7 @@ from pathlib import Path
 __all__ = [
     "JIT_WAIT_S",
     "POLL_S",
+    "handing_back_claims",
     "STALE_AFTER_S",
     "install_claim_guard",
     "release_own_claims",
@@ -128,7 +132,7 @@ def set_aside_if_orphaned(claim: Path) -> bool:
     try:
         with open(claim.with_suffix(".c.lock"), "a") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
-            if done.exists() or not _owner_gone(owner):
+            if done.exists() or not _owner_gone(owner) or _compiler_running(claim):
                 return False
             if claim.exists():
                 claim.replace(claim.with_suffix(".c.stale"))
@@ -161,12 +165,58 @@ def _owner_gone(owner: Path) -> bool:
     return state == "Z"
 
 
+def _processes() -> dict[int, tuple[int, bytes]]:
+    """pid -> (parent pid, command line) of every process /proc shows (empty without /proc)."""
+    table = {}
+    for entry in Path("/proc").glob("[0-9]*"):
+        with contextlib.suppress(OSError, ValueError, IndexError):
+            parent = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            table[int(entry.name)] = (parent, (entry / "cmdline").read_bytes())
+    return table
+
+
+def _kill_descendants() -> None:
+    """SIGKILL this process's children and theirs (the C compiler cffi started and its cc1 and
+    as): left running, they would write the module's object file while a process that took the
+    claim over compiles the same one."""
+    table, parents, found = _processes(), [os.getpid()], []
+    while parents:
+        children = [pid for pid, (parent, _) in table.items() if parent in parents]
+        found += children
+        parents = children
+    for pid in found:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
+
+
+def _compiler_running(claim: Path) -> bool:
+    """Whether a process still works on ``claim``'s module (its name in the command line: the
+    compiler of an owner killed with SIGKILL runs on)."""
+    name = claim.stem.encode()
+    return any(name in cmdline for _, cmdline in _processes().values())
+
+
+@contextlib.contextmanager
+def handing_back_claims():
+    """Around a compile: an interrupt (Ctrl-C, femcell's set-up interrupt) or error that ends
+    it hands back the claim at once (FFCx does so for an ``Exception`` only), so that a later
+    compile of the same form, in this process too (a notebook), does not wait for it."""
+    try:
+        yield
+    except BaseException:
+        release_own_claims()
+        raise
+
+
 def release_own_claims() -> None:
     """Hand back this process's claims whose compile did not finish (renamed ``.c.failed``, as
     FFCx does after a failed compile) and remove its owner records. At exit, and before femcell
     ends a process with ``os._exit``."""
+    unfinished = [c for c in _OWN_CLAIMS if not c.with_suffix(".c.cached").exists()]
+    if unfinished:  # a compile is under way: its compiler must not write on after the hand-back
+        _kill_descendants()
     for claim in list(_OWN_CLAIMS):
-        if not claim.with_suffix(".c.cached").exists():
+        if claim in unfinished:
             with contextlib.suppress(OSError):
                 claim.replace(claim.with_suffix(".c.failed"))
         with contextlib.suppress(OSError):

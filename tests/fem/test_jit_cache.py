@@ -26,6 +26,15 @@ ROOT = Path(__file__).resolve().parents[2]
 # it) take that many seconds longer.
 COMPILE = """
 import os, sys, time
+if os.environ.get("INTERRUPT_COMPILE"):  # Ctrl-C in this process's first compile of the form
+    import ffcx.codegeneration.jit as jit
+    compile_objects = jit._compile_objects
+    def interrupted(decl, objects, names, module_name, *args, **kwargs):
+        if module_name.startswith("libffcx_forms_"):
+            jit._compile_objects = compile_objects
+            raise KeyboardInterrupt
+        return compile_objects(decl, objects, names, module_name, *args, **kwargs)
+    jit._compile_objects = interrupted
 if os.environ.get("SLOW_COMPILE"):
     import ffcx.codegeneration.jit as jit
     compile_objects = jit._compile_objects
@@ -40,15 +49,22 @@ from femcell.fem import compat
 mesh = dolfinx.mesh.create_unit_square(MPI.COMM_SELF, 2, 2)
 V = compat.lagrange_space(mesh, 1)
 u, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-compat.compile_form((3.25 * u * v + ufl.inner(ufl.grad(u), ufl.grad(v))) * ufl.dx)
+form = (3.25 * u * v + ufl.inner(ufl.grad(u), ufl.grad(v))) * ufl.dx
+try:
+    compat.compile_form(form)
+except KeyboardInterrupt:
+    print("interrupted", flush=True)
+    compat.compile_form(form)  # again, in the same process (a notebook cell run again)
 print("compiled", flush=True)
 """
 
 
-def compile_in(cache: Path, slow: float = 0.0) -> subprocess.Popen:
+def compile_in(cache: Path, slow: float = 0.0, interrupt: bool = False) -> subprocess.Popen:
     env = {**os.environ, "XDG_CACHE_HOME": str(cache), "PYTHONPATH": str(ROOT)}
     if slow:
         env["SLOW_COMPILE"] = str(slow)
+    if interrupt:
+        env["INTERRUPT_COMPILE"] = "1"
     return subprocess.Popen([sys.executable, "-c", COMPILE], env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
 
@@ -144,6 +160,12 @@ def test_a_claim_is_set_aside_only_when_its_owner_has_ended(tmp_path):
     sleeper.wait()
     assert claim.with_suffix(".c.stale").exists() and not claim.exists()
     assert not claim.with_suffix(".c.owner").exists()
+    compiler = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)", claim.name])
+    other = owned_claim(tmp_path, sleeper.pid)  # the owner has ended, its compiler has not
+    assert not set_aside_if_orphaned(other) and other.exists()
+    compiler.kill()
+    compiler.wait()
+    assert set_aside_if_orphaned(other)
     other = owned_claim(tmp_path, sleeper.pid)  # another host's pid is not judged
     other.with_suffix(".c.owner").write_text(f"not-{socket.gethostname()} {sleeper.pid}\n")
     assert not set_aside_if_orphaned(other) and other.exists()
@@ -182,3 +204,44 @@ def test_a_run_stopped_in_its_first_compile_leaves_no_claim(tmp_path):
     second = subprocess.run([*args, "--out", str(tmp_path / "b")], env=env, text=True,
                             capture_output=True, timeout=120)  # fmt: skip
     assert second.returncode == 0, second.stderr
+
+
+def test_an_interrupted_compile_is_handed_back_at_once(tmp_path):
+    """Ctrl-C in a compile (FFCx cleans up after an Exception only): the same process compiles
+    the form again at once instead of waiting JIT_WAIT_S for its own claim."""
+    started = time.monotonic()
+    proc = compile_in(tmp_path, interrupt=True)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0 and out.split() == ["interrupted", "compiled"], out + err
+    assert time.monotonic() - started < 60
+    assert list((tmp_path / "fenics").glob("libffcx_forms_*.c.failed"))
+
+
+KILL_FAMILY = """
+import subprocess, sys, time
+from femcell.fem import jit_cache
+child = subprocess.Popen([sys.executable, "-c",
+    "import subprocess, time; subprocess.Popen(['sleep', '60']); time.sleep(60)"])
+time.sleep(1.0)
+family = [p for p, (parent, _) in jit_cache._processes().items() if parent == child.pid]
+jit_cache._kill_descendants()
+child.wait()
+def alive(pid):  # running, not a zombie waiting for init to reap it
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+deadline = time.monotonic() + 10
+while any(alive(p) for p in family) and time.monotonic() < deadline:
+    time.sleep(0.05)
+print(child.returncode, len(family), [p for p in family if alive(p)])
+"""
+
+
+def test_the_hand_back_ends_the_compiler_and_its_children():
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", KILL_FAMILY], env=env, capture_output=True,
+                          text=True, timeout=60)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == [str(-signal.SIGKILL), "1", "[]"], done.stdout
