@@ -110,6 +110,16 @@ def test_a_results_file_without_its_commit_is_refused(tmp_path):
         results_tables.render(path)
 
 
+def test_a_results_table_shows_the_columns_asked_for(tmp_path):
+    path = tmp_path / "t.json"
+    source = {"date": "2026-12-22", "commit": "c0ffee0", "machine": "m"}
+    path.write_text(json.dumps({"source": source, "columns": ["a", "b", "c"], "rows": [[1, 2, 3]]}))
+    text = results_tables.render(path, columns=["c", "a"])
+    assert "| c | a |" in text and "| 3 | 1 |" in text and "| b" not in text
+    with pytest.raises(results_tables.ResultsError, match="no column 'd'"):
+        results_tables.render(path, columns=["d"])
+
+
 def test_paper_equation_numbers_follow_revtex():
     tex = r"""
     \begin{equation}\label{eq:one} a \end{equation}

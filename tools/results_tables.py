@@ -84,9 +84,21 @@ def provenance(data: dict[str, Any]) -> str:
     return text
 
 
-def render(path: Path, *, title: bool = True) -> str:
-    """The Markdown of one data file: optional bold title, the table, its provenance, notes."""
+def select(data: dict[str, Any], columns: list[str]) -> dict[str, Any]:
+    """The table with only ``columns`` (named as in the file, in the order given)."""
+    unknown = [c for c in columns if c not in data["columns"]]
+    if unknown:
+        raise ResultsError(f"no column {unknown[0]!r}; the columns are {data['columns']}")
+    index = [data["columns"].index(c) for c in columns]
+    return {**data, "columns": columns, "rows": [[row[i] for i in index] for row in data["rows"]]}
+
+
+def render(path: Path, *, title: bool = True, columns: list[str] | None = None) -> str:
+    """The Markdown of one data file: optional bold title, the table (all its columns, or
+    ``columns``), its provenance, notes."""
     data = load(path)
+    if columns:
+        data = select(data, columns)
     lines = []
     if title and data.get("title"):
         lines += [f"**{data['title']}**", ""]

@@ -100,10 +100,11 @@ def _parse_markdown(
 
 
 class ResultsTable(SphinxDirective):
-    """``{results-table} NAME.json``; ``:notitle:`` leaves out the bold title."""
+    """``{results-table} NAME.json``; ``:notitle:`` leaves out the bold title; ``:columns: a;
+    b`` shows only those columns (named as in the file, separated by semicolons)."""
 
     required_arguments = 1
-    option_spec = {"notitle": directives.flag}
+    option_spec = {"notitle": directives.flag, "columns": directives.unchanged}
 
     def run(self) -> list[nodes.Node]:
         import results_tables
@@ -111,7 +112,10 @@ class ResultsTable(SphinxDirective):
         path = RESULTS / self.arguments[0]
         self.env.note_dependency(str(path))
         try:
-            text = results_tables.render(path, title="notitle" not in self.options)
+            columns = [c.strip() for c in self.options.get("columns", "").split(";") if c.strip()]
+            text = results_tables.render(
+                path, title="notitle" not in self.options, columns=columns or None
+            )
         except results_tables.ResultsError as exc:
             raise self.error(str(exc)) from exc
         box = nodes.container(classes=["femcell-results"])
