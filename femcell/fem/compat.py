@@ -89,14 +89,14 @@ def _jit_cache_dir() -> str:
 
 
 @functools.cache
-def _jit_options() -> tuple:
+def _set_aside_stale_claims_once() -> None:
     set_aside_stale_claims(_jit_cache_dir())  # once per process, before its first compile
-    return (("timeout", JIT_WAIT_S),)
 
 
 def jit_kwargs() -> dict:
     """The keyword argument that hands dolfinx femcell's compiler options."""
-    return {_JIT_KEYWORD: dict(_jit_options())}
+    _set_aside_stale_claims_once()
+    return {_JIT_KEYWORD: {"timeout": JIT_WAIT_S}}
 
 
 def compile_form(form):

@@ -159,10 +159,14 @@ def _owner_gone(owner: Path) -> bool:
     except OSError:
         return False  # EPERM: it runs, as another user
     try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        return _stat_fields(Path(f"/proc/{pid}"))[0] == "Z"
     except (OSError, IndexError):
         return False
-    return state == "Z"
+
+
+def _stat_fields(proc: Path) -> list[str]:
+    """The fields of ``/proc/<pid>/stat`` after the command name: state, parent pid, ..."""
+    return (proc / "stat").read_text().rsplit(")", 1)[1].split()
 
 
 def _processes() -> dict[int, tuple[int, bytes]]:
@@ -170,7 +174,7 @@ def _processes() -> dict[int, tuple[int, bytes]]:
     table = {}
     for entry in Path("/proc").glob("[0-9]*"):
         with contextlib.suppress(OSError, ValueError, IndexError):
-            parent = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            parent = int(_stat_fields(entry)[1])
             table[int(entry.name)] = (parent, (entry / "cmdline").read_bytes())
     return table
 

@@ -451,7 +451,12 @@ class RunWriter:
         HDF5 cannot open) and ``then`` (the exit) is given, the record is ended and ``then``
         called when that write is done, and abandon returns False at once; True otherwise."""
         if self._writing and then is not None and self._after_write is None:
-            self._after_write = lambda: (self.abandon(message), then())
+
+            def after_write() -> None:
+                self.abandon(message)
+                then()
+
+            self._after_write = after_write
             return False
         self._after_write = None
         if self._finished or self.comm.rank != 0:

@@ -150,13 +150,9 @@ def front_build_estimate(speeds: int, cache_dir=CACHE_DIR) -> float | None:
     speed: the cost per speed hardly depends on the table's refine or range); None when none
     was built there yet (the progress bar's estimate, from the speeds solved so far, then is
     the first one)."""
-    rates, folder = [], _folder(cache_dir)
-    for path in sorted(folder.glob("front-*.npz")) if folder is not None else []:
-        try:
-            with np.load(path) as data:
-                rates.append(float(data["build_seconds"]) / max(len(data["Rdot"]), 1))
-        except (OSError, KeyError, ValueError):
-            continue  # a partial or foreign file: not a measurement
+    rates = _measured(
+        cache_dir, "front", lambda d: float(d["build_seconds"]) / max(len(d["Rdot"]), 1)
+    )
     return speeds * float(np.median(rates)) if rates else None
 
 
@@ -165,15 +161,26 @@ def bulge_build_estimate(h_surface: float, cache_dir=CACHE_DIR) -> float | None:
     built in ``cache_dir``: the median of their build seconds, each scaled by
     (h / h_surface)^2.5 from its own h (the cost grows about like h_surface^-2.5); None when
     none was built there yet."""
-    times, folder = [], _folder(cache_dir)
-    for path in sorted(folder.glob("bulge-*.npz")) if folder is not None else []:
+
+    def scaled(data) -> float:
+        h = float(json.loads(str(data["key"]))["h_surface"])
+        return float(data["build_seconds"]) * (h / h_surface) ** 2.5
+
+    times = _measured(cache_dir, "bulge", scaled)
+    return float(np.median(times)) if times else None
+
+
+def _measured(cache_dir, kind: str, measure) -> list[float]:
+    """``measure(data)`` of every ``kind`` table built in ``cache_dir`` (a partial or foreign
+    file is not a measurement and is skipped)."""
+    folder, values = _folder(cache_dir), []
+    for path in sorted(folder.glob(f"{kind}-*.npz")) if folder is not None else []:
         try:
             with np.load(path) as data:
-                h = float(json.loads(str(data["key"]))["h_surface"])
-                times.append(float(data["build_seconds"]) * (h / h_surface) ** 2.5)
+                values.append(measure(data))
         except (OSError, KeyError, ValueError, TypeError):
-            continue  # a partial or foreign file: not a measurement
-    return float(np.median(times)) if times else None
+            continue
+    return values
 
 
 def _duration(seconds: float) -> str:
