@@ -179,18 +179,21 @@ def _processes() -> dict[int, tuple[int, bytes]]:
     return table
 
 
-def _kill_descendants() -> None:
-    """SIGKILL this process's children and theirs (the C compiler cffi started and its cc1 and
-    as): left running, they would write the module's object file while a process that took the
-    claim over compiles the same one."""
+def _kill_compilers(claims) -> None:
+    """SIGKILL this process's descendants that work on one of ``claims``' modules (its name in
+    their command line: the C compiler cffi started, its cc1, as and ld): left running, they
+    would write the module's object file while a process that took the claim over compiles the
+    same one. Other children (a notebook kernel's own) are left alone."""
+    names = [claim.stem.encode() for claim in claims]
     table, parents, found = _processes(), [os.getpid()], []
     while parents:
         children = [pid for pid, (parent, _) in table.items() if parent in parents]
         found += children
         parents = children
     for pid in found:
-        with contextlib.suppress(OSError):
-            os.kill(pid, signal.SIGKILL)
+        if any(name in table[pid][1] for name in names):
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def _compiler_running(claim: Path) -> bool:
@@ -218,7 +221,7 @@ def release_own_claims() -> None:
     ends a process with ``os._exit``."""
     unfinished = [c for c in _OWN_CLAIMS if not c.with_suffix(".c.cached").exists()]
     if unfinished:  # a compile is under way: its compiler must not write on after the hand-back
-        _kill_descendants()
+        _kill_compilers(unfinished)
     for claim in list(_OWN_CLAIMS):
         if claim in unfinished:
             with contextlib.suppress(OSError):

@@ -219,13 +219,18 @@ def test_an_interrupted_compile_is_handed_back_at_once(tmp_path):
 
 KILL_FAMILY = """
 import subprocess, sys, time
+from pathlib import Path
 from femcell.fem import jit_cache
-child = subprocess.Popen([sys.executable, "-c",
-    "import subprocess, time; subprocess.Popen(['sleep', '60']); time.sleep(60)"])
+NAP = "import time; time.sleep(60)"
+# a compiler driver naming the module, with a child (cc1, as) naming it too
+compiler = subprocess.Popen([sys.executable, "-c",
+    "import subprocess, sys; subprocess.Popen([sys.executable, '-c', sys.argv[1],"
+    " 'libffcx_forms_x.o']); exec(sys.argv[1])", NAP, "libffcx_forms_x.c"])
+other = subprocess.Popen([sys.executable, "-c", NAP])  # this process's own, unrelated child
 time.sleep(1.0)
-family = [p for p, (parent, _) in jit_cache._processes().items() if parent == child.pid]
-jit_cache._kill_descendants()
-child.wait()
+family = [p for p, (parent, _) in jit_cache._processes().items() if parent == compiler.pid]
+jit_cache._kill_compilers([Path("/cache/libffcx_forms_x.c")])
+compiler.wait()
 def alive(pid):  # running, not a zombie waiting for init to reap it
     try:
         with open(f"/proc/{pid}/stat") as stat:
@@ -235,13 +240,16 @@ def alive(pid):  # running, not a zombie waiting for init to reap it
 deadline = time.monotonic() + 10
 while any(alive(p) for p in family) and time.monotonic() < deadline:
     time.sleep(0.05)
-print(child.returncode, len(family), [p for p in family if alive(p)])
+print(compiler.returncode, len(family), [p for p in family if alive(p)], other.poll())
+other.kill()
 """
 
 
-def test_the_hand_back_ends_the_compiler_and_its_children():
+def test_the_hand_back_ends_the_compiler_and_its_children_only():
+    """The compiler of an unfinished claim and its children are killed; the process's other
+    children (a notebook kernel's own) are not."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     done = subprocess.run([sys.executable, "-c", KILL_FAMILY], env=env, capture_output=True,
                           text=True, timeout=60)  # fmt: skip
     assert done.returncode == 0, done.stderr
-    assert done.stdout.split() == [str(-signal.SIGKILL), "1", "[]"], done.stdout
+    assert done.stdout.split() == [str(-signal.SIGKILL), "1", "[]", "None"], done.stdout
