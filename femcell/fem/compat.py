@@ -16,6 +16,11 @@ picks its branch by whether the newer entry point exists, not by version number:
   0.9.0 (for ``form``, the function space and ``Expression``); femcell passes its wait for a
   form another process is compiling (:mod:`femcell.fem.jit_cache`). ``compile_form`` is
   ``dolfinx.fem.form`` with them.
+- ``compile_once``, ``bind_cells``: one compiled form, bound to a new list of cells for its cell
+  integral without compiling (or hashing the UFL form) again. 0.5.2 (Debian 12) has no entry
+  point for it: ``bind_cells`` does what ``dolfinx.fem.form`` does after ``jit.ffcx_jit``, with
+  new cell tags. 0.9.0 (Debian 13) has ``dolfinx.fem.compile_form`` and ``create_form`` with
+  the integration entities of ``compute_integration_domains``.
 - ``atan2``: ``ufl.atan_2`` in UFL 2022.2 (Debian 12), ``ufl.atan2`` in UFL 2024.2 (Debian 13).
 - ``mesh_from_arrays``: a triangle mesh and its cell and facet tags from gmsh's arrays without
   importing gmsh (0.5.2's ``gmshio`` imports it at module import), with exactly the calls of
@@ -32,6 +37,7 @@ stays here only until its caller (femcell/coupling/model.py) calls dolfinx itsel
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import importlib.util
 import inspect
@@ -58,8 +64,11 @@ if _HAS_BASIX_UFL:
 
 __all__ = [
     "atan2",
+    "bind_cells",
     "cell_dofs",
     "compile_form",
+    "compile_once",
+    "CompiledOnce",
     "function_vector",
     "geometry_dofmap",
     "interpolate_expression",
@@ -103,6 +112,154 @@ def compile_form(form):
     """``dolfinx.fem.form`` with femcell's compiler options (:func:`jit_kwargs`)."""
     with handing_back_claims():
         return dolfinx.fem.form(form, **jit_kwargs())
+
+
+# dolfinx 0.9 makes a Form of a compiled form and integration entities (create_form); 0.5.2 only
+# through dolfinx.fem.form, which hashes the UFL form and looks its kernel up on every call.
+_HAS_CREATE_FORM = hasattr(dolfinx.fem, "create_form")
+
+
+@dataclasses.dataclass(frozen=True)
+class CompiledOnce:
+    """A form compiled by :func:`compile_once`, to be bound to cells by :func:`bind_cells`.
+
+    Args:
+        mesh: the dolfinx Mesh of the form's arguments (the ufl domain's cargo is the C++ one).
+        cell_id: the subdomain id of the form's cell integral.
+        subdomains: the other integral types' subdomains, as ``dolfinx.fem.form`` passes them.
+        build: makes the dolfinx Form of a complete ``subdomains`` dict.
+    """
+
+    mesh: object
+    cell_id: int
+    subdomains: dict
+    build: functools.partial
+
+
+def _subdomain_ids(form, integral_type: str) -> list:
+    """The sorted subdomain ids of a UFL form's integrals of one type ("everywhere" left out)."""
+    ids = set()
+    for integral in form.integrals_by_type(integral_type):
+        sid = integral.subdomain_id()
+        ids.update(sid if isinstance(sid, tuple) else [sid])
+    return sorted(ids - {"everywhere"})
+
+
+def _integration_domains(mesh, integral_type: str, tags, ids) -> list:
+    """0.9: [(id, entities)] of one integral type on its tags, as ``dolfinx.fem.form`` computes
+    them (facets as (cell, local facet) pairs, owned entities only)."""
+    if tags is None:
+        return []
+    if not hasattr(tags, "find"):  # given as [(id, entities)] already
+        return [(i, np.array(entities)) for i, entities in tags]
+    kind = getattr(dolfinx.fem.IntegralType, integral_type)
+    topology, tdim = mesh.topology, mesh.topology.dim
+    topology.create_connectivity(tdim - 1, tdim)  # what facet integration entities need
+    topology.create_connectivity(tdim, tdim - 1)
+    domains = []
+    for i in ids:
+        entities = dolfinx.fem.compute_integration_domains(kind, topology, tags.find(i), tags.dim)
+        domains.append((i, np.array(entities)))
+    return domains
+
+
+def compile_once(form) -> CompiledOnce:
+    """Compile a UFL form with one cell integral ``dx(id)`` once, for :func:`bind_cells`.
+
+    The cell integral's subdomain data is ignored (the cells are given to :func:`bind_cells`);
+    the other integrals keep theirs, as compiled. Compiled with femcell's options
+    (:func:`jit_kwargs`), the same kernel as :func:`compile_form` of the form. The form must
+    have arguments (a vector or matrix form): their space gives the dolfinx Mesh.
+
+    Raises:
+        ValueError: if the form's cell integrals have no subdomain id or several.
+        NotImplementedError: on 0.5.2 with a PETSc whose scalars are not float64.
+    """
+    ids = _subdomain_ids(form, "cell")
+    if len(ids) != 1:
+        raise ValueError(f"compile_once: one cell integral id expected, found {ids}")
+    (domain,) = form.subdomain_data()
+    data = form.subdomain_data()[domain]
+    jit = jit_kwargs()[_JIT_KEYWORD]
+    spaces = [arg.ufl_function_space() for arg in form.arguments()]
+    mesh = spaces[0].mesh
+    if _HAS_CREATE_FORM:
+        options = {"scalar_type": dolfinx.default_scalar_type}
+        with handing_back_claims():
+            compiled = dolfinx.fem.compile_form(mesh.comm, form, options, jit)
+        subdomains = {
+            getattr(dolfinx.fem.IntegralType, name): _integration_domains(
+                mesh, name, tags[0], _subdomain_ids(form, name)
+            )
+            for name, tags in data.items()
+            if name != "cell"
+        }
+        # 0.9's Functions and Constants are the UFL coefficients and constants themselves
+        build = functools.partial(
+            dolfinx.fem.create_form,
+            compiled,
+            spaces,
+            mesh,
+            coefficient_map={c: c for c in form.coefficients()},
+            constant_map={c: c for c in form.constants()},
+        )
+        return CompiledOnce(mesh, ids[0], subdomains, build)
+    return _compile_once_052(form, mesh, ids[0], domain.ufl_cargo(), data, jit)
+
+
+def _compile_once_052(form, mesh, cell_id: int, cpp_mesh, data: dict, jit: dict) -> CompiledOnce:
+    """0.5.2: what ``dolfinx.fem.form`` does for a float64 form, the cell tags left open."""
+    if np.dtype(PETSc.ScalarType) != np.float64:
+        raise NotImplementedError("compile_once: written for real (float64) PETSc only")
+    with handing_back_claims():
+        ufcx_form, module, code = dolfinx.jit.ffcx_jit(
+            mesh.comm, form, form_compiler_params={"scalar_type": "double"}, jit_params=jit
+        )
+    coefficients = form.coefficients()
+    positions = ufcx_form.original_coefficient_position
+    kinds = dolfinx.cpp.fem.IntegralType
+    subdomains = {
+        getattr(kinds, name): data.get(name)
+        for name in ("exterior_facet", "interior_facet", "vertex")
+    }
+    formcls = type("Form", (dolfinx.fem.FormMetaClass, dolfinx.cpp.fem.Form_float64), {})
+    build = functools.partial(
+        formcls,
+        ufcx_form,
+        [arg.ufl_function_space()._cpp_object for arg in form.arguments()],
+        [coefficients[positions[i]]._cpp_object for i in range(ufcx_form.num_coefficients)],
+        [c._cpp_object for c in form.constants()],
+        mesh=cpp_mesh,
+        ffi=module.ffi,
+        code=code,
+    )
+    return CompiledOnce(mesh, cell_id, subdomains, build)
+
+
+def bind_cells(compiled: CompiledOnce, cells: np.ndarray):
+    """The dolfinx Form of ``compiled`` with its cell integral on ``cells`` (local indices of
+    owned cells) and its other integrals on their subdomains as compiled; no compilation.
+
+    The cells are integrated in increasing order, as ``dolfinx.fem.form`` integrates the cells
+    of a meshtags: the vectors are the same to the bit as those of :func:`compile_form` with
+    the cells tagged by ``dolfinx.mesh.meshtags``.
+    """
+    cells = np.unique(np.asarray(cells, dtype=np.int32))
+    mesh, cell_id = compiled.mesh, compiled.cell_id
+    tdim = mesh.topology.dim
+    if _HAS_CREATE_FORM:
+        kind = dolfinx.fem.IntegralType.cell
+        entities = dolfinx.fem.compute_integration_domains(kind, mesh.topology, cells, tdim)
+        domain = [(cell_id, np.array(entities))]
+        subdomains = {k: list(v) for k, v in compiled.subdomains.items()}  # create_form sorts them
+        # create_form still walks the UFL form for its coefficients and constants (~0.4 ms a
+        # form here, no hashing); its C++ creator that would skip that is not public in 0.9
+    else:
+        kind = dolfinx.cpp.fem.IntegralType.cell
+        domain = dolfinx.mesh.meshtags(mesh, tdim, cells, np.full_like(cells, cell_id))
+        subdomains = dict(compiled.subdomains)
+    subdomains[kind] = domain
+    return compiled.build(subdomains)
 
 
 def _function_space(mesh, element):

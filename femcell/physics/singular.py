@@ -56,7 +56,7 @@ __all__ = [
 RHO_MAX = 0.5  # largest cut-off radius of the singular subtraction (slab thicknesses)
 FOUR_PI = 4.0 * np.pi
 # How far the front may move before the integration band is rebuilt: a band costs one form
-# per kind (a few ms, the kernels are compiled once), every assembly costs its band's cells.
+# per kind (bound to its cells, no compile), every assembly costs its band's cells.
 _BAND_SLACK = 0.25
 
 
@@ -311,10 +311,12 @@ class SingularForcing:
         )(BOTTOM)
         # The body forcing vanishes outside the cut-off disc: integrate it over a band of cells
         # around the front only, rebuilt when the front has moved by more than _BAND_SLACK.
+        # Each form is compiled once; a new band binds the compiled forms to its cells.
         self._boxes = _cell_boxes(mesh)
         self._band_centre = None
-        self._band_measure = None
-        self._forms = {}
+        self._band_cells = None
+        self._compiled = {}  # key -> compat.CompiledOnce, made on first use
+        self._forms = {}  # key -> the form bound to the current band
         self._b = self._db = self._tmp = None
         self._cached_R = self._cached_dR = None  # fronts b and db/dR were assembled for
         self._output = None  # the output expression and its constants (displacement_expression)
@@ -328,20 +330,25 @@ class SingularForcing:
         r_lo, r_hi, z_lo = self._boxes
         reach = _BAND_SLACK + self.rho_max
         near = (r_hi >= R - reach) & (r_lo <= R + reach) & (z_lo <= self.rho_max)
-        cells = np.nonzero(near)[0].astype(np.int32)
-        mesh, tdim = self.mesh, self.mesh.topology.dim
-        tags = dolfinx.mesh.meshtags(mesh, tdim, cells, np.ones_like(cells))
-        self._band_measure = ufl.Measure(
-            "dx", domain=mesh, subdomain_data=tags, metadata=self._metadata
-        )(1)
-        self._forms = {}  # made on first use: most fronts never need the drho form
+        self._band_cells = np.nonzero(near)[0].astype(np.int32)
+        self._forms = {}  # bound on first use: most fronts never need the drho form
         self._band_centre = R
 
+    def ufl_form(self, key: str, cell_tags=None):
+        """The UFL form of ``key`` ("b", "dR", "drho"): the body integrand over ``dx(1)`` of
+        ``cell_tags`` plus the bottom integrand over the bottom facets (without tags for
+        :func:`compat.compile_once`, whose forms are bound to each band's cells)."""
+        body, bottom = self._integrals[key]
+        dx = ufl.Measure("dx", domain=self.mesh, subdomain_data=cell_tags, metadata=self._metadata)
+        return body * dx(1) + bottom * self._ds
+
     def _form(self, key: str):
-        """The compiled form of ``key`` ("b", "dR", "drho") on the current band."""
+        """The form of ``key`` ("b", "dR", "drho") on the current band: compiled on first use,
+        then bound to each band's cells (a rebuilt band hashes and compiles no UFL)."""
         if key not in self._forms:
-            body, bottom = self._integrals[key]
-            self._forms[key] = compat.compile_form(body * self._band_measure + bottom * self._ds)
+            if key not in self._compiled:
+                self._compiled[key] = compat.compile_once(self.ufl_form(key))
+            self._forms[key] = compat.bind_cells(self._compiled[key], self._band_cells)
         return self._forms[key]
 
     def support_dofs(self) -> np.ndarray:

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import dolfinx
 import dolfinx.fem
+import dolfinx.fem.petsc
+import dolfinx.jit
 import numpy as np
 import pytest
 import ufl
 from mpi4py import MPI
 
 from femcell.fem import compat
+from femcell.fem.mesh import BOTTOM
 
 
 @pytest.fixture
@@ -74,3 +77,39 @@ def test_atan2_and_expression_interpolation(mesh):
     compat.interpolate_expression(f, compat.atan2(X[1] - 0.5, X[0] - 1.0))
     x = V.tabulate_dof_coordinates()
     assert np.allclose(f.x.array, np.arctan2(x[:, 1] - 0.5, x[:, 0] - 1.0), atol=1e-14)
+
+
+def test_compile_once_and_bind_cells_give_compile_forms_vectors(rectangle_mesh, monkeypatch):
+    """A form compiled once and bound to a cell list assembles to the same bits as the form
+    compiled on meshtags of those cells (a Function, a Constant and a bottom integral in it),
+    and binding compiles nothing; the bound form reads the Constant's value at assembly."""
+    mesh, facet_tags = rectangle_mesh(2.0, 4, 3)
+    V = compat.lagrange_space(mesh, 1)
+    f = dolfinx.fem.Function(V)
+    f.interpolate(lambda x: 1 + x[0] * x[1])
+    c = dolfinx.fem.Constant(mesh, 2.5)
+    X, v = ufl.SpatialCoordinate(mesh), ufl.TestFunction(V)
+    ds = ufl.Measure("ds", domain=mesh, subdomain_data=facet_tags)(BOTTOM)
+
+    def linear_form(tags=None):
+        dx = ufl.Measure("dx", domain=mesh, subdomain_data=tags, metadata={"quadrature_degree": 3})
+        return c * f * X[0] * v * dx(1) + f * v * ds
+
+    compiled = compat.compile_once(linear_form())
+    jit = dolfinx.jit.ffcx_jit
+    calls = []
+    monkeypatch.setattr(dolfinx.jit, "ffcx_jit", lambda *a, **k: calls.append(1) or jit(*a, **k))
+    owned = mesh.topology.index_map(2).size_local
+    for cells in (np.arange(0, owned, 3), np.arange(owned // 2, owned), np.array([5, 1, 5, 2])):
+        calls.clear()
+        bound = compat.bind_cells(compiled, cells)
+        assert not calls
+        cells = np.unique(cells).astype(np.int32)
+        tags = dolfinx.mesh.meshtags(mesh, 2, cells, np.ones_like(cells))
+        for value in (2.5, -4.0):
+            c.value = value
+            got = dolfinx.fem.petsc.assemble_vector(bound).array
+            want = dolfinx.fem.petsc.assemble_vector(compat.compile_form(linear_form(tags)))
+            assert np.array_equal(got, want.array)
+    with pytest.raises(ValueError, match="one cell integral id"):
+        compat.compile_once(f * v * ufl.dx)

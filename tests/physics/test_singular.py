@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import dolfinx
+import dolfinx.fem.petsc
+import dolfinx.jit
 import numpy as np
 import pytest
+from petsc4py import PETSc
 from scipy.integrate import trapezoid
 
+from femcell.fem import compat
 from femcell.fem.line import BottomLine, p2_basis
 from femcell.fem.mesh import MeshParams, create_mesh
 from femcell.fem.slab import Slab
@@ -111,6 +116,74 @@ def test_forcing_derivative_matches_finite_differences(layer_slab, R):
     bm = sf.vectors(R - eps)[0].array.copy()
     fd = (bp - bm) / (2 * eps)
     assert np.abs(db - fd).max() < 1e-5 * np.abs(fd).max()
+
+
+def disc_cells(mesh, R: float, rho_c: float) -> np.ndarray:
+    """The owned cells whose bounding box meets the cut-off disc at R: the smallest band."""
+    owned = mesh.topology.index_map(mesh.topology.dim).size_local
+    x = mesh.geometry.x[compat.geometry_dofmap(mesh)[:owned]]
+    r, z = x[:, :, 0], x[:, :, 1]
+    near = (r.max(axis=1) >= R - rho_c) & (r.min(axis=1) <= R + rho_c) & (z.min(axis=1) <= rho_c)
+    return np.nonzero(near)[0].astype(np.int32)
+
+
+def assembled(sf: SingularForcing, key: str, cells: np.ndarray) -> np.ndarray:
+    """The vector of ``key`` made the old way: a form compiled on meshtags of ``cells``."""
+    mesh = sf.mesh
+    tags = dolfinx.mesh.meshtags(mesh, mesh.topology.dim, cells, np.ones_like(cells))
+    vec = dolfinx.fem.petsc.assemble_vector(compat.compile_form(sf.ufl_form(key, tags)))
+    vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    dolfinx.fem.petsc.set_bc(vec, sf.bcs)
+    return vec
+
+
+# 4.45 on 4.3's band, 4.7 and 0.7 rebuild it, 0.9 on 0.7's band (rho_c = R/2 there, so the
+# drho form is used), 7.6 near the rim (rho_c = (Rout - R)/2)
+FRONTS = (4.3, 4.45, 4.7, 0.7, 0.9, 7.6)
+
+
+def test_rebound_forms_give_the_vectors_of_forms_compiled_per_band(layer_slab):
+    """b(R) and db/dR from the forms compiled once and bound to each band's cells are the same
+    to the bit as those of forms compiled on the smallest band that holds the cut-off disc:
+    the cells outside it contribute exact zeros, and both integrate the cells in order."""
+    sf = SingularForcing(layer_slab.W, layer_slab.facet_tags, layer_slab.bcs, False, 8.0)
+    slopes = set()
+    for R in FRONTS:
+        b, db = sf.forcing(R).array.copy(), sf.derivative(R).array.copy()
+        rho_c, slope = cutoff_radius(R, 8.0)
+        slopes.add(slope)
+        cells = disc_cells(sf.mesh, R, rho_c)
+        want_db = assembled(sf, "dR", cells)
+        if slope != 0.0:
+            want_db.axpy(slope, assembled(sf, "drho", cells))
+        assert np.array_equal(b, assembled(sf, "b", cells).array), R
+        assert np.array_equal(db, want_db.array), R
+        assert np.abs(b).max() > 0 and np.abs(db).max() > 0
+    assert slopes == {0.0, 0.5, -0.5}
+
+
+def test_a_band_rebuild_compiles_no_form(layer_slab, monkeypatch):
+    """Each form is compiled (its UFL hashed, its kernel looked up) on the first band only; a
+    rebuilt band binds the compiled forms to its cells."""
+    calls = {"jit": 0, "bind": 0}
+
+    def counting(name, function):
+        def counted(*args, **kwargs):
+            calls[name] += 1
+            return function(*args, **kwargs)
+
+        return counted
+
+    monkeypatch.setattr(dolfinx.jit, "ffcx_jit", counting("jit", dolfinx.jit.ffcx_jit))
+    monkeypatch.setattr(compat, "bind_cells", counting("bind", compat.bind_cells))
+    sf = SingularForcing(layer_slab.W, layer_slab.facet_tags, layer_slab.bcs, False, 8.0)
+    sf.vectors(0.7)  # b, dR and drho (rho_c = R/2)
+    assert calls == {"jit": 3, "bind": 3}
+    calls.update(jit=0, bind=0)
+    for R in (0.3, 4.3, 7.6, 0.8):  # each more than the slack from the last band's centre
+        sf.vectors(R)
+    assert calls["jit"] == 0
+    assert calls["bind"] == 4 * 2 + 3  # b and dR on every band, drho at 0.3, 7.6 and 0.8
 
 
 def step_load(line: BottomLine, R: float) -> np.ndarray:
