@@ -334,11 +334,12 @@ class RunWriter:
 
         def write() -> None:
             with h5_errors(path), h5py.File(path, "a") as f:
-                n = f["t"].shape[0]
-                ensure_space(path, _new_chunk_bytes(f, values, n))
+                datasets = {name: f[name] for name in values}  # a lookup costs as much as a write
+                n = datasets["t"].shape[0]
+                ensure_space(path, _new_chunk_bytes(datasets, n))
                 for name, value in values.items():
-                    f[name].resize(n + 1, axis=0)
-                    f[name][n] = value
+                    datasets[name].resize(n + 1, axis=0)
+                    datasets[name][n] = value
 
         self._on_root(write)
 
@@ -489,11 +490,11 @@ class RunWriter:
         return False
 
 
-def _new_chunk_bytes(f: h5py.File, values: Mapping[str, np.ndarray], n: int) -> int:
+def _new_chunk_bytes(datasets: Mapping[str, h5py.Dataset], n: int) -> int:
     """Bytes HDF5 allocates to append row n: a new chunk for every dataset whose last is full."""
     total = 4096
-    for name in values:
-        chunks = f[name].chunks
+    for dataset in datasets.values():
+        chunks = dataset.chunks
         if n % chunks[0] == 0:
             total += 8 * int(np.prod(chunks))
     return total
