@@ -30,7 +30,8 @@ COUNTED = (
     ("back-substitutions", "<method 'solve' of 'petsc4py.PETSc.KSP' objects>"),
     ("multi-column solves", "<method 'matSolve' of 'petsc4py.PETSc.Mat' objects>"),
     ("assemble_vector", "<built-in method dolfinx.cpp.fem.assemble_vector>"),
-    ("tail_integrals", "tail_integrals"),
+    ("tail_integrals", "tail_integrals"),  # before 2026-12-22: the film's quadrature of g
+    ("tail_moments", "tail_moments"),  # since: its moments (femcell.physics.singular_moments)
     ("_smoothstep", "_smoothstep"),
 )
 

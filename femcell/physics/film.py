@@ -50,13 +50,8 @@ from .film_jacobian import FilmJacobian
 from .film_load import SlabLoad
 from .film_parts import FilmEvaluation, FluxWeight, FrontPoint, QuadratureFields, SingularPart
 from .integrator import stencil_for
-from .singular import (
-    RHO_MAX,
-    cutoff_radius,
-    singular_integral,
-    surface_shape,
-    tail_integrals,
-)
+from .singular import RHO_MAX, cutoff_radius, surface_shape
+from .singular_moments import front_moments, linear_tail
 from .state import CoupledState, Scalars, StateLayout
 
 __all__ = ["Film", "FilmEvaluation", "FluxWeight", "FrontPoint", "QuadratureFields"]
@@ -192,10 +187,13 @@ class Film(FilmJacobian):
         return float((p2_basis(xx) @ (ww * self.flux_weight(rr))) @ w[self.nodes[e]] + V[e + 1])
 
     def singular_psi(self, r: np.ndarray, R: float, rho_c: float, kind: str = "g") -> np.ndarray:
-        """int_r^Rout g(s - R) omega(s) ds (or its d/d rho_c) for each r."""
+        """int_r^Rout g(s - R) omega(s) ds (or its d/d rho_c) for each r: omega is linear,
+        omega(R + x) = omega(R) + omega' x, so two exact moments of g make it."""
         r = np.asarray(r, dtype=float)
-        vals = tail_integrals(np.ravel(r) - R, rho_c, lambda x: self.flux_weight(R + x), kind)
-        return vals.reshape(r.shape)
+        return linear_tail(r - R, rho_c, self._omega_at(R), self.flux_weight.slope, kind)
+
+    def _omega_at(self, R: float) -> float:
+        return float(self.flux_weight(np.array([R]))[0])
 
     # -- steps ------------------------------------------------------------------------------
     def begin_step(
@@ -386,11 +384,13 @@ class Film(FilmJacobian):
         """(S0, dS0/dR): int_R^Rout g(s - R) omega ds of the subtracted part and its total
         derivative in R (the slope of omega and the R dependence of rho_c)."""
         rho_c, drho = cutoff_radius(R, self.line.Rout, self.rho_max)
-        slope = self.flux_weight.slope
-        S0 = singular_integral(R, R + rho_c, R, rho_c, self.flux_weight)
-        dS0 = singular_integral(R, R + rho_c, R, rho_c, lambda r: np.full_like(r, slope))
+        omega, slope = self._omega_at(R), self.flux_weight.slope
+        I0, I1 = front_moments(rho_c)  # int_0^rho_c x^n g(x) dx
+        S0 = omega * I0 + slope * I1
+        dS0 = slope * I0  # the weight's slope under the moving integral
         if drho:
-            dS0 += drho * singular_integral(R, R + rho_c, R, rho_c, self.flux_weight, "drho")
+            J0, J1 = front_moments(rho_c, "drho")
+            dS0 += drho * (omega * J0 + slope * J1)
         return S0, dS0
 
     def _swept(self, R: float, Q: float, psiR: float, dpsiR_dR: float, omR: float) -> dict:

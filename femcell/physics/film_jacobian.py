@@ -10,7 +10,8 @@ import scipy.sparse as sp
 
 from .closure import ClosureRows
 from .film_parts import FrontPoint, QuadratureFields, SingularPart
-from .singular import surface_shape, surface_shape_derivative, surface_shape_drho_c, tail_integrals
+from .singular import surface_shape, surface_shape_derivative, surface_shape_drho_c
+from .singular_moments import tail_moments
 from .state import Scalars
 
 __all__ = ["FilmJacobian"]
@@ -146,7 +147,7 @@ class FilmJacobian:
         x = self.rq - R
         out = surface_shape(x, rho_c) * self.omega_q
         if self.flux_weight.slope:
-            out += tail_integrals(x.ravel(), rho_c, np.ones_like).reshape(x.shape)
+            out += tail_moments(x, rho_c)[0]  # int_x^rho_c g: omega' = 1 inside
         if drho:
             out += drho * self.singular_psi(self.rq, R, rho_c, "drho")
         return out

@@ -23,12 +23,11 @@ u_s is zero analytically, so it is never evaluated. For the planar cell the hoop
 w = 1.
 
 On the film side the slab's surface deflection is w = w_h + dp g(r - R), g(x) = chi(|x|) u_z,s(x,
-0), continuous with g(0) = 0 and a logarithmic slope at the front; this module integrates it.
+0), continuous with g(0) = 0 and a logarithmic slope at the front (its tail integrals, the
+film's psi: femcell.physics.singular_moments).
 """
 
 from __future__ import annotations
-
-import functools
 
 import dolfinx
 import dolfinx.fem.petsc
@@ -37,7 +36,6 @@ import ufl
 from petsc4py import PETSc
 
 from ..fem import compat
-from ..fem.line import gauss_legendre
 from ..fem.mesh import BOTTOM
 from ..fem.slab_forms import weight as slab_weight
 
@@ -49,8 +47,6 @@ __all__ = [
     "surface_shape_derivative",
     "surface_shape_drho_c",
     "SingularForcing",
-    "singular_integral",
-    "tail_integrals",
 ]
 
 RHO_MAX = 0.5  # largest cut-off radius of the singular subtraction (slab thicknesses)
@@ -154,115 +150,6 @@ def surface_shape_derivative(x: np.ndarray, rho_c: float) -> np.ndarray:
     ax = np.abs(x)
     dchi = _cutoff_derivative(ax, rho_c) * np.sign(x)
     return cutoff(ax, rho_c) * _uz_surface_derivative(x) + dchi * _uz_surface(x)
-
-
-def _graded_rule(lo: float, hi: float, end: str | None, n: int = 12):
-    """Gauss rule on [lo, hi]; with x = end + (far - end) t^2 where the log singularity sits."""
-    if end is None:
-        return gauss_legendre(n, lo, hi)
-    t, wt = gauss_legendre(n, 0.0, 1.0)
-    start, far = (lo, hi) if end == "lo" else (hi, lo)
-    length = far - start
-    return start + length * t**2, np.abs(2 * length * t) * wt
-
-
-def singular_integral(a: float, b: float, R: float, rho_c: float, weight, kind: str = "g"):
-    """int_a^b f(r - R) weight(r) dr for f = g (kind "g") or d g/d rho_c (kind "drho")."""
-    tails = tail_integrals(np.array([a - R, b - R]), rho_c, lambda x: weight(R + x), kind)
-    return float(tails[0] - tails[1])
-
-
-def tail_integrals(
-    x0: np.ndarray, rho_c: float, weight, kind: str = "g", n: int = 12
-) -> np.ndarray:
-    """int_{x0}^{rho_c} f(x) weight(x) dx for every x0 at once (f = g or d g/d rho_c).
-
-    g is smooth on the four pieces between -rho_c, -rho_c/2, 0, rho_c/2, rho_c (the front, where
-    it behaves like x ln x, and the cut-off's C^2 joints). The full pieces are integrated once
-    and each x0 adds its partial piece, with a Gauss rule graded towards the front (x = t^2)
-    wherever the piece touches it: 12 points give ~1e-10. Each distinct x0 is integrated once:
-    most film points lie outside the cut-off zone, where the tail is the whole integral or 0.
-    """
-    shape = {"g": surface_shape, "drho": surface_shape_drho_c}[kind]
-    x0 = np.asarray(x0, dtype=float)
-    if x0.size == 0:
-        return np.zeros(0)
-    x0, inverse = np.unique(np.minimum(np.maximum(x0, -rho_c), rho_c), return_inverse=True)
-    breaks = np.array([-rho_c, -0.5 * rho_c, 0.0, 0.5 * rho_c, rho_c])
-    after = _full_pieces(rho_c, weight, kind)  # pieces after piece k
-    piece = np.minimum(np.maximum(np.searchsorted(breaks, x0, side="right") - 1, 0), 3)
-    t, wt = _unit_rule(n)
-    xs, ws, cols, singles = [], [], [], []
-    for k in np.unique(piece):
-        (sel,) = np.nonzero(piece == k)
-        lo, hi = x0[sel], breaks[k + 1]
-        if k == 1:  # [x0, 0]: graded towards the front at the upper end
-            x = hi + (lo - hi)[None, :] * t[:, None] ** 2
-            wx = np.abs(2 * (lo - hi))[None, :] * (t * wt)[:, None]
-        elif k == 2:  # [x0, rho_c/2] with x0 >= 0: graded towards the lower end
-            x = lo[None, :] + (hi - lo)[None, :] * t[:, None] ** 2
-            wx = np.abs(2 * (hi - lo))[None, :] * (t * wt)[:, None]
-        else:
-            x = lo[None, :] + (hi - lo)[None, :] * t[:, None]
-            wx = (hi - lo)[None, :] * wt[:, None]
-        xs.append(x)
-        ws.append(wx)
-        cols.append(sel)
-        if sel.size == 1:
-            singles.append(sum(c.size for c in cols) - 1)
-    x, wx = np.concatenate(xs, axis=1), np.concatenate(ws, axis=1)
-    terms = wx * shape(x, rho_c) * weight(x)
-    partial = np.sum(terms, axis=0)  # each column summed in order (numpy does, for >1 column)
-    for j in singles:  # a piece of one point was summed as a single column: pairwise
-        partial[j] = np.sum(terms[:, j : j + 1], axis=0)[0]
-    out = after[piece]
-    out[np.concatenate(cols)] += partial
-    return out[inverse]
-
-
-_FULL_KEPT = 16  # full-piece integrals kept (a Newton iterate asks for the same ones again)
-_full_kept: dict[tuple, np.ndarray] = {}
-
-
-def _full_pieces(rho_c: float, weight, kind: str) -> np.ndarray:
-    """The integrals of f weight over the pieces after each of the four pieces (kept for
-    the last few (rho_c, kind, weight values): a Newton iterate's residual and Jacobian and
-    the previous step's states ask for the same ones again)."""
-    rules = _piece_rules(rho_c)
-    x_full = rules[0]
-    w_full = weight(x_full)
-    key = (kind, rho_c, w_full.tobytes())
-    after = _full_kept.get(key)
-    if after is None:
-        shape = {"g": surface_shape, "drho": surface_shape_drho_c}[kind]
-        f_full = shape(x_full, rho_c) * w_full
-        full = np.array([float(np.dot(wx, f)) for wx, f in zip(rules[1], f_full)])
-        after = np.concatenate([np.cumsum(full[::-1])[::-1][1:], [0.0]])
-        if len(_full_kept) >= _FULL_KEPT:
-            _full_kept.pop(next(iter(_full_kept)))
-        _full_kept[key] = after
-    return after
-
-
-@functools.lru_cache(maxsize=8)
-def _piece_rules(rho_c: float) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-    """Points (4, n) and weights of the four pieces' rules: graded towards the front on the
-    two pieces that touch it."""
-    breaks = np.array([-rho_c, -0.5 * rho_c, 0.0, 0.5 * rho_c, rho_c])
-    ends = (None, "hi", "lo", None)
-    rules = [_graded_rule(lo, hi, end) for lo, hi, end in zip(breaks[:-1], breaks[1:], ends)]
-    x_full = np.array([x for x, _ in rules])
-    x_full.setflags(write=False)
-    return x_full, tuple(wx for _, wx in rules)
-
-
-@functools.lru_cache(maxsize=4)
-def _unit_rule(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss–Legendre points and weights on [0, 1] (read only)."""
-    t, wt = gauss_legendre(n, 0.0, 1.0)
-    t.setflags(write=False)
-    wt.setflags(write=False)
-    return t, wt
 
 
 # -- the finite-element right-hand side --------------------------------------------------------

@@ -26,8 +26,8 @@ from ..physics.singular import (
     surface_shape,
     surface_shape_derivative,
     surface_shape_drho_c,
-    tail_integrals,
 )
+from ..physics.singular_moments import tail_moments
 from ..physics.state import CoupledState, Scalars
 
 __all__ = [
@@ -154,9 +154,8 @@ class SingularData:
         g = surface_shape(x, rho_c)
         dg = -surface_shape_derivative(x, rho_c)
         S = film.singular_psi(r, R, rho_c)
-        dS = g * film.flux_weight(r) + tail_integrals(x.ravel(), rho_c, np.ones_like).reshape(
-            x.shape
-        )  # d/dR int_r g(s - R) s ds = g(r - R) r + int_r g(s - R) ds
+        # d/dR int_r g(s - R) s ds = g(r - R) r + int_r g(s - R) ds
+        dS = g * film.flux_weight(r) + tail_moments(x, rho_c)[0]
         if drho:
             dg = dg + drho * surface_shape_drho_c(x, rho_c)
             dS = dS + drho * film.singular_psi(r, R, rho_c, "drho")

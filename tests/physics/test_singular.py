@@ -8,7 +8,6 @@ import dolfinx.jit
 import numpy as np
 import pytest
 from petsc4py import PETSc
-from scipy.integrate import trapezoid
 
 from femcell.fem import compat
 from femcell.fem.line import BottomLine, p2_basis
@@ -19,11 +18,9 @@ from femcell.physics.singular import (
     SingularForcing,
     cutoff,
     cutoff_radius,
-    singular_integral,
     surface_shape,
     surface_shape_derivative,
     surface_shape_drho_c,
-    tail_integrals,
 )
 
 FOUR_PI = 4 * np.pi
@@ -86,18 +83,6 @@ def test_surface_shape_derivative_matches_finite_differences():
     fd = (surface_shape(x, rho_c + eps) - surface_shape(x, rho_c - eps)) / (2 * eps)
     np.testing.assert_allclose(surface_shape_drho_c(x, rho_c), fd, rtol=1e-6, atol=1e-8)
     assert np.all(surface_shape_derivative(np.array([0.7, -0.7]), rho_c) == 0.0)
-
-
-def test_singular_integrals_are_accurate():
-    """Tails of the x ln x shape against a 2-million-point trapezoid rule (error ~1e-13)."""
-    rc, R = 0.5, 3.0
-    x0 = np.array([-0.7, -0.3, -0.25, -1e-6, 0.0, 1e-6, 0.01, 0.3, 0.7])
-    tails = tail_integrals(x0, rc, lambda x: R + x)
-    for xa, got in zip(x0, tails):
-        xs = np.linspace(max(xa, -rc), rc, 2_000_001)
-        ref = trapezoid(surface_shape(xs, rc) * (R + xs), xs) if xa < rc else 0.0
-        assert got == pytest.approx(ref, abs=1e-9)
-    assert singular_integral(R - 1, R + 1, R, rc, lambda r: r) == pytest.approx(tails[0])
 
 
 @pytest.fixture(scope="module")
