@@ -51,9 +51,6 @@ __all__ = [
 
 RHO_MAX = 0.5  # largest cut-off radius of the singular subtraction (slab thicknesses)
 FOUR_PI = 4.0 * np.pi
-# How far the front may move before the integration band is rebuilt: a band costs one form
-# per kind (bound to its cells, no compile), every assembly costs its band's cells.
-_BAND_SLACK = 0.25
 
 
 # -- the cut-off ------------------------------------------------------------------------------
@@ -196,11 +193,10 @@ class SingularForcing:
         self._ds = ufl.Measure(
             "ds", domain=mesh, subdomain_data=facet_tags, metadata=self._metadata
         )(BOTTOM)
-        # The body forcing vanishes outside the cut-off disc: integrate it over a band of cells
-        # around the front only, rebuilt when the front has moved by more than _BAND_SLACK.
-        # Each form is compiled once; a new band binds the compiled forms to its cells.
+        # The body forcing vanishes outside the cut-off disc: integrate it over the cells that
+        # meet the disc only. Each form is compiled once; a new front binds it to its cells.
         self._boxes = _cell_boxes(mesh)
-        self._band_centre = None
+        self._band_front = None
         self._band_cells = None
         self._compiled = {}  # key -> compat.CompiledOnce, made on first use
         self._forms = {}  # key -> the form bound to the current band
@@ -208,18 +204,20 @@ class SingularForcing:
         self._cached_R = self._cached_dR = None  # fronts b and db/dR were assembled for
         self._output = None  # the output expression and its constants (displacement_expression)
 
-    def _band(self, R: float) -> None:
-        if self._band_centre is not None and abs(R - self._band_centre) <= _BAND_SLACK:
+    def _band(self, R: float, rho_c: float) -> None:
+        """Point the forms at the cells whose bounding box comes within rho_c of the front
+        (R, 0): outside the cut-off disc every term of the forcing is an exact zero, so the
+        vectors are the same to the bit as over any larger band, and each costs only the
+        disc's cells. Binding the compiled forms costs far less than the cells it saves."""
+        if self._band_front == R:
             return
-        # every owned cell whose bounding box meets the cut-off disc of a front within
-        # _BAND_SLACK of R; the cells left out contribute exact zeros, so the vectors are the
-        # same to the bit for every band that holds the disc
         r_lo, r_hi, z_lo = self._boxes
-        reach = _BAND_SLACK + self.rho_max
-        near = (r_hi >= R - reach) & (r_lo <= R + reach) & (z_lo <= self.rho_max)
-        self._band_cells = np.nonzero(near)[0].astype(np.int32)
-        self._forms = {}  # bound on first use: most fronts never need the drho form
-        self._band_centre = R
+        dr = np.maximum(np.maximum(r_lo - R, R - r_hi), 0.0)
+        cells = np.nonzero(dr * dr + z_lo * z_lo <= rho_c * rho_c)[0].astype(np.int32)
+        if self._band_cells is None or not np.array_equal(cells, self._band_cells):
+            self._band_cells = cells
+            self._forms = {}  # bound on first use: most fronts never need the drho form
+        self._band_front = R
 
     def ufl_form(self, key: str, cell_tags=None):
         """The UFL form of ``key`` ("b", "dR", "drho"): the body integrand over ``dx(1)`` of
@@ -319,7 +317,7 @@ class SingularForcing:
     def _set_front(self, R: float) -> float:
         """Point the forms at the front R; returns d rho_c / dR."""
         rho_c, slope = cutoff_radius(R, self.Rout, self.rho_max)
-        self._band(R)
+        self._band(R, rho_c)
         self._R.value = R
         self._rho.value = rho_c
         return slope

@@ -104,7 +104,7 @@ def test_forcing_derivative_matches_finite_differences(layer_slab, R):
 
 
 def disc_cells(mesh, R: float, rho_c: float) -> np.ndarray:
-    """The owned cells whose bounding box meets the cut-off disc at R: the smallest band."""
+    """The owned cells whose bounding box meets the rectangle around the cut-off disc at R."""
     owned = mesh.topology.index_map(mesh.topology.dim).size_local
     x = mesh.geometry.x[compat.geometry_dofmap(mesh)[:owned]]
     r, z = x[:, :, 0], x[:, :, 1]
@@ -122,27 +122,36 @@ def assembled(sf: SingularForcing, key: str, cells: np.ndarray) -> np.ndarray:
     return vec
 
 
-# 4.45 on 4.3's band, 4.7 and 0.7 rebuild it, 0.9 on 0.7's band (rho_c = R/2 there, so the
-# drho form is used), 7.6 near the rim (rho_c = (Rout - R)/2)
+# 4.45 and 4.7 share 4.3's band's rectangle, 0.7 and 0.9 lie where rho_c = R/2 (so the drho
+# form is used), 7.6 near the rim (rho_c = (Rout - R)/2)
 FRONTS = (4.3, 4.45, 4.7, 0.7, 0.9, 7.6)
 
 
+def layer_cells(mesh, rho_c: float) -> np.ndarray:
+    """Every owned cell reaching within rho_c of the bottom: far more than the disc's."""
+    owned = mesh.topology.index_map(mesh.topology.dim).size_local
+    x = mesh.geometry.x[compat.geometry_dofmap(mesh)[:owned]]
+    return np.nonzero(x[:, :, 1].min(axis=1) <= rho_c)[0].astype(np.int32)
+
+
 def test_rebound_forms_give_the_vectors_of_forms_compiled_per_band(layer_slab):
-    """b(R) and db/dR from the forms compiled once and bound to each band's cells are the same
-    to the bit as those of forms compiled on the smallest band that holds the cut-off disc:
-    the cells outside it contribute exact zeros, and both integrate the cells in order."""
+    """b(R) and db/dR from the forms compiled once and bound to the cells that meet the cut-off
+    disc are the same to the bit as those of forms compiled on meshtags of that rectangle's
+    cells and of the whole layer: the cells outside the disc contribute exact zeros, and
+    every band integrates its cells in order."""
     sf = SingularForcing(layer_slab.W, layer_slab.facet_tags, layer_slab.bcs, False, 8.0)
     slopes = set()
     for R in FRONTS:
         b, db = sf.forcing(R).array.copy(), sf.derivative(R).array.copy()
         rho_c, slope = cutoff_radius(R, 8.0)
         slopes.add(slope)
-        cells = disc_cells(sf.mesh, R, rho_c)
-        want_db = assembled(sf, "dR", cells)
-        if slope != 0.0:
-            want_db.axpy(slope, assembled(sf, "drho", cells))
-        assert np.array_equal(b, assembled(sf, "b", cells).array), R
-        assert np.array_equal(db, want_db.array), R
+        for cells in (disc_cells(sf.mesh, R, rho_c), layer_cells(sf.mesh, rho_c)):
+            assert cells.size > sf._band_cells.size
+            want_db = assembled(sf, "dR", cells)
+            if slope != 0.0:
+                want_db.axpy(slope, assembled(sf, "drho", cells))
+            assert np.array_equal(b, assembled(sf, "b", cells).array), R
+            assert np.array_equal(db, want_db.array), R
         assert np.abs(b).max() > 0 and np.abs(db).max() > 0
     assert slopes == {0.0, 0.5, -0.5}
 
@@ -165,7 +174,7 @@ def test_a_band_rebuild_compiles_no_form(layer_slab, monkeypatch):
     sf.vectors(0.7)  # b, dR and drho (rho_c = R/2)
     assert calls == {"jit": 3, "bind": 3}
     calls.update(jit=0, bind=0)
-    for R in (0.3, 4.3, 7.6, 0.8):  # each more than the slack from the last band's centre
+    for R in (0.3, 4.3, 7.6, 0.8):  # each front has cells of its own
         sf.vectors(R)
     assert calls["jit"] == 0
     assert calls["bind"] == 4 * 2 + 3  # b and dR on every band, drho at 0.3, 7.6 and 0.8
