@@ -35,6 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from meta import Result  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 _DRIVER = r"""
 import json, sys, time
@@ -138,6 +142,22 @@ def errors(row: dict, ref: dict) -> dict:
     return out
 
 
+def errors_at_steps(row: dict, ref: dict) -> dict:
+    """The run's own values, at its steps, against the reference interpolated there (relative
+    to the reference's range): the accuracy of what series.csv holds. :func:`errors` measures
+    the straight lines between the steps instead, which a long step near a bend adds to.
+    The reference's own interpolation error is (its step / the run's)^2 smaller."""
+    t, tr = np.array(row["t"]), np.array(ref["t"])
+    mine = t <= tr[-1]
+    out = {}
+    for key in ("R", "p_b", "b_min"):
+        yr = np.array(ref[key])
+        scale = np.ptp(yr)
+        y = np.interp(t[mine], tr, yr)
+        out[key] = float(np.max(np.abs(np.array(row[key])[mine] - y)) / scale) if scale else 0.0
+    return out
+
+
 def plot(scene: str, rows: list[dict], path: Path, keys=("R", "p_b", "b_min")) -> None:
     """Error against whole-process CPU time (wall times on a shared machine mean little).
 
@@ -178,6 +198,11 @@ def parse(argv) -> argparse.Namespace:
     ap.add_argument("--cache", default=str(ROOT / "meshes"))
     ap.add_argument("--json", help="rows with their series, rewritten after every row")
     ap.add_argument("--png")
+    ap.add_argument(
+        "--results",
+        metavar="NAME",
+        help="also write the table as benchmarks/results/NAME.json (the book's data files)",
+    )
     ap.add_argument("--replot", metavar="JSON[,JSON]", help="only redraw --png from --json file(s)")
     ap.add_argument(
         "--table",
@@ -275,12 +300,18 @@ def print_table(title: str, rows: list[dict]) -> None:
     )
     for r in rows:
         r["err"] = e = errors(r, ref)
+        r["err_steps"] = errors_at_steps(r, ref)
         print(
             f"{r['label']:15s} {r.get('integrator', '?'):4s} {r['whole']:8.2f}"
             f" {r['whole_cpu']:6.2f} {r['stepping']:7.2f} {r['stepping_cpu']:6.2f}"
             f" {r['steps']:6d} {r['its']:7d} {e['R']:8.1e} {e['p_b']:8.1e} {e['b_min']:8.1e}"
             f" {e['t_end']:9.1e} {r['peak_mb']:5.0f}  {r['outcome']} ({r['t'][-1]:.4g})"
         )
+    print("at the runs' own steps (R, p_b, b_min):")
+    for r in rows:
+        e = r["err_steps"]
+        label = f"{r['label']:15s} {r.get('integrator', '?'):4s}"
+        print(f"{label} {e['R']:8.1e} {e['p_b']:8.1e} {e['b_min']:8.1e}")
     be_ref = [r for r in rows if r["label"] == "be-reference"]
     if be_ref:  # the same rows against the backward-Euler reference of the BE table
         print("the same against 'be-reference' (R, p_b, b_min, t_end):")
@@ -310,6 +341,7 @@ def main(argv=None):
             plot(args.scene, rows, Path(args.png), tuple(args.error_keys.split(",")))
         return rows
     configs, stored = select(args)
+    result = Result("speed_accuracy", {"tree": ROOT}, argv) if args.results else None
     print(f"load average before: {os.getloadavg()}", file=sys.stderr)
     rows = run_all(args, configs, stored)
     print_table(
@@ -321,7 +353,40 @@ def main(argv=None):
     if args.png:
         Path(args.png).parent.mkdir(parents=True, exist_ok=True)
         plot(args.scene, rows, Path(args.png))
+    if result is not None:
+        write_results(args, rows, result)
     return rows
+
+
+def write_results(args, rows: list[dict], result: Result) -> Path:
+    """The table in the book's shape: both error measures, whole-process CPU and wall."""
+    table = []
+    for r in rows:
+        e, es = r["err"], r["err_steps"]
+        table.append(
+            {
+                "config": r["label"],
+                "integrator": r.get("integrator", "be"),
+                "wall s": round(r["whole"], 2),
+                "CPU s": round(r["whole_cpu"], 2),
+                "steps": r["steps"],
+                "Newton": r["its"],
+                **{f"{k} at steps": f"{es[k]:.1e}" for k in ("R", "p_b", "b_min")},
+                **{f"{k} between": f"{e[k]:.1e}" for k in ("R", "p_b", "b_min")},
+                "end time": f"{e['t_end']:.1e}",
+            }
+        )
+    notes = (
+        "Errors relative to the reference's range of each quantity. 'at steps': the run's own"
+        " values (series.csv) against the reference interpolated to its times; 'between': the"
+        " straight lines between the run's steps against the reference at its times (a long"
+        " step across a bend of the curve adds its chord's sag). Whole-process times, one"
+        " fresh interpreter per configuration (mesh cached, forms compiled), the best of"
+        f" {args.repeat}."
+    )
+    title = f"{args.scene}: speed against accuracy ({args.integrator}, reference {args.reference})"
+    out = ROOT / "benchmarks" / "results" / f"{args.results}.json"
+    return result.write(out, title, table, notes=notes)
 
 
 if __name__ == "__main__":
