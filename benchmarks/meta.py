@@ -30,6 +30,10 @@ RESULTS = ROOT / "benchmarks" / "results"
 #: sys.path, so a process started inside a femcell checkout would import that checkout's
 #: femcell whatever PYTHONPATH says.
 NEUTRAL_DIR = tempfile.gettempdir()
+#: Where the benchmarks' runs keep Python's bytecode (:func:`tree_env`): the user's cache.
+BYTECODE_DIR = (
+    Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "femcell-benchmarks" / "pyc"
+)
 
 
 def git_commit(tree: Path) -> dict:
@@ -156,6 +160,12 @@ def tree_env(tree: Path, **extra: str) -> dict[str, str]:
     env = dict(os.environ, PYTHONPATH=str(tree), **extra)
     env.setdefault("OPENBLAS_NUM_THREADS", "1")
     env.setdefault("OMP_NUM_THREADS", "1")
+    # Python's bytecode as an installed femcell has it: written once (the warm-up), then
+    # read. A sandbox's PYTHONDONTWRITEBYTECODE=1 would otherwise recompile every changed or
+    # new module in every run, and a tree checked out for the comparison has none at all.
+    if "PYTHONPYCACHEPREFIX" not in extra:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env.setdefault("PYTHONPYCACHEPREFIX", str(BYTECODE_DIR))
     return env
 
 

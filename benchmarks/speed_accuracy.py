@@ -37,7 +37,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from meta import Result  # noqa: E402
+from meta import Result, tree_env  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 _DRIVER = r"""
@@ -100,7 +100,7 @@ BDF2_REFERENCE = ("reference", [BDF2, "numerics.step_tol=2e-5", "numerics.dt_max
 
 
 def _env() -> dict:
-    return dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+    return tree_env(ROOT, OPENBLAS_NUM_THREADS="1")  # bytecode kept as installed (meta)
 
 
 def warm_up(scene: str, overrides: list[str], cache: str) -> None:

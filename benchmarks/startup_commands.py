@@ -90,11 +90,10 @@ def command(args: tuple[str, ...], out: Path) -> list[str]:
 
 
 def bytecode_env(tree: Path, mode: str, pycache: Path) -> dict[str, str]:
-    env = tree_env(tree)
+    env = tree_env(tree, PYTHONPYCACHEPREFIX=str(pycache))
     env.pop("PYTHONDONTWRITEBYTECODE", None)
-    if mode == "cached":
-        env["PYTHONPYCACHEPREFIX"] = str(pycache)
-    else:
+    if mode == "none":
+        env.pop("PYTHONPYCACHEPREFIX")
         env["PYTHONDONTWRITEBYTECODE"] = "1"
     return env
 
