@@ -187,39 +187,62 @@ def _sorted_steps(h5: h5py.File) -> list[tuple[str, h5py.Group]]:
     return sorted(h5["steps"].items(), key=lambda kv: kv[1].attrs["t"])
 
 
+_XDMF_HEAD = (
+    '<?xml version="1.0"?>\n<Xdmf Version="3.0"><Domain>'
+    '<Grid Name="slab" GridType="Collection" CollectionType="Temporal">\n'
+)
+_XDMF_TAIL = "\n</Grid></Domain></Xdmf>\n"
+
+
+def _grid_xml(h5name: str, key: str, group: h5py.Group, mesh_xml: str) -> str:
+    """One time's Grid: its time, its mesh's Topology and Geometry, its fields."""
+    from html import escape  # (xml.sax.saxutils's quoteattr imports urllib.request: ~20 ms)
+
+    attrs = []
+    for name in FIELD_NAMES:
+        data = group[name]
+        kind = "Vector" if data.ndim == 2 else "Scalar"
+        attrs.append(
+            f'<Attribute Name="{escape(name)}" AttributeType="{kind}" Center="Node">'
+            + _data_item(h5name, f"/steps/{key}/{name}", data.shape, "Float")
+            + "</Attribute>"
+        )
+    t = repr(float(group.attrs["t"]))
+    return (
+        f'<Grid Name="slab_{key}" GridType="Uniform"><Time Value="{t}"/>'
+        + mesh_xml
+        + "".join(attrs)
+        + "</Grid>"
+    )
+
+
 def xdmf_text(h5: h5py.File, h5name: str) -> str:
     """The XDMF 3 text describing every time stored in ``h5`` (sorted by time).
 
     Every grid references the datasets of its own mesh (``/mesh/points``, ``/mesh/cells`` or
     those of ``/mesh_<k>``) directly.
     """
-    from xml.sax.saxutils import quoteattr  # (urllib.request with it: ~50 ms)
-
     mesh_xml = {k: _mesh_xml(h5, h5name, k) for k in _meshes(h5)}
-    grids = []
-    for key, group in _sorted_steps(h5):
-        attrs = []
-        for name in FIELD_NAMES:
-            data = group[name]
-            kind = "Vector" if data.ndim == 2 else "Scalar"
-            attrs.append(
-                f'<Attribute Name={quoteattr(name)} AttributeType="{kind}" Center="Node">'
-                + _data_item(h5name, f"/steps/{key}/{name}", data.shape, "Float")
-                + "</Attribute>"
-            )
-        t = repr(float(group.attrs["t"]))
-        grids.append(
-            f'<Grid Name="slab_{key}" GridType="Uniform"><Time Value="{t}"/>'
-            + mesh_xml[_step_mesh(group)]
-            + "".join(attrs)
-            + "</Grid>"
-        )
-    return (
-        '<?xml version="1.0"?>\n<Xdmf Version="3.0"><Domain>'
-        '<Grid Name="slab" GridType="Collection" CollectionType="Temporal">\n'
-        + "\n".join(grids)
-        + "\n</Grid></Domain></Xdmf>\n"
-    )
+    grids = [
+        _grid_xml(h5name, key, group, mesh_xml[_step_mesh(group)])
+        for key, group in _sorted_steps(h5)
+    ]
+    return _XDMF_HEAD + "\n".join(grids) + _XDMF_TAIL
+
+
+def _appended_text(xdmf: Path, h5: h5py.File, h5name: str, key: str) -> str:
+    """The XDMF text after appending step ``key``: the file's text with one Grid more when it
+    lists every earlier step and none later (a run's appends), else :func:`xdmf_text`.
+    Rebuilding the whole text read every stored step's datasets: quadratic in a long run."""
+    group = h5["steps"][key]
+    old = xdmf.read_text() if xdmf.is_file() else ""
+    listed = old.count('<Grid Name="slab_')
+    last = old.rfind('<Time Value="')
+    in_order = last >= 0 and float(old[last + 13 : old.index('"', last + 13)]) <= group.attrs["t"]
+    if not (old.endswith(_XDMF_TAIL) and listed == len(h5["steps"]) - 1 and in_order):
+        return xdmf_text(h5, h5name)
+    grid = _grid_xml(h5name, key, group, _mesh_xml(h5, h5name, _step_mesh(group)))
+    return old[: -len(_XDMF_TAIL)] + "\n" + grid + _XDMF_TAIL
 
 
 def _replace_text(path: Path, text: str) -> None:
@@ -291,7 +314,7 @@ class FieldSeries:
                 group[name] = values
             group.attrs["mesh"] = k
             group.attrs["t"] = float(t)  # last: a step without its time is not listed
-            text = xdmf_text(f, self.h5.name)
+            text = _appended_text(self.xdmf, f, self.h5.name, key)
         _replace_text(self.xdmf, text)
 
     def prune(self, t_keep: float) -> float | None:

@@ -248,3 +248,34 @@ def test_plots_show_every_time_on_its_own_mesh(band_dir):
         assert shown.n_points == grid.points.shape[0] and np.allclose(shown.points, grid.points)
     with Image.open(animate_slab(out, out / "slab.gif")) as gif:
         assert gif.n_frames == len(grids)
+
+
+def test_an_append_extends_the_xdmf_text_and_reads_no_earlier_step(
+    tmp_path, slab_fields, monkeypatch
+):
+    """Each append adds its own Grid to the XDMF file's text (it used to rebuild the text
+    from every stored step, quadratic in a long run): the text equals the one rebuilt from
+    the HDF5 file after every append, across mesh changes; a text that does not list exactly
+    the earlier steps (a step lost to a crash between the two files) is rebuilt whole."""
+    from femcell.io import fields
+
+    grid = gather_fields(*slab_fields[1:])
+    b = part(grid, np.arange(grid.cells.shape[0]) < 5)
+    calls, grid_xml = [], fields._grid_xml
+    monkeypatch.setattr(fields, "_grid_xml", lambda *a: calls.append(a[1]) or grid_xml(*a))
+    series = FieldSeries(tmp_path / "fields.xdmf")
+    for t, g in zip((0.0, 0.1, 0.2, 0.3, 0.4), (grid, grid, b, grid, b)):
+        calls.clear()
+        series.append(t, g)
+        assert len(calls) == 1  # the new step only (the first append rebuilds: one step)
+        with h5py.File(series.h5, "r") as f:
+            assert series.xdmf.read_text() == fields.xdmf_text(f, series.h5.name), t
+    text = series.xdmf.read_text()
+    cut = text.rindex('\n<Grid Name="slab_')
+    series.xdmf.write_text(text[:cut] + text[text.index("\n</Grid></Domain>", cut) :])
+    calls.clear()
+    series.append(0.5, grid)
+    assert len(calls) == 6  # rebuilt whole: the dropped step is listed again
+    assert series.times() == [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]
+    with h5py.File(series.h5, "r") as f:
+        assert series.xdmf.read_text() == fields.xdmf_text(f, series.h5.name)
