@@ -16,13 +16,14 @@
   carries its own Topology and Geometry pointing there (standard XDMF: a temporal collection
   of uniform grids, each with its own mesh).
 * ``fields_final.vtu`` (and ``fields_final.pvd`` pointing to it): the final state, the same two
-  P2 fields on one grid, written by meshio (VTU 1.0, which meshio itself reads back; dolfinx's
-  VTU 2.2 it refuses).
+  P2 fields on one grid, in the VTU layout meshio writes (version 0.1, zlib-compressed
+  binary), which meshio itself reads back (dolfinx's VTU 2.2 it refuses).
 
-The XDMF text is regenerated from the HDF5 contents after every append, so the pair is always
-consistent and pruning a resumed run's later times never rewrites the XML through a parser
-(which would rename namespaces). The fields are gathered to rank 0, which writes; the slab of
-femcell is a 2-D mesh of a few thousand nodes, so the gather is cheap.
+An append adds its grid to the XDMF text, which is regenerated from the HDF5 contents whenever
+it does not list exactly the earlier times, so the pair stays consistent; pruning a resumed
+run's later times never rewrites the XML through a parser (which would rename namespaces).
+The fields are gathered to rank 0, which writes; the slab of femcell is a 2-D mesh of a few
+thousand nodes, so the gather is cheap.
 """
 
 from __future__ import annotations
@@ -370,14 +371,11 @@ def _store_mesh(h5: h5py.File, grid: FieldGrid) -> int:
 
 
 def write_final_vtu(out_dir: Path, grid: FieldGrid, t: float, stem: str = "fields_final") -> Path:
-    """``<stem>.vtu`` (meshio, P2 triangles) and a ``<stem>.pvd`` naming it at time t."""
-    import meshio
-
+    """``<stem>.vtu`` (P2 triangles) and a ``<stem>.pvd`` naming it at time t."""
     vtu = out_dir / f"{stem}.vtu"
-    mesh = meshio.Mesh(grid.points, [("triangle6", grid.cells)], point_data=grid.point_data())
     tmp = vtu.with_name(f".{vtu.stem}.{os.getpid()}.tmp.vtu")
     try:
-        meshio.write(tmp, mesh, file_format="vtu")
+        tmp.write_text(vtu_text(grid))
         os.replace(tmp, vtu)
     finally:
         tmp.unlink(missing_ok=True)
@@ -388,6 +386,52 @@ def write_final_vtu(out_dir: Path, grid: FieldGrid, t: float, stem: str = "field
     )
     _replace_text(out_dir / f"{stem}.pvd", pvd)
     return vtu
+
+
+_VTK_TYPES = {"f": "Float64", "i": "Int64", "u": "UInt8"}
+_VTK_QUADRATIC_TRIANGLE = 22
+
+
+def vtu_text(grid: FieldGrid) -> str:
+    """The grid as a VTK XML UnstructuredGrid in the layout meshio writes (version 0.1, each
+    array zlib-compressed, base64 with UInt32 headers), which VTK, ParaView, pyvista and meshio
+    read. Written here rather than by meshio, whose import (every format and rich) cost ~0.1 s
+    of every run's end."""
+    n_cells = grid.cells.shape[0]
+    arrays = {
+        "connectivity": grid.cells.astype(np.int64).ravel(),
+        "offsets": 6 * np.arange(1, n_cells + 1, dtype=np.int64),
+        "types": np.full(n_cells, _VTK_QUADRATIC_TRIANGLE, dtype=np.uint8),
+    }
+    cells = "".join(_vtu_array(name, a) for name, a in arrays.items())
+    point_data = "".join(_vtu_array(name, a) for name, a in grid.point_data().items())
+    return (
+        '<?xml version="1.0"?>\n<VTKFile type="UnstructuredGrid" version="0.1"'
+        ' byte_order="LittleEndian" compressor="vtkZLibDataCompressor">\n<UnstructuredGrid>\n'
+        f'<Piece NumberOfPoints="{grid.points.shape[0]}" NumberOfCells="{n_cells}">\n'
+        f"<Points>{_vtu_array(None, grid.points)}</Points>\n<Cells>{cells}</Cells>\n"
+        f"<PointData>{point_data}</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n"
+    )
+
+
+def _vtu_array(name: str | None, data: np.ndarray) -> str:
+    """One DataArray: little-endian, compressed as one zlib block, the block header (blocks,
+    block size, last block size, compressed size) and the data each base64-encoded."""
+    import base64
+    import zlib
+
+    data = np.ascontiguousarray(data, dtype=data.dtype.newbyteorder("<"))
+    raw = data.tobytes()
+    packed = zlib.compress(raw)
+    header = np.array([1, len(raw), len(raw), len(packed)], dtype="<u4").tobytes()
+    named = f' Name="{name}"' if name else ""
+    if data.ndim == 2:  # (a scalar names none: meshio would read it as N x 1)
+        named += f' NumberOfComponents="{data.shape[1]}"'
+    return (
+        f'<DataArray type="{_VTK_TYPES[data.dtype.kind]}"{named}'
+        f' format="binary">{base64.b64encode(header).decode()}'
+        f"{base64.b64encode(packed).decode()}</DataArray>"
+    )
 
 
 def run_series(out_dir: Path) -> tuple[FieldSeries, FieldSeries]:

@@ -68,6 +68,23 @@ def test_meshio_reads_the_final_state(run_dir):
     assert np.array_equal(mesh.point_data["solid_pressure"], grid.solid_pressure)
 
 
+def test_vtk_reads_the_final_state_and_its_pvd(run_dir):
+    """fields_final.vtu through VTK's own reader (pyvista: what ParaView opens), directly and
+    through the .pvd: quadratic triangles, both fields, the final time."""
+    pv = pytest.importorskip("pyvista")
+    out, grid = run_dir
+    data = pv.read(out / "fields_final.vtu")
+    assert data.n_points == grid.points.shape[0] and data.n_cells == grid.cells.shape[0]
+    assert set(data.celltypes) == {pv.CellType.QUADRATIC_TRIANGLE}
+    assert np.array_equal(data.points, grid.points)
+    np.testing.assert_array_equal(data.cells.reshape(-1, 7)[:, 1:], grid.cells)
+    assert np.allclose(data["displacement"], len(TIMES) * grid.displacement)
+    assert np.array_equal(data["solid_pressure"], grid.solid_pressure)
+    reader = pv.get_reader(out / "fields_final.pvd")
+    assert reader.time_values == [TIMES[-1]]
+    assert reader.read()[0].n_points == grid.points.shape[0]
+
+
 def test_pyvista_reads_the_mesh_once_with_both_fields(run_dir):
     pv = pytest.importorskip("pyvista")
     out, grid = run_dir
