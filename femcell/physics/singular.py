@@ -29,6 +29,8 @@ film's psi: femcell.physics.singular_moments).
 
 from __future__ import annotations
 
+import functools
+
 import dolfinx
 import dolfinx.fem.petsc
 import numpy as np
@@ -112,15 +114,31 @@ def _uz_surface(x: np.ndarray) -> np.ndarray:
     return out
 
 
+def _inside_cutoff(function):
+    """Evaluate ``function(x, rho_c)`` at the x with |x| < rho_c only, 0 elsewhere, where the
+    cut-off and its derivatives vanish: most film nodes and quadrature points lie there, and
+    the values inside are the same arithmetic on the same numbers."""
+
+    @functools.wraps(function)
+    def restricted(x, rho_c: float) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        out = np.zeros(x.shape)
+        near = np.abs(x) < rho_c
+        out[near] = function(x[near], rho_c)
+        return out
+
+    return restricted
+
+
+@_inside_cutoff
 def surface_shape(x: np.ndarray, rho_c: float) -> np.ndarray:
     """g(x) = chi(|x|) u_z,s(x, 0): the subtracted deflection per unit pressure jump."""
-    x = np.asarray(x, dtype=float)
     return cutoff(np.abs(x), rho_c) * _uz_surface(x)
 
 
+@_inside_cutoff
 def surface_shape_drho_c(x: np.ndarray, rho_c: float) -> np.ndarray:
     """d g / d rho_c at fixed x."""
-    x = np.asarray(x, dtype=float)
     return _cutoff_drho_c(np.abs(x), rho_c) * _uz_surface(x)
 
 
@@ -141,9 +159,9 @@ def _uz_surface_derivative(x: np.ndarray) -> np.ndarray:
     return out
 
 
+@_inside_cutoff
 def surface_shape_derivative(x: np.ndarray, rho_c: float) -> np.ndarray:
     """d g / d x for g(x) = chi(|x|) u_z,s(x, 0) (finite away from x = 0)."""
-    x = np.asarray(x, dtype=float)
     ax = np.abs(x)
     dchi = _cutoff_derivative(ax, rho_c) * np.sign(x)
     return cutoff(ax, rho_c) * _uz_surface_derivative(x) + dchi * _uz_surface(x)
