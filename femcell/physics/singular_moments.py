@@ -14,10 +14,10 @@ g = chi(|x|) u_z,s(x, 0) is smooth on the four pieces between -rho_c, -rho_c/2, 
 rho_c (the front, where it behaves like x ln x, and the cut-off's C^2 joints). Each x0 inside
 the cut-off integrates its partial piece with a 12-point Gauss rule, graded (x = t^2) towards
 the front on the two pieces that touch it, and adds the whole pieces after it; the whole
-pieces are the same rule from each piece's start, evaluated in the same batch. Against the
-closed form (``tests/physics/test_singular_moments.py``) the rule is 3e-9 relative for g and
-1e-15 for d g / d rho_c; the points and weights are those femcell has always used, so the
-golden series do not move.
+pieces are the same rule from each piece's start (kept per cut-off radius). Against adaptive
+quadrature (``tests/physics/test_singular_moments.py``) the rule is 2.6e-9 of the largest
+moment for g and 1e-15 for d g / d rho_c; its points and weights are those femcell has always
+used, so the golden series do not move.
 """
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ def tail_moments(x0, rho_c: float, kind: str = "g") -> tuple[np.ndarray, np.ndar
     (inside,) = np.nonzero((flat > -rho_c) & (flat < rho_c))
     if inside.size:
         lo = flat[inside]
-        piece = np.minimum((lo >= -0.5 * rho_c) + (lo >= 0.0) * 1 + (lo >= 0.5 * rho_c), 3)
+        piece = np.searchsorted(np.array([-0.5, 0.0, 0.5]) * rho_c, lo, side="right")
         out[:, inside] = np.array(_partial_moments(lo, piece, rho_c, kind)) + after[:, piece]
     return out[0].reshape(x0.shape), out[1].reshape(x0.shape)
 
