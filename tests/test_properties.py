@@ -186,6 +186,9 @@ def invalid_values(default):
         return st.sampled_from(["true", 1, 0.5, [True]])
     if isinstance(default, str):
         return st.sampled_from([3, 2.5, True, "no-such-choice"])
+    if isinstance(default, dict):  # numerics.petsc: not a table, or not an option in it
+        return st.sampled_from([3, "ksp_type", [1.0], {"-ksp_type": "gmres"}, {"a": [1]},
+                                {"a": math.inf}, {"1a": 1}, {"a": {"b": 1}}])  # fmt: skip
     return st.one_of(
         st.floats(max_value=-1e-9, allow_nan=False, allow_infinity=False),
         st.sampled_from(["20", True, [1.0], math.nan, {"a": 1}]),
