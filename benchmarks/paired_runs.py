@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -85,11 +86,23 @@ def command(case: str, tree: Path, scene: str, sets: list[str], out: Path) -> li
     return (["mpirun", "-n", "2"] if case == "mpi-h0.02" else []) + cmd
 
 
+def described(case: str, scene: str, sets: list[str]) -> str:
+    """The command of a case as the results table names it."""
+    if case == "fig7":
+        return "demos/fig7_rinit_sweep.py --workers 2"
+    if case == "reduced":
+        return "run two-phase-st --model reduced, its tables built in an empty cache"
+    return " ".join(["mpirun -n 2" if case == "mpi-h0.02" else "", "run", scene, *sets]).strip()
+
+
 def one_run(tree: Path, scene: str, sets: list[str], out: Path, case: str = "") -> dict:
     cmd = command(case, tree, scene, sets, out)
     if case == "fig7":
         cmd += ["--out", str(out)]
-    row = timed_run(cmd, tree_env(tree))
+    env = tree_env(tree)
+    if case == "mpi-h0.02" and os.geteuid() == 0:  # Open MPI refuses root without both
+        env.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    row = timed_run(cmd, env)
     if row["returncode"] != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed in {tree}:\n{row['stderr']}")
     del row["stdout"], row["stderr"]
@@ -174,7 +187,7 @@ def main(argv=None) -> list[dict]:
 
 def table_row(row: dict) -> dict:
     """One flat table row of a case: medians, ratios, steps, outcome."""
-    out = dict(case=row["case"], command=" ".join(["run", row["scene"], *row["sets"]]))
+    out = dict(case=row["case"], command=described(row["case"], row["scene"], row["sets"]))
     for label, runs in row["runs"].items():
         for key in ("wall_s", "cpu_s"):
             out[f"{label} {key[:-2]} s"] = sorted(r[key] for r in runs)[len(runs) // 2]
