@@ -16,8 +16,8 @@ chosen by ``numerics.solver``:
   kept across Newton iterations and time steps. Each solve applies the current S exactly
   (D v + J_w (C dload v + singular columns v): O(N^2), no new factorisation) and solves with it
   by GMRES preconditioned by the kept LU, to a relative residual of :attr:`KeptSchurSolve.TOL`;
-  the LU is refreshed when GMRES needs more than :attr:`KeptSchurSolve.REFRESH_ITS` iterations
-  (convergence slowed: S has drifted from the kept one) or fails to converge.
+  the LU is refreshed when GMRES needs more than :func:`refresh_its` iterations (convergence
+  slowed: S has drifted from the kept one) or fails to converge.
 * ``"schur-block"`` (:class:`BlockKeptSchurSolve`, opt-in): "schur-kept" with, under a
   pressure jump, the singular columns for the new front and the residual's back-substitution
   in one three-column MUMPS solve (equal to single solves to round-off, not bitwise).
@@ -55,6 +55,7 @@ __all__ = [
     "MonolithicLU",
     "CondensedSolve",
     "SOLVERS",
+    "refresh_its",
     "make_solver",
     "gmres",
 ]
@@ -180,13 +181,15 @@ class KeptSchurSolve(SchurSolve):
     #: Relative residual of the Schur solve: far below Newton's rtol, so each Newton step is
     #: the exact one to round-off and the converged series does not change.
     TOL = 1e-12
-    #: GMRES iterations after which the kept LU is refreshed at the next Jacobian.
+    #: GMRES iterations after which the kept LU is refreshed at the next Jacobian, for a film
+    #: of up to 500 unknowns (:func:`refresh_its`).
     REFRESH_ITS = 10
     #: GMRES iterations after which the kept LU is refreshed at once and S solved directly.
     MAX_ITS = 25
 
     def __init__(self, layout: CoupledLayout):
         super().__init__(layout)
+        self.refresh_its = refresh_its(layout.nf, self.REFRESH_ITS, self.MAX_ITS)
         self._stale = True
         self.refreshes = 0  # dense LU factorisations so far (for the benchmarks)
         self.inner_its = 0  # GMRES iterations so far
@@ -236,9 +239,18 @@ class KeptSchurSolve(SchurSolve):
         if not converged:  # S moved too far from the kept one: factor it now
             self._refresh()
             return kept(g)
-        if its > self.REFRESH_ITS:
+        if its > self.refresh_its:
             self._stale = True
         return x
+
+
+def refresh_its(n: int, base: int, most: int) -> int:
+    """GMRES iterations a film of n unknowns may take before its kept LU is refreshed: ``base``
+    up to 500 unknowns, then n / 50 up to ``most`` - 5. A refresh (an n^3 LU and the O(n^2 k)
+    Schur matrix) costs n/10 or so GMRES iterations (two O(n^2) products each), so a larger
+    film should drift further first: at h_surface 0.02 (2319 unknowns) 20 instead of 10 takes a
+    fifth off a serial run; up to 500 (the default mesh and coarser) nothing changes."""
+    return min(max(base, n // 50), most - 5)
 
 
 class BlockKeptSchurSolve(KeptSchurSolve):

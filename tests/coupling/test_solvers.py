@@ -20,6 +20,7 @@ from femcell.coupling.solvers import (
     SchurSolve,
     gmres,
     make_solver,
+    refresh_its,
 )
 from femcell.stepping.engine import Stepper
 
@@ -269,3 +270,13 @@ def test_condensed_series_agrees_with_monolithic_lu():
     x, y = model.problem.slab_part(stepper.X)
     w = model.problem.state_from(stepper.X, 0.0).w
     assert np.abs(model.slab.trace(x) - w).max() < 1e-12 * np.abs(w).max()
+
+
+def test_a_larger_film_lets_gmres_drift_further_before_refreshing():
+    """The refresh threshold grows with the film past 500 unknowns (a refresh's n^3 LU against
+    GMRES's n^2 iterations) and leaves the default mesh and coarser ones at 10, so their series
+    do not move; it stays below GMRES's cap, where S is factored at once."""
+    kept = KeptSchurSolve
+    assert [refresh_its(n, kept.REFRESH_ITS, kept.MAX_ITS) for n in (249, 479, 500)] == [10] * 3
+    assert refresh_its(939, kept.REFRESH_ITS, kept.MAX_ITS) == 18
+    assert refresh_its(2319, kept.REFRESH_ITS, kept.MAX_ITS) == kept.MAX_ITS - 5
