@@ -30,6 +30,8 @@ RESULTS = ROOT / "benchmarks" / "results"
 #: sys.path, so a process started inside a femcell checkout would import that checkout's
 #: femcell whatever PYTHONPATH says.
 NEUTRAL_DIR = tempfile.gettempdir()
+#: How the benchmarks start a run on several ranks (root in a container: Open MPI's consent).
+MPIRUN = ["mpirun", "--allow-run-as-root", "--oversubscribe"]
 #: Where the benchmarks' runs keep Python's bytecode (:func:`tree_env`): the user's cache.
 BYTECODE_DIR = (
     Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "femcell-benchmarks" / "pyc"

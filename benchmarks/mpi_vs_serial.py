@@ -27,9 +27,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from meta import ROOT, Result, ratio, timed_run, tree_env  # noqa: E402
-
-MPIRUN = ["mpirun", "--allow-run-as-root", "--oversubscribe"]
+from meta import MPIRUN, ROOT, Result, ratio, timed_run, tree_env  # noqa: E402
 
 
 def series(out: Path) -> dict[str, np.ndarray]:

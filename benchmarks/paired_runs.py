@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import sys
 import tempfile
 from pathlib import Path
@@ -33,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from meta import ROOT, Result, ratio, timed_run, tree_env  # noqa: E402
+from meta import MPIRUN, ROOT, Result, ratio, timed_run, tree_env  # noqa: E402
 
 #: The warm-up run's end: a few steps mesh into the cache and compile every kernel.
 WARM_UP_T_END = 0.01
@@ -83,7 +82,7 @@ def command(case: str, tree: Path, scene: str, sets: list[str], out: Path) -> li
         return [sys.executable, str(tree / "demos" / "fig7_rinit_sweep.py"), "--workers", "2"]
     cmd = [sys.executable, "-m", "femcell", "run", scene, "--out", str(out), "--quiet"]
     cmd += [a for s in sets for a in ("--set", s)]
-    return (["mpirun", "-n", "2"] if case == "mpi-h0.02" else []) + cmd
+    return ([*MPIRUN, "-n", "2"] if case == "mpi-h0.02" else []) + cmd
 
 
 def described(case: str, scene: str, sets: list[str]) -> str:
@@ -99,10 +98,7 @@ def one_run(tree: Path, scene: str, sets: list[str], out: Path, case: str = "") 
     cmd = command(case, tree, scene, sets, out)
     if case == "fig7":
         cmd += ["--out", str(out)]
-    env = tree_env(tree)
-    if case == "mpi-h0.02" and os.geteuid() == 0:  # Open MPI refuses root without both
-        env.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
-    row = timed_run(cmd, env)
+    row = timed_run(cmd, tree_env(tree))
     if row["returncode"] != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed in {tree}:\n{row['stderr']}")
     del row["stdout"], row["stderr"]

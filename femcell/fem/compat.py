@@ -150,8 +150,6 @@ def _integration_domains(mesh, integral_type: str, tags, ids) -> list:
     them (facets as (cell, local facet) pairs, owned entities only)."""
     if tags is None:
         return []
-    if not hasattr(tags, "find"):  # given as [(id, entities)] already
-        return [(i, np.array(entities)) for i, entities in tags]
     kind = getattr(dolfinx.fem.IntegralType, integral_type)
     topology, tdim = mesh.topology, mesh.topology.dim
     topology.create_connectivity(tdim - 1, tdim)  # what facet integration entities need

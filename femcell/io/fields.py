@@ -388,7 +388,8 @@ def write_final_vtu(out_dir: Path, grid: FieldGrid, t: float, stem: str = "field
     return vtu
 
 
-_VTK_TYPES = {"f": "Float64", "i": "Int64", "u": "UInt8"}
+#: numpy kind -> (VTK type, the little-endian dtype written for it)
+_VTK_TYPES = {"f": ("Float64", "<f8"), "i": ("Int64", "<i8"), "u": ("UInt8", "u1")}
 _VTK_QUADRATIC_TRIANGLE = 22
 
 
@@ -420,7 +421,8 @@ def _vtu_array(name: str | None, data: np.ndarray) -> str:
     import base64
     import zlib
 
-    data = np.ascontiguousarray(data, dtype=data.dtype.newbyteorder("<"))
+    vtk_type, dtype = _VTK_TYPES[data.dtype.kind]
+    data = np.ascontiguousarray(data, dtype=dtype)
     raw = data.tobytes()
     packed = zlib.compress(raw)
     header = np.array([1, len(raw), len(raw), len(packed)], dtype="<u4").tobytes()
@@ -428,7 +430,7 @@ def _vtu_array(name: str | None, data: np.ndarray) -> str:
     if data.ndim == 2:  # (a scalar names none: meshio would read it as N x 1)
         named += f' NumberOfComponents="{data.shape[1]}"'
     return (
-        f'<DataArray type="{_VTK_TYPES[data.dtype.kind]}"{named}'
+        f'<DataArray type="{vtk_type}"{named}'
         f' format="binary">{base64.b64encode(header).decode()}'
         f"{base64.b64encode(packed).decode()}</DataArray>"
     )

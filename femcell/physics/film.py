@@ -188,11 +188,12 @@ class Film(FilmJacobian):
 
     def singular_psi(self, r: np.ndarray, R: float, rho_c: float, kind: str = "g") -> np.ndarray:
         """int_r^Rout g(s - R) omega(s) ds (or its d/d rho_c) for each r: omega is linear,
-        omega(R + x) = omega(R) + omega' x, so two exact moments of g make it."""
+        omega(R + x) = omega(R) + omega' x, so two moments of g make it."""
         r = np.asarray(r, dtype=float)
         return linear_tail(r - R, rho_c, self._omega_at(R), self.flux_weight.slope, kind)
 
     def _omega_at(self, R: float) -> float:
+        """omega at one point."""
         return float(self.flux_weight(np.array([R]))[0])
 
     # -- steps ------------------------------------------------------------------------------
@@ -351,7 +352,7 @@ class Film(FilmJacobian):
         rr, ww, xx = line.element_quadrature(ec, EXACT_POINTS, a=R)
         part = p2_basis(xx) @ (ww * self.flux_weight(rr))  # int_R^{r_{ec+1}} phi omega
         psiR = part @ w[nodes] + V[ec + 1]
-        omR = float(self.flux_weight(np.array([R]))[0])
+        omR = self._omega_at(R)
         dpsiR_dR, dpsiR_ddp = -wR * omR, 0.0
         if self.subtract:
             S0, dS0 = self._singular_psi_at_front(R)
